@@ -1,0 +1,264 @@
+"""Constrained equations of motion in hyper-matrix form with Baumgarte stabilisation.
+
+Solves eq. (18) of the paper,
+
+    [ M      phi_q^T ] [ q'' ]   [ Q - C                                    ]
+    [ phi_q  0       ] [ lam ] = [ -bias - 2 alpha phi' - beta^2 phi        ]
+
+without forming the matrix: ``M`` is diagonal, so ``lam`` solves the
+tridiagonal Schur complement ``phi_q M^-1 phi_q^T`` in O(N).  A stuck node's
+``x`` is held by giving it zero inverse mass along x; its static friction
+force is the multiplier of that hold.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from wormsim.contact import AIR, STICK, contact_indicator, ground_forces, normal_forces
+from wormsim.forces import actuator_power, joint_forces, joint_torques
+from wormsim.kinematics import (
+    constraint_bias,
+    constraint_rates,
+    constraint_violation,
+    joint_angle_rates,
+    joint_angles,
+    rod_vectors,
+)
+
+
+class ModelConstants(NamedTuple):
+    """Scalar constants of the model, in the form the compiled kernels take."""
+
+    stiffness: float
+    damping: float
+    gravity: float
+    k_ground: float
+    b_ground: float
+    mu: float
+    mu0: float
+    v_eps: float
+    alpha: float
+    beta: float
+    smooth: bool
+    compliance: float
+    """Relative Tikhonov regularisation of the Schur complement (rod compliance)."""
+
+
+class Motion(NamedTuple):
+    """Everything one evaluation of the equations of motion yields."""
+
+    acceleration: np.ndarray
+    """``q''``, shape (2N,)."""
+    multipliers: np.ndarray
+    """Rod multipliers ``lam``, shape (N-1,); rod tension is ``-2 |r| lam``."""
+    normal: np.ndarray
+    """Normal ground forces, shape (N,)."""
+    friction: np.ndarray
+    """Tangential ground forces (kinetic or static), shape (N,)."""
+    psi: np.ndarray
+    """Joint angles, shape (N-2,)."""
+    psi_rate: np.ndarray
+    """Joint angle rates, shape (N-2,)."""
+    power: np.ndarray
+    """Powers ``[actuator, joint damping, ground normal, friction]``, shape (4,)."""
+    events: np.ndarray
+    """Mode-validity functions, shape (2N,): contact then friction; a mode
+    holds while its entry is >= 0."""
+
+
+@njit(cache=True)
+def solve_tridiagonal(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve a tridiagonal system by the Thomas algorithm, O(n).
+
+    ``lower[i]`` multiplies ``x[i-1]`` in row ``i`` (``lower[0]`` unused);
+    ``upper[i]`` multiplies ``x[i+1]`` (``upper[-1]`` unused).  No pivoting:
+    meant for the symmetric positive definite Schur complement.
+    """
+    n = diag.shape[0]
+    cp = np.empty(n)
+    dp = np.empty(n)
+    cp[0] = upper[0] / diag[0]
+    dp[0] = rhs[0] / diag[0]
+    for i in range(1, n):
+        den = diag[i] - lower[i] * cp[i - 1]
+        cp[i] = upper[i] / den
+        dp[i] = (rhs[i] - lower[i] * dp[i - 1]) / den
+    x = np.empty(n)
+    x[n - 1] = dp[n - 1]
+    for i in range(n - 2, -1, -1):
+        x[i] = dp[i] - cp[i] * x[i + 1]
+    return x
+
+
+@njit(cache=True)
+def constrained_accelerations(
+    q: np.ndarray,
+    v: np.ndarray,
+    force: np.ndarray,
+    inv_mass: np.ndarray,
+    lengths: np.ndarray,
+    length_rates: np.ndarray,
+    length_accels: np.ndarray,
+    alpha: float,
+    beta: float,
+    compliance: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Accelerations and multipliers of eq. (18) for applied forces ``force``.
+
+    Parameters
+    ----------
+    q, v : ndarray, shape (2N,)
+        Coordinates and velocities.
+    force : ndarray, shape (2N,)
+        Applied generalized forces ``Q - C``.
+    inv_mass : ndarray, shape (2N,)
+        Diagonal of ``M^-1``; zero entries hold a coordinate fixed.
+    lengths, length_rates, length_accels : ndarray, shape (N-1,)
+        ``L_i(t)`` and its first two time derivatives.
+    alpha, beta : float
+        Baumgarte parameters of eq. (17).
+    compliance : float
+        Relative regularisation added to the Schur complement's diagonal; it
+        makes the statically indeterminate case (rods redundant with stuck
+        nodes) a minimum-norm least-squares solve instead of a singular one.
+
+    Returns
+    -------
+    acceleration : ndarray, shape (2N,)
+    multipliers : ndarray, shape (N-1,)
+    """
+    n = q.shape[0] // 2
+    nr = n - 1
+    r = rod_vectors(q)
+    phi = constraint_violation(q, lengths)
+    phid = constraint_rates(q, v, lengths, length_rates)
+    bias = constraint_bias(v, lengths, length_rates, length_accels)
+    lower = np.zeros(nr)
+    diag = np.empty(nr)
+    upper = np.zeros(nr)
+    rhs = np.empty(nr)
+    for i in range(nr):
+        wxa, wxb = inv_mass[i], inv_mass[i + 1]
+        wza, wzb = inv_mass[n + i], inv_mass[n + i + 1]
+        rx, rz = r[i, 0], r[i, 1]
+        diag[i] = 4.0 * (rx * rx * (wxa + wxb) + rz * rz * (wza + wzb))
+        diag[i] += compliance * 4.0 * lengths[i] ** 2 * (wza + wzb)
+        if i + 1 < nr:
+            off = -4.0 * (rx * r[i + 1, 0] * wxb + rz * r[i + 1, 1] * wzb)
+            upper[i] = off
+            lower[i + 1] = off
+        jwf = 2.0 * (rx * (wxb * force[i + 1] - wxa * force[i]) + rz * (wzb * force[n + i + 1] - wza * force[n + i]))
+        eta = -bias[i] - 2.0 * alpha * phid[i] - beta * beta * phi[i]
+        rhs[i] = jwf - eta
+    lam = solve_tridiagonal(lower, diag, upper, rhs)
+    acc = np.empty(2 * n)
+    for k in range(n):
+        cx = 0.0
+        cz = 0.0
+        if k > 0:
+            cx += 2.0 * r[k - 1, 0] * lam[k - 1]
+            cz += 2.0 * r[k - 1, 1] * lam[k - 1]
+        if k < nr:
+            cx -= 2.0 * r[k, 0] * lam[k]
+            cz -= 2.0 * r[k, 1] * lam[k]
+        acc[k] = inv_mass[k] * (force[k] - cx)
+        acc[n + k] = inv_mass[n + k] * (force[n + k] - cz)
+    return acc, lam
+
+
+@njit(cache=True)
+def constraint_forces(q: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
+    """Generalized constraint forces ``phi_q^T lam``, shape (2N,)."""
+    n = q.shape[0] // 2
+    r = rod_vectors(q)
+    out = np.zeros(2 * n)
+    for i in range(n - 1):
+        out[i] -= 2.0 * r[i, 0] * multipliers[i]
+        out[i + 1] += 2.0 * r[i, 0] * multipliers[i]
+        out[n + i] -= 2.0 * r[i, 1] * multipliers[i]
+        out[n + i + 1] += 2.0 * r[i, 1] * multipliers[i]
+    return out
+
+
+@njit(cache=True)
+def equations_of_motion(
+    q: np.ndarray,
+    v: np.ndarray,
+    masses: np.ndarray,
+    lengths: np.ndarray,
+    length_rates: np.ndarray,
+    length_accels: np.ndarray,
+    psi0: np.ndarray,
+    psi0_rate: np.ndarray,
+    mode: np.ndarray,
+    const: ModelConstants,
+) -> Motion:
+    """Evaluate the worm's equations of motion in one contact/friction mode.
+
+    Assembles the joint torques (eq. 11) as force pairs, gravity, the ground's
+    normal (eq. 13) and friction forces, and solves eq. (18).
+
+    Parameters
+    ----------
+    q, v : ndarray, shape (2N,)
+    masses : ndarray, shape (N,)
+    lengths, length_rates, length_accels : ndarray, shape (N-1,)
+    psi0, psi0_rate : ndarray, shape (N-2,)
+        Muscle rest angles and their rates at this instant.
+    mode : ndarray of int, shape (N,)
+        Contact mode per node (see :mod:`wormsim.contact`).
+    const : ModelConstants
+
+    Returns
+    -------
+    Motion
+    """
+    n = masses.shape[0]
+    x_rate = v[:n]
+    z = q[n:]
+    z_rate = v[n:]
+    psi = joint_angles(q)
+    psi_rate = joint_angle_rates(q, v)
+    tau = joint_torques(psi, psi_rate, psi0, const.stiffness, const.damping)
+    force = joint_forces(q, tau)
+    normal = normal_forces(z, z_rate, mode, const.k_ground, const.b_ground)
+    friction = ground_forces(x_rate, normal, mode, const.mu, const.v_eps, const.smooth)
+    inv_mass = np.empty(2 * n)
+    for i in range(n):
+        force[i] += friction[i]
+        force[n + i] += normal[i] - masses[i] * const.gravity
+        inv_mass[i] = 0.0 if mode[i] == STICK else 1.0 / masses[i]
+        inv_mass[n + i] = 1.0 / masses[i]
+    acc, lam = constrained_accelerations(
+        q, v, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta, const.compliance
+    )
+    # static friction of stuck nodes: the force that keeps x'' = 0
+    reaction = constraint_forces(q, lam)
+    for i in range(n):
+        if mode[i] == STICK:
+            friction[i] = reaction[i] - force[i]
+    power = np.zeros(4)
+    power[0] = np.sum(actuator_power(psi, psi0, psi0_rate, const.stiffness))
+    power[1] = -const.damping * np.sum(psi_rate**2)
+    power[2] = np.sum(normal * z_rate)
+    power[3] = np.sum(friction * x_rate)
+    # mode validity functions: a mode holds while its entry is >= 0
+    c = contact_indicator(z, z_rate, const.k_ground, const.b_ground)
+    events = np.empty(2 * n)
+    for i in range(n):
+        if mode[i] == AIR:
+            events[i] = -c[i]
+            events[n + i] = 1.0
+        else:
+            events[i] = c[i]
+            if const.smooth:
+                events[n + i] = 1.0
+            elif mode[i] == STICK:
+                events[n + i] = const.mu0 * normal[i] - abs(friction[i])
+            else:
+                events[n + i] = mode[i] * x_rate[i]
+    return Motion(acc, lam, normal, friction, psi, psi_rate, power, events)

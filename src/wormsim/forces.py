@@ -1,0 +1,119 @@
+"""Applied forces of the body: artificial muscles, torsional spring-dampers, gravity.
+
+Conventions as in :mod:`wormsim.kinematics`: generalized force vectors have
+shape ``(2N,)`` and are ordered like ``q`` (all x components, then all z).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from wormsim.kinematics import rod_vectors
+
+
+@njit(cache=True)
+def soft_start_factor(t: float, rate: float) -> tuple[float, float]:
+    """Soft start ``f = 1 - exp(-a t)`` of eq. (19) and its time derivative.
+
+    ``rate = a``; ``rate <= 0`` switches the soft start off (``f = 1``).
+    """
+    if rate <= 0.0:
+        return 1.0, 0.0
+    e = np.exp(-rate * t)
+    return 1.0 - e, rate * e
+
+
+@njit(cache=True)
+def drive_angles(
+    t: float, n_nodes: int, amplitude: float, omega: float, theta: float, offset: float, rate: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rest angles ``psi0_i = (A sin(omega t + theta i) + c)(1 - e^{-a t})`` (eqs. 12, 19).
+
+    ``i`` is the paper's 1-based node index of the joint, ``i = 2..N-1``.
+
+    Returns
+    -------
+    psi0, psi0_rate : ndarray, shape (N-2,)
+        The rest angles and their time derivatives.
+    """
+    f, fd = soft_start_factor(t, rate)
+    psi0 = np.empty(n_nodes - 2)
+    psi0_rate = np.empty(n_nodes - 2)
+    for j in range(n_nodes - 2):
+        phase = omega * t + theta * (j + 2)
+        wave = amplitude * np.sin(phase) + offset
+        psi0[j] = wave * f
+        psi0_rate[j] = amplitude * omega * np.cos(phase) * f + wave * fd
+    return psi0, psi0_rate
+
+
+@njit(cache=True)
+def joint_torques(
+    psi: np.ndarray, psi_rate: np.ndarray, psi0: np.ndarray, stiffness: float, damping: float
+) -> np.ndarray:
+    """Joint torques ``tau_i = k (psi_i - psi0_i) + b psi_i'`` (eqs. 5, 11).
+
+    Returns
+    -------
+    ndarray, shape (N-2,)
+    """
+    return stiffness * (psi - psi0) + damping * psi_rate
+
+
+@njit(cache=True)
+def joint_forces(q: np.ndarray, torques: np.ndarray) -> np.ndarray:
+    """Generalized forces of the joint torques, applied as force pairs on the rods (Fig. 3).
+
+    Torque ``tau`` at a joint acts on each of its two rods as a force
+    ``|F| = tau / |r|`` normal to the rod at the rod's far node, balanced at
+    the joint node.  This equals ``-tau * d psi / d q``, so for
+    ``tau = k (psi - psi0)`` it is ``-dV/dq`` of ``V = k/2 sum (psi - psi0)^2``.
+
+    Parameters
+    ----------
+    q : ndarray, shape (2N,)
+    torques : ndarray, shape (N-2,)
+
+    Returns
+    -------
+    ndarray, shape (2N,)
+    """
+    n = q.shape[0] // 2
+    r = rod_vectors(q)
+    f = np.zeros(2 * n)
+    for j in range(n - 2):
+        tau = torques[j]
+        # d varphi / d P_end of rod a (j) and rod b (j + 1): (-r_z, r_x) / |r|^2
+        sa = tau / (r[j, 0] ** 2 + r[j, 1] ** 2)
+        sb = tau / (r[j + 1, 0] ** 2 + r[j + 1, 1] ** 2)
+        gax, gaz = -r[j, 1] * sa, r[j, 0] * sa
+        gbx, gbz = -r[j + 1, 1] * sb, r[j + 1, 0] * sb
+        # psi_j = varphi_{j+1} - varphi_j; force = -tau d psi / d q
+        f[j] -= gax
+        f[n + j] -= gaz
+        f[j + 1] += gax + gbx
+        f[n + j + 1] += gaz + gbz
+        f[j + 2] -= gbx
+        f[n + j + 2] -= gbz
+    return f
+
+
+@njit(cache=True)
+def spring_energy(psi: np.ndarray, psi0: np.ndarray, stiffness: float) -> float:
+    """Elastic energy ``V = k/2 sum (psi_i - psi0_i)^2`` of the torsional springs."""
+    return 0.5 * stiffness * np.sum((psi - psi0) ** 2)
+
+
+@njit(cache=True)
+def actuator_power(psi: np.ndarray, psi0: np.ndarray, psi0_rate: np.ndarray, stiffness: float) -> np.ndarray:
+    """Power each muscle feeds into the body, ``-k (psi - psi0) psi0'``.
+
+    It is minus the explicit time derivative of the spring energy, so that
+    ``d/dt (T + V_gravity + V_spring) = actuator power + power of the other forces``.
+
+    Returns
+    -------
+    ndarray, shape (N-2,)
+    """
+    return -stiffness * (psi - psi0) * psi0_rate

@@ -1,0 +1,214 @@
+"""Kinematics of the planar chain: rods, rod-length constraints and joint angles.
+
+Descriptor coordinates follow eq. (1) of the paper: ``q = [x_1..x_N, z_1..z_N]``
+(shape ``(2N,)``), ``x`` horizontal and ``z`` vertical.  Rod ``i`` (0-based,
+``i = 0..N-2``) joins node ``i`` to node ``i + 1``; joint ``j`` (0-based,
+``j = 0..N-3``) sits at node ``j + 1`` between rods ``j`` and ``j + 1``, i.e. at
+the paper's 1-based node index ``j + 2``.
+
+Every function is a pure numba-compiled function on arrays; all are callable
+from Python as well.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def rod_vectors(q: np.ndarray) -> np.ndarray:
+    """Rod vectors ``r_i = P_{i+1} - P_i``.
+
+    Parameters
+    ----------
+    q : ndarray, shape (2N,)
+        Descriptor coordinates (or their time derivative, giving rod velocities).
+
+    Returns
+    -------
+    ndarray, shape (N-1, 2)
+        Columns are the x and z components.
+    """
+    n = q.shape[0] // 2
+    r = np.empty((n - 1, 2))
+    for i in range(n - 1):
+        r[i, 0] = q[i + 1] - q[i]
+        r[i, 1] = q[n + i + 1] - q[n + i]
+    return r
+
+
+@njit(cache=True)
+def constraint_violation(q: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Geometric constraints ``phi_i = |P_{i+1} - P_i|^2 - L_i^2`` (eq. 4).
+
+    Returns
+    -------
+    ndarray, shape (N-1,)
+    """
+    r = rod_vectors(q)
+    out = np.empty(r.shape[0])
+    for i in range(r.shape[0]):
+        out[i] = r[i, 0] ** 2 + r[i, 1] ** 2 - lengths[i] ** 2
+    return out
+
+
+@njit(cache=True)
+def constraint_jacobian(q: np.ndarray) -> np.ndarray:
+    """Closed-form constraint Jacobian ``phi_q = d phi / d q`` of eq. (4).
+
+    Dense, for inspection and tests; the solvers use its two-band structure
+    directly and never build this matrix.
+
+    Returns
+    -------
+    ndarray, shape (N-1, 2N)
+    """
+    n = q.shape[0] // 2
+    r = rod_vectors(q)
+    jac = np.zeros((n - 1, 2 * n))
+    for i in range(n - 1):
+        jac[i, i] = -2.0 * r[i, 0]
+        jac[i, i + 1] = 2.0 * r[i, 0]
+        jac[i, n + i] = -2.0 * r[i, 1]
+        jac[i, n + i + 1] = 2.0 * r[i, 1]
+    return jac
+
+
+@njit(cache=True)
+def constraint_rates(
+    q: np.ndarray, v: np.ndarray, lengths: np.ndarray, length_rates: np.ndarray
+) -> np.ndarray:
+    """Velocity-level constraints ``d phi / dt = phi_q q' - 2 L L'`` (eq. 14).
+
+    The ``-2 L L'`` term is the explicit time derivative of rheonomic rods.
+
+    Returns
+    -------
+    ndarray, shape (N-1,)
+    """
+    r = rod_vectors(q)
+    rd = rod_vectors(v)
+    out = np.empty(r.shape[0])
+    for i in range(r.shape[0]):
+        out[i] = 2.0 * (r[i, 0] * rd[i, 0] + r[i, 1] * rd[i, 1]) - 2.0 * lengths[i] * length_rates[i]
+    return out
+
+
+@njit(cache=True)
+def constraint_bias(
+    v: np.ndarray, lengths: np.ndarray, length_rates: np.ndarray, length_accels: np.ndarray
+) -> np.ndarray:
+    """The part of ``d^2 phi / dt^2`` that does not contain ``q''`` (eq. 15).
+
+    ``phi'' = phi_q q'' + bias`` with ``bias = 2 |r_i'|^2 - 2 (L_i'^2 + L_i L_i'')``;
+    for constant rods this is ``(phi_q)' q'`` of the paper.
+
+    Returns
+    -------
+    ndarray, shape (N-1,)
+    """
+    rd = rod_vectors(v)
+    out = np.empty(rd.shape[0])
+    for i in range(rd.shape[0]):
+        out[i] = 2.0 * (rd[i, 0] ** 2 + rd[i, 1] ** 2) - 2.0 * (
+            length_rates[i] ** 2 + lengths[i] * length_accels[i]
+        )
+    return out
+
+
+@njit(cache=True)
+def rod_angles(q: np.ndarray) -> np.ndarray:
+    """Absolute rod angles ``varphi_i`` from the +x axis towards +z (Fig. 3).
+
+    Returns
+    -------
+    ndarray, shape (N-1,)
+    """
+    r = rod_vectors(q)
+    out = np.empty(r.shape[0])
+    for i in range(r.shape[0]):
+        out[i] = np.arctan2(r[i, 1], r[i, 0])
+    return out
+
+
+@njit(cache=True)
+def rod_angular_velocities(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rod angular velocities ``varphi_i' = (r_i x r_i') / |r_i|^2`` (eqs. 9-10).
+
+    The cross product removes the stretching term ``(d|r_i|/dt) e_i`` of the
+    rheonomic form (eq. 10), so the same formula serves rods of varying length.
+
+    Returns
+    -------
+    ndarray, shape (N-1,)
+    """
+    r = rod_vectors(q)
+    rd = rod_vectors(v)
+    out = np.empty(r.shape[0])
+    for i in range(r.shape[0]):
+        out[i] = (r[i, 0] * rd[i, 1] - r[i, 1] * rd[i, 0]) / (r[i, 0] ** 2 + r[i, 1] ** 2)
+    return out
+
+
+@njit(cache=True)
+def joint_angles(q: np.ndarray) -> np.ndarray:
+    """Signed joint angles ``psi`` from rod ``P_{i-1}P_i`` to rod ``P_iP_{i+1}`` (eqs. 7-8).
+
+    Computed as ``atan2`` of the next rod's components in the frame
+    ``[e_i, n_i]`` of the previous rod, so it is exact for any bend in (-pi, pi].
+
+    Returns
+    -------
+    ndarray, shape (N-2,)
+        Entry ``j`` is the angle at the paper's node ``j + 2``.
+    """
+    r = rod_vectors(q)
+    out = np.empty(r.shape[0] - 1)
+    for j in range(r.shape[0] - 1):
+        xi = r[j, 0] * r[j + 1, 0] + r[j, 1] * r[j + 1, 1]
+        zeta = r[j, 0] * r[j + 1, 1] - r[j, 1] * r[j + 1, 0]
+        out[j] = np.arctan2(zeta, xi)
+    return out
+
+
+@njit(cache=True)
+def joint_angle_rates(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Relative angular velocities ``psi_i' = varphi_i' - varphi_{i-1}'`` (eqs. 9-10).
+
+    Returns
+    -------
+    ndarray, shape (N-2,)
+    """
+    w = rod_angular_velocities(q, v)
+    out = np.empty(w.shape[0] - 1)
+    for j in range(w.shape[0] - 1):
+        out[j] = w[j + 1] - w[j]
+    return out
+
+
+@njit(cache=True)
+def rod_length_wave(
+    t: float, base_lengths: np.ndarray, amplitude: float, omega: float, phase: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rheonomic rod lengths ``L_i(t) = L_i (1 + eps sin(Omega t + kappa i))`` (eq. 10).
+
+    ``i`` is the 1-based rod index; ``amplitude = eps``, ``omega = Omega``,
+    ``phase = kappa``.  ``eps = 0`` gives constant rods.
+
+    Returns
+    -------
+    lengths, length_rates, length_accels : ndarray, shape (N-1,)
+    """
+    nr = base_lengths.shape[0]
+    lengths = np.empty(nr)
+    rates = np.empty(nr)
+    accels = np.empty(nr)
+    for i in range(nr):
+        arg = omega * t + phase * (i + 1)
+        s = np.sin(arg)
+        c = np.cos(arg)
+        lengths[i] = base_lengths[i] * (1.0 + amplitude * s)
+        rates[i] = base_lengths[i] * amplitude * omega * c
+        accels[i] = -base_lengths[i] * amplitude * omega * omega * s
+    return lengths, rates, accels

@@ -1,0 +1,224 @@
+"""The numeric worm model built from :class:`~wormsim.params.Params`.
+
+The first-order state is ``y = [q, q', W]`` with shape ``(4N + 4,)``:
+coordinates ``q`` (2N), velocities (2N) and the work done so far by the
+actuators, the joint dampers, the ground's normal forces and friction (4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from wormsim.contact import STICK
+from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
+from wormsim.forces import drive_angles
+from wormsim.kinematics import rod_length_wave
+from wormsim.params import Params
+
+N_WORK = 4
+WORK_NAMES = ("actuator", "joint_damping", "ground_normal", "friction")
+
+DEFAULT_COMPLIANCE = 1e-10
+"""Relative Schur-complement regularisation; see :func:`wormsim.dynamics.constrained_accelerations`."""
+
+ControlFunction = Callable[[float, np.ndarray], np.ndarray]
+"""``psi0 = control(t, i)`` with ``i`` the 1-based node indices ``2..N-1`` (an int array)."""
+RodLengthFunction = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+"""``(L, L', L'') = rod_lengths(t)``, each of shape ``(N-1,)``."""
+
+
+class Prescribed(NamedTuple):
+    """Parameters of the built-in prescribed motions: muscle wave and rod-length wave."""
+
+    amplitude: float
+    omega: float
+    theta: float
+    offset: float
+    soft_start: float
+    stretch: float
+    stretch_omega: float
+    stretch_phase: float
+
+
+@njit(cache=True)
+def prescribed_motion(
+    t: float, base_lengths: np.ndarray, pres: Prescribed
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rod lengths (eq. 10) and muscle rest angles (eqs. 12, 19) at time ``t``.
+
+    Returns
+    -------
+    lengths, length_rates, length_accels : ndarray, shape (N-1,)
+    psi0, psi0_rate : ndarray, shape (N-2,)
+    """
+    lengths, rates, accels = rod_length_wave(t, base_lengths, pres.stretch, pres.stretch_omega, pres.stretch_phase)
+    psi0, psi0_rate = drive_angles(
+        t, base_lengths.shape[0] + 1, pres.amplitude, pres.omega, pres.theta, pres.offset, pres.soft_start
+    )
+    return lengths, rates, accels, psi0, psi0_rate
+
+
+@njit(cache=True)
+def motion_at(
+    t: float, y: np.ndarray, masses: np.ndarray, base_lengths: np.ndarray, pres: Prescribed,
+    mode: np.ndarray, const: ModelConstants,
+) -> Motion:
+    """:func:`~wormsim.dynamics.equations_of_motion` at state ``y`` (shape (4N+4,)) with the built-in drive."""
+    n = masses.shape[0]
+    lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t, base_lengths, pres)
+    return equations_of_motion(
+        y[: 2 * n], y[2 * n : 4 * n], masses, lengths, rates, accels, psi0, psi0_rate, mode, const
+    )
+
+
+@njit(cache=True)
+def _pack_derivative(y: np.ndarray, motion: Motion, mode: np.ndarray) -> np.ndarray:
+    m2 = motion.acceleration.shape[0]
+    n = m2 // 2
+    out = np.empty(y.shape[0])
+    out[:m2] = y[m2 : 2 * m2]
+    for i in range(n):
+        if mode[i] == STICK:
+            out[i] = 0.0  # held exactly: x' of a stuck node is zero
+    out[m2 : 2 * m2] = motion.acceleration
+    out[2 * m2 :] = motion.power
+    return out
+
+
+@njit(cache=True)
+def state_derivative(
+    t: float, y: np.ndarray, masses: np.ndarray, base_lengths: np.ndarray, pres: Prescribed,
+    mode: np.ndarray, const: ModelConstants,
+) -> np.ndarray:
+    """``dy/dt`` of the first-order state in one contact mode, shape (4N+4,)."""
+    return _pack_derivative(y, motion_at(t, y, masses, base_lengths, pres, mode, const), mode)
+
+
+@njit(cache=True)
+def state_jacobian(
+    t: float, y: np.ndarray, masses: np.ndarray, base_lengths: np.ndarray, pres: Prescribed,
+    mode: np.ndarray, const: ModelConstants,
+) -> np.ndarray:
+    """Forward-difference Jacobian ``d(dy/dt)/dy``, shape (4N+4, 4N+4).
+
+    Only the Newton iterations of implicit integrators use it, so its
+    truncation error does not affect the solution's accuracy.
+    """
+    f0 = state_derivative(t, y, masses, base_lengths, pres, mode, const)
+    size = y.shape[0]
+    jac = np.zeros((size, size))
+    yp = y.copy()
+    for j in range(size - N_WORK):  # nothing depends on the work integrals
+        h = 1e-8 * max(1.0, abs(y[j]))
+        yp[j] = y[j] + h
+        f1 = state_derivative(t, yp, masses, base_lengths, pres, mode, const)
+        yp[j] = y[j]
+        for i in range(size):
+            jac[i, j] = (f1[i] - f0[i]) / h
+    return jac
+
+
+@dataclass(frozen=True)
+class WormModel:
+    """Arrays and constants of one worm, ready for the solvers.
+
+    Build it with :meth:`from_params`.  ``control`` and ``rod_lengths``
+    replace the built-in muscle wave and rod-length wave by Python functions.
+    """
+
+    masses: np.ndarray
+    base_lengths: np.ndarray
+    prescribed: Prescribed
+    const: ModelConstants
+    control: ControlFunction | None = None
+    rod_lengths: RodLengthFunction | None = None
+
+    @classmethod
+    def from_params(
+        cls,
+        params: Params,
+        control: ControlFunction | None = None,
+        rod_lengths: RodLengthFunction | None = None,
+        compliance: float = DEFAULT_COMPLIANCE,
+    ) -> WormModel:
+        b, j, d, g, s = params.body, params.joints, params.drive, params.ground, params.solver
+        const = ModelConstants(
+            stiffness=j.k, damping=j.b, gravity=params.run.g, k_ground=g.k_g, b_ground=g.b_g,
+            mu=g.mu, mu0=g.mu0, v_eps=g.v_eps, alpha=s.alpha, beta=s.beta,
+            smooth=g.friction == "smooth", compliance=compliance,
+        )
+        pres = Prescribed(
+            amplitude=d.A, omega=d.omega, theta=d.theta, offset=d.c, soft_start=d.soft_start,
+            stretch=b.peristalsis_amplitude, stretch_omega=b.peristalsis_omega, stretch_phase=b.peristalsis_phase,
+        )
+        masses = np.asarray(b.masses(), dtype=float)
+        return cls(masses, np.full(b.N - 1, b.L), pres, const, control, rod_lengths)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.masses.shape[0])
+
+    @property
+    def state_size(self) -> int:
+        return 4 * self.n_nodes + N_WORK
+
+    @property
+    def custom(self) -> bool:
+        """Whether a Python control or rod-length function is in use."""
+        return self.control is not None or self.rod_lengths is not None
+
+    def prescribed_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(L, L', L'', psi0, psi0')`` at time ``t``."""
+        lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t, self.base_lengths, self.prescribed)
+        if self.rod_lengths is not None:
+            lengths, rates, accels = (np.asarray(a, dtype=float) for a in self.rod_lengths(t))
+        if self.control is not None:
+            idx = np.arange(2, self.n_nodes)
+            h = 1e-6
+            psi0 = np.asarray(self.control(t, idx), dtype=float) * np.ones(self.n_nodes - 2)
+            psi0_rate = (np.asarray(self.control(t + h, idx)) - np.asarray(self.control(t - h, idx))) / (2 * h)
+            psi0_rate = psi0_rate * np.ones(self.n_nodes - 2)
+        return lengths, rates, accels, psi0, psi0_rate
+
+    def initial_state(self) -> np.ndarray:
+        """Straight along +x from ``x_1 = 0``, at rest, each node at its static sinkage ``z = -m g / k_g``."""
+        n = self.n_nodes
+        lengths = self.prescribed_at(0.0)[0]
+        y = np.zeros(self.state_size)
+        y[1:n] = np.cumsum(lengths)
+        y[n : 2 * n] = -self.masses * self.const.gravity / self.const.k_ground
+        return y
+
+    def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> Motion:
+        """Evaluate the equations of motion at state ``y`` in contact mode ``mode``."""
+        if not self.custom:
+            return motion_at(t, y, self.masses, self.base_lengths, self.prescribed, mode, self.const)
+        n = self.n_nodes
+        lengths, rates, accels, psi0, psi0_rate = self.prescribed_at(t)
+        return equations_of_motion(
+            y[: 2 * n], y[2 * n : 4 * n], self.masses, lengths, rates, accels, psi0, psi0_rate, mode, self.const
+        )
+
+    def derivative(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
+        """``dy/dt`` in contact mode ``mode``, shape (4N+4,)."""
+        if not self.custom:
+            return state_derivative(t, y, self.masses, self.base_lengths, self.prescribed, mode, self.const)
+        return _pack_derivative(y, self.motion(t, y, mode), mode)
+
+    def jacobian(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
+        """``d(dy/dt)/dy`` by forward differences, shape (4N+4, 4N+4)."""
+        if not self.custom:
+            return state_jacobian(t, y, self.masses, self.base_lengths, self.prescribed, mode, self.const)
+        f0 = self.derivative(t, y, mode)
+        jac = np.zeros((y.size, y.size))
+        for j in range(y.size - N_WORK):
+            yp = y.copy()
+            h = 1e-8 * max(1.0, abs(y[j]))
+            yp[j] += h
+            jac[:, j] = (self.derivative(t, yp, mode) - f0) / h
+        return jac

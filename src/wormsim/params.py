@@ -1,0 +1,264 @@
+"""Parameters of a simulation: one frozen dataclass per config table.
+
+The defaults are the reference scenario: Table 1 of the paper, completed by
+our documented assumptions (see the README).  Every value is checked when the
+object is made, so a :class:`Params` is always usable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from wormsim.errors import ConfigError
+
+FRICTION_MODELS = ("stickslip", "smooth")
+INTEGRATORS = ("reference",)
+METHODS = ("Radau", "BDF", "LSODA")
+
+
+def _spec(
+    default: Any, rule: str, check: Callable[[Any], bool], kind: str = "float", choices: tuple[str, ...] = ()
+) -> Any:
+    return field(default=default, metadata={"rule": rule, "check": check, "kind": kind, "choices": choices})
+
+
+def _positive(x: float) -> bool:
+    return x > 0
+
+
+def _nonnegative(x: float) -> bool:
+    return x >= 0
+
+
+def _any(x: Any) -> bool:
+    return True
+
+
+class _Section:
+    """Checks and normalises every field of a config table when it is made."""
+
+    TABLE = ""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = _coerce(self.TABLE, f.name, getattr(self, f.name), f.metadata)
+            object.__setattr__(self, f.name, value)
+
+
+@dataclass(frozen=True)
+class Body(_Section):
+    """``[body]``: the chain of point masses and rods."""
+
+    TABLE = "body"
+
+    N: int = _spec(20, "must be an integer >= 2", lambda n: n >= 2, kind="int")
+    m: float | tuple[float, ...] = _spec(
+        2.0, "must be > 0 (a number, or a list of N numbers)", _positive, kind="mass"
+    )
+    L: float = _spec(0.1, "must be > 0", _positive)
+    peristalsis_amplitude: float = _spec(0.0, "must be in [0, 1)", lambda e: 0 <= e < 1)
+    """Relative amplitude eps of the rod-length wave ``L_i(t) = L (1 + eps sin(Omega t + kappa i))``."""
+    peristalsis_omega: float = _spec(0.0, "must be a finite number", _any)
+    """Angular frequency Omega of the rod-length wave, rad/s."""
+    peristalsis_phase: float = _spec(0.0, "must be a finite number", _any)
+    """Phase shift kappa per rod of the rod-length wave, rad."""
+
+    def masses(self) -> tuple[float, ...]:
+        """Mass of each node, kg."""
+        if isinstance(self.m, tuple):
+            return self.m
+        return (float(self.m),) * self.N
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(self.masses()))
+
+
+@dataclass(frozen=True)
+class Joints(_Section):
+    """``[joints]``: torsional spring-dampers at the interior nodes (eq. 11)."""
+
+    TABLE = "joints"
+
+    k: float = _spec(500.0, "must be >= 0", _nonnegative)
+    b: float = _spec(50.0, "must be >= 0", _nonnegative)
+
+
+@dataclass(frozen=True)
+class Drive(_Section):
+    """``[drive]``: the travelling-wave rest angles of the muscles (eqs. 12, 19)."""
+
+    TABLE = "drive"
+
+    A: float = _spec(1.3, "must be a finite number", _any)
+    omega: float = _spec(2.0, "must be >= 0", _nonnegative)
+    theta: float = _spec(5.25, "must be a finite number", _any)
+    c: float = _spec(0.0, "must be a finite number", _any)
+    soft_start: float = _spec(1.0, "must be >= 0 (0 switches the soft start off)", _nonnegative)
+    """Rate ``a`` of the soft start ``1 - exp(-a t)``, 1/s."""
+
+
+@dataclass(frozen=True)
+class Ground(_Section):
+    """``[ground]``: Kelvin-Voigt contact (eq. 13) and friction."""
+
+    TABLE = "ground"
+
+    k_g: float = _spec(1e5, "must be > 0", _positive)
+    b_g: float = _spec(1e3, "must be >= 0", _nonnegative)
+    mu: float = _spec(0.5, "must be >= 0", _nonnegative)
+    mu0: float = _spec(0.6, "must be >= 0", _nonnegative)
+    v_eps: float = _spec(1e-3, "must be > 0", _positive)
+    friction: str = _spec(
+        "stickslip", "must be one of " + ", ".join(FRICTION_MODELS), _any, kind="str", choices=FRICTION_MODELS
+    )
+
+
+@dataclass(frozen=True)
+class Solver(_Section):
+    """``[solver]``: time integration."""
+
+    TABLE = "solver"
+
+    integrator: str = _spec(
+        "reference", "must be one of " + ", ".join(INTEGRATORS), _any, kind="str", choices=INTEGRATORS
+    )
+    alpha: float = _spec(10.0, "must be >= 0", _nonnegative)
+    beta: float = _spec(10.0, "must be >= 0", _nonnegative)
+    rtol: float = _spec(1e-6, "must be in (0, 1)", lambda x: 0 < x < 1)
+    atol: float = _spec(1e-9, "must be > 0", _positive)
+    method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS)
+    """scipy stiff method used by the reference integrator."""
+
+
+@dataclass(frozen=True)
+class Run(_Section):
+    """``[run]``: duration, metrics window and gravity."""
+
+    TABLE = "run"
+
+    t_end: float = _spec(30.0, "must be > 0", _positive)
+    t_settle: float = _spec(10.0, "must be >= 0", _nonnegative)
+    g: float = _spec(9.81, "must be >= 0", _nonnegative)
+    output_dt: float = _spec(0.01, "must be > 0", _positive)
+    """Spacing of the saved time series, s."""
+
+
+SECTIONS: dict[str, type] = {
+    "body": Body,
+    "joints": Joints,
+    "drive": Drive,
+    "ground": Ground,
+    "solver": Solver,
+    "run": Run,
+}
+
+
+def _coerce(table: str, key: str, value: Any, meta: Mapping[str, Any]) -> Any:
+    name = f"{table}.{key}"
+    kind = meta["kind"]
+
+    def bad(what: str) -> ConfigError:
+        return ConfigError(f"{name} = {value!r}: {what}")
+
+    if kind == "str":
+        if not isinstance(value, str):
+            raise bad(f"wrong type {type(value).__name__}, expected a string; {meta['rule']}")
+        if value not in meta["choices"]:
+            raise bad(meta["rule"])
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad(f"wrong type {type(value).__name__}; {meta['rule']}")
+        if not meta["check"](value):
+            raise bad(meta["rule"])
+        return value
+    if kind == "mass" and isinstance(value, (list, tuple)):
+        return tuple(_number(name, v, meta) for v in value)
+    return _number(name, value, meta)
+
+
+def _number(name: str, value: Any, meta: Mapping[str, Any]) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name} = {value!r}: wrong type {type(value).__name__}, expected a number; {meta['rule']}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{name} = {value!r}: must be a finite number")
+    if not meta["check"](value):
+        raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
+    return value
+
+
+def _build_section(table: str, values: Mapping[str, Any]) -> Any:
+    cls = SECTIONS[table]
+    names = [f.name for f in dataclasses.fields(cls)]
+    for key in values:
+        if key not in names:
+            raise ConfigError(f"unknown key {table}.{key}; known keys of [{table}]: {', '.join(names)}")
+    return cls(**values)
+
+
+@dataclass(frozen=True)
+class Params:
+    """All parameters of one simulation; the defaults are the reference scenario."""
+
+    body: Body = field(default_factory=Body)
+    joints: Joints = field(default_factory=Joints)
+    drive: Drive = field(default_factory=Drive)
+    ground: Ground = field(default_factory=Ground)
+    solver: Solver = field(default_factory=Solver)
+    run: Run = field(default_factory=Run)
+
+    def __post_init__(self) -> None:
+        for table, cls in SECTIONS.items():
+            if not isinstance(getattr(self, table), cls):
+                raise ConfigError(f"[{table}] must be a {cls.__name__}")
+        if self.ground.mu0 < self.ground.mu:
+            raise ConfigError(
+                f"ground.mu0 = {self.ground.mu0!r}: must be >= ground.mu = {self.ground.mu!r} "
+                "(static friction cannot be below kinetic)"
+            )
+        if self.run.t_settle >= self.run.t_end:
+            raise ConfigError(
+                f"run.t_settle = {self.run.t_settle!r}: must be < run.t_end = {self.run.t_end!r}"
+            )
+        if isinstance(self.body.m, tuple) and len(self.body.m) != self.body.N:
+            raise ConfigError(
+                f"body.m: a list of masses must have N = {self.body.N} entries, got {len(self.body.m)}"
+            )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Params:
+        """Build from nested mappings ``{table: {key: value}}``, checking every entry."""
+        if not isinstance(data, Mapping):
+            raise ConfigError("a config must be a table of tables")
+        for table, values in data.items():
+            if table not in SECTIONS:
+                raise ConfigError(f"unknown table [{table}]; known tables: {', '.join(SECTIONS)}")
+            if not isinstance(values, Mapping):
+                raise ConfigError(f"[{table}] must be a table, got {type(values).__name__}")
+        return cls(**{t: _build_section(t, data.get(t, {})) for t in SECTIONS})
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Nested plain-data form, as written to TOML."""
+        out: dict[str, dict[str, Any]] = {}
+        for table in SECTIONS:
+            section = dataclasses.asdict(getattr(self, table))
+            out[table] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in section.items()}
+        return out
+
+    def updated(self, updates: Mapping[str, Any]) -> Params:
+        """A copy with ``{"table.key": value}`` entries replaced (and re-checked)."""
+        data = self.to_dict()
+        for dotted, value in updates.items():
+            table, _, key = dotted.partition(".")
+            if not key:
+                raise ConfigError(f"{dotted!r}: expected table.key")
+            if table not in SECTIONS:
+                raise ConfigError(f"unknown table [{table}] in {dotted!r}; known tables: {', '.join(SECTIONS)}")
+            data[table][key] = value
+        return Params.from_dict(data)

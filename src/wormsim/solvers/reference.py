@@ -1,0 +1,284 @@
+"""The reference integrator: adaptive stiff integration with event location at every mode switch.
+
+Between events the equations of motion are smooth in each node's contact mode
+(air, slip forward, slip backward, stick), so a high-order stiff method
+(scipy's Radau by default) integrates them to the requested tolerance.  After
+every accepted step one compiled evaluation yields all mode-validity
+functions; the earliest sign change is located on the step's dense output, the
+modes are switched consistently (:func:`settle_modes`) and the integrator is
+restarted from the switching state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import BDF, LSODA, Radau
+from scipy.optimize import brentq
+
+from wormsim.contact import AIR, SLIP_FORWARD, STICK, contact_indicator
+from wormsim.errors import SimulationError
+from wormsim.kinematics import rod_vectors
+from wormsim.model import WormModel
+
+_METHODS = {"Radau": Radau, "BDF": BDF, "LSODA": LSODA}
+
+SLIP_TOLERANCE = 1e-12
+"""m/s by which a slipping node's velocity may overshoot zero before the slip ends."""
+STICK_TOLERANCE = 1e-10
+"""N by which a stuck node's friction demand may exceed mu0 F_n before it slips."""
+MAX_LENGTH_ERROR = 0.05
+"""Relative rod-length error beyond which a run is stopped as diverged."""
+ZENO_WINDOW = 1e-9
+"""s: more than :data:`ZENO_EVENTS` switches within this time stop the run."""
+ZENO_EVENTS = 200
+
+
+@dataclass
+class Switch:
+    """One node's change of contact mode."""
+
+    time: float
+    node: int
+    old: int
+    new: int
+
+
+@dataclass
+class Trajectory:
+    """Raw output of :func:`integrate`."""
+
+    t: np.ndarray
+    """Output times, shape (T,)."""
+    y: np.ndarray
+    """States at ``t``, shape (T, 4N+4)."""
+    mode: np.ndarray
+    """Contact mode of each node at ``t``, shape (T, N)."""
+    probe_y: np.ndarray
+    """States at the requested probe times, shape (P, 4N+4)."""
+    switches: list[Switch] = field(default_factory=list)
+    n_steps: int = 0
+    n_rhs: int = 0
+    n_jac: int = 0
+    n_restarts: int = 0
+
+
+def settle_modes(
+    model: WormModel, t: float, y: np.ndarray, mode: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Choose consistent contact modes at a switching state.
+
+    Contact follows the sign of :func:`~wormsim.contact.contact_indicator`.
+    Under stick-slip friction a node whose slip has run out (``x'`` reached
+    zero), a stuck node, and a node landing at rest are tried as stuck; then,
+    while any stuck node needs more static friction than ``mu0 F_n``, the worst
+    one is released to slip in the direction of the net force on it, and the
+    others are checked again.
+
+    Returns
+    -------
+    mode : ndarray of int, shape (N,)
+    y : ndarray, shape (4N+4,)
+        The state, with ``x' = 0`` set exactly on stuck nodes.
+    """
+    n = model.n_nodes
+    const = model.const
+    y = y.copy()
+    z, z_rate, x_rate = y[n : 2 * n], y[3 * n : 4 * n], y[2 * n : 3 * n]
+    c = contact_indicator(z, z_rate, const.k_ground, const.b_ground)
+    new = mode.copy()
+    for i in range(n):
+        if c[i] <= 0.0:
+            new[i] = AIR
+        elif const.smooth:
+            new[i] = SLIP_FORWARD
+        elif mode[i] == AIR and x_rate[i] != 0.0:
+            new[i] = 1 if x_rate[i] > 0 else -1
+        elif mode[i] == AIR or mode[i] == STICK or mode[i] * x_rate[i] <= SLIP_TOLERANCE:
+            new[i] = STICK
+    if const.smooth:
+        return new, y
+    y[2 * n : 3 * n][new == STICK] = 0.0
+    for _ in range(2 * n):
+        motion = model.motion(t, y, new)
+        excess = np.where(new == STICK, np.abs(motion.friction) - const.mu0 * motion.normal, -np.inf)
+        j = int(np.argmax(excess))
+        if excess[j] <= STICK_TOLERANCE:
+            break
+        new[j] = -1 if motion.friction[j] > 0 else 1
+    return new, y
+
+
+def _event_tolerances(mode: np.ndarray) -> np.ndarray:
+    tol = np.zeros(2 * mode.shape[0])
+    n = mode.shape[0]
+    tol[n:] = np.where(mode == STICK, STICK_TOLERANCE, np.where(mode == AIR, 0.0, SLIP_TOLERANCE))
+    return tol
+
+
+def _length_error(model: WormModel, t: float, y: np.ndarray) -> float:
+    n = model.n_nodes
+    lengths = model.prescribed_at(t)[0]
+    r = rod_vectors(y[: 2 * n])
+    return float(np.max(np.abs(np.hypot(r[:, 0], r[:, 1]) - lengths) / lengths))
+
+
+def integrate(
+    model: WormModel,
+    y0: np.ndarray,
+    t_end: float,
+    t_eval: np.ndarray,
+    probe_times: Sequence[float] = (),
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    method: str = "Radau",
+) -> Trajectory:
+    """Integrate from ``t = 0`` to ``t_end`` with event-driven mode switching.
+
+    Parameters
+    ----------
+    model : WormModel
+    y0 : ndarray, shape (4N+4,)
+        Initial state; initial modes are found by :func:`settle_modes`.
+    t_end : float
+    t_eval : ndarray, shape (T,)
+        Sorted output times in ``[0, t_end]``.
+    probe_times : sequence of float
+        Extra times at which only the state is wanted (metrics windows).
+    rtol, atol : float
+        Tolerances of the stiff integrator.
+    method : {"Radau", "BDF", "LSODA"}
+
+    Raises
+    ------
+    SimulationError
+        The state became non-finite, a rod's length error passed
+        :data:`MAX_LENGTH_ERROR`, the integrator failed, or modes chattered.
+    """
+    n = model.n_nodes
+    solver_cls = _METHODS[method]
+    t_eval = np.asarray(t_eval, dtype=float)
+    probes = np.asarray(sorted(probe_times), dtype=float)
+    out_y = np.empty((t_eval.size, y0.size))
+    out_mode = np.empty((t_eval.size, n), dtype=np.int8)
+    probe_y = np.empty((probes.size, y0.size))
+    traj = Trajectory(t_eval, out_y, out_mode, probe_y)
+    counters = {"rhs": 0, "jac": 0}
+
+    t = 0.0
+    mode, y = settle_modes(model, t, np.asarray(y0, dtype=float), np.full(n, AIR, dtype=np.int64))
+    _record_switches(traj, t, np.full(n, AIR), mode)
+    i_out = 0
+    i_probe = 0
+    while i_out < t_eval.size and t_eval[i_out] <= t:
+        out_y[i_out], out_mode[i_out] = y, mode
+        i_out += 1
+    while i_probe < probes.size and probes[i_probe] <= t:
+        probe_y[i_probe] = y
+        i_probe += 1
+    first_step: float | None = None
+    recent: list[float] = []
+
+    while t < t_end:
+        current = mode.copy()
+
+        def fun(tt: float, yy: np.ndarray, current: np.ndarray = current) -> np.ndarray:
+            counters["rhs"] += 1
+            return model.derivative(tt, yy, current)
+
+        def jac(tt: float, yy: np.ndarray, current: np.ndarray = current) -> np.ndarray:
+            counters["jac"] += 1
+            return model.jacobian(tt, yy, current)
+
+        kwargs = {"rtol": rtol, "atol": atol, "first_step": first_step}
+        if method != "LSODA":
+            kwargs["jac"] = jac
+        solver = solver_cls(fun, t, y, t_end, **kwargs)
+        traj.n_restarts += 1
+        tol = _event_tolerances(current)
+        g_old = model.motion(t, y, current).events + tol
+        switched = False
+        while solver.status == "running":
+            message = solver.step()
+            if solver.status == "failed":
+                raise SimulationError(solver.t, f"the {method} integrator failed: {message}")
+            traj.n_steps += 1
+            t_old, t_new, y_new = solver.t_old, solver.t, solver.y
+            if not np.all(np.isfinite(y_new)):
+                raise SimulationError(t_new, "the state became non-finite")
+            err = _length_error(model, t_new, y_new)
+            if err > MAX_LENGTH_ERROR:
+                raise SimulationError(t_new, f"rod length error {err:.3g} (relative) exceeds {MAX_LENGTH_ERROR}")
+            g_new = model.motion(t_new, y_new, current).events + tol
+            crossed = np.flatnonzero((g_old >= 0.0) & (g_new < 0.0))
+            sol = solver.dense_output()
+            t_stop = t_new
+            if crossed.size:
+                t_stop = min(_locate(model, sol, current, int(k), tol[k], t_old, t_new) for k in crossed)
+                switched = True
+            while i_out < t_eval.size and t_eval[i_out] <= t_stop:
+                out_y[i_out], out_mode[i_out] = sol(t_eval[i_out]), current
+                i_out += 1
+            while i_probe < probes.size and probes[i_probe] <= t_stop:
+                probe_y[i_probe] = sol(probes[i_probe])
+                i_probe += 1
+            if switched:
+                y_stop = sol(t_stop)
+                new_mode, y = settle_modes(model, t_stop, y_stop, current)
+                _record_switches(traj, t_stop, current, new_mode)
+                mode = new_mode
+                t = t_stop
+                first_step = max(min(solver.step_size or 1e-4, t_end - t), 1e-12) if t < t_end else None
+                recent = [s for s in recent if s > t - ZENO_WINDOW] + [t]
+                if len(recent) > ZENO_EVENTS:
+                    raise SimulationError(t, f"{ZENO_EVENTS} mode switches within {ZENO_WINDOW:g} s (chattering)")
+                break
+            g_old = g_new
+        if not switched:
+            t = solver.t
+            y = solver.y
+    while i_out < t_eval.size:  # t_eval[-1] == t_end up to rounding
+        out_y[i_out], out_mode[i_out] = y, mode
+        i_out += 1
+    while i_probe < probes.size:
+        probe_y[i_probe] = y
+        i_probe += 1
+    traj.n_rhs = counters["rhs"]
+    traj.n_jac = counters["jac"]
+    return traj
+
+
+def _locate(model: WormModel, sol, mode: np.ndarray, k: int, tol: float, t_old: float, t_new: float) -> float:
+    """Earliest time in (t_old, t_new] at which validity function ``k`` is below ``-tol``."""
+
+    def g(tt: float) -> float:
+        return float(model.motion(tt, sol(tt), mode).events[k] + tol)
+
+    if g(t_old) < 0.0:
+        return t_old
+    root = brentq(g, t_old, t_new, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    # step just past the root, onto the side where the old mode no longer holds
+    delta = 4 * np.finfo(float).eps * max(1.0, abs(root))
+    te = root
+    while g(te) >= 0.0 and te < t_new:
+        te = min(te + delta, t_new)
+        delta *= 2.0
+    return te
+
+
+def _record_switches(traj: Trajectory, t: float, old: np.ndarray, new: np.ndarray) -> None:
+    for i in np.flatnonzero(old != new):
+        traj.switches.append(Switch(t, int(i), int(old[i]), int(new[i])))
+
+
+def window_start(t_end: float, t_settle: float, omega: float) -> float:
+    """Start of the mean-speed window: the most whole drive periods ``2 pi / omega`` in
+    ``[t_settle, t_end]`` ending at ``t_end``; ``t_settle`` itself when none fits or ``omega = 0``."""
+    if omega <= 0.0:
+        return t_settle
+    period = 2.0 * math.pi / omega
+    periods = math.floor((t_end - t_settle) / period * (1 + 1e-12))
+    return t_end - periods * period if periods >= 1 else t_settle
