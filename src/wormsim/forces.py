@@ -109,8 +109,9 @@ def spring_energy(psi: np.ndarray, psi0: np.ndarray, stiffness: float) -> float:
 def actuator_power(psi: np.ndarray, psi0: np.ndarray, psi0_rate: np.ndarray, stiffness: float) -> np.ndarray:
     """Power each muscle feeds into the body, ``-k (psi - psi0) psi0'``.
 
-    It is minus the explicit time derivative of the spring energy, so that
-    ``d/dt (T + V_gravity + V_spring) = actuator power + power of the other forces``.
+    It is the explicit time derivative ``dV/dt`` of the spring energy at fixed
+    ``q``, so ``d/dt (T + V_gravity + V_spring) = actuator power + power of the
+    non-conservative forces``.
 
     Returns
     -------

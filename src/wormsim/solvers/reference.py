@@ -64,6 +64,10 @@ class Trajectory:
     n_rhs: int = 0
     n_jac: int = 0
     n_restarts: int = 0
+    max_length_error: float = 0.0
+    """Largest relative rod-length error seen at the end of any step."""
+    max_rate_error: float = 0.0
+    """Largest rod stretching-rate error (m/s) seen at the end of any step."""
 
 
 def settle_modes(
@@ -119,11 +123,15 @@ def _event_tolerances(mode: np.ndarray) -> np.ndarray:
     return tol
 
 
-def _length_error(model: WormModel, t: float, y: np.ndarray) -> float:
+def constraint_errors(model: WormModel, t: float, y: np.ndarray) -> tuple[float, float]:
+    """Largest relative rod-length error and largest stretching-rate error (m/s) at state ``y``."""
     n = model.n_nodes
-    lengths = model.prescribed_at(t)[0]
+    lengths, rates = model.prescribed_at(t)[:2]
     r = rod_vectors(y[: 2 * n])
-    return float(np.max(np.abs(np.hypot(r[:, 0], r[:, 1]) - lengths) / lengths))
+    rd = rod_vectors(y[2 * n : 4 * n])
+    norm = np.hypot(r[:, 0], r[:, 1])
+    stretch = (r[:, 0] * rd[:, 0] + r[:, 1] * rd[:, 1]) / norm
+    return float(np.max(np.abs(norm - lengths) / lengths)), float(np.max(np.abs(stretch - rates)))
 
 
 def integrate(
@@ -187,7 +195,11 @@ def integrate(
 
         def fun(tt: float, yy: np.ndarray, current: np.ndarray = current) -> np.ndarray:
             counters["rhs"] += 1
-            return model.derivative(tt, yy, current)
+            out = model.derivative(tt, yy, current)
+            if not np.all(np.isfinite(out)):
+                bad = "state" if not np.all(np.isfinite(yy)) else "equations of motion"
+                raise SimulationError(tt, f"the {bad} became non-finite")
+            return out
 
         def jac(tt: float, yy: np.ndarray, current: np.ndarray = current) -> np.ndarray:
             counters["jac"] += 1
@@ -209,7 +221,9 @@ def integrate(
             t_old, t_new, y_new = solver.t_old, solver.t, solver.y
             if not np.all(np.isfinite(y_new)):
                 raise SimulationError(t_new, "the state became non-finite")
-            err = _length_error(model, t_new, y_new)
+            err, rate_err = constraint_errors(model, t_new, y_new)
+            traj.max_length_error = max(traj.max_length_error, err)
+            traj.max_rate_error = max(traj.max_rate_error, rate_err)
             if err > MAX_LENGTH_ERROR:
                 raise SimulationError(t_new, f"rod length error {err:.3g} (relative) exceeds {MAX_LENGTH_ERROR}")
             g_new = model.motion(t_new, y_new, current).events + tol

@@ -1,0 +1,7 @@
+"""``python -m wormsim`` runs the command-line interface."""
+
+import sys
+
+from wormsim.cli import main
+
+sys.exit(main())

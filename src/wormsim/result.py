@@ -1,0 +1,172 @@
+"""Results of a simulation: time series, derived quantities and metrics."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from wormsim.config import config_toml
+from wormsim.contact import STATE_NAMES
+from wormsim.io import atomic_path
+from wormsim.model import WORK_NAMES
+from wormsim.params import Params
+
+RESULT_FILE = "result.nc"
+CONFIG_FILE = "config.toml"
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Scalar figures of one run."""
+
+    mean_speed: float
+    """Centre-of-mass x displacement over the window, divided by its length, m/s."""
+    window_start: float
+    window_end: float
+    distance: float
+    """Centre-of-mass x displacement over the whole run, m."""
+    max_constraint_error: float
+    """Largest relative rod-length error ``| |r_i| - L_i | / L_i`` over all steps."""
+    max_constraint_rate_error: float
+    """Largest rod stretching-rate error ``| d|r_i|/dt - L_i' |`` over all steps, m/s."""
+    actuator_work: float
+    """Net work of the muscles over the run, J."""
+    actuator_positive_work: float
+    """Work of the muscles counting only the positive power of each joint, J (from the samples)."""
+    cost_of_transport: float
+    """``actuator_work / (total mass * g * |distance|)``."""
+    final_kinetic_energy: float
+    contact_switches: int
+    """Touchdowns plus lift-offs."""
+    stick_events: int
+    """Transitions of a node into sticking."""
+    slip_events: int
+    """Transitions of a stuck node into slipping."""
+    friction: str
+    integrator: str
+    wall_time_s: float
+    n_steps: int
+    n_rhs: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Result:
+    """Time series of one run (``T`` samples, ``N`` nodes) and its :class:`Metrics`.
+
+    Arrays are indexed ``[time, ...]``.  Contact state codes are 0 air,
+    1 slip, 2 stick.
+    """
+
+    params: Params
+    t: np.ndarray
+    """shape (T,), s"""
+    q: np.ndarray
+    """shape (T, 2N): ``[x_1..x_N, z_1..z_N]``, m"""
+    qd: np.ndarray
+    """shape (T, 2N), m/s"""
+    state: np.ndarray
+    """shape (T, N), int8 contact state"""
+    normal_force: np.ndarray
+    """shape (T, N), N"""
+    friction_force: np.ndarray
+    """shape (T, N), N"""
+    psi: np.ndarray
+    """shape (T, N-2) joint angles, rad"""
+    psi0: np.ndarray
+    """shape (T, N-2) muscle rest angles, rad"""
+    multipliers: np.ndarray
+    """shape (T, N-1) rod multipliers lambda, N/m"""
+    kinetic_energy: np.ndarray
+    gravitational_energy: np.ndarray
+    spring_energy: np.ndarray
+    ground_energy: np.ndarray
+    """Elastic energy ``k_g z^2 / 2`` of the ground springs in contact, J"""
+    work: np.ndarray
+    """shape (T, 4): work so far of actuators, joint damping, ground normal forces, friction, J"""
+    metrics: Metrics
+
+    @property
+    def n_nodes(self) -> int:
+        return self.q.shape[1] // 2
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.q[:, : self.n_nodes]
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.q[:, self.n_nodes :]
+
+    @property
+    def com_x(self) -> np.ndarray:
+        """Centre-of-mass x, shape (T,)."""
+        m = np.asarray(self.params.body.masses())
+        return self.x @ m / m.sum()
+
+    def to_xarray(self) -> xr.Dataset:
+        """A self-describing :class:`xarray.Dataset` of the whole run."""
+        n = self.n_nodes
+        node = np.arange(1, n + 1)
+        metrics = self.metrics.to_dict()
+        ds = xr.Dataset(
+            {
+                "x": (("time", "node"), self.x, {"units": "m", "long_name": "horizontal position"}),
+                "z": (("time", "node"), self.z, {"units": "m", "long_name": "vertical position"}),
+                "vx": (("time", "node"), self.qd[:, :n], {"units": "m s-1"}),
+                "vz": (("time", "node"), self.qd[:, n:], {"units": "m s-1"}),
+                "contact_state": (
+                    ("time", "node"), self.state,
+                    {"flag_values": [0, 1, 2], "flag_meanings": " ".join(STATE_NAMES)},
+                ),
+                "normal_force": (("time", "node"), self.normal_force, {"units": "N"}),
+                "friction_force": (("time", "node"), self.friction_force, {"units": "N"}),
+                "psi": (("time", "joint"), self.psi, {"units": "rad", "long_name": "joint angle"}),
+                "psi0": (("time", "joint"), self.psi0, {"units": "rad", "long_name": "muscle rest angle"}),
+                "multiplier": (("time", "rod"), self.multipliers, {"units": "N m-1", "long_name": "Lagrange multiplier"}),
+                "kinetic_energy": ("time", self.kinetic_energy, {"units": "J"}),
+                "gravitational_energy": ("time", self.gravitational_energy, {"units": "J"}),
+                "spring_energy": ("time", self.spring_energy, {"units": "J"}),
+                "ground_energy": ("time", self.ground_energy, {"units": "J"}),
+                "work": (("time", "force"), self.work, {"units": "J", "long_name": "work done so far"}),
+                "com_x": ("time", self.com_x, {"units": "m", "long_name": "centre of mass x"}),
+            },
+            coords={
+                "time": ("time", self.t, {"units": "s"}),
+                "node": ("node", node),
+                "joint": ("joint", node[1:-1], {"long_name": "node index of the joint"}),
+                "rod": ("rod", node[:-1]),
+                "force": ("force", list(WORK_NAMES)),
+            },
+            attrs={
+                "title": "wormsim simulation",
+                "config_toml": config_toml(self.params),
+                "metrics_json": json.dumps(metrics),
+                **{k: v for k, v in metrics.items() if isinstance(v, (int, float, str))},
+            },
+        )
+        return ds
+
+    def save(self, directory: str | PathLike[str]) -> tuple[Path, Path]:
+        """Write ``result.nc`` (NetCDF) and ``config.toml`` into ``directory``, atomically.
+
+        Both files are written under temporary names first and renamed only
+        when both are complete.
+        """
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        nc_path, toml_path = directory / RESULT_FILE, directory / CONFIG_FILE
+        ds = self.to_xarray()
+        with atomic_path(nc_path) as tmp_nc, atomic_path(toml_path) as tmp_toml:
+            ds.to_netcdf(tmp_nc, engine="netcdf4")
+            tmp_toml.write_text(config_toml(self.params), encoding="utf-8")
+        return nc_path, toml_path

@@ -1,0 +1,138 @@
+"""The driver: parameters in, :class:`~wormsim.result.Result` out."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from wormsim.contact import AIR, STICK, contact_state
+from wormsim.forces import spring_energy
+from wormsim.model import N_WORK, ControlFunction, RodLengthFunction, WormModel
+from wormsim.params import Params
+from wormsim.result import Metrics, Result
+from wormsim.solvers.reference import Trajectory, integrate, window_start
+
+
+def output_times(t_end: float, dt: float) -> np.ndarray:
+    """Uniform output grid ``0, dt, 2 dt, ...`` ending exactly at ``t_end``."""
+    steps = max(1, math.ceil(t_end / dt - 1e-9))
+    return np.linspace(0.0, t_end, steps + 1)
+
+
+def simulate(
+    params: Params | None = None,
+    *,
+    control: ControlFunction | None = None,
+    rod_lengths: RodLengthFunction | None = None,
+    y0: np.ndarray | None = None,
+) -> Result:
+    """Simulate one worm.
+
+    Parameters
+    ----------
+    params : Params, optional
+        Defaults to the reference scenario.
+    control : callable, optional
+        ``psi0 = control(t, i)`` replacing the built-in muscle wave; ``i`` is
+        the int array of 1-based joint node indices ``2..N-1``.
+    rod_lengths : callable, optional
+        ``(L, L', L'') = rod_lengths(t)`` replacing the built-in rod lengths.
+    y0 : ndarray, shape (4N+4,) or (4N,), optional
+        Initial ``[q, q']``; defaults to the straight worm at rest at its
+        static sinkage (:meth:`WormModel.initial_state`).
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    wormsim.errors.SimulationError
+        If the run diverges or the integrator fails.
+    """
+    params = params or Params()
+    model = WormModel.from_params(params, control=control, rod_lengths=rod_lengths)
+    if y0 is None:
+        y_start = model.initial_state()
+    else:
+        y_start = np.zeros(model.state_size)
+        y_start[: 4 * model.n_nodes] = np.asarray(y0, dtype=float)[: 4 * model.n_nodes]
+    run = params.run
+    ws = window_start(run.t_end, run.t_settle, params.drive.omega)
+    t_eval = output_times(run.t_end, run.output_dt)
+    solver = params.solver
+    wall = time.perf_counter()
+    traj = integrate(
+        model, y_start, run.t_end, t_eval, probe_times=(ws, run.t_end),
+        rtol=solver.rtol, atol=solver.atol, method=solver.method,
+    )
+    wall = time.perf_counter() - wall
+    return assemble_result(params, model, traj, ws, wall)
+
+
+def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: float, wall_time: float) -> Result:
+    """Derive forces, energies and metrics from a trajectory."""
+    n = model.n_nodes
+    samples = traj.t.size
+    normal = np.empty((samples, n))
+    friction = np.empty((samples, n))
+    psi = np.empty((samples, n - 2))
+    psi0 = np.empty((samples, n - 2))
+    lam = np.empty((samples, n - 1))
+    spring = np.empty(samples)
+    power_pos = np.empty(samples)
+    k = model.const.stiffness
+    for s in range(samples):
+        mode = traj.mode[s].astype(np.int64)
+        motion = model.motion(traj.t[s], traj.y[s], mode)
+        normal[s], friction[s], psi[s], lam[s] = motion.normal, motion.friction, motion.psi, motion.multipliers
+        _, _, _, psi0[s], psi0_rate = model.prescribed_at(traj.t[s])
+        spring[s] = spring_energy(motion.psi, psi0[s], k)
+        power_pos[s] = np.sum(np.maximum(-k * (motion.psi - psi0[s]) * psi0_rate, 0.0))
+    q = traj.y[:, : 2 * n]
+    qd = traj.y[:, 2 * n : 4 * n]
+    m = model.masses
+    g = model.const.gravity
+    kinetic = 0.5 * (qd[:, :n] ** 2 + qd[:, n:] ** 2) @ m
+    gravitational = g * q[:, n:] @ m
+    z = q[:, n:]
+    ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * z**2, 0.0).sum(axis=1)
+    work = traj.y[:, 4 * n : 4 * n + N_WORK]
+
+    total_mass = float(m.sum())
+    com_probe = traj.probe_y[:, :n] @ m / total_mass
+    com = q[:, :n] @ m / total_mass
+    mean_speed = float((com_probe[1] - com_probe[0]) / (params.run.t_end - ws))
+    distance = float(com_probe[1] - com[0])
+    actuator_work = float(traj.probe_y[1, 4 * n])
+    denominator = total_mass * g * abs(distance)
+    cot = actuator_work / denominator if denominator > 0 else math.inf
+    later = [s for s in traj.switches if s.time > 0.0]
+    metrics = Metrics(
+        mean_speed=mean_speed,
+        window_start=ws,
+        window_end=params.run.t_end,
+        distance=distance,
+        max_constraint_error=traj.max_length_error,
+        max_constraint_rate_error=traj.max_rate_error,
+        actuator_work=actuator_work,
+        actuator_positive_work=float(np.trapezoid(power_pos, traj.t)),
+        cost_of_transport=cot,
+        final_kinetic_energy=float(kinetic[-1]),
+        contact_switches=sum((s.old == AIR) != (s.new == AIR) for s in later),
+        stick_events=sum(s.new == STICK for s in later),
+        slip_events=sum(s.old == STICK and s.new not in (STICK, AIR) for s in later),
+        friction=params.ground.friction,
+        integrator=params.solver.integrator,
+        wall_time_s=wall_time,
+        n_steps=traj.n_steps,
+        n_rhs=traj.n_rhs,
+    )
+    return Result(
+        params=params, t=traj.t, q=q, qd=qd, state=contact_state(traj.mode),
+        normal_force=normal, friction_force=friction, psi=psi, psi0=psi0, multipliers=lam,
+        kinetic_energy=kinetic, gravitational_energy=gravitational, spring_energy=spring,
+        ground_energy=ground, work=work, metrics=metrics,
+    )

@@ -1,0 +1,87 @@
+"""The command line: bad input gives one line, exit status 2 and no files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import xarray as xr
+
+from wormsim import load_config
+from wormsim.cli import main
+
+BAD = [
+    (["--set", "body.N=1"], "body.N = 1: must be an integer >= 2"),
+    (["--set", "body.m=0"], "body.m = 0.0: must be > 0"),
+    (["--set", "body.L=-1"], "body.L = -1.0: must be > 0"),
+    (["--set", "ground.mu=-0.5"], "ground.mu = -0.5: must be >= 0"),
+    (["--set", "ground.mu0=0.2"], "ground.mu0 = 0.2: must be >= ground.mu"),
+    (["--set", "joints.k=-5"], "joints.k = -5.0: must be >= 0"),
+    (["--set", "joints.b=-5"], "joints.b = -5.0: must be >= 0"),
+    (["--set", "ground.k_g=0"], "ground.k_g = 0.0: must be > 0"),
+    (["--t-end", "0"], "run.t_end = 0.0: must be > 0"),
+    (["--t-end", "5"], "run.t_settle = 10.0: must be < run.t_end = 5.0"),
+    (["--set", "drive.A=nan"], "drive.A = nan: must be a finite number"),
+    (["--set", "drive.A=inf"], "drive.A = inf: must be a finite number"),
+    (["--set", "body.N=twenty"], "body.N = 'twenty': wrong type str"),
+    (["--set", "body.segments=3"], "unknown key body.segments"),
+    (["--set", "muscle.A=3"], "unknown table [muscle]"),
+    (["--set", "nodot=3"], "expected table.key=value"),
+    (["--config", "/nonexistent/worm.toml"], "does not exist"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(args, message, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", *args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err
+    assert err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_bad_toml_file_and_unknown_option(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[drive]\nA = 1.0\nomega = 'fast'\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "wormsim", "simulate", "--config", str(cfg)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "wormsim: error: drive.omega = 'fast': wrong type str, expected a number; must be >= 0"
+    proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--frobnicate"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "unrecognized arguments: --frobnicate" in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--friction", "sticky"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 2 and "invalid choice" in proc.stderr
+
+
+def test_help_lists_the_options():
+    proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0
+    for option in ("--config", "--set", "--t-end", "--friction", "--out", "--json"):
+        assert option in proc.stdout
+
+
+def test_json_output_and_saved_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", "--set", "body.N=4", "--t-end", "3.5", "--set", "run.t_settle=0.3",
+                 "--friction", "smooth", "--out", str(out), "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("mean_speed", "distance", "max_constraint_error", "cost_of_transport", "wall_time_s", "friction",
+                "integrator"):
+        assert key in data
+    assert data["friction"] == "smooth" and data["integrator"] == "reference"
+    params = load_config(out / "config.toml")
+    assert params.body.N == 4 and params.run.t_end == 3.5 and params.ground.friction == "smooth"
+    ds = xr.open_dataset(out / "result.nc")
+    assert ds.sizes["node"] == 4 and ds.sizes["time"] == 351
+    assert float(ds.time[-1]) == 3.5
+    assert ds.attrs["mean_speed"] == pytest.approx(data["mean_speed"], rel=1e-12)
+    assert load_config(None).updated({}) != params
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "result.nc"]  # no temporary files left
+    ds.close()

@@ -1,0 +1,92 @@
+"""Config tables, checks and TOML round trips."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from wormsim import ConfigError, Params, load_config, save_config
+from wormsim.config import parse_override
+
+
+def test_defaults_are_the_reference_scenario():
+    p = Params()
+    assert (p.body.N, p.body.m, p.joints.k, p.joints.b) == (20, 2.0, 500.0, 50.0)
+    assert (p.drive.A, p.drive.omega, p.drive.theta, p.drive.c) == (1.3, 2.0, 5.25, 0.0)
+    assert (p.body.L, p.run.g, p.ground.k_g, p.ground.b_g) == (0.1, 9.81, 1e5, 1e3)
+    assert (p.ground.mu, p.ground.mu0, p.ground.v_eps, p.ground.friction) == (0.5, 0.6, 1e-3, "stickslip")
+    assert (p.solver.alpha, p.solver.beta, p.drive.soft_start) == (10.0, 10.0, 1.0)
+    assert (p.run.t_end, p.run.t_settle, p.solver.integrator) == (30.0, 10.0, "reference")
+
+
+def test_toml_round_trip(tmp_path):
+    p = Params().updated({"body.N": 5, "body.m": [1.0, 2.0, 3.0, 2.0, 1.0], "ground.friction": "smooth"})
+    path = tmp_path / "c.toml"
+    save_config(p, path)
+    assert load_config(path) == p
+    assert load_config(path).body.masses() == (1.0, 2.0, 3.0, 2.0, 1.0)
+
+
+def test_overrides_parse_toml_values_or_bare_strings():
+    assert parse_override("drive.A=1.0") == ("drive.A", 1.0)
+    assert parse_override("body.N = 7") == ("body.N", 7)
+    assert parse_override("ground.friction=smooth") == ("ground.friction", "smooth")
+    assert parse_override('ground.friction="smooth"') == ("ground.friction", "smooth")
+    p = load_config(None, ["joints.k=100", "run.t_end=12"])
+    assert p.joints.k == 100.0 and p.run.t_end == 12.0
+
+
+def test_integer_values_are_accepted_for_floats_but_not_the_reverse():
+    assert Params().updated({"joints.k": 100}).joints.k == 100.0
+    with pytest.raises(ConfigError, match=r"body\.N = 20\.5: wrong type float"):
+        Params().updated({"body.N": 20.5})
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("body.N", 1, r"body\.N = 1: must be an integer >= 2"),
+        ("body.m", 0.0, r"body\.m = 0\.0: must be > 0"),
+        ("body.m", [2.0, 2.0], r"body\.m: a list of masses must have N = 20 entries, got 2"),
+        ("body.L", -0.1, r"body\.L = -0\.1: must be > 0"),
+        ("ground.mu", -0.1, r"ground\.mu = -0\.1: must be >= 0"),
+        ("ground.mu0", 0.4, r"ground\.mu0 = 0\.4: must be >= ground\.mu = 0\.5"),
+        ("joints.k", -1.0, r"joints\.k = -1\.0: must be >= 0"),
+        ("joints.b", -1.0, r"joints\.b = -1\.0: must be >= 0"),
+        ("ground.k_g", 0.0, r"ground\.k_g = 0\.0: must be > 0"),
+        ("run.t_end", 0.0, r"run\.t_end = 0\.0: must be > 0"),
+        ("run.t_settle", 30.0, r"run\.t_settle = 30\.0: must be < run\.t_end = 30\.0"),
+        ("drive.A", math.nan, r"drive\.A = nan: must be a finite number"),
+        ("ground.k_g", math.inf, r"ground\.k_g = inf: must be a finite number"),
+        ("joints.k", "stiff", r"joints\.k = 'stiff': wrong type str, expected a number"),
+        ("ground.friction", "viscous", r"ground\.friction = 'viscous': must be one of stickslip, smooth"),
+        ("joints.spring", 1.0, r"unknown key joints\.spring"),
+        ("muscles.A", 1.0, r"unknown table \[muscles\]"),
+    ],
+)
+def test_bad_values_are_refused_with_key_and_rule(key, value, message):
+    with pytest.raises(ConfigError, match=message):
+        Params().updated({key: value})
+
+
+def test_sections_check_values_when_built_from_python_too():
+    from wormsim import Body
+
+    with pytest.raises(ConfigError, match=r"body\.N = 1"):
+        Body(N=1)
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[body\nN = 3\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(bad)
+    bad.write_text("[body]\nN = 3\n[foo]\nx = 1\n")
+    with pytest.raises(ConfigError, match=r"unknown table \[foo\]"):
+        load_config(bad)
+    bad.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ConfigError, match="cannot be read"):
+        load_config(bad)
