@@ -51,11 +51,14 @@ def test_bad_toml_file_and_unknown_option(tmp_path):
         [sys.executable, "-m", "wormsim", "simulate", "--config", str(cfg)], capture_output=True, text=True
     )
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "wormsim: error: drive.omega = 'fast': wrong type str, expected a number; must be >= 0"
+    assert (
+        proc.stderr.strip() == "wormsim: error: drive.omega = 'fast': wrong type str, expected a number; must be >= 0"
+    )
     proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--frobnicate"], capture_output=True, text=True)
     assert proc.returncode == 2 and "unrecognized arguments: --frobnicate" in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--friction", "sticky"], capture_output=True,
-                          text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "wormsim", "simulate", "--friction", "sticky"], capture_output=True, text=True
+    )
     assert proc.returncode == 2 and "invalid choice" in proc.stderr
 
 
@@ -68,12 +71,33 @@ def test_help_lists_the_options():
 
 def test_json_output_and_saved_files(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["simulate", "--set", "body.N=4", "--t-end", "3.5", "--set", "run.t_settle=0.3",
-                 "--friction", "smooth", "--out", str(out), "--json"])
+    code = main(
+        [
+            "simulate",
+            "--set",
+            "body.N=4",
+            "--t-end",
+            "3.5",
+            "--set",
+            "run.t_settle=0.3",
+            "--friction",
+            "smooth",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 0
     data = json.loads(capsys.readouterr().out)
-    for key in ("mean_speed", "distance", "max_constraint_error", "cost_of_transport", "wall_time_s", "friction",
-                "integrator"):
+    for key in (
+        "mean_speed",
+        "distance",
+        "max_constraint_error",
+        "cost_of_transport",
+        "wall_time_s",
+        "friction",
+        "integrator",
+    ):
         assert key in data
     assert data["friction"] == "smooth" and data["integrator"] == "reference"
     params = load_config(out / "config.toml")

@@ -24,8 +24,18 @@ from wormsim.kinematics import (
 )
 
 CONST = ModelConstants(
-    stiffness=500.0, damping=50.0, gravity=9.81, k_ground=1e5, b_ground=1e3, mu=0.5, mu0=0.6,
-    v_eps=1e-3, alpha=10.0, beta=10.0, smooth=False, compliance=0.0,
+    stiffness=500.0,
+    damping=50.0,
+    gravity=9.81,
+    k_ground=1e5,
+    b_ground=1e3,
+    mu=0.5,
+    mu0=0.6,
+    v_eps=1e-3,
+    alpha=10.0,
+    beta=10.0,
+    smooth=False,
+    compliance=0.0,
 )
 
 
@@ -48,8 +58,11 @@ def _dense_kkt(q, v, force, inv_mass, lengths, rates, accels, alpha, beta, extra
     m = np.diag(1.0 / inv_mass)
     nc = big_j.shape[0]
     kkt = np.block([[m, big_j.T], [big_j, np.zeros((nc, nc))]])
-    eta = -constraint_bias(v, lengths, rates, accels) - 2 * alpha * constraint_rates(q, v, lengths, rates) \
+    eta = (
+        -constraint_bias(v, lengths, rates, accels)
+        - 2 * alpha * constraint_rates(q, v, lengths, rates)
         - beta**2 * constraint_violation(q, lengths)
+    )
     rhs = np.concatenate([force, eta, np.zeros(len(extra_rows))])
     sol = np.linalg.solve(kkt, rhs)
     return sol[:n2], sol[n2:]

@@ -88,5 +88,5 @@ def test_actuator_power_is_explicit_time_derivative_of_spring_energy(rng):
     args = (n, 1.3, 2.0, 5.25, 0.0, 1.0)
     psi0, rate = drive_angles(t, *args)
     h = 1e-6
-    dv_dt = (spring_energy(psi, drive_angles(t + h, *args)[0], k) - spring_energy(psi, drive_angles(t - h, *args)[0], k))
+    dv_dt = spring_energy(psi, drive_angles(t + h, *args)[0], k) - spring_energy(psi, drive_angles(t - h, *args)[0], k)
     np.testing.assert_allclose(np.sum(actuator_power(psi, psi0, rate, k)), dv_dt / (2 * h), rtol=1e-6)

@@ -84,7 +84,7 @@ def test_angular_velocities_match_finite_differences(rng):
     q = random_chain(rng, n, bend=1.0)
     v = rng.normal(0, 0.5, 2 * n)  # includes stretching of rods (rheonomic case)
     h = 1e-6
-    fd_rod = (np.unwrap([np.arctan2(*rod_vectors(q + s * h * v)[:, ::-1].T) for s in (-1, 1)], axis=0))
+    fd_rod = np.unwrap([np.arctan2(*rod_vectors(q + s * h * v)[:, ::-1].T) for s in (-1, 1)], axis=0)
     fd_rod = (fd_rod[1] - fd_rod[0]) / (2 * h)
     np.testing.assert_allclose(rod_angular_velocities(q, v), fd_rod, rtol=1e-7, atol=1e-9)
     fd_joint = (joint_angles(q + h * v) - joint_angles(q - h * v)) / (2 * h)

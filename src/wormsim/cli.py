@@ -35,7 +35,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--config", metavar="FILE", type=Path, help="TOML config; missing keys take the defaults")
     sim.add_argument(
-        "--set", metavar="TABLE.KEY=VALUE", action="append", default=[], dest="overrides",
+        "--set",
+        metavar="TABLE.KEY=VALUE",
+        action="append",
+        default=[],
+        dest="overrides",
         help="override one config value (repeatable), e.g. --set drive.A=1.0",
     )
     sim.add_argument("--t-end", metavar="S", type=float, help="simulated time in seconds (run.t_end)")
@@ -47,12 +51,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _format_metrics(metrics: dict[str, object]) -> str:
     rows = [
-        ("mean speed", f"{metrics['mean_speed']:.6g} m/s  (window {metrics['window_start']:.4g}"
-         f"-{metrics['window_end']:.4g} s)"),
+        (
+            "mean speed",
+            f"{metrics['mean_speed']:.6g} m/s  (window {metrics['window_start']:.4g}-{metrics['window_end']:.4g} s)",
+        ),
         ("distance", f"{metrics['distance']:.6g} m"),
-        ("max constraint error", f"{metrics['max_constraint_error']:.3g} (relative rod length), "
-         f"{metrics['max_constraint_rate_error']:.3g} m/s (rate)"),
-        ("actuator work", f"{metrics['actuator_work']:.6g} J  (positive part {metrics['actuator_positive_work']:.6g} J)"),
+        (
+            "max constraint error",
+            f"{metrics['max_constraint_error']:.3g} (relative rod length), "
+            f"{metrics['max_constraint_rate_error']:.3g} m/s (rate)",
+        ),
+        (
+            "actuator work",
+            f"{metrics['actuator_work']:.6g} J  (positive part {metrics['actuator_positive_work']:.6g} J)",
+        ),
         ("cost of transport", f"{metrics['cost_of_transport']:.6g}"),
         ("final kinetic energy", f"{metrics['final_kinetic_energy']:.4g} J"),
         ("contact switches", f"{metrics['contact_switches']}"),

@@ -43,9 +43,7 @@ def contact_indicator(z: np.ndarray, z_rate: np.ndarray, k_ground: float, b_grou
 
 
 @njit(cache=True)
-def normal_forces(
-    z: np.ndarray, z_rate: np.ndarray, mode: np.ndarray, k_ground: float, b_ground: float
-) -> np.ndarray:
+def normal_forces(z: np.ndarray, z_rate: np.ndarray, mode: np.ndarray, k_ground: float, b_ground: float) -> np.ndarray:
     """Normal ground forces ``F_n = -k_g z - b_g z'`` on the nodes in contact (eq. 13).
 
     Nodes in :data:`AIR` get zero.  The formula is not clipped inside a
@@ -63,7 +61,9 @@ def normal_forces(
 
 
 @njit(cache=True)
-def ground_forces(x_rate: np.ndarray, normal: np.ndarray, mode: np.ndarray, mu: float, v_eps: float, smooth: bool) -> np.ndarray:
+def ground_forces(
+    x_rate: np.ndarray, normal: np.ndarray, mode: np.ndarray, mu: float, v_eps: float, smooth: bool
+) -> np.ndarray:
     """Friction forces along x on the sliding nodes.
 
     Coulomb ``F_t = -mu F_n sgn(x')`` with the sign fixed by the slip mode, or,

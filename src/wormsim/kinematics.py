@@ -76,9 +76,7 @@ def constraint_jacobian(q: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def constraint_rates(
-    q: np.ndarray, v: np.ndarray, lengths: np.ndarray, length_rates: np.ndarray
-) -> np.ndarray:
+def constraint_rates(q: np.ndarray, v: np.ndarray, lengths: np.ndarray, length_rates: np.ndarray) -> np.ndarray:
     """Velocity-level constraints ``d phi / dt = phi_q q' - 2 L L'`` (eq. 14).
 
     The ``-2 L L'`` term is the explicit time derivative of rheonomic rods.
@@ -111,9 +109,7 @@ def constraint_bias(
     rd = rod_vectors(v)
     out = np.empty(rd.shape[0])
     for i in range(rd.shape[0]):
-        out[i] = 2.0 * (rd[i, 0] ** 2 + rd[i, 1] ** 2) - 2.0 * (
-            length_rates[i] ** 2 + lengths[i] * length_accels[i]
-        )
+        out[i] = 2.0 * (rd[i, 0] ** 2 + rd[i, 1] ** 2) - 2.0 * (length_rates[i] ** 2 + lengths[i] * length_accels[i])
     return out
 
 

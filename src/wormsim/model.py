@@ -65,8 +65,13 @@ def prescribed_motion(
 
 @njit(cache=True)
 def motion_at(
-    t: float, y: np.ndarray, masses: np.ndarray, base_lengths: np.ndarray, pres: Prescribed,
-    mode: np.ndarray, const: ModelConstants,
+    t: float,
+    y: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    pres: Prescribed,
+    mode: np.ndarray,
+    const: ModelConstants,
 ) -> Motion:
     """:func:`~wormsim.dynamics.equations_of_motion` at state ``y`` (shape (4N+4,)) with the built-in drive."""
     n = masses.shape[0]
@@ -92,8 +97,13 @@ def _pack_derivative(y: np.ndarray, motion: Motion, mode: np.ndarray) -> np.ndar
 
 @njit(cache=True)
 def state_derivative(
-    t: float, y: np.ndarray, masses: np.ndarray, base_lengths: np.ndarray, pres: Prescribed,
-    mode: np.ndarray, const: ModelConstants,
+    t: float,
+    y: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    pres: Prescribed,
+    mode: np.ndarray,
+    const: ModelConstants,
 ) -> np.ndarray:
     """``dy/dt`` of the first-order state in one contact mode, shape (4N+4,)."""
     return _pack_derivative(y, motion_at(t, y, masses, base_lengths, pres, mode, const), mode)
@@ -101,8 +111,13 @@ def state_derivative(
 
 @njit(cache=True)
 def state_jacobian(
-    t: float, y: np.ndarray, masses: np.ndarray, base_lengths: np.ndarray, pres: Prescribed,
-    mode: np.ndarray, const: ModelConstants,
+    t: float,
+    y: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    pres: Prescribed,
+    mode: np.ndarray,
+    const: ModelConstants,
 ) -> np.ndarray:
     """Forward-difference Jacobian ``d(dy/dt)/dy``, shape (4N+4, 4N+4).
 
@@ -148,13 +163,28 @@ class WormModel:
     ) -> WormModel:
         b, j, d, g, s = params.body, params.joints, params.drive, params.ground, params.solver
         const = ModelConstants(
-            stiffness=j.k, damping=j.b, gravity=params.run.g, k_ground=g.k_g, b_ground=g.b_g,
-            mu=g.mu, mu0=g.mu0, v_eps=g.v_eps, alpha=s.alpha, beta=s.beta,
-            smooth=g.friction == "smooth", compliance=compliance,
+            stiffness=j.k,
+            damping=j.b,
+            gravity=params.run.g,
+            k_ground=g.k_g,
+            b_ground=g.b_g,
+            mu=g.mu,
+            mu0=g.mu0,
+            v_eps=g.v_eps,
+            alpha=s.alpha,
+            beta=s.beta,
+            smooth=g.friction == "smooth",
+            compliance=compliance,
         )
         pres = Prescribed(
-            amplitude=d.A, omega=d.omega, theta=d.theta, offset=d.c, soft_start=d.soft_start,
-            stretch=b.peristalsis_amplitude, stretch_omega=b.peristalsis_omega, stretch_phase=b.peristalsis_phase,
+            amplitude=d.A,
+            omega=d.omega,
+            theta=d.theta,
+            offset=d.c,
+            soft_start=d.soft_start,
+            stretch=b.peristalsis_amplitude,
+            stretch_omega=b.peristalsis_omega,
+            stretch_phase=b.peristalsis_phase,
         )
         masses = np.asarray(b.masses(), dtype=float)
         return cls(masses, np.full(b.N - 1, b.L), pres, const, control, rod_lengths)

@@ -56,9 +56,7 @@ class Body(_Section):
     TABLE = "body"
 
     N: int = _spec(20, "must be an integer >= 2", lambda n: n >= 2, kind="int")
-    m: float | tuple[float, ...] = _spec(
-        2.0, "must be > 0 (a number, or a list of N numbers)", _positive, kind="mass"
-    )
+    m: float | tuple[float, ...] = _spec(2.0, "must be > 0 (a number, or a list of N numbers)", _positive, kind="mass")
     L: float = _spec(0.1, "must be > 0", _positive)
     peristalsis_amplitude: float = _spec(0.0, "must be in [0, 1)", lambda e: 0 <= e < 1)
     """Relative amplitude eps of the rod-length wave ``L_i(t) = L (1 + eps sin(Omega t + kappa i))``."""
@@ -223,13 +221,9 @@ class Params:
                 "(static friction cannot be below kinetic)"
             )
         if self.run.t_settle >= self.run.t_end:
-            raise ConfigError(
-                f"run.t_settle = {self.run.t_settle!r}: must be < run.t_end = {self.run.t_end!r}"
-            )
+            raise ConfigError(f"run.t_settle = {self.run.t_settle!r}: must be < run.t_end = {self.run.t_end!r}")
         if isinstance(self.body.m, tuple) and len(self.body.m) != self.body.N:
-            raise ConfigError(
-                f"body.m: a list of masses must have N = {self.body.N} entries, got {len(self.body.m)}"
-            )
+            raise ConfigError(f"body.m: a list of masses must have N = {self.body.N} entries, got {len(self.body.m)}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Params:

@@ -65,8 +65,14 @@ def simulate(
     solver = params.solver
     wall = time.perf_counter()
     traj = integrate(
-        model, y_start, run.t_end, t_eval, probe_times=(ws, run.t_end),
-        rtol=solver.rtol, atol=solver.atol, method=solver.method,
+        model,
+        y_start,
+        run.t_end,
+        t_eval,
+        probe_times=(ws, run.t_end),
+        rtol=solver.rtol,
+        atol=solver.atol,
+        method=solver.method,
     )
     wall = time.perf_counter() - wall
     return assemble_result(params, model, traj, ws, wall)
@@ -131,8 +137,20 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
         n_rhs=traj.n_rhs,
     )
     return Result(
-        params=params, t=traj.t, q=q, qd=qd, state=contact_state(traj.mode),
-        normal_force=normal, friction_force=friction, psi=psi, psi0=psi0, multipliers=lam,
-        kinetic_energy=kinetic, gravitational_energy=gravitational, spring_energy=spring,
-        ground_energy=ground, work=work, metrics=metrics,
+        params=params,
+        t=traj.t,
+        q=q,
+        qd=qd,
+        state=contact_state(traj.mode),
+        normal_force=normal,
+        friction_force=friction,
+        psi=psi,
+        psi0=psi0,
+        multipliers=lam,
+        kinetic_energy=kinetic,
+        gravitational_energy=gravitational,
+        spring_energy=spring,
+        ground_energy=ground,
+        work=work,
+        metrics=metrics,
     )

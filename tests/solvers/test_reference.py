@@ -54,8 +54,18 @@ def test_fig6_constraint_drift_grows_without_baumgarte_and_stays_bounded_with_it
     y0 = np.array([0.0, L, 1.0, 1.0, 0.0, 0.0, -w * L / 2, w * L / 2])
     errors = {}
     for ab in (0.0, 10.0):
-        p = _flight(2, **{"run.g": 0.0, "drive.A": 0.0, "run.t_end": 20.0, "solver.alpha": ab,
-                          "solver.beta": ab, "solver.rtol": 1e-3, "solver.atol": 1e-6})
+        p = _flight(
+            2,
+            **{
+                "run.g": 0.0,
+                "drive.A": 0.0,
+                "run.t_end": 20.0,
+                "solver.alpha": ab,
+                "solver.beta": ab,
+                "solver.rtol": 1e-3,
+                "solver.atol": 1e-6,
+            },
+        )
         r = simulate(p, y0=y0)
         errors[ab] = np.abs(np.hypot(r.x[:, 1] - r.x[:, 0], r.z[:, 1] - r.z[:, 0]) - L) / L
         t = r.t
@@ -70,8 +80,17 @@ def test_fig6_constraint_drift_grows_without_baumgarte_and_stays_bounded_with_it
 def test_centre_of_mass_is_ballistic_in_flight_whatever_the_muscles_do(rng):
     n = 8
     q, v = _bent_chain(n, rng, height=30.0)
-    p = _flight(n, **{"run.t_end": 2.0, "drive.A": 1.3, "drive.omega": 6.0, "drive.soft_start": 0.0,
-                      "solver.rtol": 1e-9, "solver.atol": 1e-12})
+    p = _flight(
+        n,
+        **{
+            "run.t_end": 2.0,
+            "drive.A": 1.3,
+            "drive.omega": 6.0,
+            "drive.soft_start": 0.0,
+            "solver.rtol": 1e-9,
+            "solver.atol": 1e-12,
+        },
+    )
     r = simulate(p, y0=np.concatenate([q, v]))
     assert np.all(r.state == 0)
     assert np.ptp(joint_angles(r.q[-1]) - joint_angles(r.q[0])) > 0.1  # the body did bend
@@ -85,8 +104,17 @@ def test_centre_of_mass_is_ballistic_in_flight_whatever_the_muscles_do(rng):
 
 def test_sliding_rod_stops_after_coulomb_distance_and_stays_put():
     v0, mu, g = 0.5, 0.5, 9.81
-    p = Params().updated({"body.N": 2, "run.t_end": 0.5, "run.t_settle": 0.0, "ground.mu": mu,
-                          "ground.mu0": 0.6, "solver.rtol": 1e-9, "solver.atol": 1e-12})
+    p = Params().updated(
+        {
+            "body.N": 2,
+            "run.t_end": 0.5,
+            "run.t_settle": 0.0,
+            "ground.mu": mu,
+            "ground.mu0": 0.6,
+            "solver.rtol": 1e-9,
+            "solver.atol": 1e-12,
+        }
+    )
     sink = -2.0 * g / 1e5
     y0 = np.array([0.0, 0.1, sink, sink, v0, v0, 0.0, 0.0])
     r = simulate(p, y0=y0)
@@ -126,8 +154,18 @@ def restitution_linear_dashpot(mass: float, k: float, c: float) -> float:
 @pytest.mark.parametrize("b_g", [100.0, 600.0, 1e3, 3e3])  # under-damped to over-damped (1e3: the default)
 def test_dropped_rod_rebounds_with_the_linear_dashpot_restitution(b_g):
     v_impact, k_g, m = 1.0, 1e5, 2.0
-    p = Params().updated({"body.N": 2, "run.g": 0.0, "run.t_end": 0.1, "run.t_settle": 0.0, "ground.b_g": b_g,
-                          "ground.k_g": k_g, "solver.rtol": 1e-10, "solver.atol": 1e-13})
+    p = Params().updated(
+        {
+            "body.N": 2,
+            "run.g": 0.0,
+            "run.t_end": 0.1,
+            "run.t_settle": 0.0,
+            "ground.b_g": b_g,
+            "ground.k_g": k_g,
+            "solver.rtol": 1e-10,
+            "solver.atol": 1e-13,
+        }
+    )
     y0 = np.array([0.0, 0.1, 0.01, 0.01, 0.0, 0.0, -v_impact, -v_impact])
     r = simulate(p, y0=y0)
     assert r.metrics.contact_switches == 4  # each node lands once and leaves once
@@ -148,9 +186,18 @@ def test_a_diverging_run_stops_with_time_and_cause():
 
 
 def test_python_control_and_rod_length_functions_reproduce_the_builtin_waves():
-    p = Params().updated({"body.N": 6, "run.t_end": 1.5, "run.t_settle": 0.0, "body.peristalsis_amplitude": 0.05,
-                          "body.peristalsis_omega": 3.0, "body.peristalsis_phase": 0.4, "solver.rtol": 1e-8,
-                          "solver.atol": 1e-11})
+    p = Params().updated(
+        {
+            "body.N": 6,
+            "run.t_end": 1.5,
+            "run.t_settle": 0.0,
+            "body.peristalsis_amplitude": 0.05,
+            "body.peristalsis_omega": 3.0,
+            "body.peristalsis_phase": 0.4,
+            "solver.rtol": 1e-8,
+            "solver.atol": 1e-11,
+        }
+    )
     d, b = p.drive, p.body
 
     def control(t: float, i: np.ndarray) -> np.ndarray:
@@ -174,8 +221,9 @@ def test_python_control_and_rod_length_functions_reproduce_the_builtin_waves():
 
 def test_work_balance_closes_on_a_short_reference_run():
     """Change of mechanical energy = work of actuators + dampers + ground + friction (+ tiny constraint work)."""
-    p = Params().updated({"body.N": 8, "run.t_end": 4.0, "run.t_settle": 0.0, "solver.rtol": 1e-9,
-                          "solver.atol": 1e-12})
+    p = Params().updated(
+        {"body.N": 8, "run.t_end": 4.0, "run.t_settle": 0.0, "solver.rtol": 1e-9, "solver.atol": 1e-12}
+    )
     r = simulate(p)
     mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy + r.ground_energy
     works = r.work.sum(axis=1)

@@ -70,9 +70,7 @@ class Trajectory:
     """Largest rod stretching-rate error (m/s) seen at the end of any step."""
 
 
-def settle_modes(
-    model: WormModel, t: float, y: np.ndarray, mode: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Choose consistent contact modes at a switching state.
 
     Contact follows the sign of :func:`~wormsim.contact.contact_indicator`.

@@ -1,0 +1,38 @@
+"""The paper's Table 1 worm, 30 s: it crawls forward, and the two friction models agree in the limit."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from wormsim import Params, simulate
+
+pytestmark = pytest.mark.slow
+
+
+def test_cli_default_runs_the_reference_scenario_and_the_worm_moves_forward():
+    proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["friction"] == "stickslip" and data["integrator"] == "reference"
+    assert data["mean_speed"] > 0.01  # m/s, along +x
+    assert data["distance"] > 0.3 * data["mean_speed"] * 30.0
+    assert data["max_constraint_error"] < 1e-6
+    assert data["stick_events"] > 50 and data["slip_events"] > 50  # a real stick-slip gait
+    assert data["cost_of_transport"] > 0
+    assert data["window_end"] - data["window_start"] == pytest.approx(6 * 3.141592653589793, rel=1e-12)
+
+
+def test_smooth_friction_converges_to_stickslip_with_equal_static_and_kinetic_coefficients():
+    """tanh(v / v_eps) -> sgn(v) as v_eps -> 0, and with mu0 = mu that is the Coulomb law exactly."""
+    coulomb = simulate(Params().updated({"ground.mu0": 0.5})).metrics.mean_speed
+    smooth = {
+        v_eps: simulate(Params().updated({"ground.friction": "smooth", "ground.v_eps": v_eps})).metrics.mean_speed
+        for v_eps in (1e-3, 1e-4)
+    }
+    assert coulomb > 0.01
+    assert abs(smooth[1e-4] - coulomb) < 5e-4 * coulomb
+    assert abs(smooth[1e-4] - coulomb) < 0.3 * abs(smooth[1e-3] - coulomb)  # converging with v_eps
