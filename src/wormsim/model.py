@@ -17,7 +17,7 @@ from numba import njit
 from wormsim.contact import STICK
 from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
 from wormsim.forces import drive_angles
-from wormsim.kinematics import rod_length_wave
+from wormsim.kinematics import constraint_jacobian, rod_length_wave
 from wormsim.params import Params
 
 N_WORK = 4
@@ -216,12 +216,22 @@ class WormModel:
         return lengths, rates, accels, psi0, psi0_rate
 
     def initial_state(self) -> np.ndarray:
-        """Straight along +x from ``x_1 = 0``, at rest, each node at its static sinkage ``z = -m g / k_g``."""
+        """Straight along +x from ``x_1 = 0``, each node at its static sinkage ``z = -m g / k_g``.
+
+        At rest, unless the rods change length at ``t = 0``: then the nodes get
+        the smallest-kinetic-energy velocities that satisfy the rheonomic rod
+        constraints (``phi' = 0``), which carry no net momentum.
+        """
         n = self.n_nodes
-        lengths = self.prescribed_at(0.0)[0]
+        lengths, rates = self.prescribed_at(0.0)[:2]
         y = np.zeros(self.state_size)
         y[1:n] = np.cumsum(lengths)
         y[n : 2 * n] = -self.masses * self.const.gravity / self.const.k_ground
+        if np.any(rates != 0.0):
+            jac = constraint_jacobian(y[: 2 * n])
+            inv_mass = np.concatenate([1.0 / self.masses, 1.0 / self.masses])
+            schur = (jac * inv_mass) @ jac.T  # tridiagonal and tiny; solved once
+            y[2 * n : 4 * n] = inv_mass * (jac.T @ np.linalg.solve(schur, 2.0 * lengths * rates))
         return y
 
     def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> Motion:

@@ -79,10 +79,12 @@ def test_fig6_constraint_drift_grows_without_baumgarte_and_stays_bounded_with_it
 
 def test_centre_of_mass_is_ballistic_in_flight_whatever_the_muscles_do(rng):
     n = 8
+    masses = rng.uniform(0.5, 3.0, n)  # per-node masses
     q, v = _bent_chain(n, rng, height=30.0)
     p = _flight(
         n,
         **{
+            "body.m": list(masses),
             "run.t_end": 2.0,
             "drive.A": 1.3,
             "drive.omega": 6.0,
@@ -94,12 +96,11 @@ def test_centre_of_mass_is_ballistic_in_flight_whatever_the_muscles_do(rng):
     r = simulate(p, y0=np.concatenate([q, v]))
     assert np.all(r.state == 0)
     assert np.ptp(joint_angles(r.q[-1]) - joint_angles(r.q[0])) > 0.1  # the body did bend
-    m = np.full(n, 2.0)
-    x0, z0 = q[:n] @ m / m.sum(), q[n:] @ m / m.sum()
-    vx0, vz0 = v[:n] @ m / m.sum(), v[n:] @ m / m.sum()
-    com_z = r.z @ m / m.sum()
+    total = masses.sum()
+    x0, z0 = q[:n] @ masses / total, q[n:] @ masses / total
+    vx0, vz0 = v[:n] @ masses / total, v[n:] @ masses / total
     np.testing.assert_allclose(r.com_x, x0 + vx0 * r.t, rtol=0, atol=1e-8)
-    np.testing.assert_allclose(com_z, z0 + vz0 * r.t - 0.5 * 9.81 * r.t**2, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(r.z @ masses / total, z0 + vz0 * r.t - 0.5 * 9.81 * r.t**2, rtol=0, atol=1e-8)
 
 
 def test_sliding_rod_stops_after_coulomb_distance_and_stays_put():
@@ -241,3 +242,27 @@ def test_mean_speed_window_is_the_largest_whole_number_of_periods_ending_at_t_en
     assert ws == pytest.approx(30.0 - 6 * period)  # 6 periods of 3.14 s fit into 20 s
     assert window_start(30.0, 30.0 - 2 * period, 2.0) == pytest.approx(30.0 - 2 * period)
     assert window_start(12.0, 10.0, 2.0) == 10.0  # no whole period fits: from t_settle
+
+
+def test_a_run_whose_rods_drift_beyond_the_bound_stops_with_the_time(monkeypatch):
+    """Without Baumgarte and with a loose tolerance the spinning rod of Fig. 6 drifts; past the bound it stops."""
+    import wormsim.solvers.reference as reference
+
+    monkeypatch.setattr(reference, "MAX_LENGTH_ERROR", 1e-3)
+    L, w = 0.1, 10.0
+    y0 = np.array([0.0, L, 1.0, 1.0, 0.0, 0.0, -w * L / 2, w * L / 2])
+    p = _flight(
+        2,
+        **{
+            "run.g": 0.0,
+            "drive.A": 0.0,
+            "run.t_end": 20.0,
+            "solver.alpha": 0.0,
+            "solver.beta": 0.0,
+            "solver.rtol": 1e-3,
+            "solver.atol": 1e-6,
+        },
+    )
+    with pytest.raises(SimulationError, match="rod length error") as info:
+        simulate(p, y0=y0)
+    assert 0.5 < info.value.time < 20.0
