@@ -1,0 +1,533 @@
+"""The fast integrator: a fixed-step, linearly implicit velocity step compiled with numba.
+
+One step from ``t`` to ``t + h`` solves for the new velocities ``v+`` with
+
+* the joint springs and dampers implicit: ``tau+ = k (psi + h psi'+ - psi0(t+h)) + b psi'+``
+  (their geometric part, the change of ``d psi / d q`` over the step, is explicit);
+* the ground's Kelvin-Voigt force implicit: ``F_n+ = -k_g (z + h z'+) - b_g z'+``;
+* friction implicit: stuck nodes hold ``x'+ = 0`` exactly (the friction force is
+  the multiplier), sliding nodes feel ``-mu F_n sgn(x')``, smooth friction is
+  linearised about ``x'``;
+* the rods rigid: ``|r + h r'+|^2 = L(t+h)^2`` linearised about the midpoint
+  ``r + h r'/2``, so each step lands on the constraint to O(h^3) and no drift
+  accumulates (no Baumgarte terms are needed).
+
+Then ``q+ = q + h v+``.  With ``W`` the inverse of the (diagonal) mass-plus-
+ground-plus-friction matrix, ``v+ = W (b - G mu - J^T lam)``, where the joint
+torque increments ``mu`` and rod multipliers ``lam`` solve an SPD system that
+is banded with half-bandwidth 4 when the unknowns are interleaved along the
+body: a banded Cholesky solve, O(N) per step.  Contact and friction modes are
+settled per step by an active-set loop (contact on while ``z+ < 0`` and
+``F_n+ > 0``; a sliding node whose ``x'`` would change sign sticks; a stuck node
+whose friction demand exceeds ``mu0 F_n`` slides).
+
+Everything in the step loop is allocation-free; the workspace is made once
+per run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from wormsim.contact import AIR, STICK
+from wormsim.dynamics import ModelConstants
+from wormsim.model import N_WORK, Prescribed
+
+STATUS_OK = 0
+STATUS_DIVERGED = 1
+STATUS_NAMES = ("ok", "diverged", "inaccurate")
+MAX_LENGTH_ERROR = 0.05
+MAX_CHANGES = 3  # mode changes a node may make within one step
+BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
+
+
+@njit(cache=True)
+def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.ndarray) -> None:
+    """Muscle rest angles (eqs. 12, 19) at ``t`` by a rotation recurrence over the joints (one sin, one cos)."""
+    if pres.soft_start > 0.0:
+        e = math.exp(-pres.soft_start * t)
+        f, fd = 1.0 - e, pres.soft_start * e
+    else:
+        f, fd = 1.0, 0.0
+    a0 = pres.omega * t + 2.0 * pres.theta  # node index i = 2 for the first joint
+    s, c = math.sin(a0), math.cos(a0)
+    ds, dc = math.sin(pres.theta), math.cos(pres.theta)
+    amp = pres.amplitude
+    for j in range(nj):
+        wave = amp * s + pres.offset
+        psi0[j] = wave * f
+        psi0_rate[j] = amp * pres.omega * c * f + wave * fd
+        s, c = s * dc + c * ds, c * dc - s * ds
+
+
+@njit(cache=True)
+def _lengths(t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, rates: np.ndarray) -> None:
+    """Rod lengths ``L (1 + eps sin(Omega t + kappa i))`` and rates (eq. 10) at ``t``."""
+    eps = pres.stretch
+    for i in range(base.shape[0]):
+        if eps == 0.0:
+            lengths[i] = base[i]
+            rates[i] = 0.0
+        else:
+            arg = pres.stretch_omega * t + pres.stretch_phase * (i + 1)
+            lengths[i] = base[i] * (1.0 + eps * math.sin(arg))
+            rates[i] = base[i] * eps * pres.stretch_omega * math.cos(arg)
+
+
+@njit(cache=True)
+def _cholesky_band(band: np.ndarray, inv_diag: np.ndarray, size: int) -> bool:
+    """In-place Cholesky ``A = L L^T`` of an SPD band matrix, half-bandwidth :data:`BAND`.
+
+    ``band[i, d] = A[i, i - d]`` on entry and ``L[i, i - d]`` on exit;
+    ``inv_diag[i] = 1 / L[i, i]``.  Returns False if ``A`` is not positive definite.
+    """
+    for i in range(size):
+        lo = max(0, i - BAND)
+        for j in range(lo, i):
+            acc = band[i, i - j]
+            for m in range(lo, j):
+                acc -= band[i, i - m] * band[j, j - m]
+            band[i, i - j] = acc * inv_diag[j]
+        acc = band[i, 0]
+        for m in range(lo, i):
+            acc -= band[i, i - m] * band[i, i - m]
+        if not acc > 0.0:
+            return False
+        band[i, 0] = math.sqrt(acc)
+        inv_diag[i] = 1.0 / band[i, 0]
+    return True
+
+
+@njit(cache=True)
+def _solve_band(band: np.ndarray, inv_diag: np.ndarray, size: int, rhs: np.ndarray) -> None:
+    """Solve ``L L^T x = rhs`` in place after :func:`_cholesky_band`."""
+    for i in range(size):
+        acc = rhs[i]
+        for m in range(max(0, i - BAND), i):
+            acc -= band[i, i - m] * rhs[m]
+        rhs[i] = acc * inv_diag[i]
+    for i in range(size - 1, -1, -1):
+        acc = rhs[i]
+        for m in range(i + 1, min(size, i + BAND + 1)):
+            acc -= band[m, m - i] * rhs[m]
+        rhs[i] = acc * inv_diag[i]
+
+
+@njit(cache=True)
+def _project_rods(
+    x: np.ndarray, z: np.ndarray, masses: np.ndarray, mode: np.ndarray, lengths: np.ndarray,
+    compliance: float, rx: np.ndarray, rz: np.ndarray, lam: np.ndarray, diag: np.ndarray, off: np.ndarray,
+) -> None:
+    """One mass-weighted Gauss-Newton projection of the positions onto ``|r_i| = L_i`` (stuck x held).
+
+    Solves the tridiagonal ``J W J^T dl = phi`` and moves ``q -= W J^T dl``;
+    ``rx, rz, lam, diag, off`` (shape (N-1,)) are workspace.
+    """
+    nr = lengths.shape[0]
+    for i in range(nr):
+        rx[i] = x[i + 1] - x[i]
+        rz[i] = z[i + 1] - z[i]
+    for i in range(nr):
+        wxa = 0.0 if mode[i] == STICK else 1.0 / masses[i]
+        wxb = 0.0 if mode[i + 1] == STICK else 1.0 / masses[i + 1]
+        wza, wzb = 1.0 / masses[i], 1.0 / masses[i + 1]
+        diag[i] = 4.0 * (rx[i] * rx[i] * (wxa + wxb) + rz[i] * rz[i] * (wza + wzb))
+        diag[i] += compliance * 4.0 * lengths[i] ** 2 * (wza + wzb)
+        if i + 1 < nr:
+            off[i] = -4.0 * (rx[i] * rx[i + 1] * wxb + rz[i] * rz[i + 1] * wzb)
+        lam[i] = rx[i] * rx[i] + rz[i] * rz[i] - lengths[i] * lengths[i]
+    for i in range(1, nr):  # Thomas algorithm; off[i] couples rods i and i+1
+        f = off[i - 1] / diag[i - 1]
+        diag[i] -= f * off[i - 1]
+        lam[i] -= f * lam[i - 1]
+    lam[nr - 1] /= diag[nr - 1]
+    for i in range(nr - 2, -1, -1):
+        lam[i] = (lam[i] - off[i] * lam[i + 1]) / diag[i]
+    for p in range(masses.shape[0]):
+        cx = 0.0
+        cz = 0.0
+        if p > 0:
+            cx += 2.0 * rx[p - 1] * lam[p - 1]
+            cz += 2.0 * rz[p - 1] * lam[p - 1]
+        if p < nr:
+            cx -= 2.0 * rx[p] * lam[p]
+            cz -= 2.0 * rz[p] * lam[p]
+        if mode[p] != STICK:
+            x[p] -= cx / masses[p]
+        z[p] -= cz / masses[p]
+
+
+@njit(cache=True)
+def fast_run(
+    y0: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    pres: Prescribed,
+    const: ModelConstants,
+    dt: float,
+    n_steps: int,
+    window_start: float,
+    out_every: int,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int]:
+    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (4N+4,)).
+
+    Every ``out_every``-th state (from step 0) is written into ``out_y``
+    (shape (S, 4N+4)) and its modes into ``out_mode`` (shape (S, N)); pass
+    ``out_every = 0`` and empty arrays for metrics only.
+
+    Returns
+    -------
+    status, t_stop, com_window_start, com_start, com_end, max_length_error, actuator_work,
+    stick_events, slip_events, contact_switches, unsettled_steps, linear_solves
+    """
+    n = masses.shape[0]
+    nr = n - 1
+    nj = n - 2
+    h = dt
+    k, b = const.stiffness, const.damping
+    kg, bg = const.k_ground, const.b_ground
+    mu, mu0, veps = const.mu, const.mu0, const.v_eps
+    smooth = const.smooth
+    grav = const.gravity
+    cj = b + h * k  # implicit joint coefficient
+    bgh = bg + h * kg  # implicit ground coefficient
+    total_mass = masses.sum()
+
+    x = y0[:n].copy()
+    z = y0[n : 2 * n].copy()
+    vx = y0[2 * n : 3 * n].copy()
+    vz = y0[3 * n : 4 * n].copy()
+    work = y0[4 * n : 4 * n + N_WORK].copy()
+
+    # workspace
+    rx = np.empty(nr)
+    rz = np.empty(nr)
+    mx = np.empty(nr)
+    mz = np.empty(nr)
+    econ = np.empty(nr)
+    lengths = np.empty(nr)
+    rates = np.empty(nr)
+    gax = np.empty(max(nj, 1))
+    gaz = np.empty(max(nj, 1))
+    gbx = np.empty(max(nj, 1))
+    gbz = np.empty(max(nj, 1))
+    psi = np.empty(max(nj, 1))
+    psi0 = np.empty(max(nj, 1))
+    psi0_rate = np.empty(max(nj, 1))
+    psi0n = np.empty(max(nj, 1))
+    psi0n_rate = np.empty(max(nj, 1))
+    fx = np.empty(n)
+    fz = np.empty(n)
+    bx = np.empty(n)
+    bz = np.empty(n)
+    wx = np.empty(n)
+    wz = np.empty(n)
+    fn = np.empty(n)
+    vxn = np.empty(n)
+    vzn = np.empty(n)
+    friction = np.zeros(n)
+    # node p touches the five consecutive unknowns 2p .. 2p+4 of the padded system:
+    # mu_{p-2}, lam_{p-1}, mu_{p-1}, lam_p, mu_p  (lam_k at 2k+3, mu_j at 2j+4; the rest are dummies)
+    size = 2 * n + 3
+    ux = np.zeros((n, 5))
+    uz = np.zeros((n, 5))
+    band = np.empty((size, BAND + 1))
+    inv_diag = np.empty(size)
+    sol = np.empty(size)
+    dummy = np.zeros(size, dtype=np.bool_)
+    for i in (0, 1, 2, 2 * n, 2 * n + 1, 2 * n + 2):
+        dummy[i] = True
+    if cj <= 0.0:  # no joint springs or dampers: the mu unknowns drop out
+        for j in range(-2, n):
+            dummy[2 * j + 4] = True
+    plam = np.empty(nr)  # projection workspace
+    pdiag = np.empty(nr)
+    poff = np.empty(nr)
+    mode = np.empty(n, dtype=np.int64)
+    mode_start = np.empty(n, dtype=np.int64)
+    changes = np.empty(n, dtype=np.int64)
+    inv_m = 1.0 / masses
+
+    # initial modes: contact by the indicator, at rest -> stuck
+    for p in range(n):
+        spring = -kg * z[p]
+        if min(spring, spring - bg * vz[p]) > 0.0:
+            if smooth:
+                mode[p] = 1
+            elif vx[p] == 0.0:
+                mode[p] = STICK
+            else:
+                mode[p] = 1 if vx[p] > 0 else -1
+        else:
+            mode[p] = AIR
+
+    _drive(0.0, pres, nj, psi0, psi0_rate)
+    status = STATUS_OK
+    t = 0.0
+    com_start = 0.0
+    for p in range(n):
+        com_start += masses[p] * x[p]
+    com_start /= total_mass
+    com_prev = com_start
+    com_ws = com_start if window_start <= 0.0 else math.nan
+    max_err = 0.0
+    stick_events = 0
+    slip_events = 0
+    contact_switches = 0
+    unsettled = 0
+    solves = 0
+    i_out = 0
+    com = com_start
+
+    for step in range(n_steps + 1):
+        if out_every > 0 and step % out_every == 0 and i_out < out_y.shape[0]:
+            for p in range(n):
+                out_y[i_out, p] = x[p]
+                out_y[i_out, n + p] = z[p]
+                out_y[i_out, 2 * n + p] = vx[p]
+                out_y[i_out, 3 * n + p] = vz[p]
+                out_mode[i_out, p] = mode[p]
+            for w in range(N_WORK):
+                out_y[i_out, 4 * n + w] = work[w]
+            i_out += 1
+        if step == n_steps:
+            break
+        t_next = (step + 1) * h
+        _lengths(t_next, base_lengths, pres, lengths, rates)
+        _drive(t_next, pres, nj, psi0n, psi0n_rate)
+
+        # geometry at q: rods, midpoint rods, constraint targets, length error at t
+        for i in range(nr):
+            rx[i] = x[i + 1] - x[i]
+            rz[i] = z[i + 1] - z[i]
+            mx[i] = rx[i] + 0.5 * h * (vx[i + 1] - vx[i])
+            mz[i] = rz[i] + 0.5 * h * (vz[i + 1] - vz[i])
+            r2 = rx[i] * rx[i] + rz[i] * rz[i]
+            econ[i] = (lengths[i] * lengths[i] - r2) / h
+        # joints: gradients d psi / d P, angles, explicit torques -> forces
+        for p in range(n):
+            fx[p] = 0.0
+            fz[p] = -masses[p] * grav
+        power_act = 0.0
+        for j in range(nj):
+            ia = 1.0 / (rx[j] * rx[j] + rz[j] * rz[j])
+            ib = 1.0 / (rx[j + 1] * rx[j + 1] + rz[j + 1] * rz[j + 1])
+            gax[j], gaz[j] = -rz[j] * ia, rx[j] * ia
+            gbx[j], gbz[j] = -rz[j + 1] * ib, rx[j + 1] * ib
+            xi = rx[j] * rx[j + 1] + rz[j] * rz[j + 1]
+            zeta = rx[j] * rz[j + 1] - rz[j] * rx[j + 1]
+            psi[j] = math.atan2(zeta, xi)
+            power_act -= k * (psi[j] - psi0[j]) * psi0_rate[j]
+            tau = k * (psi[j] - psi0n[j])
+            # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
+            fx[j] -= tau * gax[j]
+            fz[j] -= tau * gaz[j]
+            fx[j + 1] += tau * (gax[j] + gbx[j])
+            fz[j + 1] += tau * (gaz[j] + gbz[j])
+            fx[j + 2] -= tau * gbx[j]
+            fz[j + 2] -= tau * gbz[j]
+        work[0] += h * power_act
+        # directions of the unknowns at each node (zero where an unknown does not exist)
+        for p in range(n):
+            if p >= 1:  # rod p-1 ends at p
+                ux[p, 1] = 2.0 * mx[p - 1]
+                uz[p, 1] = 2.0 * mz[p - 1]
+            if p <= nr - 1:  # rod p starts at p
+                ux[p, 3] = -2.0 * mx[p]
+                uz[p, 3] = -2.0 * mz[p]
+            if cj > 0.0:
+                if 0 <= p - 2 < nj:
+                    ux[p, 0] = gbx[p - 2]
+                    uz[p, 0] = gbz[p - 2]
+                if 0 <= p - 1 < nj:
+                    ux[p, 2] = -(gax[p - 1] + gbx[p - 1])
+                    uz[p, 2] = -(gaz[p - 1] + gbz[p - 1])
+                if p < nj:
+                    ux[p, 4] = gax[p]
+                    uz[p, 4] = gaz[p]
+        # friction's normal force: the implicit formula at the old velocity
+        for p in range(n):
+            fn[p] = max(0.0, -kg * z[p] - bgh * vz[p]) if mode[p] != AIR else 0.0
+
+        for p in range(n):
+            mode_start[p] = mode[p]
+            changes[p] = 0
+        settled = False
+        for _iteration in range(2 * n + 4):
+            solves += 1
+            # diagonal operator and right-hand side per node
+            for p in range(n):
+                ax = masses[p] / h
+                az = masses[p] / h
+                bx[p] = masses[p] * vx[p] / h + fx[p]
+                bz[p] = masses[p] * vz[p] / h + fz[p]
+                if mode[p] != AIR:
+                    az += bgh
+                    bz[p] -= kg * z[p]
+                    if smooth:
+                        u = vx[p] / veps
+                        th = math.tanh(u)
+                        sech2 = 1.0 - th * th
+                        ax += mu * fn[p] * sech2 / veps
+                        bx[p] += -mu * fn[p] * th + mu * fn[p] * sech2 * u
+                    elif mode[p] != STICK:
+                        bx[p] -= mu * mode[p] * fn[p]
+                wx[p] = 0.0 if mode[p] == STICK else 1.0 / ax
+                wz[p] = 1.0 / az
+            # assemble the banded SPD system: node p adds a 5x5 block at 2p
+            for i in range(size):
+                for d in range(BAND + 1):
+                    band[i, d] = 0.0
+                sol[i] = 0.0
+            for p in range(n):
+                o = 2 * p
+                for a in range(5):
+                    wua_x = wx[p] * ux[p, a]
+                    wua_z = wz[p] * uz[p, a]
+                    sol[o + a] += wua_x * bx[p] + wua_z * bz[p]
+                    for c2 in range(a + 1):
+                        band[o + a, a - c2] += wua_x * ux[p, c2] + wua_z * uz[p, c2]
+            for i in range(nr):
+                band[2 * i + 3, 0] += const.compliance * 4.0 * lengths[i] ** 2 * (wz[i] + wz[i + 1])
+                sol[2 * i + 3] -= econ[i]
+            for i in range(size):
+                if dummy[i]:
+                    band[i, 0] = 1.0
+                    sol[i] = 0.0
+            if cj > 0.0:
+                for j in range(nj):
+                    band[2 * j + 4, 0] += 1.0 / cj
+            if not _cholesky_band(band, inv_diag, size):
+                status = STATUS_DIVERGED
+                break
+            _solve_band(band, inv_diag, size, sol)
+            # new velocities
+            for p in range(n):
+                o = 2 * p
+                sx = 0.0
+                sz = 0.0
+                for a in range(5):
+                    sx += ux[p, a] * sol[o + a]
+                    sz += uz[p, a] * sol[o + a]
+                vxn[p] = wx[p] * (bx[p] - sx)
+                vzn[p] = wz[p] * (bz[p] - sz)
+                friction[p] = sx - bx[p] if mode[p] == STICK else 0.0
+            # settle the modes
+            changed = False
+            worst = -1
+            worst_excess = 0.0
+            for p in range(n):
+                zn = z[p] + h * vzn[p]
+                fnn = -kg * z[p] - bgh * vzn[p]
+                if changes[p] >= MAX_CHANGES:
+                    continue  # a node that keeps flipping keeps its last mode for this step
+                if mode[p] == AIR:
+                    if zn < 0.0 and fnn > 0.0:
+                        changed = True
+                        changes[p] += 1
+                        fn[p] = fnn
+                        if smooth:
+                            mode[p] = 1
+                        elif vxn[p] == 0.0:
+                            mode[p] = STICK
+                        else:
+                            mode[p] = 1 if vxn[p] > 0.0 else -1
+                elif zn >= 0.0 or fnn <= 0.0:
+                    changed = True
+                    changes[p] += 1
+                    mode[p] = AIR
+                elif not smooth:
+                    if mode[p] == STICK:
+                        excess = abs(friction[p]) - mu0 * fn[p]
+                        if excess > worst_excess:
+                            worst_excess = excess
+                            worst = p
+                    elif mode[p] * vxn[p] < 0.0:
+                        changed = True
+                        changes[p] += 1
+                        mode[p] = STICK
+            if worst >= 0 and not changed:
+                changed = True
+                changes[worst] += 1
+                mode[worst] = -1 if friction[worst] > 0.0 else 1
+            if not changed:
+                settled = True
+                break
+        if status != STATUS_OK:
+            t = t_next
+            break
+        if not settled:
+            unsettled += 1
+        for p in range(n):
+            if (mode[p] == AIR) != (mode_start[p] == AIR):
+                contact_switches += 1
+            if mode[p] == STICK and mode_start[p] != STICK:
+                stick_events += 1
+            elif mode_start[p] == STICK and mode[p] != STICK and mode[p] != AIR:
+                slip_events += 1
+
+        # advance
+        p_damp = 0.0
+        p_ground = 0.0
+        p_fric = 0.0
+        for p in range(n):
+            if mode[p] == STICK:
+                vxn[p] = 0.0
+            elif mode[p] != AIR:
+                if smooth:
+                    friction[p] = -mu * fn[p] * math.tanh(vxn[p] / veps)
+                else:
+                    friction[p] = -mu * mode[p] * fn[p]
+            else:
+                friction[p] = 0.0
+            if mode[p] != AIR:
+                p_ground += (-kg * z[p] - bgh * vzn[p]) * vzn[p]
+            p_fric += friction[p] * vxn[p]
+            x[p] += h * vxn[p]
+            z[p] += h * vzn[p]
+            vx[p] = vxn[p]
+            vz[p] = vzn[p]
+        for j in range(nj):
+            rate = (
+                gax[j] * vx[j] + gaz[j] * vz[j]
+                - (gax[j] + gbx[j]) * vx[j + 1] - (gaz[j] + gbz[j]) * vz[j + 1]
+                + gbx[j] * vx[j + 2] + gbz[j] * vz[j + 2]
+            )
+            p_damp -= b * rate * rate
+            psi0[j] = psi0n[j]
+            psi0_rate[j] = psi0n_rate[j]
+        work[1] += h * p_damp
+        work[2] += h * p_ground
+        work[3] += h * p_fric
+        _project_rods(x, z, masses, mode, lengths, const.compliance, rx, rz, plam, pdiag, poff)
+        com = 0.0
+        for p in range(n):
+            com += masses[p] * x[p]
+        com /= total_mass
+        if t < window_start <= t_next:
+            com_ws = com_prev + (com - com_prev) * (window_start - t) / h
+        com_prev = com
+        t = t_next
+        # rod-length error at the new state, and divergence
+        err = 0.0
+        for i in range(nr):
+            ddx = x[i + 1] - x[i]
+            ddz = z[i + 1] - z[i]
+            e = abs(ddx * ddx + ddz * ddz - lengths[i] * lengths[i]) / (2.0 * lengths[i] * lengths[i])
+            if e > err:
+                err = e
+        if not (err <= MAX_LENGTH_ERROR) or not math.isfinite(com):
+            status = STATUS_DIVERGED
+            max_err = max(max_err, err) if math.isfinite(err) else math.inf
+            break
+        if err > max_err:
+            max_err = err
+    return (
+        status, t, com_ws, com_start, com, max_err, work[0],
+        stick_events, slip_events, contact_switches, unsettled, solves,
+    )
