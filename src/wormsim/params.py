@@ -16,7 +16,7 @@ from typing import Any
 from wormsim.errors import ConfigError
 
 FRICTION_MODELS = ("stickslip", "smooth")
-INTEGRATORS = ("reference",)
+INTEGRATORS = ("reference", "fast")
 METHODS = ("Radau", "BDF", "LSODA")
 
 
@@ -131,6 +131,8 @@ class Solver(_Section):
     atol: float = _spec(1e-9, "must be > 0", _positive)
     method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS)
     """scipy stiff method used by the reference integrator."""
+    dt: float = _spec(2e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
+    """Step of the fast integrator, s."""
 
 
 @dataclass(frozen=True)

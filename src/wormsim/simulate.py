@@ -7,12 +7,14 @@ import time
 
 import numpy as np
 
-from wormsim.contact import AIR, STICK, contact_state
+from wormsim.contact import AIR, contact_state
 from wormsim.forces import spring_energy
 from wormsim.model import N_WORK, ControlFunction, RodLengthFunction, WormModel
 from wormsim.params import Params
 from wormsim.result import Metrics, Result
-from wormsim.solvers.reference import Trajectory, integrate, window_start
+from wormsim.solvers.base import Trajectory, window_start
+from wormsim.solvers.fast import integrate_fast
+from wormsim.solvers.reference import constraint_errors, integrate
 
 
 def output_times(t_end: float, dt: float) -> np.ndarray:
@@ -61,20 +63,24 @@ def simulate(
         y_start[: 4 * model.n_nodes] = np.asarray(y0, dtype=float)[: 4 * model.n_nodes]
     run = params.run
     ws = window_start(run.t_end, run.t_settle, params.drive.omega)
-    t_eval = output_times(run.t_end, run.output_dt)
     solver = params.solver
     wall = time.perf_counter()
-    traj = integrate(
-        model,
-        y_start,
-        run.t_end,
-        t_eval,
-        probe_times=(ws, run.t_end),
-        rtol=solver.rtol,
-        atol=solver.atol,
-        method=solver.method,
-    )
-    wall = time.perf_counter() - wall
+    if solver.integrator == "fast":
+        traj = integrate_fast(model, y_start, run.t_end, solver.dt, run.output_dt, ws)
+        wall = time.perf_counter() - wall
+        traj.max_rate_error = max(constraint_errors(model, t, y)[1] for t, y in zip(traj.t, traj.y, strict=True))
+    else:
+        traj = integrate(
+            model,
+            y_start,
+            run.t_end,
+            output_times(run.t_end, run.output_dt),
+            window_start=ws,
+            rtol=solver.rtol,
+            atol=solver.atol,
+            method=solver.method,
+        )
+        wall = time.perf_counter() - wall
     return assemble_result(params, model, traj, ws, wall)
 
 
@@ -108,14 +114,12 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     work = traj.y[:, 4 * n : 4 * n + N_WORK]
 
     total_mass = float(m.sum())
-    com_probe = traj.probe_y[:, :n] @ m / total_mass
     com = q[:, :n] @ m / total_mass
-    mean_speed = float((com_probe[1] - com_probe[0]) / (params.run.t_end - ws))
-    distance = float(com_probe[1] - com[0])
-    actuator_work = float(traj.probe_y[1, 4 * n])
+    mean_speed = float((traj.com_end - traj.com_window_start) / (params.run.t_end - ws))
+    distance = float(traj.com_end - com[0])
+    actuator_work = float(traj.work_end[0])
     denominator = total_mass * g * abs(distance)
     cot = actuator_work / denominator if denominator > 0 else math.inf
-    later = [s for s in traj.switches if s.time > 0.0]
     metrics = Metrics(
         mean_speed=mean_speed,
         window_start=ws,
@@ -127,9 +131,9 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
         actuator_positive_work=float(np.trapezoid(power_pos, traj.t)),
         cost_of_transport=cot,
         final_kinetic_energy=float(kinetic[-1]),
-        contact_switches=sum((s.old == AIR) != (s.new == AIR) for s in later),
-        stick_events=sum(s.new == STICK for s in later),
-        slip_events=sum(s.old == STICK and s.new not in (STICK, AIR) for s in later),
+        contact_switches=traj.contact_switches,
+        stick_events=traj.stick_events,
+        slip_events=traj.slip_events,
         friction=params.ground.friction,
         integrator=params.solver.integrator,
         wall_time_s=wall_time,

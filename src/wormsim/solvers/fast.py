@@ -34,17 +34,25 @@ from numba import njit
 
 from wormsim.contact import AIR, STICK
 from wormsim.dynamics import ModelConstants
-from wormsim.model import N_WORK, Prescribed
+from wormsim.errors import SimulationError
+from wormsim.model import N_WORK, Prescribed, WormModel
+from wormsim.solvers.base import Trajectory
 
 STATUS_OK = 0
 STATUS_DIVERGED = 1
-STATUS_NAMES = ("ok", "diverged", "inaccurate")
+"""The rods' length error passed :data:`MAX_LENGTH_ERROR`, or the state became non-finite."""
+STATUS_SINGULAR = 2
+"""The step's linear system was not positive definite (non-finite or degenerate state)."""
+CAUSES = {
+    STATUS_DIVERGED: "diverged: rod length error beyond {:g} or a non-finite state",
+    STATUS_SINGULAR: "diverged: the step's linear system is not positive definite",
+}
 MAX_LENGTH_ERROR = 0.05
 MAX_CHANGES = 3  # mode changes a node may make within one step
 BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.ndarray) -> None:
     """Muscle rest angles (eqs. 12, 19) at ``t`` by a rotation recurrence over the joints (one sin, one cos)."""
     if pres.soft_start > 0.0:
@@ -63,7 +71,7 @@ def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.
         s, c = s * dc + c * ds, c * dc - s * ds
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lengths(t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, rates: np.ndarray) -> None:
     """Rod lengths ``L (1 + eps sin(Omega t + kappa i))`` and rates (eq. 10) at ``t``."""
     eps = pres.stretch
@@ -77,90 +85,138 @@ def _lengths(t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, 
             rates[i] = base[i] * eps * pres.stretch_omega * math.cos(arg)
 
 
-@njit(cache=True)
-def _cholesky_band(band: np.ndarray, inv_diag: np.ndarray, size: int) -> bool:
-    """In-place Cholesky ``A = L L^T`` of an SPD band matrix, half-bandwidth :data:`BAND`.
+@njit(cache=True, error_model="numpy")
+def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int) -> bool:
+    """In-place ``A = L D L^T`` of an SPD matrix with half-bandwidth 4 (unit ``L``).
 
-    ``band[i, d] = A[i, i - d]`` on entry and ``L[i, i - d]`` on exit;
-    ``inv_diag[i] = 1 / L[i, i]``.  Returns False if ``A`` is not positive definite.
+    ``band[i, d] = A[i, i - d]`` on entry and ``L[i, i - d]`` on exit (``d = 1..4``);
+    ``inv_d[i] = 1 / D[i]``.  Rows 0..3 must be identity rows (padding), so every
+    other row has a full band.  Returns False if ``A`` is not positive definite.
     """
-    for i in range(size):
-        lo = max(0, i - BAND)
-        for j in range(lo, i):
-            acc = band[i, i - j]
-            for m in range(lo, j):
-                acc -= band[i, i - m] * band[j, j - m]
-            band[i, i - j] = acc * inv_diag[j]
-        acc = band[i, 0]
-        for m in range(lo, i):
-            acc -= band[i, i - m] * band[i, i - m]
-        if not acc > 0.0:
+    for i in range(4):
+        inv_d[i] = 1.0
+    for i in range(4, size):
+        # t_m = L[i, m] D[m]; L[i, j] = (A[i, j] - sum_{m < j} t_m L[j, m]) / D[j]
+        t4 = band[i, 4]
+        l4 = t4 * inv_d[i - 4]
+        t3 = band[i, 3] - t4 * band[i - 3, 1]
+        l3 = t3 * inv_d[i - 3]
+        t2 = band[i, 2] - t4 * band[i - 2, 2] - t3 * band[i - 2, 1]
+        l2 = t2 * inv_d[i - 2]
+        t1 = band[i, 1] - t4 * band[i - 1, 3] - t3 * band[i - 1, 2] - t2 * band[i - 1, 1]
+        l1 = t1 * inv_d[i - 1]
+        d = band[i, 0] - (t4 * l4 + t3 * l3 + t2 * l2 + t1 * l1)
+        if not d > 0.0:
             return False
-        band[i, 0] = math.sqrt(acc)
-        inv_diag[i] = 1.0 / band[i, 0]
+        inv_d[i] = 1.0 / d
+        band[i, 1] = l1
+        band[i, 2] = l2
+        band[i, 3] = l3
+        band[i, 4] = l4
     return True
 
 
-@njit(cache=True)
-def _solve_band(band: np.ndarray, inv_diag: np.ndarray, size: int, rhs: np.ndarray) -> None:
-    """Solve ``L L^T x = rhs`` in place after :func:`_cholesky_band`."""
+@njit(cache=True, error_model="numpy")
+def _solve_ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -> None:
+    """Solve ``L D L^T x = rhs`` in place after :func:`_ldl_band`; ``rhs`` has 4 zero rows of padding at the end."""
+    for i in range(4, size):
+        rhs[i] -= band[i, 1] * rhs[i - 1] + band[i, 2] * rhs[i - 2] + band[i, 3] * rhs[i - 3] + band[i, 4] * rhs[i - 4]
     for i in range(size):
-        acc = rhs[i]
-        for m in range(max(0, i - BAND), i):
-            acc -= band[i, i - m] * rhs[m]
-        rhs[i] = acc * inv_diag[i]
+        rhs[i] *= inv_d[i]
     for i in range(size - 1, -1, -1):
-        acc = rhs[i]
-        for m in range(i + 1, min(size, i + BAND + 1)):
-            acc -= band[m, m - i] * rhs[m]
-        rhs[i] = acc * inv_diag[i]
+        rhs[i] -= (
+            band[i + 1, 1] * rhs[i + 1]
+            + band[i + 2, 2] * rhs[i + 2]
+            + band[i + 3, 3] * rhs[i + 3]
+            + band[i + 4, 4] * rhs[i + 4]
+        )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _project_rods(
-    x: np.ndarray, z: np.ndarray, masses: np.ndarray, mode: np.ndarray, lengths: np.ndarray,
-    compliance: float, rx: np.ndarray, rz: np.ndarray, lam: np.ndarray, diag: np.ndarray, off: np.ndarray,
-) -> None:
-    """One mass-weighted Gauss-Newton projection of the positions onto ``|r_i| = L_i`` (stuck x held).
+    x: np.ndarray,
+    z: np.ndarray,
+    vx: np.ndarray,
+    vz: np.ndarray,
+    inv_m: np.ndarray,
+    mode: np.ndarray,
+    lengths: np.ndarray,
+    rates: np.ndarray,
+    compliance: float,
+    rx: np.ndarray,
+    rz: np.ndarray,
+    lam: np.ndarray,
+    lam_v: np.ndarray,
+    diag: np.ndarray,
+    off: np.ndarray,
+) -> float:
+    """Project positions onto ``|r_i| = L_i`` and velocities onto ``d|r_i|/dt = L_i'`` (stuck x held).
 
-    Solves the tridiagonal ``J W J^T dl = phi`` and moves ``q -= W J^T dl``;
-    ``rx, rz, lam, diag, off`` (shape (N-1,)) are workspace.
+    One mass-weighted Gauss-Newton step for each: the tridiagonal
+    ``J W J^T`` is factorised once and solved for both right-hand sides, and
+    ``q -= W J^T dl``, ``q' -= W J^T dl'`` (as in RATTLE).  ``rx .. off``
+    (shape (N-1,)) are workspace.  Returns the largest relative rod-length
+    error ``|phi_i| / (2 L_i^2)`` after the projection.
     """
     nr = lengths.shape[0]
     for i in range(nr):
         rx[i] = x[i + 1] - x[i]
         rz[i] = z[i + 1] - z[i]
+    wxb = 0.0 if mode[0] == STICK else inv_m[0]
     for i in range(nr):
-        wxa = 0.0 if mode[i] == STICK else 1.0 / masses[i]
-        wxb = 0.0 if mode[i + 1] == STICK else 1.0 / masses[i + 1]
-        wza, wzb = 1.0 / masses[i], 1.0 / masses[i + 1]
-        diag[i] = 4.0 * (rx[i] * rx[i] * (wxa + wxb) + rz[i] * rz[i] * (wza + wzb))
-        diag[i] += compliance * 4.0 * lengths[i] ** 2 * (wza + wzb)
+        wxa = wxb
+        wxb = 0.0 if mode[i + 1] == STICK else inv_m[i + 1]
+        wza, wzb = inv_m[i], inv_m[i + 1]
+        diag[i] = 4.0 * (
+            rx[i] * rx[i] * (wxa + wxb) + rz[i] * rz[i] * (wza + wzb) + compliance * lengths[i] ** 2 * (wza + wzb)
+        )
         if i + 1 < nr:
             off[i] = -4.0 * (rx[i] * rx[i + 1] * wxb + rz[i] * rz[i + 1] * wzb)
         lam[i] = rx[i] * rx[i] + rz[i] * rz[i] - lengths[i] * lengths[i]
-    for i in range(1, nr):  # Thomas algorithm; off[i] couples rods i and i+1
-        f = off[i - 1] / diag[i - 1]
-        diag[i] -= f * off[i - 1]
+        lam_v[i] = 2.0 * (rx[i] * (vx[i + 1] - vx[i]) + rz[i] * (vz[i + 1] - vz[i]) - lengths[i] * rates[i])
+    diag[0] = 1.0 / diag[0]
+    for i in range(1, nr):  # Thomas algorithm; off[i] couples rods i and i+1; diag holds inverses
+        f = off[i - 1] * diag[i - 1]
+        diag[i] = 1.0 / (diag[i] - f * off[i - 1])
         lam[i] -= f * lam[i - 1]
-    lam[nr - 1] /= diag[nr - 1]
+        lam_v[i] -= f * lam_v[i - 1]
+    lam[nr - 1] *= diag[nr - 1]
+    lam_v[nr - 1] *= diag[nr - 1]
     for i in range(nr - 2, -1, -1):
-        lam[i] = (lam[i] - off[i] * lam[i + 1]) / diag[i]
-    for p in range(masses.shape[0]):
+        lam[i] = (lam[i] - off[i] * lam[i + 1]) * diag[i]
+        lam_v[i] = (lam_v[i] - off[i] * lam_v[i + 1]) * diag[i]
+    for p in range(inv_m.shape[0]):
         cx = 0.0
         cz = 0.0
+        dx = 0.0
+        dz = 0.0
         if p > 0:
-            cx += 2.0 * rx[p - 1] * lam[p - 1]
-            cz += 2.0 * rz[p - 1] * lam[p - 1]
+            cx += rx[p - 1] * lam[p - 1]
+            cz += rz[p - 1] * lam[p - 1]
+            dx += rx[p - 1] * lam_v[p - 1]
+            dz += rz[p - 1] * lam_v[p - 1]
         if p < nr:
-            cx -= 2.0 * rx[p] * lam[p]
-            cz -= 2.0 * rz[p] * lam[p]
+            cx -= rx[p] * lam[p]
+            cz -= rz[p] * lam[p]
+            dx -= rx[p] * lam_v[p]
+            dz -= rz[p] * lam_v[p]
+        w = 2.0 * inv_m[p]
         if mode[p] != STICK:
-            x[p] -= cx / masses[p]
-        z[p] -= cz / masses[p]
+            x[p] -= cx * w
+            vx[p] -= dx * w
+        z[p] -= cz * w
+        vz[p] -= dz * w
+    err = 0.0
+    for i in range(nr):
+        ddx = x[i + 1] - x[i]
+        ddz = z[i + 1] - z[i]
+        e = abs(ddx * ddx + ddz * ddz - lengths[i] * lengths[i]) / (2.0 * lengths[i] * lengths[i])
+        if not e <= err:  # also catches NaN
+            err = e
+    return err
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fast_run(
     y0: np.ndarray,
     masses: np.ndarray,
@@ -210,6 +266,9 @@ def fast_run(
     mx = np.empty(nr)
     mz = np.empty(nr)
     econ = np.empty(nr)
+    irr = np.empty(nr)
+    inv_h = 1.0 / h
+    inv_m = 1.0 / masses
     lengths = np.empty(nr)
     rates = np.empty(nr)
     gax = np.empty(max(nj, 1))
@@ -231,27 +290,29 @@ def fast_run(
     vxn = np.empty(n)
     vzn = np.empty(n)
     friction = np.zeros(n)
-    # node p touches the five consecutive unknowns 2p .. 2p+4 of the padded system:
-    # mu_{p-2}, lam_{p-1}, mu_{p-1}, lam_p, mu_p  (lam_k at 2k+3, mu_j at 2j+4; the rest are dummies)
-    size = 2 * n + 3
+    # node p touches the five consecutive unknowns 2p+1 .. 2p+5 of the padded system:
+    # mu_{p-2}, lam_{p-1}, mu_{p-1}, lam_p, mu_p  (lam_k at 2k+4, mu_j at 2j+5); the others are
+    # identity rows: 0..3 in front, 2n+1..2n+3 past the last node, and 4 more at the end
+    size = 2 * n + 4
     ux = np.zeros((n, 5))
     uz = np.zeros((n, 5))
-    band = np.empty((size, BAND + 1))
-    inv_diag = np.empty(size)
-    sol = np.empty(size)
+    band = np.zeros((size + 4, BAND + 1))
+    inv_diag = np.ones(size + 4)
+    sol = np.zeros(size + 4)
     dummy = np.zeros(size, dtype=np.bool_)
-    for i in (0, 1, 2, 2 * n, 2 * n + 1, 2 * n + 2):
+    for i in (0, 1, 2, 3, 2 * n + 1, 2 * n + 2, 2 * n + 3):
         dummy[i] = True
     if cj <= 0.0:  # no joint springs or dampers: the mu unknowns drop out
         for j in range(-2, n):
-            dummy[2 * j + 4] = True
+            dummy[2 * j + 5] = True
+    dummies = np.flatnonzero(dummy)
     plam = np.empty(nr)  # projection workspace
+    plam_v = np.empty(nr)
     pdiag = np.empty(nr)
     poff = np.empty(nr)
     mode = np.empty(n, dtype=np.int64)
     mode_start = np.empty(n, dtype=np.int64)
     changes = np.empty(n, dtype=np.int64)
-    inv_m = 1.0 / masses
 
     # initial modes: contact by the indicator, at rest -> stuck
     for p in range(n):
@@ -285,7 +346,7 @@ def fast_run(
     com = com_start
 
     for step in range(n_steps + 1):
-        if out_every > 0 and step % out_every == 0 and i_out < out_y.shape[0]:
+        if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
             for p in range(n):
                 out_y[i_out, p] = x[p]
                 out_y[i_out, n + p] = z[p]
@@ -308,15 +369,16 @@ def fast_run(
             mx[i] = rx[i] + 0.5 * h * (vx[i + 1] - vx[i])
             mz[i] = rz[i] + 0.5 * h * (vz[i + 1] - vz[i])
             r2 = rx[i] * rx[i] + rz[i] * rz[i]
-            econ[i] = (lengths[i] * lengths[i] - r2) / h
+            irr[i] = 1.0 / r2
+            econ[i] = (lengths[i] * lengths[i] - r2) * inv_h
         # joints: gradients d psi / d P, angles, explicit torques -> forces
         for p in range(n):
             fx[p] = 0.0
             fz[p] = -masses[p] * grav
         power_act = 0.0
         for j in range(nj):
-            ia = 1.0 / (rx[j] * rx[j] + rz[j] * rz[j])
-            ib = 1.0 / (rx[j + 1] * rx[j + 1] + rz[j + 1] * rz[j + 1])
+            ia = irr[j]
+            ib = irr[j + 1]
             gax[j], gaz[j] = -rz[j] * ia, rx[j] * ia
             gbx[j], gbz[j] = -rz[j + 1] * ib, rx[j + 1] * ib
             xi = rx[j] * rx[j + 1] + rz[j] * rz[j + 1]
@@ -385,7 +447,7 @@ def fast_run(
                     band[i, d] = 0.0
                 sol[i] = 0.0
             for p in range(n):
-                o = 2 * p
+                o = 2 * p + 1
                 for a in range(5):
                     wua_x = wx[p] * ux[p, a]
                     wua_z = wz[p] * uz[p, a]
@@ -393,22 +455,21 @@ def fast_run(
                     for c2 in range(a + 1):
                         band[o + a, a - c2] += wua_x * ux[p, c2] + wua_z * uz[p, c2]
             for i in range(nr):
-                band[2 * i + 3, 0] += const.compliance * 4.0 * lengths[i] ** 2 * (wz[i] + wz[i + 1])
-                sol[2 * i + 3] -= econ[i]
-            for i in range(size):
-                if dummy[i]:
-                    band[i, 0] = 1.0
-                    sol[i] = 0.0
+                band[2 * i + 4, 0] += const.compliance * 4.0 * lengths[i] ** 2 * (wz[i] + wz[i + 1])
+                sol[2 * i + 4] -= econ[i]
+            for i in dummies:
+                band[i, 0] = 1.0
+                sol[i] = 0.0
             if cj > 0.0:
                 for j in range(nj):
-                    band[2 * j + 4, 0] += 1.0 / cj
-            if not _cholesky_band(band, inv_diag, size):
-                status = STATUS_DIVERGED
+                    band[2 * j + 5, 0] += 1.0 / cj
+            if not _ldl_band(band, inv_diag, size):
+                status = STATUS_SINGULAR
                 break
-            _solve_band(band, inv_diag, size, sol)
+            _solve_ldl_band(band, inv_diag, size, sol)
             # new velocities
             for p in range(n):
-                o = 2 * p
+                o = 2 * p + 1
                 sx = 0.0
                 sz = 0.0
                 for a in range(5):
@@ -494,9 +555,12 @@ def fast_run(
             vz[p] = vzn[p]
         for j in range(nj):
             rate = (
-                gax[j] * vx[j] + gaz[j] * vz[j]
-                - (gax[j] + gbx[j]) * vx[j + 1] - (gaz[j] + gbz[j]) * vz[j + 1]
-                + gbx[j] * vx[j + 2] + gbz[j] * vz[j + 2]
+                gax[j] * vx[j]
+                + gaz[j] * vz[j]
+                - (gax[j] + gbx[j]) * vx[j + 1]
+                - (gaz[j] + gbz[j]) * vz[j + 1]
+                + gbx[j] * vx[j + 2]
+                + gbz[j] * vz[j + 2]
             )
             p_damp -= b * rate * rate
             psi0[j] = psi0n[j]
@@ -504,7 +568,9 @@ def fast_run(
         work[1] += h * p_damp
         work[2] += h * p_ground
         work[3] += h * p_fric
-        _project_rods(x, z, masses, mode, lengths, const.compliance, rx, rz, plam, pdiag, poff)
+        err = _project_rods(
+            x, z, vx, vz, inv_m, mode, lengths, rates, const.compliance, rx, rz, plam, plam_v, pdiag, poff
+        )
         com = 0.0
         for p in range(n):
             com += masses[p] * x[p]
@@ -513,14 +579,7 @@ def fast_run(
             com_ws = com_prev + (com - com_prev) * (window_start - t) / h
         com_prev = com
         t = t_next
-        # rod-length error at the new state, and divergence
-        err = 0.0
-        for i in range(nr):
-            ddx = x[i + 1] - x[i]
-            ddz = z[i + 1] - z[i]
-            e = abs(ddx * ddx + ddz * ddz - lengths[i] * lengths[i]) / (2.0 * lengths[i] * lengths[i])
-            if e > err:
-                err = e
+        # divergence
         if not (err <= MAX_LENGTH_ERROR) or not math.isfinite(com):
             status = STATUS_DIVERGED
             max_err = max(max_err, err) if math.isfinite(err) else math.inf
@@ -528,6 +587,73 @@ def fast_run(
         if err > max_err:
             max_err = err
     return (
-        status, t, com_ws, com_start, com, max_err, work[0],
-        stick_events, slip_events, contact_switches, unsettled, solves,
+        status,
+        t,
+        com_ws,
+        com_start,
+        com,
+        max_err,
+        work[0],
+        stick_events,
+        slip_events,
+        contact_switches,
+        unsettled,
+        solves,
     )
+
+
+def step_count(t_end: float, dt: float) -> tuple[int, float]:
+    """Number of fixed steps and the step that divides ``t_end`` exactly (at most ``dt``)."""
+    n_steps = max(1, math.ceil(t_end / dt - 1e-9))
+    return n_steps, t_end / n_steps
+
+
+def integrate_fast(
+    model: WormModel, y0: np.ndarray, t_end: float, dt: float, output_dt: float, window_start: float
+) -> Trajectory:
+    """Run :func:`fast_run` and package its output as a :class:`Trajectory`.
+
+    The step is ``t_end / ceil(t_end / dt)``; states are saved every
+    ``round(output_dt / step)`` steps and at ``t_end``.
+
+    Raises
+    ------
+    SimulationError
+        If the run diverges.
+    ValueError
+        For Python control or rod-length functions, which only the reference integrator takes.
+    """
+    if model.custom:
+        raise ValueError("the fast integrator takes the built-in drive and rod lengths only; use 'reference'")
+    n = model.n_nodes
+    n_steps, h = step_count(t_end, dt)
+    out_every = max(1, round(output_dt / h))
+    steps = list(range(0, n_steps + 1, out_every))
+    if steps[-1] != n_steps:
+        steps.append(n_steps)
+    out_y = np.empty((len(steps), y0.size))
+    out_mode = np.empty((len(steps), n), dtype=np.int64)
+    (status, t_stop, com_ws, _com0, com_end, max_err, _w_act, stick, slip, contact, _unsettled, solves) = fast_run(
+        np.asarray(y0, dtype=float),
+        model.masses,
+        model.base_lengths,
+        model.prescribed,
+        model.const,
+        h,
+        n_steps,
+        window_start,
+        out_every,
+        out_y,
+        out_mode,
+    )
+    if status != STATUS_OK:
+        raise SimulationError(t_stop, CAUSES[status].format(MAX_LENGTH_ERROR))
+    t = np.array(steps, dtype=float) * h
+    t[-1] = t_end
+    traj = Trajectory(t, out_y, out_mode.astype(np.int8))
+    traj.com_window_start, traj.com_end = com_ws, com_end
+    traj.work_end = out_y[-1, 4 * n : 4 * n + N_WORK].copy()
+    traj.max_length_error = max_err
+    traj.stick_events, traj.slip_events, traj.contact_switches = stick, slip, contact
+    traj.n_steps, traj.n_rhs = n_steps, solves
+    return traj

@@ -11,10 +11,6 @@ restarted from the switching state.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-
 import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
 from scipy.optimize import brentq
@@ -22,7 +18,8 @@ from scipy.optimize import brentq
 from wormsim.contact import AIR, SLIP_FORWARD, STICK, contact_indicator
 from wormsim.errors import SimulationError
 from wormsim.kinematics import rod_vectors
-from wormsim.model import WormModel
+from wormsim.model import N_WORK, WormModel
+from wormsim.solvers.base import Switch, Trajectory
 
 _METHODS = {"Radau": Radau, "BDF": BDF, "LSODA": LSODA}
 
@@ -35,39 +32,6 @@ MAX_LENGTH_ERROR = 0.05
 ZENO_WINDOW = 1e-9
 """s: more than :data:`ZENO_EVENTS` switches within this time stop the run."""
 ZENO_EVENTS = 200
-
-
-@dataclass
-class Switch:
-    """One node's change of contact mode."""
-
-    time: float
-    node: int
-    old: int
-    new: int
-
-
-@dataclass
-class Trajectory:
-    """Raw output of :func:`integrate`."""
-
-    t: np.ndarray
-    """Output times, shape (T,)."""
-    y: np.ndarray
-    """States at ``t``, shape (T, 4N+4)."""
-    mode: np.ndarray
-    """Contact mode of each node at ``t``, shape (T, N)."""
-    probe_y: np.ndarray
-    """States at the requested probe times, shape (P, 4N+4)."""
-    switches: list[Switch] = field(default_factory=list)
-    n_steps: int = 0
-    n_rhs: int = 0
-    n_jac: int = 0
-    n_restarts: int = 0
-    max_length_error: float = 0.0
-    """Largest relative rod-length error seen at the end of any step."""
-    max_rate_error: float = 0.0
-    """Largest rod stretching-rate error (m/s) seen at the end of any step."""
 
 
 def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +101,7 @@ def integrate(
     y0: np.ndarray,
     t_end: float,
     t_eval: np.ndarray,
-    probe_times: Sequence[float] = (),
+    window_start: float = 0.0,
     rtol: float = 1e-6,
     atol: float = 1e-9,
     method: str = "Radau",
@@ -152,8 +116,8 @@ def integrate(
     t_end : float
     t_eval : ndarray, shape (T,)
         Sorted output times in ``[0, t_end]``.
-    probe_times : sequence of float
-        Extra times at which only the state is wanted (metrics windows).
+    window_start : float
+        Start of the mean-speed window, where the centre of mass is recorded.
     rtol, atol : float
         Tolerances of the stiff integrator.
     method : {"Radau", "BDF", "LSODA"}
@@ -167,11 +131,11 @@ def integrate(
     n = model.n_nodes
     solver_cls = _METHODS[method]
     t_eval = np.asarray(t_eval, dtype=float)
-    probes = np.asarray(sorted(probe_times), dtype=float)
+    probes = np.array([window_start, t_end])
     out_y = np.empty((t_eval.size, y0.size))
     out_mode = np.empty((t_eval.size, n), dtype=np.int8)
     probe_y = np.empty((probes.size, y0.size))
-    traj = Trajectory(t_eval, out_y, out_mode, probe_y)
+    traj = Trajectory(t_eval, out_y, out_mode)
     counters = {"rhs": 0, "jac": 0}
 
     t = 0.0
@@ -207,7 +171,6 @@ def integrate(
         if method != "LSODA":
             kwargs["jac"] = jac
         solver = solver_cls(fun, t, y, t_end, **kwargs)
-        traj.n_restarts += 1
         tol = _event_tolerances(current)
         g_old = model.motion(t, y, current).events + tol
         switched = False
@@ -259,7 +222,13 @@ def integrate(
         probe_y[i_probe] = y
         i_probe += 1
     traj.n_rhs = counters["rhs"]
-    traj.n_jac = counters["jac"]
+    com = probe_y[:, :n] @ model.masses / model.masses.sum()
+    traj.com_window_start, traj.com_end = float(com[0]), float(com[1])
+    traj.work_end = probe_y[1, 4 * n : 4 * n + N_WORK].copy()
+    later = [s for s in traj.switches if s.time > 0.0]
+    traj.contact_switches = sum((s.old == AIR) != (s.new == AIR) for s in later)
+    traj.stick_events = sum(s.new == STICK for s in later)
+    traj.slip_events = sum(s.old == STICK and s.new not in (STICK, AIR) for s in later)
     return traj
 
 
@@ -284,13 +253,3 @@ def _locate(model: WormModel, sol, mode: np.ndarray, k: int, tol: float, t_old: 
 def _record_switches(traj: Trajectory, t: float, old: np.ndarray, new: np.ndarray) -> None:
     for i in np.flatnonzero(old != new):
         traj.switches.append(Switch(t, int(i), int(old[i]), int(new[i])))
-
-
-def window_start(t_end: float, t_settle: float, omega: float) -> float:
-    """Start of the mean-speed window: the most whole drive periods ``2 pi / omega`` in
-    ``[t_settle, t_end]`` ending at ``t_end``; ``t_settle`` itself when none fits or ``omega = 0``."""
-    if omega <= 0.0:
-        return t_settle
-    period = 2.0 * math.pi / omega
-    periods = math.floor((t_end - t_settle) / period * (1 + 1e-12))
-    return t_end - periods * period if periods >= 1 else t_settle

@@ -1,0 +1,57 @@
+"""What every integrator returns, and the mean-speed window they share."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Switch:
+    """One node's change of contact mode (recorded by the reference integrator)."""
+
+    time: float
+    node: int
+    old: int
+    new: int
+
+
+@dataclass
+class Trajectory:
+    """Output of an integrator: sampled states and run-wide summaries."""
+
+    t: np.ndarray
+    """Output times, shape (T,)."""
+    y: np.ndarray
+    """States at ``t``, shape (T, 4N+4)."""
+    mode: np.ndarray
+    """Contact mode of each node at ``t``, shape (T, N)."""
+    com_window_start: float = math.nan
+    """Centre-of-mass x at the start of the mean-speed window."""
+    com_end: float = math.nan
+    """Centre-of-mass x at the end of the run."""
+    work_end: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    """Work of each force over the whole run, shape (4,)."""
+    max_length_error: float = 0.0
+    """Largest relative rod-length error seen at the end of any step."""
+    max_rate_error: float = 0.0
+    """Largest rod stretching-rate error (m/s) seen (reference: every step; fast: the samples)."""
+    stick_events: int = 0
+    slip_events: int = 0
+    contact_switches: int = 0
+    n_steps: int = 0
+    n_rhs: int = 0
+    """Right-hand-side evaluations (reference) or linear solves (fast)."""
+    switches: list[Switch] = field(default_factory=list)
+
+
+def window_start(t_end: float, t_settle: float, omega: float) -> float:
+    """Start of the mean-speed window: the most whole drive periods ``2 pi / omega`` in
+    ``[t_settle, t_end]`` ending at ``t_end``; ``t_settle`` itself when none fits or ``omega = 0``."""
+    if omega <= 0.0:
+        return t_settle
+    period = 2.0 * math.pi / omega
+    periods = math.floor((t_end - t_settle) / period * (1 + 1e-12))
+    return t_end - periods * period if periods >= 1 else t_settle
