@@ -12,7 +12,7 @@ from pathlib import Path
 from wormsim import __version__
 from wormsim.config import load_config
 from wormsim.errors import ConfigError, SimulationError
-from wormsim.params import FRICTION_MODELS
+from wormsim.params import FRICTION_MODELS, INTEGRATORS
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -44,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--t-end", metavar="S", type=float, help="simulated time in seconds (run.t_end)")
     sim.add_argument("--friction", choices=FRICTION_MODELS, help="friction model (ground.friction)")
+    sim.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (solver.integrator)")
+    sim.add_argument("--dt", metavar="S", type=float, help="step of the fast integrator (solver.dt)")
     sim.add_argument("--out", metavar="DIR", type=Path, help="save result.nc (xarray/NetCDF) and config.toml here")
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     return parser
@@ -69,8 +71,16 @@ def _format_metrics(metrics: dict[str, object]) -> str:
         ("final kinetic energy", f"{metrics['final_kinetic_energy']:.4g} J"),
         ("contact switches", f"{metrics['contact_switches']}"),
         ("stick / slip events", f"{metrics['stick_events']} / {metrics['slip_events']}"),
-        ("friction, integrator", f"{metrics['friction']}, {metrics['integrator']}"),
-        ("steps, rhs calls", f"{metrics['n_steps']}, {metrics['n_rhs']}"),
+        (
+            "friction, integrator",
+            f"{metrics['friction']}, {metrics['integrator']}"
+            + (
+                f" (dt = {metrics['dt']:.3g} s, speed error estimate {metrics['speed_error_estimate']:.2g} m/s)"
+                if metrics["integrator"] == "fast"
+                else ""
+            ),
+        ),
+        ("steps, rhs calls / solves", f"{metrics['n_steps']}, {metrics['n_rhs']}"),
         ("wall time", f"{metrics['wall_time_s']:.3g} s"),
     ]
     width = max(len(name) for name, _ in rows)
@@ -91,6 +101,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         overrides.append(f"run.t_end={args.t_end!r}")
     if args.friction is not None:
         overrides.append(f"ground.friction={args.friction}")
+    if args.integrator is not None:
+        overrides.append(f"solver.integrator={args.integrator}")
+    if args.dt is not None:
+        overrides.append(f"solver.dt={args.dt!r}")
     params = load_config(args.config, overrides)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise ConfigError(f"--out {str(args.out)!r} exists and is not a directory")

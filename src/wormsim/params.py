@@ -133,6 +133,14 @@ class Solver(_Section):
     """scipy stiff method used by the reference integrator."""
     dt: float = _spec(2e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
     """Step of the fast integrator, s."""
+    check: bool = _spec(True, "must be true or false", _any, kind="bool")
+    """Fast integrator: estimate the mean speed's error by step doubling, and refine the step if needed."""
+    check_rtol: float = _spec(0.01, "must be in (0, 1)", lambda x: 0 < x < 1)
+    """Relative tolerance of that estimate."""
+    check_atol: float = _spec(1e-3, "must be > 0", _positive)
+    """Absolute tolerance of that estimate, m/s (the larger of the two applies)."""
+    max_refinements: int = _spec(3, "must be an integer in [0, 10]", lambda r: 0 <= r <= 10, kind="int")
+    """How many times the check may halve the step."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +178,10 @@ def _coerce(table: str, key: str, value: Any, meta: Mapping[str, Any]) -> Any:
             raise bad(f"wrong type {type(value).__name__}, expected a string; {meta['rule']}")
         if value not in meta["choices"]:
             raise bad(meta["rule"])
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad(f"wrong type {type(value).__name__}, expected true or false")
         return value
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):

@@ -51,6 +51,10 @@ class Metrics:
     """Transitions of a stuck node into slipping."""
     friction: str
     integrator: str
+    dt: float
+    """Fixed step the fast integrator used (NaN for the reference integrator), s."""
+    speed_error_estimate: float
+    """Step-doubling estimate of the mean speed's error (fast integrator with ``solver.check``), m/s."""
     wall_time_s: float
     n_steps: int
     n_rhs: int

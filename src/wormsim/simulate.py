@@ -12,7 +12,7 @@ from wormsim.forces import spring_energy
 from wormsim.model import N_WORK, ControlFunction, RodLengthFunction, WormModel
 from wormsim.params import Params
 from wormsim.result import Metrics, Result
-from wormsim.solvers.base import Trajectory, window_start
+from wormsim.solvers.base import Trajectory, run_metrics, window_start
 from wormsim.solvers.fast import integrate_fast
 from wormsim.solvers.reference import constraint_errors, integrate
 
@@ -66,7 +66,18 @@ def simulate(
     solver = params.solver
     wall = time.perf_counter()
     if solver.integrator == "fast":
-        traj = integrate_fast(model, y_start, run.t_end, solver.dt, run.output_dt, ws)
+        traj = integrate_fast(
+            model,
+            y_start,
+            run.t_end,
+            solver.dt,
+            run.output_dt,
+            ws,
+            check=solver.check,
+            speed_rtol=solver.check_rtol,
+            speed_atol=solver.check_atol,
+            max_refinements=solver.max_refinements,
+        )
         wall = time.perf_counter() - wall
         traj.max_rate_error = max(constraint_errors(model, t, y)[1] for t, y in zip(traj.t, traj.y, strict=True))
     else:
@@ -113,13 +124,10 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * z**2, 0.0).sum(axis=1)
     work = traj.y[:, 4 * n : 4 * n + N_WORK]
 
-    total_mass = float(m.sum())
-    com = q[:, :n] @ m / total_mass
-    mean_speed = float((traj.com_end - traj.com_window_start) / (params.run.t_end - ws))
-    distance = float(traj.com_end - com[0])
     actuator_work = float(traj.work_end[0])
-    denominator = total_mass * g * abs(distance)
-    cot = actuator_work / denominator if denominator > 0 else math.inf
+    mean_speed, distance, cot = run_metrics(
+        traj.com_start, traj.com_window_start, traj.com_end, actuator_work, float(m.sum()), g, params.run.t_end, ws
+    )
     metrics = Metrics(
         mean_speed=mean_speed,
         window_start=ws,
@@ -136,6 +144,8 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
         slip_events=traj.slip_events,
         friction=params.ground.friction,
         integrator=params.solver.integrator,
+        dt=traj.dt,
+        speed_error_estimate=traj.speed_error_estimate,
         wall_time_s=wall_time,
         n_steps=traj.n_steps,
         n_rhs=traj.n_rhs,

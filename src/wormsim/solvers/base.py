@@ -28,6 +28,8 @@ class Trajectory:
     """States at ``t``, shape (T, 4N+4)."""
     mode: np.ndarray
     """Contact mode of each node at ``t``, shape (T, N)."""
+    com_start: float = math.nan
+    """Centre-of-mass x at ``t = 0``."""
     com_window_start: float = math.nan
     """Centre-of-mass x at the start of the mean-speed window."""
     com_end: float = math.nan
@@ -45,6 +47,10 @@ class Trajectory:
     n_rhs: int = 0
     """Right-hand-side evaluations (reference) or linear solves (fast)."""
     switches: list[Switch] = field(default_factory=list)
+    dt: float = math.nan
+    """Fixed step used (fast integrator)."""
+    speed_error_estimate: float = math.nan
+    """Step-doubling estimate of the mean speed's error, m/s (fast integrator with the check)."""
 
 
 def window_start(t_end: float, t_settle: float, omega: float) -> float:
@@ -55,3 +61,24 @@ def window_start(t_end: float, t_settle: float, omega: float) -> float:
     period = 2.0 * math.pi / omega
     periods = math.floor((t_end - t_settle) / period * (1 + 1e-12))
     return t_end - periods * period if periods >= 1 else t_settle
+
+
+def run_metrics(
+    com_start: float,
+    com_window_start: float,
+    com_end: float,
+    actuator_work: float,
+    total_mass: float,
+    gravity: float,
+    t_end: float,
+    window_start: float,
+) -> tuple[float, float, float]:
+    """Mean speed (m/s), distance (m) and cost of transport of a run, from its centre-of-mass record.
+
+    One formula for every integrator and for batches, so that their numbers agree to the last bit.
+    """
+    mean_speed = (com_end - com_window_start) / (t_end - window_start)
+    distance = com_end - com_start
+    denominator = total_mass * gravity * abs(distance)
+    cot = actuator_work / denominator if denominator > 0 else math.inf
+    return mean_speed, distance, cot

@@ -49,6 +49,7 @@ CAUSES = {
 }
 MAX_LENGTH_ERROR = 0.05
 MAX_CHANGES = 3  # mode changes a node may make within one step
+NEWTON_TOL = 1e-2  # error of the linearised tanh(x'/v_eps) (relative to mu F_n) that triggers a Newton step
 BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
 
 
@@ -83,6 +84,17 @@ def _lengths(t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, 
             arg = pres.stretch_omega * t + pres.stretch_phase * (i + 1)
             lengths[i] = base[i] * (1.0 + eps * math.sin(arg))
             rates[i] = base[i] * eps * pres.stretch_omega * math.cos(arg)
+
+
+@njit(cache=True, error_model="numpy")
+def _tanh_sech2(u: float) -> tuple[float, float]:
+    """``tanh(u)`` and ``1 - tanh(u)^2``, without the call where ``tanh`` is 1 to double precision."""
+    if u > 20.0:
+        return 1.0, 0.0
+    if u < -20.0:
+        return -1.0, 0.0
+    th = math.tanh(u)
+    return th, 1.0 - th * th
 
 
 @njit(cache=True, error_model="numpy")
@@ -312,6 +324,8 @@ def fast_run(
     poff = np.empty(nr)
     mode = np.empty(n, dtype=np.int64)
     mode_start = np.empty(n, dtype=np.int64)
+    x_lin = np.empty(n)
+    inv_veps = 1.0 / veps
     changes = np.empty(n, dtype=np.int64)
 
     # initial modes: contact by the indicator, at rest -> stuck
@@ -419,6 +433,7 @@ def fast_run(
         for p in range(n):
             mode_start[p] = mode[p]
             changes[p] = 0
+            x_lin[p] = vx[p]
         settled = False
         for _iteration in range(2 * n + 4):
             solves += 1
@@ -431,11 +446,10 @@ def fast_run(
                 if mode[p] != AIR:
                     az += bgh
                     bz[p] -= kg * z[p]
-                    if smooth:
-                        u = vx[p] / veps
-                        th = math.tanh(u)
-                        sech2 = 1.0 - th * th
-                        ax += mu * fn[p] * sech2 / veps
+                    if smooth:  # tanh law linearised about x_lin (Newton iterate)
+                        u = x_lin[p] * inv_veps
+                        th, sech2 = _tanh_sech2(u)
+                        ax += mu * fn[p] * sech2 * inv_veps
                         bx[p] += -mu * fn[p] * th + mu * fn[p] * sech2 * u
                     elif mode[p] != STICK:
                         bx[p] -= mu * mode[p] * fn[p]
@@ -502,7 +516,18 @@ def fast_run(
                     changed = True
                     changes[p] += 1
                     mode[p] = AIR
-                elif not smooth:
+                elif smooth:
+                    # Newton on the tanh law where its linearisation was off by more than NEWTON_TOL
+                    u_new = vxn[p] * inv_veps
+                    u_lin = x_lin[p] * inv_veps
+                    th, sech2 = _tanh_sech2(u_lin)
+                    th_new, _ = _tanh_sech2(u_new)
+                    if abs(th_new - th - sech2 * (u_new - u_lin)) > NEWTON_TOL:
+                        changed = True
+                        changes[p] += 1
+                        # from the far side of zero, restart at the inflection point
+                        x_lin[p] = 0.0 if (u_new * u_lin < 0.0 and abs(u_lin) > 1.0) else vxn[p]
+                else:
                     if mode[p] == STICK:
                         excess = abs(friction[p]) - mu0 * fn[p]
                         if excess > worst_excess:
@@ -602,24 +627,145 @@ def fast_run(
     )
 
 
+STATUS_INACCURATE = 3
+"""The step-doubling error estimate of the mean speed stayed above tolerance at the finest step tried."""
+CAUSES[STATUS_INACCURATE] = "inaccurate: the mean speed's error estimate stays above tolerance"
+STATUS_NAMES = {
+    STATUS_OK: "ok",
+    STATUS_DIVERGED: "diverged",
+    STATUS_SINGULAR: "diverged",
+    STATUS_INACCURATE: "inaccurate",
+}
+
+
 def step_count(t_end: float, dt: float) -> tuple[int, float]:
-    """Number of fixed steps and the step that divides ``t_end`` exactly (at most ``dt``)."""
-    n_steps = max(1, math.ceil(t_end / dt - 1e-9))
+    """An even number of fixed steps, and the step dividing ``t_end`` exactly (at most ``dt``).
+
+    Even, so that the step-doubling check can run at twice the step.
+    """
+    n_steps = max(2, math.ceil(t_end / dt - 1e-9))
+    n_steps += n_steps % 2
     return n_steps, t_end / n_steps
 
 
-def integrate_fast(
-    model: WormModel, y0: np.ndarray, t_end: float, dt: float, output_dt: float, window_start: float
-) -> Trajectory:
-    """Run :func:`fast_run` and package its output as a :class:`Trajectory`.
+@njit(cache=True, error_model="numpy")
+def fast_simulation(
+    y0: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    pres: Prescribed,
+    const: ModelConstants,
+    n_steps: int,
+    dt: float,
+    window_start: float,
+    out_every: int,
+    check: bool,
+    speed_rtol: float,
+    speed_atol: float,
+    max_refinements: int,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float, float]:
+    """:func:`fast_run`, with an optional step-doubling check of the mean speed.
 
-    The step is ``t_end / ceil(t_end / dt)``; states are saved every
-    ``round(output_dt / step)`` steps and at ``t_end``.
+    With ``check``, the run is repeated at twice the step; the difference of
+    the two mean speeds estimates the error of the finer one (first order).
+    While it exceeds ``max(speed_rtol |v|, speed_atol)`` the step is halved,
+    up to ``max_refinements`` times; outputs are those of the finest run.
+
+    Returns
+    -------
+    status, t_stop, com_window_start, com_start, com_end, max_length_error, actuator_work,
+    stick_events, slip_events, contact_switches, linear_solves, steps, dt, speed_error_estimate
+    """
+    t_end = n_steps * dt
+    span = t_end - window_start
+    res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
+    solves = res[11]
+    estimate = math.nan
+    if not check or res[0] != STATUS_OK:
+        return (
+            res[0],
+            res[1],
+            res[2],
+            res[3],
+            res[4],
+            res[5],
+            res[6],
+            res[7],
+            res[8],
+            res[9],
+            solves,
+            n_steps,
+            dt,
+            estimate,
+        )
+    coarse = fast_run(
+        y0, masses, base_lengths, pres, const, 2.0 * dt, n_steps // 2, window_start, 0, out_y[:0], out_mode[:0]
+    )
+    solves += coarse[11]
+    v_coarse = (coarse[4] - coarse[2]) / span if coarse[0] == STATUS_OK else math.inf
+    level = 0
+    while True:
+        v = (res[4] - res[2]) / span
+        estimate = abs(v - v_coarse)
+        if estimate <= max(speed_rtol * abs(v), speed_atol):
+            status = STATUS_OK
+            break
+        if level == max_refinements:
+            status = STATUS_INACCURATE
+            break
+        level += 1
+        v_coarse = v
+        n_steps *= 2
+        dt *= 0.5
+        out_every *= 2
+        res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
+        solves += res[11]
+        if res[0] != STATUS_OK:
+            status = res[0]
+            break
+    if res[0] != STATUS_OK:
+        status = res[0]
+    return (
+        status,
+        res[1],
+        res[2],
+        res[3],
+        res[4],
+        res[5],
+        res[6],
+        res[7],
+        res[8],
+        res[9],
+        solves,
+        n_steps,
+        dt,
+        estimate,
+    )
+
+
+def integrate_fast(
+    model: WormModel,
+    y0: np.ndarray,
+    t_end: float,
+    dt: float,
+    output_dt: float,
+    window_start: float,
+    check: bool = True,
+    speed_rtol: float = 0.01,
+    speed_atol: float = 1e-3,
+    max_refinements: int = 3,
+) -> Trajectory:
+    """Run :func:`fast_simulation` and package its output as a :class:`Trajectory`.
+
+    The step is ``t_end / n`` with ``n >= t_end / dt`` even; states are saved
+    every ``round(output_dt / step)`` steps and at ``t_end``.
 
     Raises
     ------
     SimulationError
-        If the run diverges.
+        If the run diverges, or (with ``check``) its error estimate stays above tolerance.
     ValueError
         For Python control or rod-length functions, which only the reference integrator takes.
     """
@@ -633,27 +779,36 @@ def integrate_fast(
         steps.append(n_steps)
     out_y = np.empty((len(steps), y0.size))
     out_mode = np.empty((len(steps), n), dtype=np.int64)
-    (status, t_stop, com_ws, _com0, com_end, max_err, _w_act, stick, slip, contact, _unsettled, solves) = fast_run(
+    res = fast_simulation(
         np.asarray(y0, dtype=float),
         model.masses,
         model.base_lengths,
         model.prescribed,
         model.const,
-        h,
         n_steps,
+        h,
         window_start,
         out_every,
+        check,
+        speed_rtol,
+        speed_atol,
+        max_refinements,
         out_y,
         out_mode,
     )
+    status, t_stop, com_ws, com0, com_end, max_err, _w_act, stick, slip, contact, solves, steps_used, h_used, est = res
     if status != STATUS_OK:
-        raise SimulationError(t_stop, CAUSES[status].format(MAX_LENGTH_ERROR))
+        cause = CAUSES[status].format(MAX_LENGTH_ERROR)
+        if status == STATUS_INACCURATE:
+            cause += f" ({est:.3g} m/s at dt = {h_used:.3g} s)"
+        raise SimulationError(t_stop, cause)
     t = np.array(steps, dtype=float) * h
     t[-1] = t_end
     traj = Trajectory(t, out_y, out_mode.astype(np.int8))
-    traj.com_window_start, traj.com_end = com_ws, com_end
+    traj.com_start, traj.com_window_start, traj.com_end = com0, com_ws, com_end
     traj.work_end = out_y[-1, 4 * n : 4 * n + N_WORK].copy()
     traj.max_length_error = max_err
     traj.stick_events, traj.slip_events, traj.contact_switches = stick, slip, contact
-    traj.n_steps, traj.n_rhs = n_steps, solves
+    traj.n_steps, traj.n_rhs = steps_used, solves
+    traj.dt, traj.speed_error_estimate = h_used, est
     return traj

@@ -224,6 +224,7 @@ def integrate(
     traj.n_rhs = counters["rhs"]
     com = probe_y[:, :n] @ model.masses / model.masses.sum()
     traj.com_window_start, traj.com_end = float(com[0]), float(com[1])
+    traj.com_start = float(np.asarray(y0, dtype=float)[:n] @ model.masses / model.masses.sum())
     traj.work_end = probe_y[1, 4 * n : 4 * n + N_WORK].copy()
     later = [s for s in traj.switches if s.time > 0.0]
     traj.contact_switches = sum((s.old == AIR) != (s.new == AIR) for s in later)

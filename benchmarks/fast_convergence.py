@@ -1,0 +1,89 @@
+"""Convergence study of the fast integrator against the reference integrator.
+
+For the reference scenario and ``--gaits`` random gaits (``wormsim.gaits``),
+under both friction models, it runs the reference integrator at a tight
+tolerance and the fast integrator at several steps, and prints the relative
+error of the mean speed per step size: the basis of the default
+``solver.dt``.  Run: ``python benchmarks/fast_convergence.py [--gaits 20] [--jobs 2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+
+from wormsim import Params, SimulationError, simulate
+from wormsim.gaits import random_gaits
+
+STEPS = (0.5e-3, 1e-3, 2e-3, 4e-3, 8e-3)
+
+
+def run_case(case: tuple[int, str, dict]) -> dict:
+    index, friction, data = case
+    params = Params.from_dict(data).updated({"ground.friction": friction})
+    row: dict = {
+        "gait": index,
+        "friction": friction,
+        "A": params.drive.A,
+        "omega": params.drive.omega,
+        "theta": params.drive.theta,
+        "k": params.joints.k,
+        "b": params.joints.b,
+    }
+    try:
+        ref = simulate(params.updated({"solver.integrator": "reference", "solver.rtol": 1e-7, "solver.atol": 1e-10}))
+        row["reference"] = ref.metrics.mean_speed
+        row["reference_wall"] = ref.metrics.wall_time_s
+    except SimulationError as exc:
+        row["reference"] = math.nan
+        row["error"] = str(exc)
+        return row
+    for dt in STEPS:
+        try:
+            fast = simulate(params.updated({"solver.integrator": "fast", "solver.dt": dt}))
+            row[f"fast_{dt:g}"] = fast.metrics.mean_speed
+        except SimulationError:
+            row[f"fast_{dt:g}"] = math.nan
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--gaits", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--json", help="also write the rows to this file")
+    args = parser.parse_args()
+    gaits = [Params(), *random_gaits(args.gaits, seed=args.seed)]
+    cases = [(i, fr, g.to_dict()) for i, g in enumerate(gaits) for fr in ("stickslip", "smooth")]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(run_case, cases))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    print(
+        f"{'gait':>4} {'friction':<9} {'omega':>5} {'k':>6} {'b':>5} {'reference':>10} "
+        + " ".join(f"{'dt=' + format(dt, 'g'):>10}" for dt in STEPS)
+    )
+    worst = {dt: 0.0 for dt in STEPS}
+    for row in rows:
+        ref = row["reference"]
+        errs = []
+        for dt in STEPS:
+            v = row[f"fast_{dt:g}"]
+            err = abs(v - ref) / max(abs(ref), 0.1) if math.isfinite(v) else math.inf  # 1 % or 1e-3 m/s
+            if math.isfinite(ref):
+                worst[dt] = max(worst[dt], err)
+            errs.append(err)
+        print(
+            f"{row['gait']:>4} {row['friction']:<9} {row['omega']:5.2f} {row['k']:6.0f} {row['b']:5.0f} "
+            f"{ref:10.6f} " + " ".join(f"{100 * e:9.3f}%" for e in errs)
+        )
+    print("worst error, as a fraction of max(|v_ref|, 0.1 m/s) (the bar: 1 %):")
+    print("  " + "  ".join(f"dt={dt:g}: {100 * w:.3f}%" for dt, w in worst.items()))
+
+
+if __name__ == "__main__":
+    main()
