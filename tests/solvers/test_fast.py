@@ -1,0 +1,202 @@
+"""The fast integrator: its linear algebra, its physics against closed forms, and batches."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wormsim import Params, SimulationError, simulate
+from wormsim.batch import simulate_batch
+from wormsim.contact import STICK
+from wormsim.gaits import GAIT_RANGES, random_gaits
+from wormsim.kinematics import constraint_jacobian
+from wormsim.solvers.fast import _ldl_band, _project_rods, _solve_ldl_band, step_count
+
+
+def _fast(**updates: object) -> Params:
+    return Params().updated({"solver.integrator": "fast", **updates})
+
+
+def test_banded_ldl_solve_matches_dense(rng):
+    size, band_width = 30, 4
+    dense = np.zeros((size, size))
+    for i in range(4, size):
+        for d in range(1, band_width + 1):
+            if i - d >= 4:
+                dense[i, i - d] = dense[i - d, i] = rng.normal(0, 0.3)
+    dense[4:, 4:] += np.diag(rng.uniform(3, 4, size - 4))
+    dense[:4, :4] = np.eye(4)  # identity padding rows, as the kernel lays them out
+    band = np.zeros((size + 4, band_width + 1))
+    for i in range(size):
+        for d in range(band_width + 1):
+            if i - d >= 0:
+                band[i, d] = dense[i, i - d]
+    rhs = np.zeros(size + 4)
+    rhs[:size] = rng.normal(size=size)
+    expected = np.linalg.solve(dense, rhs[:size])
+    inv_d = np.ones(size + 4)
+    assert _ldl_band(band, inv_d, size)
+    _solve_ldl_band(band, inv_d, size, rhs)
+    np.testing.assert_allclose(rhs[:size], expected, rtol=1e-12, atol=1e-12)
+    not_spd = np.zeros((size + 4, band_width + 1))
+    not_spd[:, 0] = 1.0
+    not_spd[10, 0] = -1.0
+    assert not _ldl_band(not_spd, inv_d, size)
+
+
+def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):
+    n = 8
+    angles = np.cumsum(rng.uniform(-0.6, 0.6, n - 1))
+    lengths = np.full(n - 1, 0.1)
+    x = np.concatenate([[0.0], np.cumsum(0.1 * np.cos(angles))]) + rng.normal(0, 1e-5, n)
+    z = np.concatenate([[0.0], np.cumsum(0.1 * np.sin(angles))]) + rng.normal(0, 1e-5, n)
+    vx, vz = rng.normal(0, 0.3, n), rng.normal(0, 0.3, n)
+    masses = rng.uniform(1, 3, n)
+    mode = np.zeros(n, dtype=np.int64)
+    mode[3] = STICK
+    vx[3] = 0.0
+    rates = rng.normal(0, 0.01, n - 1)
+    momentum = (masses @ vz, masses[mode != STICK] @ vx[mode != STICK])
+    com_z = masses @ z
+    x3 = x[3]
+    x0, z0 = x.copy(), z.copy()
+    stretch_before = constraint_jacobian(np.concatenate([x, z])) @ np.concatenate([vx, vz]) / 2 - lengths * rates
+    before = np.max(np.abs(np.hypot(np.diff(x), np.diff(z)) - lengths) / lengths)
+    work = [np.empty(n - 1) for _ in range(6)]
+    err = _project_rods(x, z, vx, vz, 1 / masses, mode, lengths, rates, 0.0, *work)
+    rods = np.hypot(np.diff(x), np.diff(z))
+    after = np.max(np.abs(rods - lengths) / lengths)
+    assert before > 5e-5 and after < 10 * before**2  # one Gauss-Newton step: quadratic convergence
+    assert err == pytest.approx(np.max(np.abs(rods**2 - lengths**2) / (2 * lengths**2)), rel=1e-12)
+
+    def stretch(xx, zz, vvx, vvz):  # r . r' - L L' per rod
+        return constraint_jacobian(np.concatenate([xx, zz])) @ np.concatenate([vvx, vvz]) / 2 - lengths * rates
+
+    # the velocity step is exact on the rods it was computed with (the pre-projection ones) ...
+    assert np.max(np.abs(stretch(x0, z0, vx, vz))) < 1e-14
+    # ... and off on the projected rods only by (position shift) x (relative velocity)
+    shift = np.max(np.hypot(x - x0, z - z0))
+    assert np.max(np.abs(stretch(x, z, vx, vz))) < 2 * shift * np.max(np.hypot(np.diff(vx), np.diff(vz)))
+    assert np.max(np.abs(stretch(x, z, vx, vz))) < 1e-3 * np.max(np.abs(stretch_before))
+    assert x[3] == x3 and vx[3] == 0.0  # the stuck node held
+    assert masses @ vz == pytest.approx(momentum[0], abs=1e-12)
+    assert masses @ z == pytest.approx(com_z, abs=1e-12)
+
+
+def test_centre_of_mass_follows_the_discrete_ballistic_parabola_exactly():
+    """q+ = q + h v+, v+ = v - g h: z_n = z0 + n h vz0 - g h^2 n (n + 1) / 2 for the centre of mass."""
+    n = 6
+    p = _fast(
+        **{
+            "body.N": n,
+            "run.t_end": 1.0,
+            "run.t_settle": 0.0,
+            "drive.A": 1.3,
+            "drive.omega": 5.0,
+            "drive.soft_start": 0.0,
+            "solver.check": False,
+            "solver.dt": 1e-3,
+            "run.output_dt": 0.1,
+        }
+    )
+    x = np.arange(n) * 0.1
+    z = np.full(n, 20.0)
+    vz = np.full(n, 0.7)
+    r = simulate(p, y0=np.concatenate([x, z, np.zeros(n), vz]))
+    steps, h = step_count(1.0, 1e-3)
+    k = np.rint(r.t / h)
+    com_z = r.z.mean(axis=1)
+    np.testing.assert_allclose(com_z, 20.0 + k * h * 0.7 - 9.81 * h**2 * k * (k + 1) / 2, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(r.com_x, r.com_x[0], rtol=0, atol=1e-12)
+    assert np.ptp(r.psi[:, 0]) > 0.1  # the muscles did work the body
+
+
+def test_sliding_rod_stops_near_the_coulomb_distance_and_then_sticks_exactly():
+    v0, mu, g, dt = 0.5, 0.5, 9.81, 1e-3
+    p = _fast(
+        **{
+            "body.N": 2,
+            "run.t_end": 0.5,
+            "run.t_settle": 0.0,
+            "ground.mu": mu,
+            "solver.dt": dt,
+            "solver.check": False,
+            "run.output_dt": dt,
+        }
+    )
+    sink = -2.0 * g / 1e5
+    r = simulate(p, y0=np.array([0.0, 0.1, sink, sink, v0, v0, 0.0, 0.0]))
+    distance = v0**2 / (2 * mu * g)
+    assert abs((r.com_x[-1] - 0.05) - distance) < 2 * v0 * dt  # first order in dt
+    after = r.t > v0 / (mu * g) + 2 * dt
+    assert np.all(r.state[after] == 2)
+    assert np.all(r.qd[after, :2] == 0.0)  # held exactly: no creep
+    assert np.ptp(r.x[after], axis=0).max() == 0.0
+    assert r.metrics.stick_events == 2
+
+
+def test_fast_rods_stay_rigid_on_the_reference_scenario():
+    m = simulate(_fast(**{"solver.check": False})).metrics
+    assert m.max_constraint_error < 1e-6
+    assert m.max_constraint_rate_error < 1e-5
+    assert m.mean_speed > 0.01
+
+
+def test_batch_equals_single_runs_exactly_and_keeps_order():
+    gaits = [p.updated({"body.N": 8, "run.t_end": 8.0, "run.t_settle": 2.0}) for p in random_gaits(5, seed=7)]
+    gaits.insert(2, gaits[0].updated({"body.N": 5, "ground.friction": "smooth"}))  # another N in the middle
+    table = simulate_batch(gaits, workers=2)
+    assert list(table.index) == list(range(6))
+    for i, p in enumerate(gaits):
+        single = simulate(p.updated({"solver.integrator": "fast"})).metrics
+        row = table.iloc[i]
+        assert row.status == "ok"
+        assert row.mean_speed == single.mean_speed
+        assert row.distance == single.distance
+        assert row.cost_of_transport == single.cost_of_transport
+        assert row.max_constraint_error == single.max_constraint_error
+        assert row.stick_events == single.stick_events
+
+
+def test_an_error_estimate_above_tolerance_is_reported_not_hidden():
+    p = _fast(
+        **{
+            "body.N": 6,
+            "run.t_end": 6.0,
+            "run.t_settle": 1.0,
+            "solver.check_rtol": 1e-9,
+            "solver.check_atol": 1e-12,
+            "solver.max_refinements": 1,
+        }
+    )
+    row = simulate_batch([p]).iloc[0]
+    assert row.status == "inaccurate" and "error estimate" in row.message
+    assert np.isnan(row.mean_speed)
+    assert row.speed_error_estimate > 1e-12
+    with pytest.raises(SimulationError, match="inaccurate"):
+        simulate(p)
+
+
+def test_the_check_refines_the_step_until_the_estimate_is_within_tolerance():
+    p = _fast(
+        **{
+            "body.N": 6,
+            "run.t_end": 6.0,
+            "run.t_settle": 1.0,
+            "solver.dt": 8e-3,
+            "solver.check_rtol": 2e-3,
+            "solver.check_atol": 1e-5,
+            "solver.max_refinements": 6,
+        }
+    )
+    m = simulate(p).metrics
+    assert m.dt < 8e-3
+    assert m.speed_error_estimate <= max(2e-3 * abs(m.mean_speed), 1e-5)
+
+
+def test_random_gaits_stay_in_their_ranges():
+    for p in random_gaits(50, seed=3):
+        for key, (lo, hi) in GAIT_RANGES.items():
+            table, name = key.split(".")
+            assert lo <= getattr(getattr(p, table), name) <= hi
+    assert random_gaits(3, seed=5) == random_gaits(3, seed=5)
