@@ -1,61 +1,160 @@
-"""Wall time of the reference scenario (30 s simulated), median of repeats, per friction model.
+"""Side-by-side timings of the reference scenario (30 s simulated): medians of repeats, and ratios.
 
-Run: ``python benchmarks/bench_simulate.py [--repeats 3] [--t-end 30]``.
-The first call compiles (or loads from numba's cache) the kernels; it is
-reported separately and not counted in the medians.
+Run: ``python benchmarks/bench_simulate.py [--repeats 7] [--ref-repeats 3] [--no-mujoco]``.
+Prints, in one run:
+
+* numba compile time of the fast integrator with a cold and with a warm cache;
+* the reference integrator (both friction models);
+* the fast integrator, with its step-doubling check (the default) and without;
+* fast batch throughput (simulations per second) on all cores and on one;
+* MuJoCo (if installed: ``pip install -e '.[bench]'``) on the same 20-link chain;
+* the fast step's cost as N grows.
+
+The machine is shared and noisy: compare the ratios, which are measured side by side.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
+
+import numpy as np
 
 from wormsim import Params, simulate
+from wormsim.batch import simulate_batch
+from wormsim.gaits import random_gaits
+from wormsim.model import WormModel
+from wormsim.solvers.base import window_start
+from wormsim.solvers.fast import fast_run, step_count
+
+COMPILE_SNIPPET = (
+    "import time; t = time.perf_counter(); from wormsim import Params, simulate; "
+    "simulate(Params().updated({'solver.integrator': 'fast', 'body.N': 4, 'run.t_end': 0.2, 'run.t_settle': 0.0}));"
+    "print(time.perf_counter() - t)"
+)
+
+
+def compile_times() -> tuple[float, float]:
+    """Import plus first fast simulation in a fresh interpreter: cold numba cache, then warm."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        runs = [float(subprocess.check_output([sys.executable, "-c", COMPILE_SNIPPET], env=env)) for _ in range(2)]
+    return runs[0], runs[1]
+
+
+def median_wall(params: Params, repeats: int) -> tuple[float, object]:
+    simulate(params.updated({"run.t_end": 0.5, "run.t_settle": 0.0}))  # compile / load outside the timing
+    walls, metrics = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        metrics = simulate(params).metrics
+        walls.append(time.perf_counter() - start)
+    return statistics.median(walls), metrics
+
+
+def step_cost(n_nodes: int, t_end: float = 10.0, dt: float = 2e-3, repeats: int = 5) -> float:
+    """Median wall time per fast step (no check, no output) for an N-node worm, in microseconds."""
+    model = WormModel.from_params(Params().updated({"body.N": n_nodes}))
+    y0 = model.initial_state()
+    n_steps, h = step_count(t_end, dt)
+    args = (
+        y0,
+        model.masses,
+        model.base_lengths,
+        model.prescribed,
+        model.const,
+        h,
+        n_steps,
+        window_start(t_end, 2.0, 2.0),
+        0,
+        np.empty((0, y0.size)),
+        np.empty((0, n_nodes), dtype=np.int64),
+    )
+    fast_run(*args)
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fast_run(*args)
+        walls.append(time.perf_counter() - start)
+    return statistics.median(walls) / n_steps * 1e6
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--t-end", type=float, default=30.0)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--ref-repeats", type=int, default=3)
+    parser.add_argument("--batch", type=int, default=64, help="gaits in the throughput batch")
+    parser.add_argument("--no-mujoco", action="store_true")
     args = parser.parse_args()
+    t_end = Params().run.t_end
 
-    start = time.perf_counter()
-    simulate(Params().updated({"body.N": 3, "run.t_end": 0.1, "run.t_settle": 0.0}))
-    print(f"first call (compile or cache load): {time.perf_counter() - start:.2f} s")
+    cold, warm = compile_times()
+    print(f"compile (fresh interpreter, import + first fast run): cold cache {cold:.1f} s, warm cache {warm:.2f} s")
 
-    rows = []
+    rows: list[tuple[str, str, float, float]] = []  # (what, friction, median wall s, mean speed)
     for friction in ("stickslip", "smooth"):
-        params = Params().updated({"ground.friction": friction, "run.t_end": args.t_end})
-        walls, result = [], None
-        for _ in range(args.repeats):
-            result = simulate(params)
-            walls.append(result.metrics.wall_time_s)
-        m = result.metrics
-        median = statistics.median(walls)
-        rows.append(
-            (
-                friction,
-                median,
-                args.t_end / median,
-                m.mean_speed,
-                m.n_steps,
-                m.n_rhs,
-                m.stick_events,
-                m.slip_events,
-                m.contact_switches,
-            )
-        )
-    print(
-        f"{'integrator':<10} {'friction':<10} {'median s':>9} {'x realtime':>10} {'mean speed':>11} "
-        f"{'steps':>7} {'rhs':>8} {'stick':>6} {'slip':>6} {'contact':>7}"
-    )
-    for friction, median, rt, speed, steps, rhs, stick, slip, contact in rows:
+        base = Params().updated({"ground.friction": friction})
+        wall, m = median_wall(base.updated({"solver.integrator": "reference"}), args.ref_repeats)
+        rows.append(("reference (Radau, rtol 1e-6)", friction, wall, m.mean_speed))
+        wall, m = median_wall(base.updated({"solver.integrator": "fast"}), args.repeats)
+        rows.append((f"fast, checked (dt {m.dt:.3g})", friction, wall, m.mean_speed))
+        wall, m = median_wall(base.updated({"solver.integrator": "fast", "solver.check": False}), args.repeats)
+        rows.append((f"fast, unchecked (dt {m.dt:.3g})", friction, wall, m.mean_speed))
+
+    if not args.no_mujoco:
+        try:
+            sys.path.insert(0, str(Path(__file__).parent))
+            from mujoco_worm import run_mujoco
+        except ImportError:
+            print("MuJoCo not installed (pip install -e '.[bench]'): skipped")
+        else:
+            converged, _ = run_mujoco(Params(), 1e-4)
+            for dt in (1e-3, 5e-4):
+                runs = [run_mujoco(Params(), dt) for _ in range(3)]
+                speed = runs[0][0]
+                wall = statistics.median(r[1] for r in runs)
+                rows.append(
+                    (
+                        f"MuJoCo implicitfast dt {dt:g} ({100 * (speed / converged - 1):+.2f}% vs its 1e-4)",
+                        "mujoco",
+                        wall,
+                        speed,
+                    )
+                )
+
+    fast_wall = next(w for what, fr, w, _ in rows if fr == "stickslip" and what.startswith("fast, checked"))
+    print(f"\nreference scenario, {t_end:g} s simulated; medians; ratio = wall / fast checked stickslip wall")
+    print(f"{'integrator':<50} {'friction':<10} {'median wall':>12} {'x real time':>12} {'ratio':>8} {'speed m/s':>10}")
+    for what, friction, wall, speed in rows:
         print(
-            f"{'reference':<10} {friction:<10} {median:9.2f} {rt:10.2f} {speed:11.7f} {steps:7d} {rhs:8d} "
-            f"{stick:6d} {slip:6d} {contact:7d}"
+            f"{what:<50} {friction:<10} {wall * 1e3:10.1f}ms {t_end / wall:12.0f} {wall / fast_wall:8.2f} {speed:10.6f}"
         )
-    print(f"ratio smooth / stickslip wall time: {rows[1][1] / rows[0][1]:.2f}")
+
+    gaits = [p.updated({"solver.integrator": "fast"}) for p in random_gaits(args.batch, seed=11)]
+    simulate_batch(gaits[:2])  # compile / load
+    for workers in (None, 1):
+        walls = []
+        for _ in range(3):
+            start = time.perf_counter()
+            table = simulate_batch(gaits, workers=workers)
+            walls.append(time.perf_counter() - start)
+        wall = statistics.median(walls)
+        label = "all cores" if workers is None else "1 thread"
+        print(
+            f"batch of {args.batch} random gaits ({label}): {args.batch / wall:.1f} simulations/s "
+            f"(median {wall:.2f} s; {int((table.status == 'ok').sum())} ok)"
+        )
+
+    print("\nfast step cost against N (dt 2e-3, no check):")
+    for n in (5, 10, 20, 50, 100, 200):
+        cost = step_cost(n)
+        print(f"  N = {n:4d}: {cost:7.2f} us/step, {cost / n * 1e3:6.1f} ns per node-step")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,45 @@
+"""Shared by the fast-vs-reference accuracy tests (one file per friction model, so they run in parallel)."""
+
+from __future__ import annotations
+
+from wormsim import Params, SimulationError, simulate
+from wormsim.gaits import random_gaits
+
+GAITS = 20
+SEED = 2026
+SHORT = {"run.t_end": 16.0, "run.t_settle": 6.0}
+"""Random gaits run 16 s (window from 6 s) to keep the suite short; the reference scenario runs its 30 s."""
+
+
+def bar(reference: float) -> float:
+    """The accuracy bar: 1 % of the reference mean speed or 1e-3 m/s, whichever is larger."""
+    return max(0.01 * abs(reference), 1e-3)
+
+
+def compare(friction: str) -> list[tuple[int, float, float | None, str]]:
+    """(gait, reference speed, fast speed or None, fast status) for the reference scenario and the random gaits."""
+    cases = [Params(), *(p.updated(SHORT) for p in random_gaits(GAITS, seed=SEED))]
+    rows = []
+    for i, params in enumerate(cases):
+        params = params.updated({"ground.friction": friction})
+        try:
+            ref = simulate(params.updated({"solver.integrator": "reference"})).metrics.mean_speed
+        except SimulationError:
+            continue  # the bar applies where the reference succeeds
+        try:
+            fast = simulate(params.updated({"solver.integrator": "fast"})).metrics.mean_speed
+            rows.append((i, ref, fast, "ok"))
+        except SimulationError as exc:
+            rows.append((i, ref, None, exc.cause))
+    return rows
+
+
+def check(rows: list[tuple[int, float, float | None, str]]) -> None:
+    assert len(rows) >= GAITS  # the reference succeeded on (nearly) all of them
+    ok = [r for r in rows if r[2] is not None]
+    assert len(ok) >= len(rows) - 2  # 'inaccurate' is allowed, but not as a way out
+    for gait, ref, fast, status in rows:
+        if fast is None:
+            assert status.startswith("inaccurate"), (gait, status)
+        else:
+            assert abs(fast - ref) <= bar(ref), (gait, ref, fast)
