@@ -28,7 +28,7 @@ def worm_xml(params: Params, radius: float = 0.01) -> str:
     indent = "    "
     for node in range(b.N):
         pad = indent * (node + 2)
-        pos = "0 0 %g" % radius if node == 0 else "%g 0 0" % b.L
+        pos = f"0 0 {radius:g}" if node == 0 else f"{b.L:g} 0 0"
         lines.append(f'{pad}<body name="n{node}" pos="{pos}">')
         if node == 0:
             lines.append(f'{pad}  <joint name="root_x" type="slide" axis="1 0 0"/>')
