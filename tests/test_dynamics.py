@@ -14,6 +14,7 @@ from wormsim.dynamics import (
     solve_tridiagonal,
 )
 from wormsim.forces import joint_forces, joint_torques
+from wormsim.model import DEFAULT_COMPLIANCE
 from wormsim.kinematics import (
     constraint_bias,
     constraint_jacobian,
@@ -131,7 +132,7 @@ def test_flat_worm_fully_stuck_is_solved_as_least_squares_not_singular():
     masses = np.full(n, 2.0)
     lengths = np.full(n - 1, 0.1)
     zeros = np.zeros(n - 1)
-    const = CONST._replace(compliance=1e-10)
+    const = CONST._replace(compliance=DEFAULT_COMPLIANCE)
     mode = np.full(n, STICK)
     motion = equations_of_motion(q, v, masses, lengths, zeros, zeros, np.zeros(n - 2), np.zeros(n - 2), mode, const)
     assert np.all(np.isfinite(motion.acceleration))

@@ -23,7 +23,7 @@ from wormsim.params import Params
 N_WORK = 4
 WORK_NAMES = ("actuator", "joint_damping", "ground_normal", "friction")
 
-DEFAULT_COMPLIANCE = 1e-10
+DEFAULT_COMPLIANCE = 1e-8
 """Relative Schur-complement regularisation; see :func:`wormsim.dynamics.constrained_accelerations`."""
 
 ControlFunction = Callable[[float, np.ndarray], np.ndarray]
@@ -159,7 +159,7 @@ class WormModel:
         params: Params,
         control: ControlFunction | None = None,
         rod_lengths: RodLengthFunction | None = None,
-        compliance: float = DEFAULT_COMPLIANCE,
+        compliance: float | None = None,
     ) -> WormModel:
         b, j, d, g, s = params.body, params.joints, params.drive, params.ground, params.solver
         const = ModelConstants(
@@ -174,7 +174,7 @@ class WormModel:
             alpha=s.alpha,
             beta=s.beta,
             smooth=g.friction == "smooth",
-            compliance=compliance,
+            compliance=DEFAULT_COMPLIANCE if compliance is None else compliance,
         )
         pres = Prescribed(
             amplitude=d.A,
