@@ -14,7 +14,6 @@ from wormsim.dynamics import (
     solve_tridiagonal,
 )
 from wormsim.forces import joint_forces, joint_torques
-from wormsim.model import DEFAULT_COMPLIANCE
 from wormsim.kinematics import (
     constraint_bias,
     constraint_jacobian,
@@ -23,6 +22,7 @@ from wormsim.kinematics import (
     joint_angle_rates,
     joint_angles,
 )
+from wormsim.model import DEFAULT_COMPLIANCE
 
 CONST = ModelConstants(
     stiffness=500.0,

@@ -35,13 +35,13 @@ def test_banded_ldl_solve_matches_dense(rng):
     rhs[:size] = rng.normal(size=size)
     expected = np.linalg.solve(dense, rhs[:size])
     inv_d = np.ones(size + 4)
-    assert _ldl_band(band, inv_d, size)
+    assert _ldl_band(band, inv_d, size, rhs)
     _solve_ldl_band(band, inv_d, size, rhs)
     np.testing.assert_allclose(rhs[:size], expected, rtol=1e-12, atol=1e-12)
     not_spd = np.zeros((size + 4, band_width + 1))
     not_spd[:, 0] = 1.0
     not_spd[10, 0] = -1.0
-    assert not _ldl_band(not_spd, inv_d, size)
+    assert not _ldl_band(not_spd, inv_d, size, np.zeros(size + 4))
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):

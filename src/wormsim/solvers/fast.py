@@ -98,8 +98,8 @@ def _tanh_sech2(u: float) -> tuple[float, float]:
 
 
 @njit(cache=True, error_model="numpy")
-def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int) -> bool:
-    """In-place ``A = L D L^T`` of an SPD matrix with half-bandwidth 4 (unit ``L``).
+def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -> bool:
+    """In-place ``A = L D L^T`` of an SPD matrix with half-bandwidth 4 (unit ``L``), and ``rhs <- L^-1 rhs``.
 
     ``band[i, d] = A[i, i - d]`` on entry and ``L[i, i - d]`` on exit (``d = 1..4``);
     ``inv_d[i] = 1 / D[i]``.  Rows 0..3 must be identity rows (padding), so every
@@ -125,17 +125,19 @@ def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int) -> bool:
         band[i, 2] = l2
         band[i, 3] = l3
         band[i, 4] = l4
+        # forward substitution L y = rhs, row by row as the factor is made
+        rhs[i] -= l1 * rhs[i - 1] + l2 * rhs[i - 2] + l3 * rhs[i - 3] + l4 * rhs[i - 4]
     return True
 
 
 @njit(cache=True, error_model="numpy")
 def _solve_ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -> None:
-    """Solve ``L D L^T x = rhs`` in place after :func:`_ldl_band`; ``rhs`` has 4 zero rows of padding at the end."""
-    for i in range(4, size):
-        rhs[i] -= band[i, 1] * rhs[i - 1] + band[i, 2] * rhs[i - 2] + band[i, 3] * rhs[i - 3] + band[i, 4] * rhs[i - 4]
-    for i in range(size):
-        rhs[i] *= inv_d[i]
+    """Finish ``L D L^T x = rhs`` in place after :func:`_ldl_band` (which did ``L^-1``).
+
+    ``rhs`` has 4 zero rows of padding at the end.
+    """
     for i in range(size - 1, -1, -1):
+        rhs[i] *= inv_d[i]
         rhs[i] -= (
             band[i + 1, 1] * rhs[i + 1]
             + band[i + 2, 2] * rhs[i + 2]
@@ -281,6 +283,11 @@ def fast_run(
     irr = np.empty(nr)
     inv_h = 1.0 / h
     inv_m = 1.0 / masses
+    m_h = masses / h
+    w_free = 1.0 / m_h
+    w_ground = 1.0 / (m_h + bgh)
+    mvx = np.empty(n)
+    mvz = np.empty(n)
     lengths = np.empty(nr)
     rates = np.empty(nr)
     gax = np.empty(max(nj, 1))
@@ -434,27 +441,31 @@ def fast_run(
             mode_start[p] = mode[p]
             changes[p] = 0
             x_lin[p] = vx[p]
+            mvx[p] = m_h[p] * vx[p] + fx[p]
+            mvz[p] = m_h[p] * vz[p] + fz[p]
         settled = False
         for _iteration in range(2 * n + 4):
             solves += 1
             # diagonal operator and right-hand side per node
             for p in range(n):
-                ax = masses[p] / h
-                az = masses[p] / h
-                bx[p] = masses[p] * vx[p] / h + fx[p]
-                bz[p] = masses[p] * vz[p] / h + fz[p]
-                if mode[p] != AIR:
-                    az += bgh
-                    bz[p] -= kg * z[p]
+                bx[p] = mvx[p]
+                if mode[p] == AIR:
+                    wx[p] = w_free[p]
+                    wz[p] = w_free[p]
+                    bz[p] = mvz[p]
+                else:
+                    wz[p] = w_ground[p]
+                    bz[p] = mvz[p] - kg * z[p]
                     if smooth:  # tanh law linearised about x_lin (Newton iterate)
                         u = x_lin[p] * inv_veps
                         th, sech2 = _tanh_sech2(u)
-                        ax += mu * fn[p] * sech2 * inv_veps
+                        wx[p] = 1.0 / (m_h[p] + mu * fn[p] * sech2 * inv_veps)
                         bx[p] += -mu * fn[p] * th + mu * fn[p] * sech2 * u
-                    elif mode[p] != STICK:
+                    elif mode[p] == STICK:
+                        wx[p] = 0.0
+                    else:
+                        wx[p] = w_free[p]
                         bx[p] -= mu * mode[p] * fn[p]
-                wx[p] = 0.0 if mode[p] == STICK else 1.0 / ax
-                wz[p] = 1.0 / az
             # assemble the banded SPD system: node p adds a 5x5 block at 2p
             for i in range(size):
                 for d in range(BAND + 1):
@@ -477,7 +488,7 @@ def fast_run(
             if cj > 0.0:
                 for j in range(nj):
                     band[2 * j + 5, 0] += 1.0 / cj
-            if not _ldl_band(band, inv_diag, size):
+            if not _ldl_band(band, inv_diag, size, sol):
                 status = STATUS_SINGULAR
                 break
             _solve_ldl_band(band, inv_diag, size, sol)
