@@ -99,7 +99,7 @@ def test_json_output_and_saved_files(tmp_path, capsys):
         "integrator",
     ):
         assert key in data
-    assert data["friction"] == "smooth" and data["integrator"] == "reference"
+    assert data["friction"] == "smooth" and data["integrator"] == "fast"
     params = load_config(out / "config.toml")
     assert params.body.N == 4 and params.run.t_end == 3.5 and params.ground.friction == "smooth"
     ds = xr.open_dataset(out / "result.nc")

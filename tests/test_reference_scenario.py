@@ -17,7 +17,7 @@ def test_cli_default_runs_the_reference_scenario_and_the_worm_moves_forward():
     proc = subprocess.run([sys.executable, "-m", "wormsim", "simulate", "--json"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
-    assert data["friction"] == "stickslip" and data["integrator"] == "reference"
+    assert data["friction"] == "stickslip" and data["integrator"] == "fast"  # the default since the fast solver
     assert data["mean_speed"] > 0.01  # m/s, along +x
     assert data["distance"] > 0.3 * data["mean_speed"] * 30.0
     assert data["max_constraint_error"] < 1e-6
@@ -28,9 +28,10 @@ def test_cli_default_runs_the_reference_scenario_and_the_worm_moves_forward():
 
 def test_smooth_friction_converges_to_stickslip_with_equal_static_and_kinetic_coefficients():
     """tanh(v / v_eps) -> sgn(v) as v_eps -> 0, and with mu0 = mu that is the Coulomb law exactly."""
-    coulomb = simulate(Params().updated({"ground.mu0": 0.5})).metrics.mean_speed
+    reference = Params().updated({"solver.integrator": "reference"})
+    coulomb = simulate(reference.updated({"ground.mu0": 0.5})).metrics.mean_speed
     smooth = {
-        v_eps: simulate(Params().updated({"ground.friction": "smooth", "ground.v_eps": v_eps})).metrics.mean_speed
+        v_eps: simulate(reference.updated({"ground.friction": "smooth", "ground.v_eps": v_eps})).metrics.mean_speed
         for v_eps in (1e-3, 1e-4)
     }
     assert coulomb > 0.01

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Iterator, Sequence
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
 import pandas as pd
-from numba import njit, prange
 
-from wormsim.dynamics import ModelConstants
-from wormsim.model import Prescribed, WormModel
+from wormsim.model import WormModel
 from wormsim.params import Params
 from wormsim.solvers.base import run_metrics, window_start
 from wormsim.solvers.fast import CAUSES, MAX_LENGTH_ERROR, STATUS_NAMES, STATUS_OK, fast_simulation, step_count
@@ -34,68 +32,58 @@ COLUMNS = (
 )
 
 
-@njit(parallel=True, cache=True)
-def _batch_kernel(
-    y0: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    pres: np.ndarray,
-    const: np.ndarray,
-    ints: np.ndarray,
-    floats: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """Run :func:`fast_simulation` for every row; parameters and results are packed row-wise."""
-    empty_y = np.empty((0, y0.shape[1]))
-    empty_mode = np.empty((0, masses.shape[1]), dtype=np.int64)
-    for i in prange(y0.shape[0]):
-        pr = Prescribed(pres[i, 0], pres[i, 1], pres[i, 2], pres[i, 3], pres[i, 4], pres[i, 5], pres[i, 6], pres[i, 7])
-        co = ModelConstants(
-            const[i, 0],
-            const[i, 1],
-            const[i, 2],
-            const[i, 3],
-            const[i, 4],
-            const[i, 5],
-            const[i, 6],
-            const[i, 7],
-            const[i, 8],
-            const[i, 9],
-            const[i, 10] != 0.0,
-            const[i, 11],
-        )
-        res = fast_simulation(
-            y0[i],
-            masses[i],
-            base_lengths[i],
-            pr,
-            co,
-            ints[i, 0],
-            floats[i, 0],
-            floats[i, 1],
-            0,
-            ints[i, 1] != 0,
-            floats[i, 2],
-            floats[i, 3],
-            ints[i, 2],
-            empty_y,
-            empty_mode,
-        )
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5], out[i, 6] = res[:7]
-        out[i, 7], out[i, 8], out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13] = res[7:]
+def run_fast_metrics(params: Params) -> dict:
+    """One fast simulation without time series: the row of :func:`simulate_batch` for ``params``.
 
-
-@contextlib.contextmanager
-def _threads(workers: int | None) -> Iterator[None]:
-    previous = numba.get_num_threads()
-    numba.set_num_threads(min(workers or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS))
-    old_chunk = numba.get_parallel_chunksize()
-    numba.set_parallel_chunksize(1)  # gaits differ in cost: hand them out one by one
-    try:
-        yield
-    finally:
-        numba.set_num_threads(previous)
-        numba.set_parallel_chunksize(old_chunk)
+    The compiled kernel releases the GIL, so threads running this run in parallel.
+    """
+    model = WormModel.from_params(params)
+    run, solver = params.run, params.solver
+    n_steps, h = step_count(run.t_end, solver.dt)
+    ws = window_start(run.t_end, run.t_settle, params.drive.omega)
+    y0 = model.initial_state()
+    res = fast_simulation(
+        y0,
+        model.masses,
+        model.base_lengths,
+        model.prescribed,
+        model.const,
+        n_steps,
+        h,
+        ws,
+        0,
+        solver.check,
+        solver.check_rtol,
+        solver.check_atol,
+        solver.max_refinements,
+        np.empty((0, y0.size)),
+        np.empty((0, model.n_nodes), dtype=np.int64),
+    )
+    status, t_stop, com_ws, com0, com_end, max_err, work, stick, slip, contact, _solves, steps, dt, estimate = res
+    mean_speed, distance, cot = run_metrics(
+        com0, com_ws, com_end, work, float(model.masses.sum()), run.g, run.t_end, ws
+    )
+    message = ""
+    if status != STATUS_OK:
+        message = f"stopped at t = {t_stop:.6g} s: " + CAUSES[status].format(MAX_LENGTH_ERROR)
+        if math.isfinite(estimate):
+            message += f" ({estimate:.3g} m/s at dt = {dt:.3g} s)"
+        mean_speed = distance = cot = math.nan
+    return {
+        "mean_speed": mean_speed,
+        "distance": distance,
+        "cost_of_transport": cot,
+        "max_constraint_error": max_err,
+        "status": STATUS_NAMES[status],
+        "message": message,
+        "actuator_work": work,
+        "stick_events": stick,
+        "slip_events": slip,
+        "contact_switches": contact,
+        "dt": dt,
+        "speed_error_estimate": estimate,
+        "n_steps": steps,
+    }
 
 
 def simulate_batch(params_list: Sequence[Params], workers: int | None = None) -> pd.DataFrame:
@@ -107,7 +95,7 @@ def simulate_batch(params_list: Sequence[Params], workers: int | None = None) ->
         Any mix of parameter sets; ``solver.integrator`` is ignored (always
         the fast integrator), every other key applies.
     workers : int, optional
-        Threads to use; default all cores.
+        Threads to use; default: one per core.
 
     Returns
     -------
@@ -115,57 +103,13 @@ def simulate_batch(params_list: Sequence[Params], workers: int | None = None) ->
         One row per parameter set, in order, with the columns :data:`COLUMNS`.
         ``status`` is "ok", "diverged" or "inaccurate"; ``message`` says when
         and why for the others.  The numbers equal those of
-        :func:`wormsim.simulate` with ``solver.integrator = "fast"`` exactly.
+        :func:`wormsim.simulate` with ``solver.integrator = "fast"`` exactly:
+        both call the same compiled kernel.
     """
-    rows: list[dict | None] = [None] * len(params_list)
-    groups: dict[int, list[int]] = {}
-    for i, p in enumerate(params_list):
-        groups.setdefault(p.body.N, []).append(i)
-    with _threads(workers):
-        for idx in groups.values():
-            models = [WormModel.from_params(params_list[i]) for i in idx]
-            count = len(idx)
-            y0 = np.stack([m.initial_state() for m in models])
-            masses = np.stack([m.masses for m in models])
-            base = np.stack([m.base_lengths for m in models])
-            pres = np.array([tuple(m.prescribed) for m in models], dtype=float)
-            const = np.array([tuple(float(v) for v in m.const) for m in models], dtype=float)
-            ints = np.empty((count, 3), dtype=np.int64)
-            floats = np.empty((count, 4))
-            for r, i in enumerate(idx):
-                p = params_list[i]
-                ints[r, 0], floats[r, 0] = step_count(p.run.t_end, p.solver.dt)
-                ints[r, 1], ints[r, 2] = int(p.solver.check), p.solver.max_refinements
-                floats[r, 1] = window_start(p.run.t_end, p.run.t_settle, p.drive.omega)
-                floats[r, 2], floats[r, 3] = p.solver.check_rtol, p.solver.check_atol
-            out = np.empty((count, 14))
-            _batch_kernel(y0, masses, base, pres, const, ints, floats, out)
-            for r, i in enumerate(idx):
-                rows[i] = _row(params_list[i], models[r], out[r], floats[r, 1])
+    workers = workers or os.cpu_count() or 1
+    if workers == 1 or len(params_list) <= 1:
+        rows = [run_fast_metrics(p) for p in params_list]
+    else:
+        with ThreadPoolExecutor(workers) as pool:
+            rows = list(pool.map(run_fast_metrics, params_list))
     return pd.DataFrame(rows, columns=list(COLUMNS))
-
-
-def _row(params: Params, model: WormModel, res: np.ndarray, ws: float) -> dict:
-    status = int(res[0])
-    mean_speed, distance, cot = run_metrics(
-        res[3], res[2], res[4], res[6], float(model.masses.sum()), params.run.g, params.run.t_end, ws
-    )
-    message = ""
-    if status != STATUS_OK:
-        message = f"stopped at t = {res[1]:.6g} s: " + CAUSES[status].format(MAX_LENGTH_ERROR)
-        mean_speed = distance = cot = math.nan
-    return {
-        "mean_speed": mean_speed,
-        "distance": distance,
-        "cost_of_transport": cot,
-        "max_constraint_error": res[5],
-        "status": STATUS_NAMES[status],
-        "message": message,
-        "actuator_work": res[6],
-        "stick_events": int(res[7]),
-        "slip_events": int(res[8]),
-        "contact_switches": int(res[9]),
-        "dt": res[12],
-        "speed_error_estimate": res[13],
-        "n_steps": int(res[11]),
-    }

@@ -122,9 +122,7 @@ class Solver(_Section):
 
     TABLE = "solver"
 
-    integrator: str = _spec(
-        "reference", "must be one of " + ", ".join(INTEGRATORS), _any, kind="str", choices=INTEGRATORS
-    )
+    integrator: str = _spec("fast", "must be one of " + ", ".join(INTEGRATORS), _any, kind="str", choices=INTEGRATORS)
     alpha: float = _spec(10.0, "must be >= 0", _nonnegative)
     beta: float = _spec(10.0, "must be >= 0", _nonnegative)
     rtol: float = _spec(1e-6, "must be in (0, 1)", lambda x: 0 < x < 1)
@@ -139,7 +137,7 @@ class Solver(_Section):
     """Relative tolerance of that estimate."""
     check_atol: float = _spec(1e-3, "must be > 0", _positive)
     """Absolute tolerance of that estimate, m/s (the larger of the two applies)."""
-    max_refinements: int = _spec(3, "must be an integer in [0, 10]", lambda r: 0 <= r <= 10, kind="int")
+    max_refinements: int = _spec(4, "must be an integer in [0, 10]", lambda r: 0 <= r <= 10, kind="int")
     """How many times the check may halve the step."""
 
 

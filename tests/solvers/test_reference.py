@@ -10,11 +10,15 @@ import pytest
 from wormsim import Params, SimulationError, simulate
 from wormsim.contact import AIR
 from wormsim.kinematics import constraint_jacobian, joint_angles
-from wormsim.solvers.reference import window_start
+from wormsim.solvers.base import window_start
+
+
+def _reference(updates: dict[str, object]) -> Params:
+    return Params().updated({"solver.integrator": "reference", **updates})
 
 
 def _flight(n: int, **updates: object) -> Params:
-    base = {"body.N": n, "run.t_settle": 0.0}
+    base = {"solver.integrator": "reference", "body.N": n, "run.t_settle": 0.0}
     base.update(updates)
     return Params().updated(base)
 
@@ -49,7 +53,11 @@ def test_energy_is_conserved_for_an_undamped_unactuated_bent_chain_in_flight(rng
 
 
 def test_fig6_constraint_drift_grows_without_baumgarte_and_stays_bounded_with_it():
-    """Two masses on a rigid rod spinning freely (Fig. 6 of the paper)."""
+    """Two masses on a rigid rod spinning freely (Fig. 6 of the paper).
+
+    Without stabilisation the length drifts (integration error, and the tiny regularising
+    compliance of the Schur complement); Baumgarte's terms hold it.
+    """
     L, w = 0.1, 10.0
     y0 = np.array([0.0, L, 1.0, 1.0, 0.0, 0.0, -w * L / 2, w * L / 2])
     errors = {}
@@ -62,8 +70,8 @@ def test_fig6_constraint_drift_grows_without_baumgarte_and_stays_bounded_with_it
                 "run.t_end": 20.0,
                 "solver.alpha": ab,
                 "solver.beta": ab,
-                "solver.rtol": 1e-3,
-                "solver.atol": 1e-6,
+                "solver.rtol": 1e-5,
+                "solver.atol": 1e-8,
             },
         )
         r = simulate(p, y0=y0)
@@ -74,7 +82,7 @@ def test_fig6_constraint_drift_grows_without_baumgarte_and_stays_bounded_with_it
     free, stabilised = errors[0.0], errors[10.0]
     assert free[late].max() > 10 * free[early].max()  # grows
     assert stabilised[late].max() < 0.1 * free[late].max()
-    assert stabilised.max() < 1e-3  # bounded over all 32 revolutions
+    assert stabilised.max() < 1e-5  # bounded over all 32 revolutions
 
 
 def test_centre_of_mass_is_ballistic_in_flight_whatever_the_muscles_do(rng):
@@ -105,7 +113,7 @@ def test_centre_of_mass_is_ballistic_in_flight_whatever_the_muscles_do(rng):
 
 def test_sliding_rod_stops_after_coulomb_distance_and_stays_put():
     v0, mu, g = 0.5, 0.5, 9.81
-    p = Params().updated(
+    p = _reference(
         {
             "body.N": 2,
             "run.t_end": 0.5,
@@ -155,7 +163,7 @@ def restitution_linear_dashpot(mass: float, k: float, c: float) -> float:
 @pytest.mark.parametrize("b_g", [100.0, 600.0, 1e3, 3e3])  # under-damped to over-damped (1e3: the default)
 def test_dropped_rod_rebounds_with_the_linear_dashpot_restitution(b_g):
     v_impact, k_g, m = 1.0, 1e5, 2.0
-    p = Params().updated(
+    p = _reference(
         {
             "body.N": 2,
             "run.g": 0.0,
@@ -179,7 +187,7 @@ def test_a_diverging_run_stops_with_time_and_cause():
     def control(t: float, i: np.ndarray) -> np.ndarray:
         return np.where(t > 0.05, np.nan, 0.1 * np.sin(t + i))
 
-    p = Params().updated({"body.N": 5, "run.t_end": 0.2, "run.t_settle": 0.0})
+    p = _reference({"body.N": 5, "run.t_end": 0.2, "run.t_settle": 0.0})
     with pytest.raises(SimulationError) as info:
         simulate(p, control=control)
     assert 0.05 <= info.value.time < 0.2
@@ -187,7 +195,7 @@ def test_a_diverging_run_stops_with_time_and_cause():
 
 
 def test_python_control_and_rod_length_functions_reproduce_the_builtin_waves():
-    p = Params().updated(
+    p = _reference(
         {
             "body.N": 6,
             "run.t_end": 1.5,
@@ -222,7 +230,7 @@ def test_python_control_and_rod_length_functions_reproduce_the_builtin_waves():
 
 def test_work_balance_closes_on_a_short_reference_run():
     """Change of mechanical energy = work of actuators + dampers + ground + friction (+ tiny constraint work)."""
-    p = Params().updated(
+    p = _reference(
         {"body.N": 8, "run.t_end": 4.0, "run.t_settle": 0.0, "solver.rtol": 1e-9, "solver.atol": 1e-12}
     )
     r = simulate(p)

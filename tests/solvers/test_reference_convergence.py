@@ -11,7 +11,7 @@ pytestmark = pytest.mark.slow
 
 def test_mean_speed_converges_with_tolerance():
     def speed(rtol: float) -> float:
-        p = Params().updated({"solver.rtol": rtol, "solver.atol": rtol * 1e-3})
+        p = Params().updated({"solver.integrator": "reference", "solver.rtol": rtol, "solver.atol": rtol * 1e-3})
         return simulate(p).metrics.mean_speed
 
     finest = speed(1e-7)

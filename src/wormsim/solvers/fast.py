@@ -230,7 +230,7 @@ def _project_rods(
     return err
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def fast_run(
     y0: np.ndarray,
     masses: np.ndarray,
@@ -659,7 +659,7 @@ def step_count(t_end: float, dt: float) -> tuple[int, float]:
     return n_steps, t_end / n_steps
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def fast_simulation(
     y0: np.ndarray,
     masses: np.ndarray,
@@ -766,7 +766,7 @@ def integrate_fast(
     check: bool = True,
     speed_rtol: float = 0.01,
     speed_atol: float = 1e-3,
-    max_refinements: int = 3,
+    max_refinements: int = 4,
 ) -> Trajectory:
     """Run :func:`fast_simulation` and package its output as a :class:`Trajectory`.
 
