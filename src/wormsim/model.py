@@ -262,3 +262,61 @@ class WormModel:
             yp[j] += h
             jac[:, j] = (self.derivative(t, yp, mode) - f0) / h
         return jac
+
+
+@njit(cache=True)
+def sample_series(
+    t: np.ndarray,
+    y: np.ndarray,
+    mode: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    pres: Prescribed,
+    const: ModelConstants,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Forces, angles and energies at every saved sample, in one compiled pass.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+    y : ndarray, shape (T, 4N+4)
+    mode : ndarray of int, shape (T, N)
+
+    Returns
+    -------
+    normal, friction : (T, N); psi, psi0 : (T, N-2); multipliers : (T, N-1);
+    spring_energy, positive_actuator_power, stretch_rate_error : (T,)
+    """
+    samples = t.shape[0]
+    n = masses.shape[0]
+    normal = np.empty((samples, n))
+    friction = np.empty((samples, n))
+    psi = np.empty((samples, n - 2))
+    psi0 = np.empty((samples, n - 2))
+    lam = np.empty((samples, n - 1))
+    spring = np.empty(samples)
+    power_pos = np.empty(samples)
+    rate_err = np.empty(samples)
+    k = const.stiffness
+    for s in range(samples):
+        m = mode[s].astype(np.int64)
+        lengths, rates, accels, p0, p0_rate = prescribed_motion(t[s], base_lengths, pres)
+        motion = equations_of_motion(
+            y[s, : 2 * n], y[s, 2 * n : 4 * n], masses, lengths, rates, accels, p0, p0_rate, m, const
+        )
+        normal[s] = motion.normal
+        friction[s] = motion.friction
+        psi[s] = motion.psi
+        psi0[s] = p0
+        lam[s] = motion.multipliers
+        spring[s] = 0.5 * k * np.sum((motion.psi - p0) ** 2)
+        power_pos[s] = np.sum(np.maximum(-k * (motion.psi - p0) * p0_rate, 0.0))
+        worst = 0.0
+        for i in range(n - 1):
+            rx = y[s, i + 1] - y[s, i]
+            rz = y[s, n + i + 1] - y[s, n + i]
+            vx = y[s, 2 * n + i + 1] - y[s, 2 * n + i]
+            vz = y[s, 3 * n + i + 1] - y[s, 3 * n + i]
+            worst = max(worst, abs((rx * vx + rz * vz) / np.sqrt(rx * rx + rz * rz) - rates[i]))
+        rate_err[s] = worst
+    return normal, friction, psi, psi0, lam, spring, power_pos, rate_err
