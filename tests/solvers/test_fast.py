@@ -63,7 +63,7 @@ def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng
     stretch_before = constraint_jacobian(np.concatenate([x, z])) @ np.concatenate([vx, vz]) / 2 - lengths * rates
     before = np.max(np.abs(np.hypot(np.diff(x), np.diff(z)) - lengths) / lengths)
     work = [np.empty(n - 1) for _ in range(6)]
-    err = _project_rods(x, z, vx, vz, 1 / masses, mode, lengths, rates, 0.0, *work)
+    err = _project_rods(x, z, vx, vz, 1 / masses, mode, lengths, rates, 0.5 / lengths**2, 0.0, *work)
     rods = np.hypot(np.diff(x), np.diff(z))
     after = np.max(np.abs(rods - lengths) / lengths)
     assert before > 5e-5 and after < 10 * before**2  # one Gauss-Newton step: quadratic convergence

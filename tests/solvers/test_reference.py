@@ -230,9 +230,7 @@ def test_python_control_and_rod_length_functions_reproduce_the_builtin_waves():
 
 def test_work_balance_closes_on_a_short_reference_run():
     """Change of mechanical energy = work of actuators + dampers + ground + friction (+ tiny constraint work)."""
-    p = _reference(
-        {"body.N": 8, "run.t_end": 4.0, "run.t_settle": 0.0, "solver.rtol": 1e-9, "solver.atol": 1e-12}
-    )
+    p = _reference({"body.N": 8, "run.t_end": 4.0, "run.t_settle": 0.0, "solver.rtol": 1e-9, "solver.atol": 1e-12})
     r = simulate(p)
     mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy + r.ground_energy
     works = r.work.sum(axis=1)

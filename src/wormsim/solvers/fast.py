@@ -54,8 +54,11 @@ BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
 
 
 @njit(cache=True, error_model="numpy")
-def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.ndarray) -> None:
-    """Muscle rest angles (eqs. 12, 19) at ``t`` by a rotation recurrence over the joints (one sin, one cos)."""
+def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.ndarray, ds: float, dc: float) -> None:
+    """Muscle rest angles (eqs. 12, 19) at ``t`` by a rotation recurrence over the joints (one sin, one cos).
+
+    ``ds, dc = sin(theta), cos(theta)``.
+    """
     if pres.soft_start > 0.0:
         e = math.exp(-pres.soft_start * t)
         f, fd = 1.0 - e, pres.soft_start * e
@@ -63,7 +66,6 @@ def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.
         f, fd = 1.0, 0.0
     a0 = pres.omega * t + 2.0 * pres.theta  # node index i = 2 for the first joint
     s, c = math.sin(a0), math.cos(a0)
-    ds, dc = math.sin(pres.theta), math.cos(pres.theta)
     amp = pres.amplitude
     for j in range(nj):
         wave = amp * s + pres.offset
@@ -73,9 +75,16 @@ def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.
 
 
 @njit(cache=True, error_model="numpy")
-def _lengths(t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, rates: np.ndarray) -> None:
-    """Rod lengths ``L (1 + eps sin(Omega t + kappa i))`` and rates (eq. 10) at ``t``."""
+def _lengths(
+    t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, rates: np.ndarray, inv_2l2: np.ndarray
+) -> None:
+    """Rod lengths ``L (1 + eps sin(Omega t + kappa i))``, rates (eq. 10) and ``1 / (2 L^2)`` at ``t``.
+
+    Constant rods (``eps = 0``) are filled once, at ``t = 0``.
+    """
     eps = pres.stretch
+    if eps == 0.0 and t > 0.0:
+        return
     for i in range(base.shape[0]):
         if eps == 0.0:
             lengths[i] = base[i]
@@ -84,6 +93,7 @@ def _lengths(t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, 
             arg = pres.stretch_omega * t + pres.stretch_phase * (i + 1)
             lengths[i] = base[i] * (1.0 + eps * math.sin(arg))
             rates[i] = base[i] * eps * pres.stretch_omega * math.cos(arg)
+        inv_2l2[i] = 0.5 / (lengths[i] * lengths[i])
 
 
 @njit(cache=True, error_model="numpy")
@@ -156,6 +166,7 @@ def _project_rods(
     mode: np.ndarray,
     lengths: np.ndarray,
     rates: np.ndarray,
+    inv_2l2: np.ndarray,
     compliance: float,
     rx: np.ndarray,
     rz: np.ndarray,
@@ -224,7 +235,7 @@ def _project_rods(
     for i in range(nr):
         ddx = x[i + 1] - x[i]
         ddz = z[i + 1] - z[i]
-        e = abs(ddx * ddx + ddz * ddz - lengths[i] * lengths[i]) / (2.0 * lengths[i] * lengths[i])
+        e = abs(ddx * ddx + ddz * ddz - lengths[i] * lengths[i]) * inv_2l2[i]
         if not e <= err:  # also catches NaN
             err = e
     return err
@@ -280,6 +291,7 @@ def fast_run(
     mx = np.empty(nr)
     mz = np.empty(nr)
     econ = np.empty(nr)
+    inv_2l2 = np.empty(nr)
     irr = np.empty(nr)
     inv_h = 1.0 / h
     inv_m = 1.0 / masses
@@ -348,7 +360,9 @@ def fast_run(
         else:
             mode[p] = AIR
 
-    _drive(0.0, pres, nj, psi0, psi0_rate)
+    sin_theta, cos_theta = math.sin(pres.theta), math.cos(pres.theta)
+    _lengths(0.0, base_lengths, pres, lengths, rates, inv_2l2)
+    _drive(0.0, pres, nj, psi0, psi0_rate, sin_theta, cos_theta)
     status = STATUS_OK
     t = 0.0
     com_start = 0.0
@@ -380,8 +394,8 @@ def fast_run(
         if step == n_steps:
             break
         t_next = (step + 1) * h
-        _lengths(t_next, base_lengths, pres, lengths, rates)
-        _drive(t_next, pres, nj, psi0n, psi0n_rate)
+        _lengths(t_next, base_lengths, pres, lengths, rates, inv_2l2)
+        _drive(t_next, pres, nj, psi0n, psi0n_rate, sin_theta, cos_theta)
 
         # geometry at q: rods, midpoint rods, constraint targets, length error at t
         for i in range(nr):
@@ -605,7 +619,7 @@ def fast_run(
         work[2] += h * p_ground
         work[3] += h * p_fric
         err = _project_rods(
-            x, z, vx, vz, inv_m, mode, lengths, rates, const.compliance, rx, rz, plam, plam_v, pdiag, poff
+            x, z, vx, vz, inv_m, mode, lengths, rates, inv_2l2, const.compliance, rx, rz, plam, plam_v, pdiag, poff
         )
         com = 0.0
         for p in range(n):
