@@ -48,14 +48,16 @@ def compile_times() -> tuple[float, float]:
     return runs[0], runs[1]
 
 
-def median_wall(params: Params, repeats: int) -> tuple[float, object]:
+def median_wall(params: Params, repeats: int) -> tuple[float, float, object]:
+    """Medians of the integrator's own wall time and of the whole ``simulate`` call (with post-processing)."""
     simulate(params.updated({"run.t_end": 0.5, "run.t_settle": 0.0}))  # compile / load outside the timing
-    walls, metrics = [], None
+    solver, total, metrics = [], [], None
     for _ in range(repeats):
         start = time.perf_counter()
         metrics = simulate(params).metrics
-        walls.append(time.perf_counter() - start)
-    return statistics.median(walls), metrics
+        total.append(time.perf_counter() - start)
+        solver.append(metrics.wall_time_s)
+    return statistics.median(solver), statistics.median(total), metrics
 
 
 def step_cost(n_nodes: int, t_end: float = 10.0, dt: float = 2e-3, repeats: int = 5) -> float:
@@ -97,15 +99,15 @@ def main() -> None:
     cold, warm = compile_times()
     print(f"compile (fresh interpreter, import + first fast run): cold cache {cold:.1f} s, warm cache {warm:.2f} s")
 
-    rows: list[tuple[str, str, float, float]] = []  # (what, friction, median wall s, mean speed)
+    rows: list[tuple[str, str, float, float, float]] = []  # (what, friction, solver s, simulate() s, speed)
     for friction in ("stickslip", "smooth"):
         base = Params().updated({"ground.friction": friction})
-        wall, m = median_wall(base.updated({"solver.integrator": "reference"}), args.ref_repeats)
-        rows.append(("reference (Radau, rtol 1e-6)", friction, wall, m.mean_speed))
-        wall, m = median_wall(base.updated({"solver.integrator": "fast"}), args.repeats)
-        rows.append((f"fast, checked (dt {m.dt:.3g})", friction, wall, m.mean_speed))
-        wall, m = median_wall(base.updated({"solver.integrator": "fast", "solver.check": False}), args.repeats)
-        rows.append((f"fast, unchecked (dt {m.dt:.3g})", friction, wall, m.mean_speed))
+        wall, total, m = median_wall(base.updated({"solver.integrator": "reference"}), args.ref_repeats)
+        rows.append(("reference (Radau, rtol 1e-6)", friction, wall, total, m.mean_speed))
+        wall, total, m = median_wall(base.updated({"solver.integrator": "fast"}), args.repeats)
+        rows.append((f"fast, checked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
+        wall, total, m = median_wall(base.updated({"solver.integrator": "fast", "solver.check": False}), args.repeats)
+        rows.append((f"fast, unchecked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
 
     if not args.no_mujoco:
         try:
