@@ -129,7 +129,7 @@ class Solver(_Section):
     atol: float = _spec(1e-9, "must be > 0", _positive)
     method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS)
     """scipy stiff method used by the reference integrator."""
-    dt: float = _spec(2e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
+    dt: float = _spec(1e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
     """Step of the fast integrator, s."""
     check: bool = _spec(True, "must be true or false", _any, kind="bool")
     """Fast integrator: estimate the mean speed's error by step doubling, and refine the step if needed."""
