@@ -202,6 +202,13 @@ class WormModel:
         """Whether a Python control or rod-length function is in use."""
         return self.control is not None or self.rod_lengths is not None
 
+    def prescribed_series(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`prescribed_at` at every time of ``t``: ``L, L', L''`` (T, N-1), ``psi0, psi0'`` (T, N-2)."""
+        if not self.custom:
+            return prescribed_series(np.asarray(t, dtype=float), self.base_lengths, self.prescribed)
+        rows = [self.prescribed_at(float(tt)) for tt in t]
+        return tuple(np.array([row[k] for row in rows]) for k in range(5))
+
     def prescribed_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(L, L', L'', psi0, psi0')`` at time ``t``."""
         lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t, self.base_lengths, self.prescribed)
@@ -265,58 +272,87 @@ class WormModel:
 
 
 @njit(cache=True)
+def prescribed_series(
+    t: np.ndarray, base_lengths: np.ndarray, pres: Prescribed
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`prescribed_motion` at every time of ``t`` (shape (T,)); arrays of shape (T, N-1) and (T, N-2)."""
+    nr = base_lengths.shape[0]
+    out = (
+        np.empty((t.shape[0], nr)),
+        np.empty((t.shape[0], nr)),
+        np.empty((t.shape[0], nr)),
+        np.empty((t.shape[0], nr - 1)),
+        np.empty((t.shape[0], nr - 1)),
+    )
+    for s in range(t.shape[0]):
+        lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t[s], base_lengths, pres)
+        out[0][s], out[1][s], out[2][s], out[3][s], out[4][s] = lengths, rates, accels, psi0, psi0_rate
+    return out
+
+
+@njit(cache=True)
 def sample_series(
-    t: np.ndarray,
     y: np.ndarray,
     mode: np.ndarray,
     masses: np.ndarray,
-    base_lengths: np.ndarray,
-    pres: Prescribed,
+    lengths: np.ndarray,
+    rates: np.ndarray,
+    accels: np.ndarray,
+    psi0: np.ndarray,
+    psi0_rate: np.ndarray,
     const: ModelConstants,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Forces, angles and energies at every saved sample, in one compiled pass.
 
     Parameters
     ----------
-    t : ndarray, shape (T,)
     y : ndarray, shape (T, 4N+4)
     mode : ndarray of int, shape (T, N)
+    lengths, rates, accels : ndarray, shape (T, N-1)
+        Rod lengths and their derivatives at the samples.
+    psi0, psi0_rate : ndarray, shape (T, N-2)
+        Muscle rest angles and their rates at the samples.
 
     Returns
     -------
-    normal, friction : (T, N); psi, psi0 : (T, N-2); multipliers : (T, N-1);
+    normal, friction : (T, N); psi : (T, N-2); multipliers : (T, N-1);
     spring_energy, positive_actuator_power, stretch_rate_error : (T,)
     """
-    samples = t.shape[0]
+    samples = y.shape[0]
     n = masses.shape[0]
     normal = np.empty((samples, n))
     friction = np.empty((samples, n))
     psi = np.empty((samples, n - 2))
-    psi0 = np.empty((samples, n - 2))
     lam = np.empty((samples, n - 1))
     spring = np.empty(samples)
     power_pos = np.empty(samples)
     rate_err = np.empty(samples)
     k = const.stiffness
     for s in range(samples):
-        m = mode[s].astype(np.int64)
-        lengths, rates, accels, p0, p0_rate = prescribed_motion(t[s], base_lengths, pres)
         motion = equations_of_motion(
-            y[s, : 2 * n], y[s, 2 * n : 4 * n], masses, lengths, rates, accels, p0, p0_rate, m, const
+            y[s, : 2 * n],
+            y[s, 2 * n : 4 * n],
+            masses,
+            lengths[s],
+            rates[s],
+            accels[s],
+            psi0[s],
+            psi0_rate[s],
+            mode[s].astype(np.int64),
+            const,
         )
         normal[s] = motion.normal
         friction[s] = motion.friction
         psi[s] = motion.psi
-        psi0[s] = p0
         lam[s] = motion.multipliers
-        spring[s] = 0.5 * k * np.sum((motion.psi - p0) ** 2)
-        power_pos[s] = np.sum(np.maximum(-k * (motion.psi - p0) * p0_rate, 0.0))
+        spring[s] = 0.5 * k * np.sum((motion.psi - psi0[s]) ** 2)
+        power_pos[s] = np.sum(np.maximum(-k * (motion.psi - psi0[s]) * psi0_rate[s], 0.0))
         worst = 0.0
         for i in range(n - 1):
             rx = y[s, i + 1] - y[s, i]
             rz = y[s, n + i + 1] - y[s, n + i]
             vx = y[s, 2 * n + i + 1] - y[s, 2 * n + i]
             vz = y[s, 3 * n + i + 1] - y[s, 3 * n + i]
-            worst = max(worst, abs((rx * vx + rz * vz) / np.sqrt(rx * rx + rz * rz) - rates[i]))
+            worst = max(worst, abs((rx * vx + rz * vz) / np.sqrt(rx * rx + rz * rz) - rates[s, i]))
         rate_err[s] = worst
-    return normal, friction, psi, psi0, lam, spring, power_pos, rate_err
+    return normal, friction, psi, lam, spring, power_pos, rate_err

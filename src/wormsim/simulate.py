@@ -8,7 +8,6 @@ import time
 import numpy as np
 
 from wormsim.contact import AIR, contact_state
-from wormsim.forces import spring_energy
 from wormsim.model import N_WORK, ControlFunction, RodLengthFunction, WormModel, sample_series
 from wormsim.params import Params
 from wormsim.result import Metrics, Result
@@ -94,38 +93,15 @@ def simulate(
     return assemble_result(params, model, traj, ws, wall)
 
 
-def _sample_series_python(model: WormModel, traj: Trajectory) -> tuple[np.ndarray, ...]:
-    """:func:`wormsim.model.sample_series` for models with Python control or rod-length functions."""
-    n = model.n_nodes
-    samples = traj.t.size
-    normal = np.empty((samples, n))
-    friction = np.empty((samples, n))
-    psi = np.empty((samples, n - 2))
-    psi0 = np.empty((samples, n - 2))
-    lam = np.empty((samples, n - 1))
-    spring = np.empty(samples)
-    power_pos = np.empty(samples)
-    k = model.const.stiffness
-    for s in range(samples):
-        motion = model.motion(traj.t[s], traj.y[s], traj.mode[s].astype(np.int64))
-        normal[s], friction[s], psi[s], lam[s] = motion.normal, motion.friction, motion.psi, motion.multipliers
-        _, _, _, psi0[s], psi0_rate = model.prescribed_at(traj.t[s])
-        spring[s] = spring_energy(motion.psi, psi0[s], k)
-        power_pos[s] = np.sum(np.maximum(-k * (motion.psi - psi0[s]) * psi0_rate, 0.0))
-    return normal, friction, psi, psi0, lam, spring, power_pos
-
-
 def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: float, wall_time: float) -> Result:
     """Derive forces, energies and metrics from a trajectory."""
     n = model.n_nodes
-    if model.custom:
-        normal, friction, psi, psi0, lam, spring, power_pos = _sample_series_python(model, traj)
-    else:
-        normal, friction, psi, psi0, lam, spring, power_pos, rate_err = sample_series(
-            traj.t, traj.y, traj.mode, model.masses, model.base_lengths, model.prescribed, model.const
-        )
-        if params.solver.integrator == "fast":  # the reference integrator checks every step itself
-            traj.max_rate_error = float(rate_err.max())
+    lengths, rates, accels, psi0, psi0_rate = model.prescribed_series(traj.t)
+    normal, friction, psi, lam, spring, power_pos, rate_err = sample_series(
+        traj.y, traj.mode, model.masses, lengths, rates, accels, psi0, psi0_rate, model.const
+    )
+    if params.solver.integrator == "fast":  # the reference integrator checks every step itself
+        traj.max_rate_error = float(rate_err.max())
     q = traj.y[:, : 2 * n]
     qd = traj.y[:, 2 * n : 4 * n]
     m = model.masses

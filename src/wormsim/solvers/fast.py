@@ -707,51 +707,33 @@ def fast_simulation(
     span = t_end - window_start
     res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
     solves = res[11]
+    status = res[0]
     estimate = math.nan
-    if not check or res[0] != STATUS_OK:
-        return (
-            res[0],
-            res[1],
-            res[2],
-            res[3],
-            res[4],
-            res[5],
-            res[6],
-            res[7],
-            res[8],
-            res[9],
-            solves,
-            n_steps,
-            dt,
-            estimate,
+    if check and status == STATUS_OK:
+        coarse = fast_run(
+            y0, masses, base_lengths, pres, const, 2.0 * dt, n_steps // 2, window_start, 0, out_y[:0], out_mode[:0]
         )
-    coarse = fast_run(
-        y0, masses, base_lengths, pres, const, 2.0 * dt, n_steps // 2, window_start, 0, out_y[:0], out_mode[:0]
-    )
-    solves += coarse[11]
-    v_coarse = (coarse[4] - coarse[2]) / span if coarse[0] == STATUS_OK else math.inf
-    level = 0
-    while True:
-        v = (res[4] - res[2]) / span
-        estimate = abs(v - v_coarse)
-        if estimate <= max(speed_rtol * abs(v), speed_atol):
-            status = STATUS_OK
-            break
-        if level == max_refinements:
-            status = STATUS_INACCURATE
-            break
-        level += 1
-        v_coarse = v
-        n_steps *= 2
-        dt *= 0.5
-        out_every *= 2
-        res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
-        solves += res[11]
-        if res[0] != STATUS_OK:
-            status = res[0]
-            break
-    if res[0] != STATUS_OK:
-        status = res[0]
+        solves += coarse[11]
+        v_coarse = (coarse[4] - coarse[2]) / span if coarse[0] == STATUS_OK else math.inf
+        level = 0
+        while True:
+            v = (res[4] - res[2]) / span
+            estimate = abs(v - v_coarse)
+            if estimate <= max(speed_rtol * abs(v), speed_atol):
+                break
+            if level == max_refinements:
+                status = STATUS_INACCURATE
+                break
+            level += 1
+            v_coarse = v
+            n_steps *= 2
+            dt *= 0.5
+            out_every *= 2
+            res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
+            solves += res[11]
+            if res[0] != STATUS_OK:
+                status = res[0]
+                break
     return (
         status,
         res[1],
