@@ -126,16 +126,20 @@ def main() -> None:
                         f"MuJoCo implicitfast dt {dt:g} ({100 * (speed / converged - 1):+.2f}% vs its 1e-4)",
                         "mujoco",
                         wall,
+                        wall,
                         speed,
                     )
                 )
 
-    fast_wall = next(w for what, fr, w, _ in rows if fr == "stickslip" and what.startswith("fast, checked"))
-    print(f"\nreference scenario, {t_end:g} s simulated; medians; ratio = wall / fast checked stickslip wall")
-    print(f"{'integrator':<50} {'friction':<10} {'median wall':>12} {'x real time':>12} {'ratio':>8} {'speed m/s':>10}")
-    for what, friction, wall, speed in rows:
+    fast_wall = next(w for what, fr, w, _, _ in rows if fr == "stickslip" and what.startswith("fast, checked"))
+    print(f"\nreference scenario, {t_end:g} s simulated; medians of the integrator's wall time (and of the whole")
+    print("simulate() call, with the time series' post-processing); ratio = wall / fast checked stickslip wall")
+    header = f"{'integrator':<50} {'friction':<10} {'solver':>10} {'simulate()':>11} {'x real time':>12} {'ratio':>8}"
+    print(header + f" {'speed m/s':>10}")
+    for what, friction, wall, total, speed in rows:
         print(
-            f"{what:<50} {friction:<10} {wall * 1e3:10.1f}ms {t_end / wall:12.0f} {wall / fast_wall:8.2f} {speed:10.6f}"
+            f"{what:<50} {friction:<10} {wall * 1e3:8.1f}ms {total * 1e3:9.1f}ms {t_end / wall:12.0f} "
+            f"{wall / fast_wall:8.2f} {speed:10.6f}"
         )
 
     gaits = [p.updated({"solver.integrator": "fast"}) for p in random_gaits(args.batch, seed=11)]
