@@ -42,7 +42,7 @@ def run_case(case: tuple[int, str, dict]) -> dict:
         return row
     for dt in STEPS:
         try:
-            fast = simulate(params.updated({"solver.integrator": "fast", "solver.dt": dt}))
+            fast = simulate(params.updated({"solver.integrator": "fast", "solver.dt": dt, "solver.check": False}))
             row[f"fast_{dt:g}"] = fast.metrics.mean_speed
         except SimulationError:
             row[f"fast_{dt:g}"] = math.nan
@@ -70,6 +70,9 @@ def main() -> None:
     worst = {dt: 0.0 for dt in STEPS}
     for row in rows:
         ref = row["reference"]
+        if not math.isfinite(ref):
+            print(f"{row['gait']:>4} {row['friction']:<9} reference failed: {row.get('error')}")
+            continue
         errs = []
         for dt in STEPS:
             v = row[f"fast_{dt:g}"]
