@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from wormsim.batch import simulate_batch
 from wormsim.config import load_config, save_config
 from wormsim.errors import ConfigError, SimulationError, WormsimError
 from wormsim.params import Body, Drive, Ground, Joints, Params, Run, Solver
@@ -32,4 +33,5 @@ __all__ = [
     "load_config",
     "save_config",
     "simulate",
+    "simulate_batch",
 ]

@@ -56,8 +56,11 @@ class Metrics:
     speed_error_estimate: float
     """Step-doubling estimate of the mean speed's error (fast integrator with ``solver.check``), m/s."""
     wall_time_s: float
+    """Wall time of the integration alone (no post-processing), s."""
     n_steps: int
+    """Accepted steps of the finest run."""
     n_rhs: int
+    """Right-hand-side evaluations (reference) or linear solves, all runs of the check included (fast)."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
