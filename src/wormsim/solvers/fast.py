@@ -7,19 +7,20 @@ One step from ``t`` to ``t + h`` solves for the new velocities ``v+`` with
 * the ground's Kelvin-Voigt force implicit: ``F_n+ = -k_g (z + h z'+) - b_g z'+``;
 * friction implicit: stuck nodes hold ``x'+ = 0`` exactly (the friction force is
   the multiplier), sliding nodes feel ``-mu F_n sgn(x')``, smooth friction is
-  linearised about ``x'``;
+  linearised and corrected by Newton steps where the linearisation is off;
 * the rods rigid: ``|r + h r'+|^2 = L(t+h)^2`` linearised about the midpoint
-  ``r + h r'/2``, so each step lands on the constraint to O(h^3) and no drift
-  accumulates (no Baumgarte terms are needed).
+  ``r + h r'/2``, so each step lands on the constraint to O(h^3).
 
-Then ``q+ = q + h v+``.  With ``W`` the inverse of the (diagonal) mass-plus-
-ground-plus-friction matrix, ``v+ = W (b - G mu - J^T lam)``, where the joint
-torque increments ``mu`` and rod multipliers ``lam`` solve an SPD system that
-is banded with half-bandwidth 4 when the unknowns are interleaved along the
-body: a banded Cholesky solve, O(N) per step.  Contact and friction modes are
-settled per step by an active-set loop (contact on while ``z+ < 0`` and
-``F_n+ > 0``; a sliding node whose ``x'`` would change sign sticks; a stuck node
-whose friction demand exceeds ``mu0 F_n`` slides).
+Then ``q+ = q + h v+``, and positions and velocities are projected onto the
+rods (one Gauss-Newton step each, as in RATTLE), so no drift accumulates and no
+Baumgarte terms are needed.  With ``W`` the inverse of the (diagonal)
+mass-plus-ground-plus-friction matrix, ``v+ = W (b - G mu - J^T lam)``, where
+the joint torque increments ``mu`` and rod multipliers ``lam`` solve an SPD
+system that is banded with half-bandwidth 4 when the unknowns are interleaved
+along the body: a banded LDL^T solve, O(N) per step.  Contact and friction
+modes are settled per step by an active-set loop (contact on while ``z+ < 0``
+and ``F_n+ > 0``; a sliding node whose ``x'`` would change sign sticks; a stuck
+node whose friction demand exceeds ``mu0 F_n`` slides, the worst first).
 
 Everything in the step loop is allocation-free; the workspace is made once
 per run.
