@@ -206,7 +206,10 @@ def integrate(
                 _record_switches(traj, t_stop, current, new_mode)
                 mode = new_mode
                 t = t_stop
-                first_step = max(min(solver.step_size or 1e-4, t_end - t), 1e-12) if t < t_end else None
+                remaining = t_end - t
+                if remaining <= 1e-12 * max(1.0, t_end):  # a switch at the very end: nothing left to integrate
+                    t = t_end
+                first_step = min(solver.step_size or 1e-4, remaining) if t < t_end else None
                 recent = [s for s in recent if s > t - ZENO_WINDOW] + [t]
                 if len(recent) > ZENO_EVENTS:
                     raise SimulationError(t, f"{ZENO_EVENTS} mode switches within {ZENO_WINDOW:g} s (chattering)")
