@@ -12,9 +12,9 @@ from wormsim.kinematics import (
     constraint_violation,
     joint_angle_rates,
     joint_angles,
+    rod_angles,
     rod_angular_velocities,
     rod_length_wave,
-    rod_vectors,
 )
 
 
@@ -73,6 +73,7 @@ def test_joint_angles_of_known_shapes():
     z = np.array([0.0, 0.0, 1.0, 1.0, 1.0])
     psi = joint_angles(np.concatenate([x, z]))
     np.testing.assert_allclose(psi, [np.pi / 2, -np.pi / 2, 0.0], atol=1e-15)
+    np.testing.assert_allclose(rod_angles(np.concatenate([x, z])), [0.0, np.pi / 2, 0.0, 0.0], atol=1e-15)
     # a fold back of 170 degrees stays in (-pi, pi] without wrap-around trouble
     ang = np.deg2rad(170.0)
     q = np.array([0.0, 1.0, 1.0 + np.cos(ang), 0.0, 0.0, np.sin(ang)])
@@ -84,7 +85,7 @@ def test_angular_velocities_match_finite_differences(rng):
     q = random_chain(rng, n, bend=1.0)
     v = rng.normal(0, 0.5, 2 * n)  # includes stretching of rods (rheonomic case)
     h = 1e-6
-    fd_rod = np.unwrap([np.arctan2(*rod_vectors(q + s * h * v)[:, ::-1].T) for s in (-1, 1)], axis=0)
+    fd_rod = np.unwrap([rod_angles(q + s * h * v) for s in (-1, 1)], axis=0)
     fd_rod = (fd_rod[1] - fd_rod[0]) / (2 * h)
     np.testing.assert_allclose(rod_angular_velocities(q, v), fd_rod, rtol=1e-7, atol=1e-9)
     fd_joint = (joint_angles(q + h * v) - joint_angles(q - h * v)) / (2 * h)

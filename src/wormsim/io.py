@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 
@@ -35,9 +35,3 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
-
-
-def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> None:
-    """Call ``writer(tmp)`` to produce the file, then move it to ``path`` atomically."""
-    with atomic_path(path) as tmp:
-        writer(tmp)
