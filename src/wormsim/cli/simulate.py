@@ -1,4 +1,4 @@
-"""Command-line interface: ``wormsim simulate``."""
+"""``wormsim simulate``: one run, its metrics, optionally saved and animated."""
 
 from __future__ import annotations
 
@@ -6,49 +6,36 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
-from wormsim import __version__
+from wormsim.cli._common import add_config_options, config_overrides
 from wormsim.config import load_config
-from wormsim.errors import ConfigError, SimulationError
+from wormsim.errors import ConfigError
 from wormsim.params import FRICTION_MODELS, INTEGRATORS
 
-EXIT_BAD_INPUT = 2
-EXIT_FAILED = 1
 
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit status 2
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="wormsim", description="Simulate worm-like locomotion of lumped-mass chains.")
-    parser.add_argument("--version", action="version", version=f"wormsim {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` command to the subcommand parsers ``sub``."""
     sim = sub.add_parser(
         "simulate",
         help="run one simulation (default: the paper's Table 1 worm)",
         description="Run one simulation and print its metrics. With no arguments: the reference scenario "
         "(Table 1 of Juhasz & Zelei, completed by the defaults in the README).",
     )
-    sim.add_argument("--config", metavar="FILE", type=Path, help="TOML config; missing keys take the defaults")
-    sim.add_argument(
-        "--set",
-        metavar="TABLE.KEY=VALUE",
-        action="append",
-        default=[],
-        dest="overrides",
-        help="override one config value (repeatable), e.g. --set drive.A=1.0",
-    )
+    add_config_options(sim)
     sim.add_argument("--t-end", metavar="S", type=float, help="simulated time in seconds (run.t_end)")
     sim.add_argument("--friction", choices=FRICTION_MODELS, help="friction model (ground.friction)")
     sim.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (solver.integrator)")
     sim.add_argument("--dt", metavar="S", type=float, help="step of the fast integrator (solver.dt)")
     sim.add_argument("--out", metavar="DIR", type=Path, help="save result.nc (xarray/NetCDF) and config.toml here")
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    return parser
+    sim.add_argument(
+        "--animate",
+        metavar="FILE",
+        type=Path,
+        help="also write an animation of the run (.gif, .mp4 or .html), as `wormsim animate` does",
+    )
+    sim.set_defaults(handler=cmd_simulate)
 
 
 def _format_metrics(metrics: dict[str, object]) -> str:
@@ -96,7 +83,7 @@ def _json_safe(value: object) -> object:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from wormsim.simulate import simulate  # imported late: keeps --help fast
 
-    overrides = list(args.overrides)
+    overrides = config_overrides(args)
     if args.t_end is not None:
         overrides.append(f"run.t_end={args.t_end!r}")
     if args.friction is not None:
@@ -108,6 +95,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     params = load_config(args.config, overrides)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise ConfigError(f"--out {str(args.out)!r} exists and is not a directory")
+    if args.animate is not None:
+        from wormsim.viz.animation import check_animation_path
+
+        check_animation_path(args.animate)  # a bad name fails before the run
     if not args.json:
         print(
             f"simulating {params.run.t_end:g} s of a {params.body.N}-node worm "
@@ -121,28 +112,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         metrics["output"] = str(args.out)
         if not args.json:
             print(f"saved {nc} and {toml}", file=sys.stderr)
+    if args.animate is not None:
+        from wormsim.viz.animation import animate
+
+        animate(result.to_xarray(), args.animate)
+        metrics["animation"] = str(args.animate)
+        if not args.json:
+            print(f"saved {args.animate}", file=sys.stderr)
     if args.json:
         print(json.dumps({k: _json_safe(v) for k, v in metrics.items()}))
     else:
         print(_format_metrics(metrics))
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        if args.command == "simulate":
-            return cmd_simulate(args)
-    except ConfigError as exc:
-        print(f"wormsim: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SimulationError as exc:
-        print(f"wormsim: error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    parser.error(f"unknown command {args.command}")
-    return EXIT_BAD_INPUT
-
-
-if __name__ == "__main__":
-    sys.exit(main())

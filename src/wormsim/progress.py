@@ -1,0 +1,118 @@
+"""Progress reports for long commands: a tqdm bar on a terminal, plain periodic lines otherwise."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
+
+
+class Progress:
+    """Counts finished items of a known total and reports rate and ETA.
+
+    On a terminal (``stream.isatty()``) it draws a tqdm bar; otherwise it prints one plain line
+    at most every ``interval`` seconds and one at the end, so logs stay readable.
+
+    Parameters
+    ----------
+    total : int
+        Items to do in all (including any done before, see ``initial``).
+    description : str
+        What is counted, e.g. ``"scan"``.
+    unit : str
+        Name of one item, e.g. ``"point"``.
+    initial : int
+        Items already done (a resumed job); they do not count towards the rate.
+    stream : file, optional
+        Where to report (default: ``sys.stderr``).
+    enabled : bool
+        False reports nothing.
+    interval : float
+        Seconds between plain lines.
+    """
+
+    def __init__(
+        self,
+        total: int,
+        description: str,
+        unit: str = "item",
+        *,
+        initial: int = 0,
+        stream: TextIO | None = None,
+        enabled: bool = True,
+        interval: float = 10.0,
+    ) -> None:
+        self.total = int(total)
+        self.done = int(initial)
+        self.description = description
+        self.unit = unit
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.interval = interval
+        self._initial = int(initial)
+        self._start = time.perf_counter()
+        self._last_line = self._start
+        self._bar = None
+        if enabled and getattr(self.stream, "isatty", lambda: False)():
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=self.total,
+                initial=self.done,
+                desc=description,
+                unit=unit,
+                file=self.stream,
+                dynamic_ncols=True,
+                smoothing=0.1,
+            )
+
+    def update(self, count: int = 1) -> None:
+        """Record ``count`` more finished items."""
+        self.done += count
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.update(count)
+            return
+        now = time.perf_counter()
+        if now - self._last_line >= self.interval:
+            self._last_line = now
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        elapsed = now - self._start
+        new = self.done - self._initial
+        rate = new / elapsed if elapsed > 0 else 0.0
+        left = self.total - self.done
+        eta = _duration(left / rate) if rate > 0 else "?"
+        share = 100.0 * self.done / self.total if self.total else 100.0
+        print(
+            f"{self.description}: {self.done}/{self.total} {self.unit}s ({share:.0f} %), "
+            f"{rate:.3g} {self.unit}s/s, elapsed {_duration(elapsed)}, ETA {eta}",
+            file=self.stream,
+            flush=True,
+        )
+
+    def close(self) -> None:
+        """Finish the report (the final line or the closed bar)."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        else:
+            self._line(time.perf_counter())
+        self.enabled = False
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
