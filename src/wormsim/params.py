@@ -268,3 +268,30 @@ class Params:
                 raise ConfigError(f"unknown table [{table}] in {dotted!r}; known tables: {', '.join(SECTIONS)}")
             data[table][key] = value
         return Params.from_dict(data)
+
+
+def key_kind(dotted: str) -> str:
+    """The kind of value a config key takes: ``"float"``, ``"int"``, ``"bool"``, ``"str"`` or ``"mass"``.
+
+    Raises
+    ------
+    ConfigError
+        ``dotted`` is not ``table.key`` of a known table and key.
+    """
+    table, _, key = dotted.partition(".")
+    if not key:
+        raise ConfigError(f"{dotted!r}: expected table.key")
+    if table not in SECTIONS:
+        raise ConfigError(f"unknown table [{table}] in {dotted!r}; known tables: {', '.join(SECTIONS)}")
+    for f in dataclasses.fields(SECTIONS[table]):
+        if f.name == key:
+            return str(f.metadata["kind"])
+    names = ", ".join(f.name for f in dataclasses.fields(SECTIONS[table]))
+    raise ConfigError(f"unknown key {dotted}; known keys of [{table}]: {names}")
+
+
+def key_value(params: Params, dotted: str) -> Any:
+    """The value of config key ``table.key`` in ``params``."""
+    key_kind(dotted)
+    table, _, key = dotted.partition(".")
+    return getattr(getattr(params, table), key)

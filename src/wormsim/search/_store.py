@@ -1,0 +1,237 @@
+"""The Zarr store of a scan: created whole, filled chunk by chunk, resumable.
+
+Layout: an xarray Dataset with one dimension per scanned key (named as the key, its values as
+the coordinate) and one variable per metric.  The store is chunked so that one chunk of every
+variable is one unit of work; a finished unit writes its chunk of each variable, ``status``
+last.  Zarr's local store writes each chunk file atomically, so after a crash a unit is either
+complete (its ``status`` chunk is non-empty) or recomputed; a unit written twice gets the same
+numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from wormsim.config import config_toml
+from wormsim.errors import ConfigError
+from wormsim.search._grid import Grid
+
+SCAN_ATTR = "wormsim_scan"
+FORMAT_VERSION = 1
+PENDING = ""
+"""``status`` of a point not computed yet."""
+
+VARIABLES: dict[str, tuple[str, dict[str, str]]] = {
+    "mean_speed": ("float64", {"units": "m s-1", "long_name": "mean speed of the centre of mass along x"}),
+    "distance": ("float64", {"units": "m", "long_name": "centre-of-mass x displacement over the run"}),
+    "cost_of_transport": ("float64", {"units": "1", "long_name": "actuator work / (total weight x |distance|)"}),
+    "max_constraint_error": ("float64", {"units": "1", "long_name": "largest relative rod-length error"}),
+    "actuator_work": ("float64", {"units": "J", "long_name": "net work of the muscles"}),
+    "stick_events": ("int64", {"long_name": "nodes that started sticking"}),
+    "slip_events": ("int64", {"long_name": "stuck nodes that started slipping"}),
+    "contact_switches": ("int64", {"long_name": "touchdowns plus lift-offs"}),
+    "dt": ("float64", {"units": "s", "long_name": "final step of the fast integrator"}),
+    "speed_error_estimate": ("float64", {"units": "m s-1", "long_name": "step-doubling error estimate"}),
+    "n_steps": ("int64", {"long_name": "integrator steps"}),
+    "message": ("str", {"long_name": "why a point is not ok (empty when ok)"}),
+    "status": ("str", {"long_name": "ok, diverged or inaccurate; empty: not computed yet"}),
+}
+"""Stored per point, in writing order (``status`` last: it marks a unit as done)."""
+
+ORDER = ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "status", "message") + tuple(
+    name
+    for name in VARIABLES
+    if name not in ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "status", "message")
+)
+"""Order of the variables in the opened Dataset: the issue's five first."""
+
+FILL = {"float64": math.nan, "int64": -1, "str": PENDING}
+
+
+def scan_spec(grid: Grid) -> dict[str, Any]:
+    """What identifies a scan: its grid (keys and values, in order) and its base config."""
+    return {
+        "format": FORMAT_VERSION,
+        "grid": {a.key: list(a.values) for a in grid.axes},
+        "base_config": config_toml(grid.base),
+    }
+
+
+def chunk_shape(shape: tuple[int, ...], points: int) -> tuple[int, ...]:
+    """A block of about ``points`` grid points: whole trailing axes, then part of the next one.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        The grid's shape.
+    points : int
+        Target points per chunk (at least 1).
+    """
+    chunks = [1] * len(shape)
+    room = max(1, int(points))
+    for axis in range(len(shape) - 1, -1, -1):
+        take = min(shape[axis], room)
+        chunks[axis] = take
+        room //= take
+        if take < shape[axis] or room <= 1:
+            break
+    return tuple(chunks)
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One chunk of the grid: a unit of work.
+
+    Attributes
+    ----------
+    region : tuple of slice
+        Its block of the grid, one slice per axis.
+    """
+
+    region: tuple[slice, ...]
+
+    def indices(self) -> list[tuple[int, ...]]:
+        """The multi-indices of its points, in C order."""
+        return [
+            tuple(s.start + j for s, j in zip(self.region, local, strict=True)) for local in np.ndindex(*self.shape)
+        ]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(s.stop - s.start for s in self.region)
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+
+def units(shape: tuple[int, ...], chunks: tuple[int, ...]) -> Iterator[Unit]:
+    """Every chunk of a grid of ``shape`` cut into blocks of ``chunks``, in C order."""
+    counts = [math.ceil(n / c) for n, c in zip(shape, chunks, strict=True)]
+    for block in np.ndindex(*counts):
+        yield Unit(tuple(slice(b * c, min((b + 1) * c, n)) for b, c, n in zip(block, chunks, shape, strict=True)))
+
+
+def _template(grid: Grid, spec: Mapping[str, Any]) -> xr.Dataset:
+    shape = grid.shape
+    data_vars = {}
+    for name, (dtype, attrs) in VARIABLES.items():
+        fill = np.full(shape, FILL[dtype], dtype=object if dtype == "str" else dtype)
+        data_vars[name] = (grid.keys, fill, dict(attrs))
+    coords = {a.key: (a.key, np.asarray(a.values), {"long_name": f"config key {a.key}"}) for a in grid.axes}
+    attrs = {
+        "title": "wormsim scan",
+        SCAN_ATTR: json.dumps(dict(spec)),
+        "base_config": spec["base_config"],
+        "scanned_keys": json.dumps(list(grid.keys)),
+    }
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def read_spec(path: Path) -> dict[str, Any] | None:
+    """The scan spec stored at ``path``, or None if ``path`` is not a wormsim scan store."""
+    meta = path / "zarr.json"
+    if not meta.is_file():
+        return None
+    try:
+        attrs = json.loads(meta.read_text("utf-8")).get("attributes", {})
+        return json.loads(attrs[SCAN_ATTR])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
+    if list(old["grid"]) != list(new["grid"]):
+        return f"it scans {', '.join(old['grid'])}, not {', '.join(new['grid'])}"
+    for key, values in new["grid"].items():
+        if old["grid"][key] != values:
+            return f"its {key} values are {old['grid'][key]}, not {values}"
+    if old["base_config"] != new["base_config"]:
+        return "its base config differs"
+    return "its format differs"
+
+
+def open_or_create(path: str | PathLike[str], grid: Grid, chunk_points: int) -> tuple[Path, tuple[int, ...]]:
+    """Create the store of ``grid`` at ``path``, or check that the store there belongs to it.
+
+    A new store is written whole under a temporary name and renamed, so a crash never leaves
+    half a store.  Returns the path and the store's chunk shape (an existing store keeps its own).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` exists and is not a wormsim scan store, or is the store of a different scan.
+    """
+    path = Path(path)
+    spec = scan_spec(grid)
+    if path.exists():
+        old = read_spec(path)
+        if old is None:
+            raise ConfigError(f"--out {str(path)!r} exists and is not a wormsim scan store; choose another path")
+        if {k: old.get(k) for k in spec} != spec:
+            raise ConfigError(
+                f"--out {str(path)!r} holds another scan ({_differences(old, spec)}); "
+                "use the same grid and config to resume it, or another --out"
+            )
+        return path, tuple(old["chunks"])
+    chunks = chunk_shape(grid.shape, chunk_points)
+    spec["chunks"] = list(chunks)
+    ds = _template(grid, spec)
+    encoding = {name: {"chunks": chunks} for name in VARIABLES}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        store = tmp / "store.zarr"
+        ds.to_zarr(store, mode="w-", encoding=encoding, consolidated=False, zarr_format=3)
+        os.replace(store, path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return path, chunks
+
+
+def done_mask(path: Path) -> np.ndarray:
+    """Boolean array over the grid: True where a point has been computed."""
+    import zarr
+
+    status = zarr.open_array(path / "status", mode="r")[...]
+    return np.asarray(status != PENDING)
+
+
+def write_unit(path: Path, unit: Unit, rows: list[dict[str, Any]]) -> None:
+    """Write the results of ``unit`` (one row per point, C order), ``status`` last."""
+    import zarr
+
+    group = zarr.open_group(path, mode="r+")
+    for name, (dtype, _) in VARIABLES.items():
+        values = [row[name] for row in rows]
+        array = np.array(values, dtype=object if dtype == "str" else dtype).reshape(unit.shape)
+        group[name][unit.region] = array
+
+
+def open_scan(path: str | PathLike[str]) -> xr.Dataset:
+    """Open a scan store as an xarray Dataset (lazily, as Zarr does).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` does not exist or is not a wormsim scan store.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"scan store {str(path)!r} does not exist")
+    if read_spec(path) is None:
+        raise ConfigError(f"{str(path)!r} is not a wormsim scan store (no {SCAN_ATTR} attribute)")
+    ds = xr.open_zarr(path, consolidated=False)
+    return ds[[name for name in ORDER if name in ds]]
