@@ -1,9 +1,214 @@
-"""``wormsim scan`` and ``wormsim optimize`` (to be written: issue 4)."""
+"""``wormsim scan`` and ``wormsim optimize``: the gait search of the paper's section 4, at scale."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from wormsim.cli._common import add_config_options, config_overrides
+from wormsim.config import load_config
+from wormsim.errors import ConfigError
+
+
+def _add_executor_options(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers", metavar="N", type=int, help="local worker processes (default: one per core; 1: this process)"
+    )
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler, e.g. tcp://host:8786"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress report")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the gait-search commands to the subcommand parsers ``sub``."""
+    """Add ``scan`` and ``optimize`` to the subcommand parsers ``sub``."""
+    scan = sub.add_parser(
+        "scan",
+        help="simulate a full-factorial grid of config values into a resumable Zarr store",
+        description="Simulate every point of a grid over config keys with the fast integrator and store the "
+        "metrics in a Zarr store (an xarray Dataset with one dimension per key). Results are saved as they come; "
+        "the same command again resumes a killed scan and computes only the missing points.",
+    )
+    add_config_options(scan)
+    scan.add_argument(
+        "--grid",
+        metavar="KEY=SPEC",
+        action="append",
+        required=True,
+        help="a scanned key (repeatable): KEY=LO:HI:N (N linear steps), KEY=log:LO:HI:N or KEY=V1,V2,...",
+    )
+    scan.add_argument("--out", metavar="STORE", type=Path, required=True, help="the Zarr store, e.g. scan.zarr")
+    scan.add_argument(
+        "--chunk-size", metavar="POINTS", type=int, help="points per task and per store chunk (new stores only)"
+    )
+    _add_executor_options(scan)
+    scan.set_defaults(handler=cmd_scan)
+
+    opt = sub.add_parser(
+        "optimize",
+        help="search for the fastest (or cheapest) gait with bounded Nelder-Mead or CMA-ES",
+        description="Optimise config values with the fast integrator. Every evaluation is appended to "
+        "DIR/evaluations.jsonl as it finishes; --resume continues a killed run from it. The best config so far "
+        "is kept in DIR/best.toml, which `wormsim simulate --config` reads.",
+    )
+    add_config_options(opt)
+    opt.add_argument("--method", choices=("nelder-mead", "cma"), default="nelder-mead", help="the optimiser")
+    opt.add_argument(
+        "--vary",
+        metavar="KEY,KEY,...",
+        default="joints.k,joints.b,drive.A,drive.omega,drive.theta",
+        help="the config keys to optimise (default: the paper's five, k, b, A, omega, theta)",
+    )
+    opt.add_argument(
+        "--bounds",
+        metavar="KEY=LO:HI",
+        action="append",
+        default=[],
+        help="bounds of a varied key (repeatable); the paper's five default to the validated gait ranges",
+    )
+    opt.add_argument(
+        "--start",
+        metavar="FILE|table1",
+        default=None,
+        help="start point: the varied keys' values in a TOML config, or table1 (default: the --config values)",
+    )
+    opt.add_argument(
+        "--objective",
+        choices=("mean_speed", "cost_of_transport"),
+        default="mean_speed",
+        help="maximise mean_speed (default) or minimise cost_of_transport",
+    )
+    opt.add_argument("--max-evals", metavar="N", type=int, default=200, help="budget of simulations (default 200)")
+    opt.add_argument("--seed", metavar="S", type=int, default=1, help="random seed of CMA-ES (default 1)")
+    opt.add_argument("--popsize", metavar="N", type=int, help="CMA-ES population (default: cma's 4 + 3 ln n)")
+    opt.add_argument("--out", metavar="DIR", type=Path, required=True, help="directory for the log and the result")
+    opt.add_argument("--resume", action="store_true", help="continue the optimisation logged in --out")
+    _add_executor_options(opt)
+    opt.set_defaults(handler=cmd_optimize)
+
+
+def _finite(value: object) -> object:
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def cmd_scan(args: argparse.Namespace) -> int:
+    """Run (or resume) a scan and print where its best point is."""
+    from wormsim.search import Grid, open_scan, parse_axis, run_scan
+
+    base = load_config(args.config, config_overrides(args))
+    grid = Grid([parse_axis(spec) for spec in args.grid], base)
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise ConfigError(f"--chunk-size {args.chunk_size}: must be >= 1")
+    if not args.quiet and not args.json:
+        print(f"scan of {grid.size} points over {', '.join(grid.keys)} into {args.out}", file=sys.stderr)
+    report = run_scan(
+        grid,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        chunk_points=args.chunk_size,
+        progress=not args.quiet,
+    )
+    ds = open_scan(report.path)
+    speed = ds["mean_speed"].load()
+    summary: dict[str, object] = {
+        "store": str(report.path),
+        "points": report.total,
+        "done_before": report.done_before,
+        "computed": report.computed,
+        "not_ok": report.not_ok,
+        "wall_time_s": report.wall_time_s,
+    }
+    if bool(speed.notnull().any()):
+        best = speed.argmax(...)
+        summary["best_mean_speed"] = float(speed.isel(best))
+        summary["best_point"] = {key: float(ds[key][int(i)]) for key, i in best.items()}
+    if args.json:
+        print(json.dumps({k: _finite(v) for k, v in summary.items()}))
+        return 0
+    print(f"points            {report.total} ({report.done_before} done before, {report.computed} computed now)")
+    print(f"not ok            {report.not_ok}")
+    if "best_point" in summary:
+        where = ", ".join(f"{k} = {v:.6g}" for k, v in summary["best_point"].items())  # type: ignore[union-attr]
+        print(f"best mean speed   {summary['best_mean_speed']:.6g} m/s at {where}")
+    print(f"wall time         {report.wall_time_s:.3g} s")
+    return 0
+
+
+def _start_values(start: str | None, keys: list[str]) -> dict[str, float] | None:
+    """The start point of ``--start``: None (the config's values), table1, a TOML config or a scan store."""
+    from wormsim.params import Params, key_value
+
+    if start is None:
+        return None
+    if start == "table1":
+        return {k: float(key_value(Params(), k)) for k in keys}
+    path = Path(start)
+    if path.is_dir():
+        import tomllib
+
+        from wormsim.search import open_scan
+
+        ds = open_scan(path)
+        speed = ds["mean_speed"].load()
+        if not bool(speed.notnull().any()):
+            raise ConfigError(f"--start {start!r}: the scan has no successful point yet")
+        best = speed.argmax(...)
+        point = {key: float(ds[key][int(i)]) for key, i in best.items()}
+        scan_base = Params.from_dict(tomllib.loads(ds.attrs["base_config"]))
+        values = scan_base.updated(point)
+        return {k: float(key_value(values, k)) for k in keys}
+    params = load_config(path)
+    return {k: float(key_value(params, k)) for k in keys}
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    """Run (or resume) an optimisation and print its best point."""
+    from wormsim.search import make_executor, make_problem, parse_bounds, run_optimization
+
+    base = load_config(args.config, config_overrides(args)).updated({"solver.integrator": "fast"})
+    keys = [k.strip() for k in args.vary.split(",")]
+    problem = make_problem(
+        base,
+        keys,
+        bounds=parse_bounds(args.bounds),
+        start=_start_values(args.start, keys),
+        objective=args.objective,
+        method=args.method,
+        seed=args.seed,
+        popsize=args.popsize,
+    )
+    workers = args.workers
+    if workers is None and args.scheduler is None:
+        workers = 1 if args.method == "nelder-mead" else None  # Nelder-Mead asks for one point at a time
+    if not args.quiet and not args.json:
+        print(
+            f"optimize {args.objective} over {', '.join(problem.keys)} with {args.method}, "
+            f"at most {args.max_evals} evaluations, log in {args.out}",
+            file=sys.stderr,
+        )
+    with make_executor(workers, args.scheduler) as executor:
+        report = run_optimization(
+            problem, args.out, max_evals=args.max_evals, resume=args.resume, executor=executor, progress=not args.quiet
+        )
+    summary = {"out": str(args.out), **report.to_dict()}
+    if args.json:
+        print(json.dumps({k: _finite(v) for k, v in summary.items()}))
+        return 0
+    unit = "m/s" if args.objective == "mean_speed" else ""
+    print(f"evaluations       {report.evaluations} ({report.computed} computed now)")
+    print(f"stopped           {report.message}")
+    if report.best_params is not None:
+        where = ", ".join(f"{k} = {v:.6g}" for k, v in report.best_params.items())
+        print(f"best {args.objective:<13}{report.best_objective:.6g} {unit} at evaluation {report.best_eval}")
+        print(f"best point        {where}")
+        print(f"best config       {args.out / 'best.toml'}")
+    else:
+        print("no evaluation succeeded")
+    print(f"wall time         {report.wall_time_s:.3g} s")
+    return 0

@@ -174,18 +174,23 @@ class Grid:
         ConfigError
             Naming the first point whose config is invalid.
         """
-        # each axis alone first: the message then names the offending value, not a combination
+        # Each key is checked alone against the base; keys that enter a check together (mu and
+        # mu0, say) are checked on every combination of their values.
+        coupled = [a for a in self.axes if a.key in COUPLED_KEYS]
         for axis in self.axes:
+            if axis.key in COUPLED_KEYS and len(coupled) > 1:
+                continue
             for value in axis.values:
                 try:
                     self.base.updated({axis.key: value})
                 except ConfigError as exc:
                     raise ConfigError(f"--grid {axis.key}: {exc}") from None
-        if len(COUPLED_KEYS.intersection(self.keys)) < 2:
-            return  # every point's checks involve at most one scanned key: done above
-        for index in self.indices():
+        if len(coupled) < 2:
+            return
+        for index in np.ndindex(*(len(a) for a in coupled)):
+            point = {a.key: a.values[i] for a, i in zip(coupled, index, strict=True)}
             try:
-                self.params(index)
+                self.base.updated(point)
             except ConfigError as exc:
-                where = ", ".join(f"{k}={v!r}" for k, v in self.point(index).items())
+                where = ", ".join(f"{k}={v!r}" for k, v in point.items())
                 raise ConfigError(f"grid point {where}: {exc}") from None

@@ -185,9 +185,10 @@ def open_or_create(path: str | PathLike[str], grid: Grid, chunk_points: int) -> 
                 f"--out {str(path)!r} holds another scan ({_differences(old, spec)}); "
                 "use the same grid and config to resume it, or another --out"
             )
-        return path, tuple(old["chunks"])
+        import zarr
+
+        return path, tuple(zarr.open_array(path / "status", mode="r").chunks)
     chunks = chunk_shape(grid.shape, chunk_points)
-    spec["chunks"] = list(chunks)
     ds = _template(grid, spec)
     encoding = {name: {"chunks": chunks} for name in VARIABLES}
     path.parent.mkdir(parents=True, exist_ok=True)

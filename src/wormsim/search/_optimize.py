@@ -1,0 +1,495 @@
+"""Gait optimisation: bounded Nelder-Mead (scipy) and CMA-ES (cma), logged and resumable.
+
+Both optimisers work in unit coordinates ``u in [0, 1]^d`` (``x = lo + u (hi - lo)``), so keys
+with very different scales (k in N m/rad, theta in rad) are treated alike.  Every evaluation
+is appended to ``evaluations.jsonl`` as it finishes, numbered in the order the optimiser asked
+for it.  Both optimisers are deterministic, so a resumed run asks for the same points again: the
+logged ones are answered from the log (their parameters must match exactly) and only the rest
+are simulated.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wormsim.batch import run_fast_metrics
+from wormsim.config import config_toml, save_config
+from wormsim.errors import ConfigError
+from wormsim.gaits import GAIT_RANGES
+from wormsim.io import atomic_write_bytes
+from wormsim.params import Params, key_kind, key_value
+from wormsim.search._executors import Executor, SerialExecutor
+
+METHODS = ("nelder-mead", "cma")
+OBJECTIVES = ("mean_speed", "cost_of_transport")
+PENALTY = 1e6
+"""What the optimiser sees for an evaluation that failed (diverged, inaccurate, or not moving forward)."""
+LOG_NAME = "evaluations.jsonl"
+SPEC_NAME = "optimize.json"
+BEST_NAME = "best.toml"
+SUMMARY_NAME = "summary.json"
+INITIAL_STEP = 0.15
+"""Nelder-Mead's initial simplex: this fraction of each key's range from the start."""
+CMA_SIGMA0 = 0.2
+"""CMA-ES's initial step size, in unit coordinates."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What is optimised, within which bounds, from where, and how.
+
+    Attributes
+    ----------
+    base : Params
+        The config of every evaluation, but for the varied keys.
+    keys : tuple of str
+        The varied config keys.
+    lower, upper : tuple of float
+        Their bounds, shape (d,).
+    start : tuple of float
+        The start point, shape (d,), within the bounds.
+    objective : str
+        ``"mean_speed"`` (maximised) or ``"cost_of_transport"`` (minimised).
+    method : str
+        ``"nelder-mead"`` or ``"cma"``.
+    seed : int
+        CMA-ES's random seed (>= 1).
+    popsize : int or None
+        CMA-ES's population (None: cma's default).
+    """
+
+    base: Params
+    keys: tuple[str, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    start: tuple[float, ...]
+    objective: str = "mean_speed"
+    method: str = "nelder-mead"
+    seed: int = 1
+    popsize: int | None = None
+
+    def spec(self) -> dict[str, Any]:
+        """JSON-ready description; a resumed run must have the same one."""
+        return {
+            "method": self.method,
+            "objective": self.objective,
+            "keys": list(self.keys),
+            "lower": list(self.lower),
+            "upper": list(self.upper),
+            "start": list(self.start),
+            "seed": self.seed,
+            "popsize": self.popsize,
+            "base_config": config_toml(self.base),
+        }
+
+    def from_unit(self, u: Sequence[float]) -> tuple[float, ...]:
+        """Config values at unit coordinates ``u`` (clipped to [0, 1])."""
+        return tuple(
+            float(lo + min(1.0, max(0.0, float(ui))) * (hi - lo))
+            for lo, hi, ui in zip(self.lower, self.upper, u, strict=True)
+        )
+
+    def to_unit(self, x: Sequence[float]) -> np.ndarray:
+        """Unit coordinates of config values ``x``, shape (d,)."""
+        lo, hi = np.asarray(self.lower), np.asarray(self.upper)
+        return (np.asarray(x, dtype=float) - lo) / (hi - lo)
+
+    def params(self, x: Sequence[float]) -> Params:
+        """The config with the varied keys set to ``x``."""
+        return self.base.updated(dict(zip(self.keys, x, strict=True)))
+
+
+def make_problem(
+    base: Params,
+    keys: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    start: Mapping[str, float] | None = None,
+    objective: str = "mean_speed",
+    method: str = "nelder-mead",
+    seed: int = 1,
+    popsize: int | None = None,
+) -> Problem:
+    """Check the pieces of an optimisation and assemble its :class:`Problem`.
+
+    ``bounds`` default to :data:`wormsim.gaits.GAIT_RANGES` for the paper's five keys; other
+    keys need bounds.  ``start`` defaults to the values in ``base``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown, repeated or non-float keys, missing, empty or inverted bounds, bounds for a key
+        not varied, a start outside the bounds, an unknown objective or method, a bad seed or
+        population.
+    """
+    bounds = dict(bounds or {})
+    keys = tuple(k.strip() for k in keys)
+    if not keys or any(not k for k in keys):
+        raise ConfigError("--vary: give one or more config keys separated by commas")
+    for key in keys:
+        if keys.count(key) > 1:
+            raise ConfigError(f"--vary: {key} is given more than once")
+        kind = key_kind(key)
+        if kind != "float":
+            raise ConfigError(f"--vary: {key} takes a {kind} value; only real-valued keys can be optimised")
+    for key in bounds:
+        if key not in keys:
+            raise ConfigError(f"--bounds {key}: not one of the varied keys ({', '.join(keys)})")
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"--objective {objective!r}: must be one of {', '.join(OBJECTIVES)}")
+    if method not in METHODS:
+        raise ConfigError(f"--method {method!r}: must be one of {', '.join(METHODS)}")
+    if seed < 1:
+        raise ConfigError(f"--seed {seed}: must be >= 1")
+    if popsize is not None and popsize < 2:
+        raise ConfigError(f"--popsize {popsize}: must be >= 2")
+    lower, upper, x0 = [], [], []
+    for key in keys:
+        if key in bounds:
+            lo, hi = bounds[key]
+        elif key in GAIT_RANGES:
+            lo, hi = GAIT_RANGES[key]
+        else:
+            raise ConfigError(f"--bounds: {key} has no default range; give --bounds {key}=LO:HI")
+        if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
+            raise ConfigError(f"--bounds {key}={lo:g}:{hi:g}: need finite LO < HI")
+        value = float(start[key]) if start is not None and key in start else float(key_value(base, key))
+        if not lo <= value <= hi:
+            raise ConfigError(f"--bounds {key}={lo:g}:{hi:g} exclude the start value {key} = {value:g}")
+        lower.append(float(lo))
+        upper.append(float(hi))
+        x0.append(value)
+    for key in keys:  # every bound must give a valid config on its own
+        for value in bounds.get(key) or GAIT_RANGES.get(key, ()):
+            try:
+                base.updated({key: value})
+            except ConfigError as exc:
+                raise ConfigError(f"--bounds {key}: {exc}") from None
+    problem = Problem(base, keys, tuple(lower), tuple(upper), tuple(x0), objective, method, seed, popsize)
+    problem.params(problem.start)  # the start must be a valid config
+    return problem
+
+
+def parse_bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """``["KEY=LO:HI", ...]`` to ``{key: (lo, hi)}``."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in items:
+        key, sep, body = item.partition("=")
+        parts = body.split(":")
+        if not sep or len(parts) != 2:
+            raise ConfigError(f"--bounds {item!r}: expected KEY=LO:HI")
+        try:
+            lo, hi = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ConfigError(f"--bounds {item!r}: LO and HI must be numbers") from None
+        key = key.strip()
+        key_kind(key)
+        if key in out:
+            raise ConfigError(f"--bounds: {key} is given more than once")
+        out[key] = (lo, hi)
+    return out
+
+
+def objective_value(row: Mapping[str, Any], objective: str) -> float | None:
+    """The value to minimise for a batch row, or None for a failed evaluation.
+
+    ``mean_speed`` is negated (so minimising maximises speed); ``cost_of_transport`` counts only
+    for gaits that move forward.
+    """
+    if row["status"] != "ok":
+        return None
+    if objective == "mean_speed":
+        return -float(row["mean_speed"])
+    if not row["mean_speed"] > 0 or not math.isfinite(row["cost_of_transport"]):
+        return None
+    return float(row["cost_of_transport"])
+
+
+def evaluate_candidate(task: tuple[Params, tuple[str, ...], tuple[float, ...]]) -> dict[str, Any]:
+    """One evaluation ``task = (base, keys, values)``: the fast integrator's metrics row."""
+    base, keys, values = task
+    return run_fast_metrics(base.updated(dict(zip(keys, values, strict=True))))
+
+
+class EvaluationLog:
+    """The append-only log ``evaluations.jsonl``: one JSON object per finished evaluation.
+
+    Each line is written whole and flushed to disk before the next; a line torn by a crash is
+    cut off when the log is opened again.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.records: dict[int, dict[str, Any]] = {}
+        if path.exists():
+            raw = path.read_bytes()
+            good = raw[: raw.rfind(b"\n") + 1]  # drop a torn last line
+            for line in good.decode("utf-8").splitlines():
+                record = json.loads(line)
+                self.records[int(record["eval"])] = record
+            if len(good) != len(raw):
+                with open(path, "r+b") as f:
+                    f.truncate(len(good))
+
+    def append(self, record: dict[str, Any]) -> None:
+        line = json.dumps(record, allow_nan=False) + "\n"
+        with open(self.path, "a", encoding="utf-8") as f:
+            f.write(line)
+            f.flush()
+            os.fsync(f.fileno())
+        self.records[int(record["eval"])] = record
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, np.generic):
+        return _clean(value.item())
+    return value
+
+
+class _BudgetExhausted(Exception):
+    """The optimiser asked for more evaluations than ``max_evals``."""
+
+
+class _Evaluator:
+    """Answers the optimiser's requests in order, from the log where it can, else by simulation."""
+
+    def __init__(self, problem: Problem, log: EvaluationLog, executor: Executor, out: Path, max_evals: int) -> None:
+        self.problem = problem
+        self.log = log
+        self.executor = executor
+        self.out = out
+        self.max_evals = max_evals
+        self.count = 0
+        self.computed = 0
+        self.best: dict[str, Any] | None = None
+        self.progress = None
+
+    def __call__(self, units: Sequence[Sequence[float]]) -> list[float]:
+        problem = self.problem
+        xs = [problem.from_unit(u) for u in units]
+        if self.count + len(xs) > self.max_evals:
+            raise _BudgetExhausted
+        numbers = list(range(self.count, self.count + len(xs)))
+        self.count += len(xs)
+        results: dict[int, dict[str, Any]] = {}
+        missing = []
+        for n, x in zip(numbers, xs, strict=True):
+            record = self.log.records.get(n)
+            if record is None:
+                missing.append((n, x))
+                continue
+            logged = tuple(record["params"][k] for k in problem.keys)
+            if logged != x:
+                raise ConfigError(
+                    f"{self.log.path}: evaluation {n} was at {logged}, but this run asks for {x}; "
+                    "the log belongs to a different optimisation"
+                )
+            results[n] = record
+        tasks = [(problem.base, problem.keys, x) for _, x in missing]
+        for position, row in self.executor.imap_unordered(evaluate_candidate, tasks):
+            n, x = missing[position]
+            record = {"eval": n, "params": dict(zip(problem.keys, x, strict=True))}
+            record["objective"] = objective_value(row, problem.objective)
+            record.update({k: _clean(v) for k, v in row.items()})
+            self.log.append(record)
+            self.computed += 1
+            results[n] = record
+            if self.progress is not None:
+                self.progress.update()
+        for n in numbers:
+            self._consider(results[n])
+        return [PENALTY if results[n]["objective"] is None else float(results[n]["objective"]) for n in numbers]
+
+    def _consider(self, record: dict[str, Any]) -> None:
+        if record["objective"] is None:
+            return
+        if self.best is None or record["objective"] < self.best["objective"]:
+            self.best = record
+            x = tuple(record["params"][k] for k in self.problem.keys)
+            save_config(self.problem.params(x), self.out / BEST_NAME)
+
+
+@dataclass(frozen=True)
+class OptimizationReport:
+    """What :func:`run_optimization` found.
+
+    Attributes
+    ----------
+    best_params : dict or None
+        The best varied values (None if every evaluation failed).
+    best_objective : float or None
+        Mean speed (m/s) or cost of transport at the best point.
+    best_eval : int or None
+        Its evaluation number.
+    evaluations : int
+        Evaluations in all (logged before plus computed now).
+    computed : int
+        Evaluations simulated by this call.
+    message : str
+        Why the optimiser stopped.
+    wall_time_s : float
+    """
+
+    best_params: dict[str, float] | None
+    best_objective: float | None
+    best_eval: int | None
+    evaluations: int
+    computed: int
+    message: str
+    wall_time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "best_params": self.best_params,
+            "best_objective": self.best_objective,
+            "best_eval": self.best_eval,
+            "evaluations": self.evaluations,
+            "computed": self.computed,
+            "message": self.message,
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+def _nelder_mead(problem: Problem, evaluate: _Evaluator, max_evals: int) -> str:
+    from scipy.optimize import minimize
+
+    u0 = problem.to_unit(problem.start)
+    d = len(u0)
+    simplex = np.tile(u0, (d + 1, 1))
+    for i in range(d):
+        step = INITIAL_STEP if u0[i] + INITIAL_STEP <= 1.0 else -INITIAL_STEP
+        simplex[i + 1, i] += step
+    try:
+        result = minimize(
+            lambda u: evaluate([u])[0],
+            u0,
+            method="Nelder-Mead",
+            bounds=[(0.0, 1.0)] * d,
+            options={"maxfev": max_evals, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6},
+        )
+    except _BudgetExhausted:
+        return f"stopped: --max-evals {max_evals} reached"
+    return str(result.message)
+
+
+def _cma(problem: Problem, evaluate: _Evaluator, max_evals: int) -> str:
+    import cma
+
+    d = len(problem.keys)
+    options: dict[str, Any] = {"bounds": [[0.0] * d, [1.0] * d], "seed": problem.seed, "verbose": -9}
+    if problem.popsize is not None:
+        options["popsize"] = problem.popsize
+    es = cma.CMAEvolutionStrategy(list(problem.to_unit(problem.start)), CMA_SIGMA0, options)
+    while not es.stop():
+        if evaluate.count + es.popsize > max_evals:
+            return f"stopped: the next population would exceed --max-evals {max_evals}"
+        candidates = es.ask()
+        es.tell(candidates, evaluate([list(c) for c in candidates]))
+    return "converged: " + ", ".join(f"{k} = {v}" for k, v in es.stop().items())
+
+
+def run_optimization(
+    problem: Problem,
+    out: str | PathLike[str],
+    *,
+    max_evals: int = 200,
+    resume: bool = False,
+    executor: Executor | None = None,
+    progress: bool = True,
+) -> OptimizationReport:
+    """Optimise ``problem``, logging into the directory ``out``.
+
+    Parameters
+    ----------
+    problem : Problem
+    out : path-like
+        Gets ``optimize.json`` (the problem), ``evaluations.jsonl`` (every evaluation, as it
+        finishes), ``best.toml`` (the best config so far) and ``summary.json`` (at the end).
+    max_evals : int
+        Budget of evaluations, logged ones included (CMA-ES stops before a population that
+        would exceed it).
+    resume : bool
+        Continue the optimisation logged in ``out`` (it must be the same problem).
+    executor : Executor, optional
+        Where to simulate (default: this process).  CMA-ES sends each population at once.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` holds another optimisation, or holds one and ``resume`` is false, or holds none
+        and ``resume`` is true, or ``max_evals < 1``.
+    """
+    from wormsim.progress import Progress
+
+    start_time = time.perf_counter()
+    if max_evals < 1:
+        raise ConfigError(f"--max-evals {max_evals}: must be >= 1")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
+    spec_path = out / SPEC_NAME
+    spec = problem.spec()
+    if spec_path.exists():
+        if not resume:
+            raise ConfigError(
+                f"--out {str(out)!r} already holds an optimisation; add --resume to continue it or choose another --out"
+            )
+        try:
+            old = json.loads(spec_path.read_text("utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{spec_path}: unreadable ({exc})") from None
+        if old != spec:
+            changed = sorted(k for k in spec if old.get(k) != spec[k])
+            raise ConfigError(
+                f"--out {str(out)!r} holds a different optimisation ({', '.join(changed)} differ); "
+                "--resume needs the same method, keys, bounds, start, objective, seed and config"
+            )
+    elif resume:
+        raise ConfigError(f"--resume: {str(out)!r} holds no optimisation ({SPEC_NAME} is missing)")
+    elif out.is_dir() and any(out.iterdir()):
+        raise ConfigError(f"--out {str(out)!r} is a non-empty directory; choose a new or empty one")
+    out.mkdir(parents=True, exist_ok=True)
+    if not spec_path.exists():
+        atomic_write_bytes(spec_path, (json.dumps(spec, indent=2) + "\n").encode("utf-8"))
+    log = EvaluationLog(out / LOG_NAME)
+    own = executor is None
+    executor = executor or SerialExecutor()
+    evaluate = _Evaluator(problem, log, executor, out, max_evals)
+    already = min(len(log.records), max_evals)
+    try:
+        with Progress(
+            max_evals, f"optimize ({problem.method})", "evaluation", initial=already, enabled=progress
+        ) as bar:
+            evaluate.progress = bar
+            if problem.method == "nelder-mead":
+                message = _nelder_mead(problem, evaluate, max_evals)
+            else:
+                message = _cma(problem, evaluate, max_evals)
+    finally:
+        if own:
+            executor.close()
+    best = evaluate.best
+    sign = -1.0 if problem.objective == "mean_speed" else 1.0
+    report = OptimizationReport(
+        best_params=None if best is None else dict(best["params"]),
+        best_objective=None if best is None else sign * best["objective"],
+        best_eval=None if best is None else int(best["eval"]),
+        evaluations=evaluate.count,
+        computed=evaluate.computed,
+        message=message,
+        wall_time_s=time.perf_counter() - start_time,
+    )
+    summary = {"objective": problem.objective, "method": problem.method, **report.to_dict()}
+    atomic_write_bytes(out / SUMMARY_NAME, (json.dumps(summary, indent=2) + "\n").encode("utf-8"))
+    return report
