@@ -18,11 +18,20 @@ def bar(reference: float) -> float:
     return max(0.01 * abs(reference), 1e-3)
 
 
-def compare(friction: str) -> list[tuple[int, float, float | None, str]]:
-    """(gait, reference speed, fast speed or None, fast status) for the reference scenario and the random gaits."""
-    cases = [Params(), *(p.updated(SHORT) for p in random_gaits(GAITS, seed=SEED))]
+PARTS = 2
+"""The 21 cases are split in two halves (one test file each), so that the suite's workers share them."""
+
+
+def cases(part: int) -> list[tuple[int, Params]]:
+    """(number, params) of one half: case 0 is the reference scenario, 1..20 the random gaits."""
+    every = [Params(), *(p.updated(SHORT) for p in random_gaits(GAITS, seed=SEED))]
+    return [(i, p) for i, p in enumerate(every) if i % PARTS == part]
+
+
+def compare(friction: str, part: int) -> list[tuple[int, float, float | None, str]]:
+    """(case, reference speed, fast speed or None, fast status) for one half of the cases."""
     rows = []
-    for i, params in enumerate(cases):
+    for i, params in cases(part):
         params = params.updated({"ground.friction": friction})
         try:
             ref = simulate(params.updated(REFERENCE)).metrics.mean_speed
@@ -37,9 +46,9 @@ def compare(friction: str) -> list[tuple[int, float, float | None, str]]:
 
 
 def check(rows: list[tuple[int, float, float | None, str]]) -> None:
-    assert len(rows) >= GAITS  # the reference succeeded on (nearly) all of them
+    assert len(rows) >= (GAITS + 1) // PARTS  # the reference succeeded on (nearly) all of them
     ok = [r for r in rows if r[2] is not None]
-    assert len(ok) >= len(rows) - 2  # 'inaccurate' is allowed, but not as a way out
+    assert len(ok) >= len(rows) - 1  # 'inaccurate' is allowed, but not as a way out
     for gait, ref, fast, status in rows:
         if fast is None:
             assert status.startswith("inaccurate"), (gait, status)

@@ -102,7 +102,7 @@ class DaskExecutor(Executor):
         The distributed package is missing, the scheduler cannot be reached, or it has no workers.
     """
 
-    def __init__(self, address: str, timeout: float = 10.0) -> None:
+    def __init__(self, address: str, timeout: float = 5.0) -> None:
         try:
             from distributed import Client
         except ImportError:
@@ -127,7 +127,7 @@ class DaskExecutor(Executor):
         futures = self._client.map(fn, items, pure=False)
         position = {f.key: i for i, f in enumerate(futures)}
         try:
-            for future, value in as_completed(futures, with_results=True):
+            for future, value in as_completed(futures, loop=self._client.loop, with_results=True):
                 yield position[future.key], value
         finally:
             self._client.cancel([f for f in futures if not f.done()])
