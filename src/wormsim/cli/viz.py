@@ -1,9 +1,122 @@
-"""``wormsim animate`` and ``wormsim plot`` (to be written: issue 5)."""
+"""``wormsim animate`` and ``wormsim plot``: animations and figures of runs, scans and optimisations.
+
+Everything heavy (xarray readers, matplotlib) is imported inside the handlers, so ``wormsim --help``
+and ``wormsim simulate`` neither pay for it nor need the ``plot`` extra.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+from wormsim.errors import ConfigError
+
+PLOT_FORMATS = ("png", "svg", "pdf")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the visualisation commands to the subcommand parsers ``sub``."""
+    anim = sub.add_parser(
+        "animate",
+        help="animate a saved run (.gif, .mp4, .html, or a .png still)",
+        description="Animate a run saved by `wormsim simulate --out RUN_DIR`: masses and rods over the ground, "
+        "nodes coloured by contact state (air / slip / stick), ground forces as bars and arrows, time and "
+        "distance travelled; the view follows the worm. The suffix of --out chooses the format: .gif (Pillow), "
+        ".mp4 (H.264 by the ffmpeg of imageio-ffmpeg), .html (one self-contained page), .png (one frame at "
+        "--t-start).",
+    )
+    anim.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="directory holding result.nc")
+    anim.add_argument("--out", metavar="FILE", type=Path, required=True, help="worm.gif, worm.mp4, worm.html or .png")
+    anim.add_argument("--fps", metavar="N", type=float, default=20.0, help="frames per second (default 20)")
+    anim.add_argument(
+        "--speed", metavar="X", type=float, default=1.0, help="simulated seconds per second shown (default 1)"
+    )
+    anim.add_argument("--t-start", metavar="S", type=float, help="first simulated time shown (default: start)")
+    anim.add_argument("--t-end", metavar="S", type=float, help="last simulated time shown (default: end)")
+    anim.set_defaults(handler=cmd_animate)
+
+    plot = sub.add_parser(
+        "plot",
+        help="figures of a run, a scan or an optimisation; --baumgarte for Fig. 6",
+        description="Write figures into --out DIR. PATH decides which: a run directory (result.nc) gives the "
+        "paper's Fig. 4 snapshots, centre of mass, joint angles, contact timeline, constraint error and energy "
+        "balance; a scan store (Zarr) gives mean-speed maps over the scanned keys; an optimisation directory "
+        "(evaluations.jsonl) gives the objective against evaluation number. --baumgarte adds the paper's Fig. 6.",
+    )
+    plot.add_argument("path", metavar="PATH", type=Path, nargs="?", help="run directory, scan store or optimisation")
+    plot.add_argument("--out", metavar="DIR", type=Path, required=True, help="directory for the figures")
+    plot.add_argument(
+        "--baumgarte",
+        action="store_true",
+        help="also (or only) the paper's Fig. 6: a two-mass rod's constraint error with and without stabilisation",
+    )
+    plot.add_argument("--format", choices=PLOT_FORMATS, default="png", help="file format (default png)")
+    plot.set_defaults(handler=cmd_plot)
+
+
+def _check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
+    folder = out
+    while not folder.exists():
+        folder = folder.parent
+    import os
+
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {str(out)!r}: cannot write in {str(folder)!r}")
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from wormsim.viz.animation import animate, check_animation_path, frame_indices
+    from wormsim.viz.data import open_run
+
+    check_animation_path(args.out)
+    ds = open_run(args.run_dir)
+    frame_indices(ds["time"].values, args.fps, args.speed, args.t_start, args.t_end)  # bad options: before writing
+    count = animate(ds, args.out, fps=args.fps, speed=args.speed, t_start=args.t_start, t_end=args.t_end)
+    print(f"saved {args.out} ({count} frame{'s' if count != 1 else ''})", file=sys.stderr)
+    print(args.out)
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from wormsim.viz import require
+
+    if args.path is None and not args.baumgarte:
+        raise ConfigError("give a PATH (run directory, scan store or optimisation log), or --baumgarte")
+    _check_out_dir(args.out)
+    require("matplotlib", "plots")
+    from wormsim.viz.data import classify, open_run, open_scan, read_optimisation_log
+
+    job = None
+    if args.path is not None:  # read (and so check) the input before anything is written
+        kind = classify(args.path)
+        if kind == "run":
+            job = ("run", open_run(args.path))
+        elif kind == "scan":
+            job = ("scan", open_scan(args.path))
+        else:
+            job = ("optimisation", read_optimisation_log(args.path))
+    paths: list[Path] = []
+    if job is not None:
+        kind, data = job
+        if kind == "run":
+            from wormsim.viz.run_figures import save_run_figures
+
+            paths += save_run_figures(data, args.out, args.format)
+        elif kind == "scan":
+            from wormsim.viz.scan_figures import save_scan_figures
+
+            paths += save_scan_figures(data, args.out, args.format)
+        else:
+            from wormsim.viz.scan_figures import save_optimisation_figure
+
+            paths += save_optimisation_figure(data, args.out, args.format)
+    if args.baumgarte:
+        from wormsim.viz.baumgarte import save_baumgarte_figure
+
+        paths.append(save_baumgarte_figure(args.out, args.format)[0])
+    for path in paths:
+        print(path)
+    return 0

@@ -1,0 +1,41 @@
+"""Pictures of wormsim runs, scans and optimisations (needs the ``plot`` extra).
+
+The physics core never imports this package.  Its modules import matplotlib lazily (inside
+functions), so :mod:`wormsim.viz.animation` can check a file name, and write an HTML animation,
+without matplotlib installed.
+
+Modules
+-------
+animation       ``wormsim animate``: GIF (Pillow), MP4 (imageio-ffmpeg), self-contained HTML, PNG still
+run_figures     ``wormsim plot RUN_DIR``: snapshots (Fig. 4), centre of mass, angles, contacts, errors, energy
+baumgarte       ``wormsim plot --baumgarte``: the two-mass rod of Fig. 6 with and without stabilisation
+scan_figures    ``wormsim plot SCAN.zarr`` and ``wormsim plot OPTDIR``: parameter maps, optimisation history
+data            reading run directories, scan stores and optimisation logs, with one-line errors
+style           colours (Okabe-Ito, viridis), units of config keys, saving figures atomically
+"""
+
+from __future__ import annotations
+
+from wormsim.errors import ConfigError
+
+__all__ = ["require"]
+
+_EXTRA_HINT = "install wormsim[plot]"
+
+
+def require(module: str, purpose: str) -> None:
+    """Import ``module`` or raise a one-line :class:`ConfigError` naming the ``plot`` extra.
+
+    Parameters
+    ----------
+    module : str
+        Importable name, e.g. ``"matplotlib"``, ``"PIL"``, ``"imageio_ffmpeg"``.
+    purpose : str
+        What needs it, for the message, e.g. ``"plots"``.
+    """
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        raise ConfigError(f"{purpose} need the Python package {module!r}, not installed: {_EXTRA_HINT}") from None

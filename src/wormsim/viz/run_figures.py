@@ -1,0 +1,372 @@
+"""Figures of one run (``wormsim plot RUN_DIR``).
+
+Each ``*_figure(ds)`` takes a run's Dataset (:meth:`wormsim.result.Result.to_xarray`) and returns a
+matplotlib :class:`~matplotlib.figure.Figure`; :func:`save_run_figures` writes them all.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import xarray as xr
+
+from wormsim.progress import Progress
+from wormsim.viz.data import run_metrics, run_params
+from wormsim.viz.style import (
+    OKABE_ITO,
+    ROD_COLOUR,
+    STATE_COLOURS,
+    STATE_LABELS,
+    new_figure,
+    save_figure,
+)
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+
+def drive_period(ds: xr.Dataset) -> float:
+    """The drive period ``2 pi / omega`` of a run, s (the whole run if ``omega = 0``)."""
+    omega = run_params(ds).drive.omega
+    span = float(ds["time"][-1] - ds["time"][0])
+    return 2 * math.pi / omega if omega > 0 else span
+
+
+def snapshot_times(ds: xr.Dataset, count: int = 9) -> np.ndarray:
+    """``count`` equally spaced times over the run's last whole drive period (ends included), s, shape (count,)."""
+    t = ds["time"].values
+    end = float(t[-1])
+    start = max(float(t[0]), end - drive_period(ds))
+    return np.linspace(start, end, count)
+
+
+def _nearest(t: np.ndarray, when: np.ndarray) -> np.ndarray:
+    return np.abs(t[None, :] - np.asarray(when)[:, None]).argmin(axis=1)
+
+
+def _state_legend(ax: Axes, **kwargs: object) -> None:
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], ls="", marker="o", mfc=c, mec="black", mew=0.6, ms=6, label=label)
+        for c, label in zip(STATE_COLOURS, STATE_LABELS, strict=True)
+    ]
+    ax.legend(handles=handles, **kwargs)
+
+
+def snapshots_figure(ds: xr.Dataset, count: int = 9) -> Figure:
+    """The paper's Fig. 4: the body at ``count`` instants of the last drive period, offset downwards in time.
+
+    Each snapshot is drawn at its true x and height above its own ground line, nodes coloured by
+    contact state; a cross marks the centre of mass, so the forward progress over the period shows.
+    """
+    t = ds["time"].values
+    idx = _nearest(t, snapshot_times(ds, count))
+    x, z, state = ds["x"].values[idx], ds["z"].values[idx], ds["contact_state"].values[idx]
+    com = ds["com_x"].values[idx]
+    rods = np.hypot(np.diff(ds["x"].values[0]), np.diff(ds["z"].values[0]))
+    rod = float(rods.mean())
+    offset = max(float(z.max()), rod) + 1.2 * rod
+    xmin, xmax = float(x.min()) - rod, float(x.max()) + rod
+    width = xmax - xmin
+    height = offset * count
+    fig = new_figure(7.5, min(max(2.0 + 6.5 * height / width, 3.5), 11.0))
+    ax = fig.add_subplot()
+    levels = -offset * np.arange(count)
+    for k in range(count):
+        base = levels[k]
+        ax.axhline(base, color="#8C8270", lw=0.8, zorder=1)
+        ax.plot(x[k], z[k] + base, color=ROD_COLOUR, lw=1.6, zorder=2)
+        ax.scatter(
+            x[k],
+            z[k] + base,
+            s=18,
+            c=np.array(STATE_COLOURS)[np.clip(state[k], 0, 2)],
+            edgecolors="black",
+            linewidths=0.5,
+            zorder=3,
+        )
+    ax.plot(com, levels + 0.5 * rod, color="black", lw=0.8, ls=":", marker="x", ms=5, zorder=4, label="centre of mass")
+    ax.axvline(com[0], color="#999999", lw=0.6, ls="--", zorder=0)
+    ax.set_yticks(levels, [f"{t[i]:.2f}" for i in idx])
+    ax.set_ylabel("time of the snapshot (s); each body drawn above its ground line")
+    ax.set_xlabel("x (m)")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(levels[-1] - 0.3 * offset, offset * 0.9)
+    ax.set_aspect("equal")
+    advance = com[-1] - com[0]
+    ax.set_title(
+        f"Body over one drive period ({t[idx[-1]] - t[idx[0]]:.3g} s); the centre of mass advances {advance:+.3f} m",
+        fontsize=10,
+    )
+    _state_legend(ax, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    ax.legend_.set_title("contact", prop={"size": 8})
+    from matplotlib.lines import Line2D
+
+    ax.add_artist(ax.legend_)
+    ax.legend(
+        handles=[Line2D([], [], color="black", ls=":", marker="x", lw=0.8, label="centre of mass")],
+        loc="lower left",
+        bbox_to_anchor=(1.0, 0.0),
+        fontsize=8,
+        frameon=False,
+    )
+    return fig
+
+
+def com_figure(ds: xr.Dataset) -> Figure:
+    """Centre-of-mass x against time, with the mean-speed window shaded and its mean-speed line."""
+    metrics = run_metrics(ds)
+    t, com = ds["time"].values, ds["com_x"].values
+    ws, we, v = float(metrics["window_start"]), float(metrics["window_end"]), float(metrics["mean_speed"])
+    fig = new_figure(7.5, 3.6)
+    ax = fig.add_subplot()
+    ax.axvspan(ws, we, color=OKABE_ITO["sky_blue"], alpha=0.18, lw=0, label="mean-speed window")
+    ax.plot(t, com, color="black", lw=1.3, label="centre of mass $x_c(t)$")
+    c0 = float(np.interp(ws, t, com))
+    ax.plot(
+        [ws, we],
+        [c0, c0 + v * (we - ws)],
+        color=OKABE_ITO["vermillion"],
+        lw=1.4,
+        ls="--",
+        label=f"mean speed {v:.4g} m/s",
+    )
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("centre of mass x (m)")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_title(f"Window {ws:.3g}–{we:.3g} s; distance over the run {metrics['distance']:+.4g} m", fontsize=10)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -> Figure:
+    """psi and psi0 (eq. 12 with the soft start) of a few joints against time.
+
+    Parameters
+    ----------
+    joints : tuple of int, optional
+        Node indices of the joints (2..N-1); default the first, middle and last joint.
+    """
+    available = ds["joint"].values
+    if joints is None:
+        joints = tuple(sorted({int(available[0]), int(available[len(available) // 2]), int(available[-1])}))
+    t = ds["time"].values
+    fig = new_figure(7.5, 1.2 + 1.7 * len(joints))
+    axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, j in zip(axes, joints, strict=True):
+        ax.plot(t, ds["psi"].sel(joint=j).values, color=OKABE_ITO["blue"], lw=1.1, label="ψ (joint angle)")
+        ax.plot(
+            t,
+            ds["psi0"].sel(joint=j).values,
+            color=OKABE_ITO["orange"],
+            lw=1.1,
+            ls="--",
+            label="ψ⁰ (muscle rest angle)",
+        )
+        ax.set_ylabel(f"joint {j}\nangle (rad)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", ncol=2, fontsize=8)
+    axes[-1].set_xlabel("time t (s)")
+    axes[-1].set_xlim(t[0], t[-1])
+    axes[0].set_title("Joint angles and their drive (joints named by node index)", fontsize=10)
+    return fig
+
+
+def _contact_raster(ax: Axes, ds: xr.Dataset, t0: float, t1: float):
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    t = ds["time"].values
+    sel = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+    state = ds["contact_state"].values[sel].T  # (N, T)
+    nodes = ds["node"].values
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    cmap = ListedColormap(list(STATE_COLOURS))
+    norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5], cmap.N)
+    image = ax.imshow(
+        state,
+        aspect="auto",
+        origin="lower",
+        interpolation="nearest",
+        cmap=cmap,
+        norm=norm,
+        extent=(t[sel][0] - dt / 2, t[sel][-1] + dt / 2, nodes[0] - 0.5, nodes[-1] + 0.5),
+    )
+    from matplotlib.ticker import MaxNLocator
+
+    ax.set_ylabel("node (1 = tail at start)")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("time t (s)")
+    return image
+
+
+def contact_timeline_figure(ds: xr.Dataset) -> Figure:
+    """Node x time raster of the contact state (air / slip / stick): the whole run, and its last two periods."""
+    t = ds["time"].values
+    period = drive_period(ds)
+    zoom0 = max(float(t[0]), float(t[-1]) - 2 * period)
+    fig = new_figure(8.0, 6.0)
+    top, bottom = fig.subplots(2, 1)
+    image = _contact_raster(top, ds, float(t[0]), float(t[-1]))
+    top.axvspan(zoom0, t[-1], ymin=0, ymax=0.03, color="black")
+    top.set_title("Contact state of every node: the whole run (bar: the part shown below)", fontsize=10)
+    _contact_raster(bottom, ds, zoom0, float(t[-1]))
+    bottom.set_title(f"The last two drive periods ({2 * period:.3g} s)", fontsize=10)
+    bar = fig.colorbar(image, ax=[top, bottom], ticks=[0, 1, 2], shrink=0.5, aspect=15)
+    bar.ax.set_yticklabels(list(STATE_LABELS))
+    bar.set_label("contact state")
+    return fig
+
+
+def rod_length_error(ds: xr.Dataset) -> np.ndarray:
+    """Relative rod-length error ``| |r_i| - L_i(t) | / L_i(t)`` at every sample, shape (T, N-1)."""
+    from wormsim.kinematics import rod_length_wave
+
+    params = run_params(ds)
+    body = params.body
+    x, z, t = ds["x"].values, ds["z"].values, ds["time"].values
+    length = np.hypot(np.diff(x, axis=1), np.diff(z, axis=1))
+    base = np.full(x.shape[1] - 1, float(body.L))
+    if body.peristalsis_amplitude == 0:
+        target = np.broadcast_to(base, length.shape)
+    else:
+        target = np.array(
+            [
+                rod_length_wave(
+                    float(ti), base, body.peristalsis_amplitude, body.peristalsis_omega, body.peristalsis_phase
+                )[0]
+                for ti in t
+            ]
+        )
+    return np.abs(length - target) / target
+
+
+def constraint_error_figure(ds: xr.Dataset) -> Figure:
+    """The rods' relative length error (largest and median over the rods) against time, log scale."""
+    t = ds["time"].values
+    err = rod_length_error(ds)
+    floor = 1e-17
+    fig = new_figure(7.5, 3.6)
+    ax = fig.add_subplot()
+    ax.semilogy(t, np.maximum(err.max(axis=1), floor), color="black", lw=1.0, label="largest over the rods")
+    ax.semilogy(
+        t,
+        np.maximum(np.median(err, axis=1), floor),
+        color=OKABE_ITO["bluish_green"],
+        lw=1.0,
+        label="median over the rods",
+    )
+    reported = run_metrics(ds).get("max_constraint_error")
+    if isinstance(reported, (int, float)) and reported > 0:
+        ax.axhline(
+            reported, color=OKABE_ITO["vermillion"], lw=0.9, ls="--", label=f"largest over all steps {reported:.3g}"
+        )
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("relative rod-length error | |r| − L | / L  (–)")
+    ax.set_xlim(t[0], t[-1])
+    ax.legend(loc="center right", fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    integrator = run_metrics(ds).get("integrator", "")
+    ax.set_title(f"Constraint error of the rods ({integrator} integrator, saved samples)", fontsize=10)
+    return fig
+
+
+def energy_terms(ds: xr.Dataset) -> dict[str, np.ndarray]:
+    """The energy balance of a run, each term shape (T,), J.
+
+    Returns
+    -------
+    dict
+        ``actuator`` (work of the muscles so far), ``dissipated`` (minus the work of joint damping,
+        ground normal forces and friction; the ground's stored elastic energy is inside the ground
+        term), ``joint_damping``, ``ground_normal``, ``friction`` (each dissipated so far),
+        ``mechanical`` (kinetic + gravitational + joint-spring energy minus its initial value) and
+        ``residual`` = actuator − dissipated − mechanical, which is zero for an exact integration.
+    """
+    work = ds["work"]
+    actuator = work.sel(force="actuator").values
+    terms = {name: -work.sel(force=name).values for name in ("joint_damping", "ground_normal", "friction")}
+    dissipated = sum(terms.values())
+    energy = (ds["kinetic_energy"] + ds["gravitational_energy"] + ds["spring_energy"]).values
+    mechanical = energy - energy[0]
+    return {
+        "actuator": actuator,
+        "dissipated": dissipated,
+        **terms,
+        "mechanical": mechanical,
+        "residual": actuator - dissipated - mechanical,
+    }
+
+
+def energy_figure(ds: xr.Dataset) -> Figure:
+    """Actuator work against dissipation and mechanical energy; the dissipation by source; the balance's residual."""
+    t = ds["time"].values
+    e = energy_terms(ds)
+    fig = new_figure(7.5, 7.2)
+    top, middle, bottom = fig.subplots(3, 1, sharex=True, height_ratios=[2.2, 1.6, 1.2])
+    top.plot(t, e["actuator"], color=OKABE_ITO["vermillion"], lw=1.5, label="actuator work")
+    top.plot(t, e["dissipated"], color=OKABE_ITO["blue"], lw=1.5, ls="--", label="dissipated")
+    top.plot(
+        t,
+        e["mechanical"],
+        color=OKABE_ITO["bluish_green"],
+        lw=1.2,
+        label="mechanical energy − initial (kinetic + gravity + springs)",
+    )
+    top.set_ylabel("energy (J)")
+    top.legend(loc="upper left", fontsize=8)
+    top.set_title("Energy balance: actuator work = dissipated + change of mechanical energy", fontsize=10)
+    labels = {"joint_damping": "joint dampers", "ground_normal": "ground (normal)", "friction": "friction"}
+    colours = {
+        "joint_damping": OKABE_ITO["blue"],
+        "ground_normal": OKABE_ITO["black"],
+        "friction": OKABE_ITO["reddish_purple"],
+    }
+    for name, label in labels.items():
+        values = np.where(e[name] > 0, e[name], np.nan)
+        middle.semilogy(t, values, color=colours[name], lw=1.2, label=label)
+    largest = max(float(np.max(e[name], initial=0.0)) for name in labels)
+    if largest > 0:
+        middle.set_ylim(1e-6 * largest, 3 * largest)
+    middle.set_ylabel("dissipated so far (J)")
+    middle.legend(loc="lower right", fontsize=8, ncol=3)
+    middle.grid(alpha=0.3, which="both")
+    scale = max(float(np.abs(e["actuator"]).max()), 1e-300)
+    bottom.plot(t, e["residual"], color="black", lw=1.0)
+    bottom.set_ylabel("residual (J)")
+    bottom.set_xlabel("time t (s)")
+    bottom.set_xlim(t[0], t[-1])
+    bottom.grid(alpha=0.3)
+    worst = float(np.abs(e["residual"]).max())
+    bottom.set_title(
+        f"Residual of the balance: largest {worst:.3g} J = {worst / scale:.2g} of the actuator work", fontsize=9
+    )
+    top.grid(alpha=0.3)
+    return fig
+
+
+RUN_FIGURES: dict[str, Callable[[xr.Dataset], Figure]] = {
+    "snapshots": snapshots_figure,
+    "com_x": com_figure,
+    "joint_angles": joint_angles_figure,
+    "contact_timeline": contact_timeline_figure,
+    "constraint_error": constraint_error_figure,
+    "energy": energy_figure,
+}
+"""File stem -> figure function of :func:`save_run_figures`."""
+
+
+def save_run_figures(ds: xr.Dataset, out: Path, fmt: str = "png", progress: bool = True) -> list[Path]:
+    """Write every figure of :data:`RUN_FIGURES` to ``out/<name>.<fmt>``; returns the paths in that order."""
+    paths = []
+    with Progress(len(RUN_FIGURES), "plot", "figure", enabled=progress) as bar:
+        for stem, make in RUN_FIGURES.items():
+            paths.append(save_figure(make(ds), out, stem, fmt))
+            bar.update()
+    return paths
