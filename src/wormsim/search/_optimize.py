@@ -38,8 +38,8 @@ LOG_NAME = "evaluations.jsonl"
 SPEC_NAME = "optimize.json"
 BEST_NAME = "best.toml"
 SUMMARY_NAME = "summary.json"
-INITIAL_STEP = 0.15
-"""Nelder-Mead's initial simplex: this fraction of each key's range from the start."""
+INITIAL_STEP = 0.4
+"""Nelder-Mead's initial simplex: this step in ``z`` from the start (about 0.2 of a key's range mid-range)."""
 CMA_SIGMA0 = 0.2
 """CMA-ES's initial step size, in unit coordinates."""
 
@@ -362,21 +362,25 @@ class OptimizationReport:
 
 
 def _nelder_mead(problem: Problem, evaluate: _Evaluator, max_evals: int) -> str:
+    """scipy's Nelder-Mead on ``z`` with ``u = (1 - cos z) / 2``, so that the bounds hold smoothly.
+
+    The transform (as in Matlab's fminsearchbnd) lets the simplex approach a bound without
+    collapsing onto it, which clipping the points to the box would do.
+    """
     from scipy.optimize import minimize
 
     u0 = problem.to_unit(problem.start)
+    z0 = np.arccos(1.0 - 2.0 * np.clip(u0, 0.0, 1.0))
     d = len(u0)
-    simplex = np.tile(u0, (d + 1, 1))
+    simplex = np.tile(z0, (d + 1, 1))
     for i in range(d):
-        step = INITIAL_STEP if u0[i] + INITIAL_STEP <= 1.0 else -INITIAL_STEP
-        simplex[i + 1, i] += step
+        simplex[i + 1, i] += INITIAL_STEP if z0[i] + INITIAL_STEP <= np.pi else -INITIAL_STEP
     try:
         result = minimize(
-            lambda u: evaluate([u])[0],
-            u0,
+            lambda z: evaluate([(1.0 - np.cos(z)) / 2.0])[0],
+            z0,
             method="Nelder-Mead",
-            bounds=[(0.0, 1.0)] * d,
-            options={"maxfev": max_evals, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6},
+            options={"maxfev": max_evals, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-7},
         )
     except _BudgetExhausted:
         return f"stopped: --max-evals {max_evals} reached"

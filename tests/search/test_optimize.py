@@ -1,0 +1,133 @@
+"""Optimisation: Nelder-Mead finds the optimum a grid finds, the log replays exactly, bad input is refused."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from wormsim import Params, load_config, simulate
+from wormsim.batch import simulate_batch
+from wormsim.cli import main
+from wormsim.search import make_problem, run_optimization
+
+SHORT = {"run.t_end": 6.0, "run.t_settle": 2.0, "solver.check": False, "solver.dt": 2e-3}
+SHORT_SET = [arg for key, value in SHORT.items() for arg in ("--set", f"{key}={str(value).lower()}")]
+BASE = Params().updated(SHORT)
+
+
+def _records(folder) -> list[dict]:
+    lines = (folder / "evaluations.jsonl").read_text().splitlines()
+    return sorted((json.loads(line) for line in lines), key=lambda r: r["eval"])
+
+
+def test_nelder_mead_reaches_the_best_speed_of_a_fine_grid(tmp_path):
+    # speed against the joint damping b has an interior maximum (a flat one, near b = 10-25 N m s/rad)
+    grid = np.linspace(5.0, 60.0, 45)
+    speeds = simulate_batch([BASE.updated({"joints.b": float(b)}) for b in grid])["mean_speed"].to_numpy()
+    assert 0 < speeds.argmax() < len(grid) - 1
+    problem = make_problem(BASE, ["joints.b"], bounds={"joints.b": (5.0, 200.0)})
+    report = run_optimization(problem, tmp_path / "nm", max_evals=40, progress=False)
+    assert report.best_objective >= speeds.max() - 2e-6
+    # the best config reproduces the logged speed through simulate() and the TOML file
+    again = simulate(load_config(tmp_path / "nm" / "best.toml"))
+    assert again.metrics.mean_speed == report.best_objective
+    records = _records(tmp_path / "nm")
+    assert len(records) == report.evaluations <= 40
+    assert report.best_objective == max(r["mean_speed"] for r in records)
+
+
+def test_a_resumed_run_replays_the_log_and_ends_where_an_uninterrupted_run_ends(tmp_path, capsys):
+    args = ["optimize", *SHORT_SET, "--vary", "joints.b,drive.A", "--quiet", "--json"]
+    assert main([*args, "--max-evals", "16", "--out", str(tmp_path / "whole")]) == 0
+    capsys.readouterr()
+    assert main([*args, "--max-evals", "7", "--out", str(tmp_path / "part")]) == 0
+    capsys.readouterr()
+    # a crash in the middle of writing a line leaves half of it: it is dropped and recomputed
+    log = tmp_path / "part" / "evaluations.jsonl"
+    lines = log.read_text().splitlines(keepends=True)
+    log.write_text("".join(lines[:5]) + lines[5][: len(lines[5]) // 2])
+    assert main([*args, "--max-evals", "16", "--out", str(tmp_path / "part"), "--resume"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["computed"] == 16 - 5
+    assert _records(tmp_path / "part") == _records(tmp_path / "whole")
+    assert (tmp_path / "part" / "best.toml").read_text() == (tmp_path / "whole" / "best.toml").read_text()
+
+
+def test_sigkill_loses_no_finished_evaluation(tmp_path):
+    out = tmp_path / "killed"
+    sets = ["--set", "run.t_end=20.0", "--set", "run.t_settle=5.0", "--set", "solver.check=false"]
+    command = [sys.executable, "-m", "wormsim", "optimize", *sets, "--vary", "joints.b,drive.A", "--quiet", "--json"]
+    command += ["--max-evals", "30", "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    log = out / "evaluations.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.exists() and log.read_bytes().count(b"\n") >= 4:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the optimisation finished before it could be killed"
+    kept = _records(out) if log.read_bytes().endswith(b"\n") else None
+    logged = log.read_bytes().count(b"\n")
+    resumed = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert json.loads(resumed.stdout)["computed"] == json.loads(resumed.stdout)["evaluations"] - logged
+    if kept is not None:
+        assert _records(out)[: len(kept)] == kept
+
+
+def test_cma_population_in_parallel_equals_serial(tmp_path, capsys):
+    args = ["optimize", *SHORT_SET, "--method", "cma", "--vary", "joints.b,drive.A,drive.omega", "--popsize", "6"]
+    args += ["--max-evals", "18", "--seed", "3", "--quiet", "--json"]
+    assert main([*args, "--workers", "1", "--out", str(tmp_path / "serial")]) == 0
+    assert main([*args, "--workers", "2", "--out", str(tmp_path / "pool")]) == 0
+    serial, pool = (json.loads(line) for line in capsys.readouterr().out.splitlines())
+    assert serial["evaluations"] == 18 and serial["best_params"] == pool["best_params"]
+    assert _records(tmp_path / "serial") == _records(tmp_path / "pool")
+    start = simulate(BASE).metrics.mean_speed
+    assert serial["best_objective"] > start  # three generations improve on Table 1's short-run speed
+
+
+BAD = [
+    (["--vary", "joints.b", "--bounds", "joints.b=60:100"], "exclude the start value joints.b = 50"),
+    (["--vary", "joints.b", "--bounds", "joints.b=100:10"], "need finite LO < HI"),
+    (["--vary", "joints.b", "--bounds", "joints.b=1"], "expected KEY=LO:HI"),
+    (["--vary", "joints.b", "--bounds", "joints.b=a:b"], "LO and HI must be numbers"),
+    (["--vary", "joints.b", "--bounds", "drive.A=0:1"], "not one of the varied keys"),
+    (["--vary", "joints.q"], "unknown key joints.q"),
+    (["--vary", "body.N"], "only real-valued keys can be optimised"),
+    (["--vary", "ground.mu"], "has no default range"),
+    (["--vary", "joints.b,joints.b"], "more than once"),
+    (["--vary", "joints.b", "--max-evals", "0"], "--max-evals 0: must be >= 1"),
+    (["--vary", "joints.b", "--start", "/nonexistent.toml"], "does not exist"),
+    (["--vary", "joints.b", "--seed", "0", "--method", "cma"], "--seed 0: must be >= 1"),
+    (["--vary", "joints.b", "--resume"], "holds no optimisation"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_exits_2_before_anything_is_written(args, message, tmp_path, capsys):
+    out = tmp_path / "opt"
+    code = main(["optimize", *SHORT_SET, *args, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_an_existing_optimisation_is_not_overwritten_or_mixed(tmp_path, capsys):
+    out = tmp_path / "opt"
+    args = ["optimize", *SHORT_SET, "--vary", "joints.b", "--max-evals", "3", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    before = (out / "evaluations.jsonl").read_bytes()
+    assert main(args) == 2 and "add --resume" in capsys.readouterr().err
+    assert main([*args, "--objective", "cost_of_transport", "--resume"]) == 2
+    assert "holds a different optimisation (objective differ)" in capsys.readouterr().err
+    assert (out / "evaluations.jsonl").read_bytes() == before
