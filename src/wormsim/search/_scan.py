@@ -15,7 +15,7 @@ from wormsim.params import Params
 from wormsim.progress import Progress
 from wormsim.search._executors import Executor, make_executor
 from wormsim.search._grid import Grid
-from wormsim.search._store import done_mask, open_or_create, open_scan, units, write_unit
+from wormsim.search._store import UnitWriter, done_mask, open_or_create, open_scan, units
 
 MAX_CHUNK_POINTS = 32
 """Default upper bound of points per task (and per store chunk): ~1-3 s of work on the reference worm."""
@@ -111,9 +111,10 @@ def run_scan(
         todo_points = sum(u.size for u in todo)
         done_before = grid.size - todo_points
         tasks = [(grid.base, grid.keys, [tuple(grid.point(i).values()) for i in u.indices()]) for u in todo]
+        writer = UnitWriter(path)
         with Progress(grid.size, "scan", "point", initial=done_before, enabled=progress) as bar:
             for position, rows in executor.imap_unordered(evaluate_points, tasks):
-                write_unit(path, todo[position], rows)
+                writer.write(todo[position], rows)
                 bar.update(len(rows))
     finally:
         if own:

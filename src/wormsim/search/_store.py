@@ -210,15 +210,21 @@ def done_mask(path: Path) -> np.ndarray:
     return np.asarray(status != PENDING)
 
 
-def write_unit(path: Path, unit: Unit, rows: list[dict[str, Any]]) -> None:
-    """Write the results of ``unit`` (one row per point, C order), ``status`` last."""
-    import zarr
+class UnitWriter:
+    """Writes finished units into an existing store; keeps its arrays open between units."""
 
-    group = zarr.open_group(path, mode="r+")
-    for name, (dtype, _) in VARIABLES.items():
-        values = [row[name] for row in rows]
-        array = np.array(values, dtype=object if dtype == "str" else dtype).reshape(unit.shape)
-        group[name][unit.region] = array
+    def __init__(self, path: Path) -> None:
+        import zarr
+
+        group = zarr.open_group(path, mode="r+")
+        self._arrays = {name: group[name] for name in VARIABLES}
+
+    def write(self, unit: Unit, rows: list[dict[str, Any]]) -> None:
+        """Write the results of ``unit`` (one row per point, C order), ``status`` last."""
+        for name, (dtype, _) in VARIABLES.items():
+            values = [row[name] for row in rows]
+            array = np.array(values, dtype=object if dtype == "str" else dtype).reshape(unit.shape)
+            self._arrays[name][unit.region] = array
 
 
 def open_scan(path: str | PathLike[str]) -> xr.Dataset:
