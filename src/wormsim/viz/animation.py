@@ -392,13 +392,55 @@ def _render_frames(scene: Scene, progress: Progress):
         progress.update()
 
 
-def _write_gif(scene: Scene, path: Path, fps: float, progress: Progress) -> None:
+def _hex_rgb(colour: str) -> tuple[int, int, int]:
+    return (int(colour[1:3], 16), int(colour[3:5], 16), int(colour[5:7], 16))
+
+
+def _gif_palette(first: np.ndarray) -> np.ndarray:
+    """One palette for every frame, shape (256, 3) uint8: the picture's exact key colours (and their
+    blends with white, for anti-aliased edges), then the most common colours of the first frame."""
     from PIL import Image
 
-    images = [
-        Image.fromarray(frame).quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-        for frame in _render_frames(scene, progress)
-    ]
+    keys = [*STATE_COLOURS, NORMAL_FORCE_COLOUR, FRICTION_COLOUR, ROD_COLOUR, GROUND_FILL, "#000000", "#FFFFFF"]
+    colours: list[tuple[int, int, int]] = []
+    for key in keys:
+        rgb = np.array(_hex_rgb(key), dtype=float)
+        for share in (1.0, 0.75, 0.5, 0.25):
+            blend = tuple(int(round(v)) for v in share * rgb + (1 - share) * 255.0)
+            if blend not in colours:
+                colours.append(blend)
+    common = Image.fromarray(first).quantize(colors=256 - len(colours), method=Image.Quantize.MEDIANCUT)
+    flat = common.getpalette() or []
+    for i in range(0, len(flat) - 2, 3):
+        rgb = (flat[i], flat[i + 1], flat[i + 2])
+        if rgb not in colours and len(colours) < 256:
+            colours.append(rgb)
+    colours += [colours[-1]] * (256 - len(colours))
+    return np.array(colours, dtype=np.uint8)
+
+
+def _to_palette(frame: np.ndarray, palette: np.ndarray):
+    """``frame`` (H, W, 3) as a PIL "P" image of ``palette`` (256, 3), each colour mapped to its nearest entry
+    (exactly, unlike Pillow's cached lookup, so key colours stay exact)."""
+    from PIL import Image
+
+    code = (frame[..., 0].astype(np.int32) << 16) | (frame[..., 1].astype(np.int32) << 8) | frame[..., 2]
+    unique, inverse = np.unique(code.ravel(), return_inverse=True)
+    rgb = np.stack([(unique >> 16) & 255, (unique >> 8) & 255, unique & 255], axis=1).astype(np.int32)
+    distance = ((rgb[:, None, :] - palette[None, :, :].astype(np.int32)) ** 2).sum(axis=2)
+    index = distance.argmin(axis=1).astype(np.uint8)[inverse].reshape(frame.shape[:2])
+    image = Image.frombytes("P", (frame.shape[1], frame.shape[0]), np.ascontiguousarray(index).tobytes())
+    image.putpalette(palette.ravel().tolist())
+    return image
+
+
+def _write_gif(scene: Scene, path: Path, fps: float, progress: Progress) -> None:
+    images = []
+    palette = None
+    for frame in _render_frames(scene, progress):
+        if palette is None:
+            palette = _gif_palette(frame)
+        images.append(_to_palette(frame, palette))
     duration = max(20, round(1000.0 / fps / 10) * 10)  # GIF delays are in hundredths of a second
     with atomic_path(path) as tmp:
         images[0].save(

@@ -29,6 +29,11 @@ Kind = Literal["run", "scan", "optimisation"]
 _RUN_VARIABLES = ("x", "z", "contact_state", "normal_force", "friction_force", "com_x")
 
 
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {lines[0] if lines else ''}"
+
+
 def classify(path: Path) -> Kind:
     """What ``path`` holds: ``"run"`` (a directory with ``result.nc``), ``"scan"`` (a Zarr store
     with the ``wormsim_scan`` attribute) or ``"optimisation"`` (a directory with ``evaluations.jsonl``).
@@ -71,10 +76,10 @@ def open_run(path: Path) -> xr.Dataset:
     if not nc.is_file():
         raise ConfigError(f"{str(path)!r} is not a run directory (no {RESULT_FILE} in it)")
     try:
-        with xr.open_dataset(nc) as ds:
+        with xr.open_dataset(nc, engine="netcdf4") as ds:
             ds = ds.load()
     except Exception as exc:  # netCDF4/h5py raise many kinds
-        raise ConfigError(f"{str(nc)!r} cannot be read as NetCDF: {type(exc).__name__}: {exc}") from None
+        raise ConfigError(f"{str(nc)!r} cannot be read as NetCDF: {_first_line(exc)}") from None
     missing = [name for name in _RUN_VARIABLES if name not in ds]
     if missing or "config_toml" not in ds.attrs or ds.sizes.get("time", 0) < 2:
         raise ConfigError(f"{str(nc)!r} is not a wormsim result (missing {', '.join(missing) or 'attributes'})")
@@ -86,7 +91,7 @@ def run_params(ds: xr.Dataset) -> Params:
     try:
         return Params.from_dict(tomllib.loads(ds.attrs["config_toml"]))
     except (KeyError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"the run's config cannot be read: {exc}") from None
+        raise ConfigError(f"the run's config cannot be read: {_first_line(exc)}") from None
 
 
 def run_metrics(ds: xr.Dataset) -> dict[str, Any]:
@@ -94,7 +99,7 @@ def run_metrics(ds: xr.Dataset) -> dict[str, Any]:
     try:
         return dict(json.loads(ds.attrs["metrics_json"]))
     except (KeyError, ValueError) as exc:
-        raise ConfigError(f"the run's metrics cannot be read: {exc}") from None
+        raise ConfigError(f"the run's metrics cannot be read: {_first_line(exc)}") from None
 
 
 def open_scan(path: Path) -> xr.Dataset:
@@ -120,7 +125,7 @@ def open_scan(path: Path) -> xr.Dataset:
         try:
             ds = xr.open_zarr(path)
         except Exception as exc:  # zarr raises many kinds
-            raise ConfigError(f"{str(path)!r} is not a Zarr store: {type(exc).__name__}: {exc}") from None
+            raise ConfigError(f"{str(path)!r} is not a Zarr store: {_first_line(exc)}") from None
         if SCAN_ATTR not in ds.attrs:
             raise ConfigError(f"{str(path)!r} is a Zarr store but not a wormsim scan (no {SCAN_ATTR} attribute)")
     if "mean_speed" not in ds or not ds["mean_speed"].dims:
@@ -174,12 +179,12 @@ def read_optimisation_log(path: Path) -> OptimisationLog:
         try:
             spec = dict(json.loads(spec_file.read_text(encoding="utf-8")))
         except (OSError, ValueError, TypeError) as exc:
-            raise ConfigError(f"{str(spec_file)!r} is not valid JSON: {exc}") from None
+            raise ConfigError(f"{str(spec_file)!r} is not valid JSON: {_first_line(exc)}") from None
     rows = []
     try:
         lines = log.read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{str(log)!r} cannot be read: {exc}") from None
+        raise ConfigError(f"{str(log)!r} cannot be read: {_first_line(exc)}") from None
     for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
@@ -188,7 +193,7 @@ def read_optimisation_log(path: Path) -> OptimisationLog:
             if not isinstance(row, dict) or "eval" not in row or "objective" not in row:
                 raise ValueError("expected an object with 'eval' and 'objective'")
         except ValueError as exc:
-            raise ConfigError(f"{str(log)!r}, line {number}: {exc}") from None
+            raise ConfigError(f"{str(log)!r}, line {number}: {_first_line(exc)}") from None
         rows.append(row)
     if not rows:
         raise ConfigError(f"{str(log)!r} holds no evaluations")
