@@ -144,21 +144,22 @@ def test_scan_maps_hold_the_best_point_and_the_maximum_over_the_other_keys():
     np.testing.assert_array_equal(maxed.values, np.nanmax(speed, axis=1).T)
 
 
-def _write_log(folder, objectives, objective="mean_speed"):
+def _write_log(folder, values, objective="mean_speed"):
+    """An optimisation log as ``wormsim optimize`` writes it: ``objective`` is the minimised score
+    (minus the mean speed; 10^6 for a failure), the metric has its own column."""
     folder.mkdir()
-    lines = [
-        json.dumps(
-            {
-                "eval": n,
-                "objective": v,
-                "status": "ok" if v is not None else "diverged",
-                "message": "",
-                "params": {"drive.A": 1.0 + 0.01 * n},
-                "mean_speed": v,
-            }
-        )
-        for n, v in enumerate(objectives)
-    ]
+    lines = []
+    for n, v in enumerate(values):
+        score = 1e6 if v is None else (-v if objective == "mean_speed" else v)
+        row = {
+            "eval": n,
+            "params": {"drive.A": 1.0 + 0.01 * n},
+            "objective": score,
+            objective: v,
+            "status": "ok" if v is not None else "diverged",
+            "message": "",
+        }
+        lines.append(json.dumps(row))
     (folder / "evaluations.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
     (folder / "optimize.json").write_text(json.dumps({"objective": objective, "method": "nelder-mead"}))
 
@@ -171,8 +172,10 @@ def test_optimisation_figure_and_best_so_far(tmp_path, capsys):
     status, stdout, err = run_cli(["plot", str(tmp_path / "opt"), "--out", str(tmp_path / "f")], capsys)
     assert status == 0, err
     assert stdout.split() == [str(tmp_path / "f" / "optimisation.png")]
-    assert _png_size(tmp_path / "f" / "optimisation.png") == (round(7.5 * DPI), round(4.0 * DPI))
+    assert _png_size(tmp_path / "f" / "optimisation.png") == (round(7.5 * DPI), round(4.2 * DPI))
     log = read_optimisation_log(tmp_path / "opt")
+    assert log.maximise and np.isnan(log.objective[[1, 5]]).all()
+    np.testing.assert_allclose(log.objective[[0, 2, 4]], [0.02, 0.05, 0.07])  # the speed, not the score
     np.testing.assert_allclose(best_so_far(log), [0.02, 0.02, 0.05, 0.05, 0.07, 0.07, 0.07])
     _write_log(tmp_path / "cot", [5.0, 3.0, None, 4.0, 2.0], objective="cost_of_transport")
     log = read_optimisation_log(tmp_path / "cot")

@@ -133,6 +133,28 @@ def open_scan(path: Path) -> xr.Dataset:
     return ds.load()
 
 
+FAILED_SCORE = 1e6
+"""What the optimiser scores a failed evaluation with (``wormsim optimize``)."""
+
+
+def _objective_value(row: dict[str, Any], name: str) -> float:
+    """The objective metric of one logged evaluation, NaN if it failed.
+
+    The log's ``objective`` is the value the optimiser minimised (minus the mean speed when that
+    is maximised, 10^6 for a failure), so the metric's own column is preferred.
+    """
+    status = str(row.get("status", "ok"))
+    if status not in ("ok", ""):
+        return math.nan
+    value = row.get(name)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        value = row.get("objective")
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return math.nan
+    value = float(value)
+    return value if math.isfinite(value) and abs(value) < FAILED_SCORE else math.nan
+
+
 @dataclass(frozen=True)
 class OptimisationLog:
     """An optimisation's evaluations, in order.
@@ -142,7 +164,7 @@ class OptimisationLog:
     evaluation : ndarray, shape (E,)
         Evaluation numbers.
     objective : ndarray, shape (E,)
-        Objective value (NaN where the evaluation failed).
+        The objective metric, e.g. the mean speed in m/s (NaN where the evaluation failed).
     status : list of str, length E
     params : list of dict
         The parameters of each evaluation.
@@ -198,9 +220,7 @@ def read_optimisation_log(path: Path) -> OptimisationLog:
     if not rows:
         raise ConfigError(f"{str(log)!r} holds no evaluations")
     name = str(spec.get("objective", "mean_speed"))
-    objective = np.array(
-        [float(r["objective"]) if isinstance(r["objective"], (int, float)) else math.nan for r in rows]
-    )
+    objective = np.array([_objective_value(r, name) for r in rows])
     return OptimisationLog(
         evaluation=np.array([int(r["eval"]) for r in rows]),
         objective=objective,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
@@ -106,6 +107,18 @@ def _edges(values: np.ndarray, geometric: bool) -> np.ndarray:
     return np.exp(e) if geometric else e
 
 
+def _value_ticks(axis, values: np.ndarray, geometric: bool) -> None:
+    """Ticks at the scanned values (when there are few), plain numbers also on a log axis."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+
+    if values.size <= 8:
+        axis.set_major_locator(FixedLocator(values))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.4g}"))
+        axis.set_minor_locator(NullLocator())
+    elif geometric:
+        axis.set_minor_formatter(NullFormatter())
+
+
 def _heat(ax: Axes, field: xr.DataArray, norm: Normalize, best: dict[str, float]):
     y_key, x_key = field.dims
     xv, yv = field[x_key].values.astype(float), field[y_key].values.astype(float)
@@ -122,6 +135,8 @@ def _heat(ax: Axes, field: xr.DataArray, norm: Normalize, best: dict[str, float]
         ax.set_xscale("log")
     if gy:
         ax.set_yscale("log")
+    _value_ticks(ax.xaxis, xv, gx)
+    _value_ticks(ax.yaxis, yv, gy)
     ax.set_facecolor(MISSING_COLOUR)
     ax.plot(best[x_key], best[y_key], marker="*", ms=12, mfc="white", mec="black", mew=0.9, ls="")
     return mesh
@@ -167,6 +182,7 @@ def scan_line_figure(ds: xr.Dataset) -> Figure:
     ax.plot(best[key], top, marker="*", ms=14, mfc="white", mec="black", ls="")
     if _is_geometric(values):
         ax.set_xscale("log")
+    _value_ticks(ax.xaxis, values, _is_geometric(values))
     ax.set_xlabel(key_label(key))
     ax.set_ylabel(VALUE_LABEL)
     ax.grid(alpha=0.3)
@@ -211,6 +227,18 @@ def scan_matrix_figure(ds: xr.Dataset, reduce: Reduce = "best") -> Figure:
                 line = profile(ds, x_key, reduce)
                 xv = line[x_key].values.astype(float)
                 ax.plot(xv, line.values, color="black", marker="o", ms=3, lw=1.0)
+                missing = ~np.isfinite(line.values.astype(float))
+                if missing.any():  # failed points: crosses on the axis
+                    ax.plot(
+                        xv[missing],
+                        np.full(missing.sum(), 0.03),
+                        ls="",
+                        marker="x",
+                        ms=5,
+                        color=OKABE_ITO["vermillion"],
+                        transform=ax.get_xaxis_transform(),
+                        clip_on=False,
+                    )
                 ax.plot(
                     best[x_key],
                     float(line.sel({x_key: best[x_key]})),
@@ -223,6 +251,7 @@ def scan_matrix_figure(ds: xr.Dataset, reduce: Reduce = "best") -> Figure:
                 geometric = _is_geometric(xv)
                 if geometric:
                     ax.set_xscale("log")
+                _value_ticks(ax.xaxis, xv, geometric)
                 edges = _edges(np.sort(xv), geometric)
                 ax.set_xlim(edges[0], edges[-1])  # as the heat maps below
                 ax.set_ylim(norm.vmin, norm.vmax + 0.05 * (norm.vmax - norm.vmin))
@@ -242,13 +271,13 @@ def scan_matrix_figure(ds: xr.Dataset, reduce: Reduce = "best") -> Figure:
                 ax.tick_params(labelbottom=False)
             ax.tick_params(labelsize=7)
     if mesh is not None:  # in the empty upper right corner
-        cax = axes[0, k - 1].inset_axes((0.55, 0.0, 0.1, 1.0))
+        cax = axes[0, k - 1].inset_axes((0.0, 0.0, 0.1, 1.0))
         fig.colorbar(mesh, cax=cax, label=VALUE_LABEL)
     top = float(ds[VALUE].sel(best))
     how = "other keys at the best point" if reduce == "best" else "maximised over the other keys"
     fig.suptitle(
-        f"Mean speed over each pair of scanned keys ({how}); star: best point, grey: failed or not computed\n"
-        + _best_text(best, top),
+        f"Mean speed over each pair of scanned keys ({how})\n"
+        "star: best point; grey cells, crosses: failed or not computed\n" + _best_text(best, top),
         fontsize=10,
     )
     return fig
@@ -289,7 +318,7 @@ def best_so_far(log: OptimisationLog) -> np.ndarray:
 
 def optimisation_figure(log: OptimisationLog) -> Figure:
     """Objective against evaluation number, with the best-so-far line; failed evaluations marked below."""
-    fig = new_figure(7.5, 4.0)
+    fig = new_figure(7.5, 4.2)
     ax = fig.add_subplot()
     ok = np.isfinite(log.objective)
     ax.plot(
@@ -319,7 +348,11 @@ def optimisation_figure(log: OptimisationLog) -> Figure:
         n = int(np.nanargmax(log.objective) if log.maximise else np.nanargmin(log.objective))
         ax.plot(log.evaluation[n], log.objective[n], marker="*", ms=14, mfc="white", mec="black", ls="")
         params = ", ".join(f"{k} = {v:.4g}" for k, v in log.params[n].items() if isinstance(v, (int, float)))
-        title = f"best {log.objective[n]:.4g} at evaluation {log.evaluation[n]}" + (f": {params}" if params else "")
+        unit = {"mean_speed": " m/s", "distance": " m"}.get(log.objective_name, "")
+        title = f"best {log.objective[n]:.4g}{unit} at evaluation {log.evaluation[n]}" + (
+            f": {params}" if params else ""
+        )
+        title = "\n".join(textwrap.wrap(title, 110))
     else:
         title = "no evaluation succeeded"
     ax.set_xlabel("evaluation number (–)")

@@ -1,0 +1,22 @@
+#!/usr/bin/env sh
+# Regenerate every picture in docs/ from a fresh clone (after `python -m pip install -e '.[plot]'`).
+# About 3 minutes on 2 cores; the work files go to a temporary directory.
+set -eu
+cd "$(dirname "$0")/.."
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+
+wormsim simulate --out "$work/ref"                          # the reference scenario, 30 s
+wormsim plot "$work/ref" --out docs/figures                 # Fig. 4 and the other run figures
+wormsim plot --baumgarte --out docs/figures                 # Fig. 6
+wormsim animate "$work/ref" --out docs/figures/animation_frame.png --t-start 20
+wormsim animate "$work/ref" --out docs/worm.gif --t-start 20 --t-end 26.25   # two drive periods
+
+# the paper's five parameters, three values each around Table 1 (243 runs)
+wormsim scan --grid joints.k=log:250:1000:3 --grid joints.b=25:75:3 --grid drive.A=1.0:1.6:3 \
+    --grid drive.omega=1.5:2.5:3 --grid drive.theta=4.75:5.75:3 --out "$work/scan.zarr"
+wormsim plot "$work/scan.zarr" --out docs/figures           # scan_slices.png, scan_max.png
+
+# Nelder-Mead over the same five keys from Table 1
+wormsim optimize --max-evals 60 --out "$work/opt"
+wormsim plot "$work/opt" --out docs/figures                 # optimisation.png
