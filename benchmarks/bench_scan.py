@@ -60,15 +60,19 @@ def main() -> None:
     print(f"config overrides: {args.overrides or 'none (defaults: fast, dt 1e-3, checked)'}; workers {args.workers}")
 
     simulate_batch(sample[:2], workers=1)  # load the compiled kernels outside the timing
-    rates = []
-    for _ in range(args.repeats):
-        start = time.perf_counter()
-        table = simulate_batch(sample, workers=args.workers)
-        rates.append(len(sample) / (time.perf_counter() - start))
-    batch_rate = statistics.median(rates)
-    ok = int((table["status"] == "ok").sum())
-    print(f"simulate_batch, {len(sample)} points ({ok} ok), median of {args.repeats}: {batch_rate:.1f} points/s")
 
+    def batch_rate() -> float:
+        rates = []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            table = simulate_batch(sample, workers=args.workers)
+            rates.append(len(sample) / (time.perf_counter() - start))
+        ok = int((table["status"] == "ok").sum())
+        rate = statistics.median(rates)
+        print(f"simulate_batch, {len(sample)} points ({ok} ok), median of {args.repeats}: {rate:.1f} points/s")
+        return rate
+
+    before = batch_rate()
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         report = run_scan(grid, Path(folder) / "bench.zarr", workers=args.workers, progress=False)
@@ -78,7 +82,8 @@ def main() -> None:
         f"run_scan, {grid.size} points ({grid.size - report.not_ok} ok): {wall:.1f} s wall "
         f"({wall / 60:.2f} min), {scan_rate:.1f} points/s"
     )
-    print(f"scan / batch throughput: {scan_rate / batch_rate:.3f}")
+    after = batch_rate()  # the batch before and after the scan brackets the machine's load
+    print(f"scan / batch throughput: {scan_rate / statistics.mean([before, after]):.3f} (batch before and after: mean)")
     print(f"projected for 10 000 points at the scan's rate: {10_000 / scan_rate / 60:.2f} min")
 
 

@@ -16,9 +16,7 @@ STEPS = (-0.05, -0.01, 0.01, 0.05)
 
 def main() -> None:
     base = Params()
-    points = [base] + [
-        base.updated({key: key_value(base, key) * (1.0 + step)}) for key in KEYS for step in STEPS
-    ]
+    points = [base] + [base.updated({key: key_value(base, key) * (1.0 + step)}) for key in KEYS for step in STEPS]
     table = simulate_batch(points)
     v0 = table["mean_speed"].iloc[0]
     print(f"Table 1: mean speed {v0:.6f} m/s")
