@@ -1,6 +1,6 @@
 #!/usr/bin/env sh
 # Regenerate every picture in docs/ from a fresh clone (after `python -m pip install -e '.[plot]'`).
-# About 3 minutes on 2 cores; the work files go to a temporary directory.
+# About a minute on 2 cores; the work files go to a temporary directory.
 set -eu
 cd "$(dirname "$0")/.."
 work="$(mktemp -d)"

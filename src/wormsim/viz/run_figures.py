@@ -155,6 +155,12 @@ def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -
         Node indices of the joints (2..N-1); default the first, middle and last joint.
     """
     available = ds["joint"].values
+    if available.size == 0:  # a two-node chain has no joints
+        fig = new_figure(7.5, 2.0)
+        ax = fig.add_subplot()
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "this body has no joints (N = 2)", ha="center", va="center")
+        return fig
     if joints is None:
         joints = tuple(sorted({int(available[0]), int(available[len(available) // 2]), int(available[-1])}))
     t = ds["time"].values
