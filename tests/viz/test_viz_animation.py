@@ -64,11 +64,10 @@ def test_gif_has_one_frame_per_step_and_shows_the_contact_colours(run_dir, tmp_p
             frame = np.asarray(gif.convert("RGB")).reshape(-1, 3)
             if first is None:
                 first = frame.copy()
-            colours = {tuple(c) for c in np.unique(frame, axis=0)}
             seen |= {
                 name
                 for name, hexc in zip(("air", "slip", "stick"), STATE_COLOURS, strict=True)
-                if _rgb(hexc) in colours
+                if (frame == _rgb(hexc)).all(axis=1).any()
             }
         assert not np.array_equal(first, frame)  # the worm moved
     import xarray as xr
