@@ -20,6 +20,7 @@ COLUMNS = (
     "distance",
     "cost_of_transport",
     "max_constraint_error",
+    "max_rod_angle",
     "status",
     "message",
     "actuator_work",
@@ -59,7 +60,9 @@ def run_fast_metrics(params: Params) -> dict:
         np.empty((0, y0.size)),
         np.empty((0, model.n_nodes), dtype=np.int64),
     )
-    status, t_stop, com_ws, com0, com_end, max_err, work, stick, slip, contact, _solves, steps, dt, estimate = res
+    status, t_stop, com_ws, com0, com_end, max_err, work, stick, slip, contact, _solves, steps, dt, estimate, angle = (
+        res
+    )
     mean_speed, distance, cot = run_metrics(
         com0, com_ws, com_end, work, float(model.masses.sum()), run.g, run.t_end, ws
     )
@@ -74,6 +77,7 @@ def run_fast_metrics(params: Params) -> dict:
         "distance": distance,
         "cost_of_transport": cot,
         "max_constraint_error": max_err,
+        "max_rod_angle": angle,
         "status": STATUS_NAMES[status],
         "message": message,
         "actuator_work": work,

@@ -36,6 +36,9 @@ class Metrics:
     """Largest relative rod-length error ``| |r_i| - L_i | / L_i`` over all steps."""
     max_constraint_rate_error: float
     """Largest rod stretching-rate error ``| d|r_i|/dt - L_i' |`` over all steps, m/s."""
+    max_rod_angle: float
+    """Largest angle of any rod from the +x direction over the run, rad (above pi/2 a rod points
+    backwards: the body has folded over or tumbles).  Fast integrator: every step; reference: the samples."""
     actuator_work: float
     """Net work of the muscles over the run, J."""
     actuator_positive_work: float

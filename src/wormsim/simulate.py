@@ -112,6 +112,9 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * z**2, 0.0).sum(axis=1)
     work = traj.y[:, 4 * n : 4 * n + N_WORK]
 
+    rod_angle = traj.max_rod_angle
+    if not np.isfinite(rod_angle):  # the reference integrator: from the samples
+        rod_angle = float(np.abs(np.arctan2(np.diff(q[:, n:], axis=1), np.diff(q[:, :n], axis=1))).max())
     actuator_work = float(traj.work_end[0])
     mean_speed, distance, cot = run_metrics(
         traj.com_start, traj.com_window_start, traj.com_end, actuator_work, float(m.sum()), g, params.run.t_end, ws
@@ -123,6 +126,7 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
         distance=distance,
         max_constraint_error=traj.max_length_error,
         max_constraint_rate_error=traj.max_rate_error,
+        max_rod_angle=rod_angle,
         actuator_work=actuator_work,
         actuator_positive_work=float(np.trapezoid(power_pos, traj.t)),
         cost_of_transport=cot,

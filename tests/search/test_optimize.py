@@ -95,6 +95,22 @@ def test_cma_population_in_parallel_equals_serial(tmp_path, capsys):
     assert serial["best_objective"] > start  # three generations improve on Table 1's short-run speed
 
 
+def test_gaits_whose_rods_fold_back_are_infeasible(tmp_path, capsys):
+    # theta near 5.75 rad folds the body over (rods beyond 90 degrees of +x) and is faster: excluded
+    args = ["optimize", *SHORT_SET, "--vary", "drive.theta,drive.A", "--bounds", "drive.theta=5.0:6.0"]
+    args += ["--max-evals", "25", "--quiet", "--json"]
+    assert main([*args, "--out", str(tmp_path / "feasible")]) == 0
+    assert main([*args, "--out", str(tmp_path / "any"), "--max-rod-angle", "180"]) == 0
+    feasible, unconstrained = (json.loads(line) for line in capsys.readouterr().out.splitlines())
+    records = _records(tmp_path / "feasible")
+    folded = [r for r in records if r["max_rod_angle"] > np.pi / 2]
+    assert folded, "the box holds folding gaits"
+    assert all(r["objective"] is None and r["feasible"] is False for r in folded)
+    best = next(r for r in records if r["eval"] == feasible["best_eval"])
+    assert best["max_rod_angle"] <= np.pi / 2 and best["mean_speed"] == feasible["best_objective"]
+    assert unconstrained["best_objective"] > feasible["best_objective"]
+
+
 BAD = [
     (["--vary", "joints.b", "--bounds", "joints.b=60:100"], "exclude the start value joints.b = 50"),
     (["--vary", "joints.b", "--bounds", "joints.b=100:10"], "need finite LO < HI"),
@@ -109,6 +125,7 @@ BAD = [
     (["--vary", "joints.b", "--start", "/nonexistent.toml"], "does not exist"),
     (["--vary", "joints.b", "--seed", "0", "--method", "cma"], "--seed 0: must be >= 1"),
     (["--vary", "joints.b", "--resume"], "holds no optimisation"),
+    (["--vary", "joints.b", "--max-rod-angle", "0"], "must be in (0, 180] degrees"),
 ]
 
 

@@ -63,8 +63,9 @@ def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng
     stretch_before = constraint_jacobian(np.concatenate([x, z])) @ np.concatenate([vx, vz]) / 2 - lengths * rates
     before = np.max(np.abs(np.hypot(np.diff(x), np.diff(z)) - lengths) / lengths)
     work = [np.empty(n - 1) for _ in range(6)]
-    err = _project_rods(x, z, vx, vz, 1 / masses, mode, lengths, rates, 0.5 / lengths**2, 0.0, *work)
+    err, min_cos = _project_rods(x, z, vx, vz, 1 / masses, mode, lengths, rates, 0.5 / lengths**2, 0.0, *work)
     rods = np.hypot(np.diff(x), np.diff(z))
+    assert min_cos == pytest.approx(np.min(np.diff(x) / lengths), rel=1e-12)
     after = np.max(np.abs(rods - lengths) / lengths)
     assert before > 5e-5 and after < 10 * before**2  # one Gauss-Newton step: quadratic convergence
     assert err == pytest.approx(np.max(np.abs(rods**2 - lengths**2) / (2 * lengths**2)), rel=1e-12)
@@ -200,3 +201,15 @@ def test_random_gaits_stay_in_their_ranges():
             table, name = key.split(".")
             assert lo <= getattr(getattr(p, table), name) <= hi
     assert random_gaits(3, seed=5) == random_gaits(3, seed=5)
+
+
+def test_max_rod_angle_is_the_largest_rod_angle_seen_and_flags_folded_bodies():
+    # Table 1: the rods stay within 90 degrees of +x; the kernel checks every step, the samples see less
+    for params, folded in ((Params(), False), (_fast(**{"drive.A": 1.6, "drive.theta": 5.75, "joints.b": 25.0}), True)):
+        result = simulate(params.updated({"solver.check": False}))
+        n = params.body.N
+        sampled = np.abs(np.arctan2(np.diff(result.q[:, n:], axis=1), np.diff(result.q[:, :n], axis=1))).max()
+        angle = result.metrics.max_rod_angle
+        assert sampled <= angle + 1e-9
+        assert angle - sampled < 0.05  # 10 steps between samples: the peak is barely missed
+        assert (angle > np.pi / 2) == folded, angle

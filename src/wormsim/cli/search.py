@@ -86,6 +86,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     opt.add_argument("--max-evals", metavar="N", type=int, default=200, help="budget of simulations (default 200)")
     opt.add_argument("--seed", metavar="S", type=int, default=1, help="random seed of CMA-ES (default 1)")
     opt.add_argument("--popsize", metavar="N", type=int, help="CMA-ES population (default: cma's 4 + 3 ln n)")
+    opt.add_argument(
+        "--max-rod-angle",
+        metavar="DEG",
+        type=float,
+        default=90.0,
+        help="feasibility: gaits whose rods turn further than this from +x fail (default 90: the body must not "
+        "fold back or tumble; 180 turns it off)",
+    )
     opt.add_argument("--out", metavar="DIR", type=Path, required=True, help="directory for the log and the result")
     opt.add_argument("--resume", action="store_true", help="continue the optimisation logged in --out")
     _add_executor_options(opt)
@@ -182,6 +190,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         method=args.method,
         seed=args.seed,
         popsize=args.popsize,
+        max_rod_angle=None if args.max_rod_angle == 180.0 else math.radians(args.max_rod_angle),
     )
     workers = args.workers
     if workers is None and args.scheduler is None:
@@ -189,7 +198,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if not args.quiet and not args.json:
         print(
             f"optimize {args.objective} over {', '.join(problem.keys)} with {args.method}, "
-            f"at most {args.max_evals} evaluations, log in {args.out}",
+            f"at most {args.max_evals} evaluations, rods within {args.max_rod_angle:g} deg of +x, log in {args.out}",
             file=sys.stderr,
         )
     with make_executor(workers, args.scheduler) as executor:

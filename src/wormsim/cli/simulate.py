@@ -46,6 +46,11 @@ def _format_metrics(metrics: dict[str, object]) -> str:
         ),
         ("distance", f"{metrics['distance']:.6g} m"),
         (
+            "max rod angle",
+            f"{math.degrees(metrics['max_rod_angle']):.4g} deg from +x"
+            + ("  (above 90: the body folds over or tumbles)" if metrics["max_rod_angle"] > math.pi / 2 else ""),
+        ),
+        (
             "max constraint error",
             f"{metrics['max_constraint_error']:.3g} (relative rod length), "
             f"{metrics['max_constraint_rate_error']:.3g} m/s (rate)",

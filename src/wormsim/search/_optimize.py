@@ -33,7 +33,7 @@ from wormsim.search._executors import Executor, SerialExecutor
 METHODS = ("nelder-mead", "cma")
 OBJECTIVES = ("mean_speed", "cost_of_transport")
 PENALTY = 1e6
-"""What the optimiser sees for an evaluation that failed (diverged, inaccurate, or not moving forward)."""
+"""What the optimiser sees for an evaluation that failed (diverged, inaccurate, infeasible, or not moving forward)."""
 LOG_NAME = "evaluations.jsonl"
 SPEC_NAME = "optimize.json"
 BEST_NAME = "best.toml"
@@ -66,6 +66,9 @@ class Problem:
         CMA-ES's random seed (>= 1).
     popsize : int or None
         CMA-ES's population (None: cma's default).
+    max_rod_angle : float or None
+        Feasibility, rad: a gait whose rods turn further than this from +x (``pi / 2``: the body
+        folds back over itself or tumbles) counts as failed.  None: no limit.
     """
 
     base: Params
@@ -77,6 +80,7 @@ class Problem:
     method: str = "nelder-mead"
     seed: int = 1
     popsize: int | None = None
+    max_rod_angle: float | None = math.pi / 2
 
     def spec(self) -> dict[str, Any]:
         """JSON-ready description; a resumed run must have the same one."""
@@ -89,6 +93,7 @@ class Problem:
             "start": list(self.start),
             "seed": self.seed,
             "popsize": self.popsize,
+            "max_rod_angle": self.max_rod_angle,
             "base_config": config_toml(self.base),
         }
 
@@ -118,6 +123,7 @@ def make_problem(
     method: str = "nelder-mead",
     seed: int = 1,
     popsize: int | None = None,
+    max_rod_angle: float | None = math.pi / 2,
 ) -> Problem:
     """Check the pieces of an optimisation and assemble its :class:`Problem`.
 
@@ -152,6 +158,8 @@ def make_problem(
         raise ConfigError(f"--seed {seed}: must be >= 1")
     if popsize is not None and popsize < 2:
         raise ConfigError(f"--popsize {popsize}: must be >= 2")
+    if max_rod_angle is not None and not 0.0 < max_rod_angle <= math.pi:
+        raise ConfigError(f"--max-rod-angle {math.degrees(max_rod_angle):g}: must be in (0, 180] degrees")
     lower, upper, x0 = [], [], []
     for key in keys:
         if key in bounds:
@@ -174,7 +182,9 @@ def make_problem(
                 base.updated({key: value})
             except ConfigError as exc:
                 raise ConfigError(f"--bounds {key}: {exc}") from None
-    problem = Problem(base, keys, tuple(lower), tuple(upper), tuple(x0), objective, method, seed, popsize)
+    problem = Problem(
+        base, keys, tuple(lower), tuple(upper), tuple(x0), objective, method, seed, popsize, max_rod_angle
+    )
     problem.params(problem.start)  # the start must be a valid config
     return problem
 
@@ -199,13 +209,18 @@ def parse_bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
     return out
 
 
-def objective_value(row: Mapping[str, Any], objective: str) -> float | None:
-    """The value to minimise for a batch row, or None for a failed evaluation.
+def feasible(row: Mapping[str, Any], max_rod_angle: float | None) -> bool:
+    """Whether a batch row's gait keeps its rods within ``max_rod_angle`` of +x (None: always)."""
+    return max_rod_angle is None or bool(row["max_rod_angle"] <= max_rod_angle)
+
+
+def objective_value(row: Mapping[str, Any], objective: str, max_rod_angle: float | None = None) -> float | None:
+    """The value to minimise for a batch row, or None for a failed or infeasible evaluation.
 
     ``mean_speed`` is negated (so minimising maximises speed); ``cost_of_transport`` counts only
     for gaits that move forward.
     """
-    if row["status"] != "ok":
+    if row["status"] != "ok" or not feasible(row, max_rod_angle):
         return None
     if objective == "mean_speed":
         return -float(row["mean_speed"])
@@ -300,7 +315,8 @@ class _Evaluator:
         for position, row in self.executor.imap_unordered(evaluate_candidate, tasks):
             n, x = missing[position]
             record = {"eval": n, "params": dict(zip(problem.keys, x, strict=True))}
-            record["objective"] = objective_value(row, problem.objective)
+            record["objective"] = objective_value(row, problem.objective, problem.max_rod_angle)
+            record["feasible"] = feasible(row, problem.max_rod_angle)
             record.update({k: _clean(v) for k, v in row.items()})
             self.log.append(record)
             self.computed += 1

@@ -38,6 +38,7 @@ VARIABLES: dict[str, tuple[str, dict[str, str]]] = {
     "distance": ("float64", {"units": "m", "long_name": "centre-of-mass x displacement over the run"}),
     "cost_of_transport": ("float64", {"units": "1", "long_name": "actuator work / (total weight x |distance|)"}),
     "max_constraint_error": ("float64", {"units": "1", "long_name": "largest relative rod-length error"}),
+    "max_rod_angle": ("float64", {"units": "rad", "long_name": "largest angle of a rod from +x (> pi/2: folded)"}),
     "actuator_work": ("float64", {"units": "J", "long_name": "net work of the muscles"}),
     "stick_events": ("int64", {"long_name": "nodes that started sticking"}),
     "slip_events": ("int64", {"long_name": "stuck nodes that started slipping"}),

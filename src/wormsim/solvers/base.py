@@ -51,6 +51,8 @@ class Trajectory:
     """Fixed step used (fast integrator)."""
     speed_error_estimate: float = math.nan
     """Step-doubling estimate of the mean speed's error, m/s (fast integrator with the check)."""
+    max_rod_angle: float = math.nan
+    """Largest angle of a rod from +x, rad (fast: every step; reference: NaN, taken from the samples)."""
 
 
 def window_start(t_end: float, t_settle: float, omega: float) -> float:

@@ -175,14 +175,16 @@ def _project_rods(
     lam_v: np.ndarray,
     diag: np.ndarray,
     off: np.ndarray,
-) -> float:
+) -> tuple[float, float]:
     """Project positions onto ``|r_i| = L_i`` and velocities onto ``d|r_i|/dt = L_i'`` (stuck x held).
 
     One mass-weighted Gauss-Newton step for each: the tridiagonal
     ``J W J^T`` is factorised once and solved for both right-hand sides, and
     ``q -= W J^T dl``, ``q' -= W J^T dl'`` (as in RATTLE).  ``rx .. off``
     (shape (N-1,)) are workspace.  Returns the largest relative rod-length
-    error ``|phi_i| / (2 L_i^2)`` after the projection.
+    error ``|phi_i| / (2 L_i^2)`` after the projection, and the smallest
+    ``cos`` of a rod's angle from +x (``(x_{i+1} - x_i) / L_i``; below 0 a rod
+    points backwards).
     """
     nr = lengths.shape[0]
     for i in range(nr):
@@ -233,13 +235,17 @@ def _project_rods(
         z[p] -= cz * w
         vz[p] -= dz * w
     err = 0.0
+    min_cos = 1.0
     for i in range(nr):
         ddx = x[i + 1] - x[i]
         ddz = z[i + 1] - z[i]
         e = abs(ddx * ddx + ddz * ddz - lengths[i] * lengths[i]) * inv_2l2[i]
         if not e <= err:  # also catches NaN
             err = e
-    return err
+        c = ddx / lengths[i]
+        if c < min_cos:
+            min_cos = c
+    return err, min_cos
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -265,7 +271,8 @@ def fast_run(
     Returns
     -------
     status, t_stop, com_window_start, com_start, com_end, max_length_error, actuator_work,
-    stick_events, slip_events, contact_switches, unsettled_steps, linear_solves
+    stick_events, slip_events, contact_switches, unsettled_steps, linear_solves, min_rod_cos
+    (the smallest cosine of a rod's angle from +x over the run)
     """
     n = masses.shape[0]
     nr = n - 1
@@ -373,6 +380,9 @@ def fast_run(
     com_prev = com_start
     com_ws = com_start if window_start <= 0.0 else math.nan
     max_err = 0.0
+    min_cos = 1.0
+    for i in range(nr):
+        min_cos = min(min_cos, (x[i + 1] - x[i]) / lengths[i])
     stick_events = 0
     slip_events = 0
     contact_switches = 0
@@ -619,9 +629,11 @@ def fast_run(
         work[1] += h * p_damp
         work[2] += h * p_ground
         work[3] += h * p_fric
-        err = _project_rods(
+        err, rod_cos = _project_rods(
             x, z, vx, vz, inv_m, mode, lengths, rates, inv_2l2, const.compliance, rx, rz, plam, plam_v, pdiag, poff
         )
+        if rod_cos < min_cos:
+            min_cos = rod_cos
         com = 0.0
         for p in range(n):
             com += masses[p] * x[p]
@@ -650,6 +662,7 @@ def fast_run(
         contact_switches,
         unsettled,
         solves,
+        min_cos,
     )
 
 
@@ -691,7 +704,7 @@ def fast_simulation(
     max_refinements: int,
     out_y: np.ndarray,
     out_mode: np.ndarray,
-) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float, float]:
+) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float, float, float]:
     """:func:`fast_run`, with an optional step-doubling check of the mean speed.
 
     With ``check``, the run is repeated at twice the step; the difference of
@@ -702,7 +715,8 @@ def fast_simulation(
     Returns
     -------
     status, t_stop, com_window_start, com_start, com_end, max_length_error, actuator_work,
-    stick_events, slip_events, contact_switches, linear_solves, steps, dt, speed_error_estimate
+    stick_events, slip_events, contact_switches, linear_solves, steps, dt, speed_error_estimate,
+    max_rod_angle (rad, the largest angle of a rod from +x over the finest run)
     """
     t_end = n_steps * dt
     span = t_end - window_start
@@ -750,6 +764,7 @@ def fast_simulation(
         n_steps,
         dt,
         estimate,
+        math.acos(max(-1.0, min(1.0, res[12]))),
     )
 
 
@@ -804,7 +819,23 @@ def integrate_fast(
         out_y,
         out_mode,
     )
-    status, t_stop, com_ws, com0, com_end, max_err, _w_act, stick, slip, contact, solves, steps_used, h_used, est = res
+    (
+        status,
+        t_stop,
+        com_ws,
+        com0,
+        com_end,
+        max_err,
+        _w_act,
+        stick,
+        slip,
+        contact,
+        solves,
+        steps_used,
+        h_used,
+        est,
+        angle,
+    ) = res
     if status != STATUS_OK:
         cause = CAUSES[status].format(MAX_LENGTH_ERROR)
         if status == STATUS_INACCURATE:
@@ -819,4 +850,5 @@ def integrate_fast(
     traj.stick_events, traj.slip_events, traj.contact_switches = stick, slip, contact
     traj.n_steps, traj.n_rhs = steps_used, solves
     traj.dt, traj.speed_error_estimate = h_used, est
+    traj.max_rod_angle = angle
     return traj

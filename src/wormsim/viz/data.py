@@ -144,8 +144,8 @@ def _objective_value(row: dict[str, Any], name: str) -> float:
     is maximised, 10^6 for a failure), so the metric's own column is preferred.
     """
     status = str(row.get("status", "ok"))
-    if status not in ("ok", ""):
-        return math.nan
+    if status not in ("ok", "") or row.get("feasible") is False or ("objective" in row and row["objective"] is None):
+        return math.nan  # failed, or infeasible (the optimiser scored it as a failure)
     value = row.get(name)
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         value = row.get("objective")
