@@ -123,7 +123,6 @@ def cmd_scan(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     ds = open_scan(report.path)
-    speed = ds["mean_speed"].load()
     summary: dict[str, object] = {
         "store": str(report.path),
         "points": report.total,
@@ -132,23 +131,36 @@ def cmd_scan(args: argparse.Namespace) -> int:
         "not_ok": report.not_ok,
         "wall_time_s": report.wall_time_s,
     }
-    if bool(speed.notnull().any()):
-        best = speed.argmax(...)
-        summary["best_mean_speed"] = float(speed.isel(best))
-        summary["best_point"] = {key: float(ds[key][int(i)]) for key, i in best.items()}
+    for label, limit in (("best", None), ("best_unfolded", math.pi / 2)):
+        found = _best_point(ds, limit)
+        if found is not None:
+            summary[f"{label}_mean_speed"], summary[f"{label}_point"] = found
     if args.json:
         print(json.dumps({k: _finite(v) for k, v in summary.items()}))
         return 0
     print(f"points            {report.total} ({report.done_before} done before, {report.computed} computed now)")
     print(f"not ok            {report.not_ok}")
-    if "best_point" in summary:
-        where = ", ".join(f"{k} = {v:.6g}" for k, v in summary["best_point"].items())  # type: ignore[union-attr]
-        print(f"best mean speed   {summary['best_mean_speed']:.6g} m/s at {where}")
+    for label, name in (("best", "best mean speed"), ("best_unfolded", "  rods within 90")):
+        if f"{label}_point" in summary:
+            point = summary[f"{label}_point"]
+            where = ", ".join(f"{k} = {v:.6g}" for k, v in point.items())  # type: ignore[union-attr]
+            print(f"{name:<18}{summary[f'{label}_mean_speed']:.6g} m/s at {where}")
     print(f"wall time         {report.wall_time_s:.3g} s")
     return 0
 
 
-def _start_values(start: str | None, keys: list[str]) -> dict[str, float] | None:
+def _best_point(ds: object, max_rod_angle: float | None) -> tuple[float, dict[str, float]] | None:
+    """Mean speed and coordinates of a scan's fastest ok point (with rods within ``max_rod_angle``)."""
+    speed = ds["mean_speed"].load()  # type: ignore[index]
+    if max_rod_angle is not None and "max_rod_angle" in ds:  # type: ignore[operator]
+        speed = speed.where(ds["max_rod_angle"].load() <= max_rod_angle)  # type: ignore[index]
+    if not bool(speed.notnull().any()):
+        return None
+    best = speed.argmax(...)
+    return float(speed.isel(best)), {key: float(ds[key][int(i)]) for key, i in best.items()}  # type: ignore[index]
+
+
+def _start_values(start: str | None, keys: list[str], max_rod_angle: float | None) -> dict[str, float] | None:
     """The start point of ``--start``: None (the config's values), table1, a TOML config or a scan store."""
     from wormsim.params import Params, key_value
 
@@ -163,11 +175,10 @@ def _start_values(start: str | None, keys: list[str]) -> dict[str, float] | None
         from wormsim.search import open_scan
 
         ds = open_scan(path)
-        speed = ds["mean_speed"].load()
-        if not bool(speed.notnull().any()):
-            raise ConfigError(f"--start {start!r}: the scan has no successful point yet")
-        best = speed.argmax(...)
-        point = {key: float(ds[key][int(i)]) for key, i in best.items()}
+        found = _best_point(ds, max_rod_angle)
+        if found is None:
+            raise ConfigError(f"--start {start!r}: the scan has no successful (and feasible) point")
+        point = found[1]
         scan_base = Params.from_dict(tomllib.loads(ds.attrs["base_config"]))
         values = scan_base.updated(point)
         return {k: float(key_value(values, k)) for k in keys}
@@ -181,16 +192,17 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     base = load_config(args.config, config_overrides(args)).updated({"solver.integrator": "fast"})
     keys = [k.strip() for k in args.vary.split(",")]
+    max_rod_angle = None if args.max_rod_angle == 180.0 else math.radians(args.max_rod_angle)
     problem = make_problem(
         base,
         keys,
         bounds=parse_bounds(args.bounds),
-        start=_start_values(args.start, keys),
+        start=_start_values(args.start, keys, max_rod_angle),
         objective=args.objective,
         method=args.method,
         seed=args.seed,
         popsize=args.popsize,
-        max_rod_angle=None if args.max_rod_angle == 180.0 else math.radians(args.max_rod_angle),
+        max_rod_angle=max_rod_angle,
     )
     workers = args.workers
     if workers is None and args.scheduler is None:
