@@ -109,3 +109,11 @@ def test_json_output_and_saved_files(tmp_path, capsys):
     assert load_config(None).updated({}) != params
     assert sorted(p.name for p in out.iterdir()) == ["config.toml", "result.nc"]  # no temporary files left
     ds.close()
+
+
+def test_reference_runs_report_progress_on_stderr(capsys):
+    code = main(["simulate", "--integrator", "reference", "--set", "run.t_end=1.0", "--set", "run.t_settle=0.5"])
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "simulate: 101/101 samples (100 %)" in captured.err
+    assert "mean speed" in captured.out and "samples" not in captured.out

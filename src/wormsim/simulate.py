@@ -10,6 +10,7 @@ import numpy as np
 from wormsim.contact import AIR, contact_state
 from wormsim.model import N_WORK, ControlFunction, RodLengthFunction, WormModel, sample_series
 from wormsim.params import Params
+from wormsim.progress import Progress
 from wormsim.result import Metrics, Result
 from wormsim.solvers.base import Trajectory, run_metrics, window_start
 from wormsim.solvers.fast import integrate_fast
@@ -28,6 +29,7 @@ def simulate(
     control: ControlFunction | None = None,
     rod_lengths: RodLengthFunction | None = None,
     y0: np.ndarray | None = None,
+    progress: bool = False,
 ) -> Result:
     """Simulate one worm.
 
@@ -43,6 +45,8 @@ def simulate(
     y0 : ndarray, shape (4N+4,) or (4N,), optional
         Initial ``[q, q']``; defaults to the straight worm at rest at its
         static sinkage (:meth:`WormModel.initial_state`).
+    progress : bool
+        Report the reference integrator's progress on stderr (the fast one takes well under a second).
 
     Returns
     -------
@@ -79,16 +83,19 @@ def simulate(
         )
         wall = time.perf_counter() - wall
     else:
-        traj = integrate(
-            model,
-            y_start,
-            run.t_end,
-            output_times(run.t_end, run.output_dt),
-            window_start=ws,
-            rtol=solver.rtol,
-            atol=solver.atol,
-            method=solver.method,
-        )
+        times = output_times(run.t_end, run.output_dt)
+        with Progress(times.size, "simulate", "sample", enabled=progress) as bar:
+            traj = integrate(
+                model,
+                y_start,
+                run.t_end,
+                times,
+                window_start=ws,
+                rtol=solver.rtol,
+                atol=solver.atol,
+                method=solver.method,
+                on_output=lambda filled: bar.update(filled - bar.done),
+            )
         wall = time.perf_counter() - wall
     return assemble_result(params, model, traj, ws, wall)
 

@@ -110,7 +110,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"({params.ground.friction} friction, {params.solver.integrator} integrator) ...",
             file=sys.stderr,
         )
-    result = simulate(params)
+    result = simulate(params, progress=not args.json and params.solver.integrator == "reference")
     metrics = result.metrics.to_dict()
     if args.out is not None:
         nc, toml = result.save(args.out)

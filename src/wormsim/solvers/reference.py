@@ -11,6 +11,8 @@ restarted from the switching state.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
 from scipy.optimize import brentq
@@ -105,6 +107,7 @@ def integrate(
     rtol: float = 1e-6,
     atol: float = 1e-9,
     method: str = "Radau",
+    on_output: Callable[[int], None] | None = None,
 ) -> Trajectory:
     """Integrate from ``t = 0`` to ``t_end`` with event-driven mode switching.
 
@@ -121,6 +124,9 @@ def integrate(
     rtol, atol : float
         Tolerances of the stiff integrator.
     method : {"Radau", "BDF", "LSODA"}
+    on_output : callable, optional
+        Called with the number of output samples filled so far after each step that filled one
+        (for progress reports).
 
     Raises
     ------
@@ -194,9 +200,12 @@ def integrate(
             if crossed.size:
                 t_stop = min(_locate(model, sol, current, int(k), tol[k], t_old, t_new) for k in crossed)
                 switched = True
+            filled = i_out
             while i_out < t_eval.size and t_eval[i_out] <= t_stop:
                 out_y[i_out], out_mode[i_out] = sol(t_eval[i_out]), current
                 i_out += 1
+            if on_output is not None and i_out > filled:
+                on_output(i_out)
             while i_probe < probes.size and probes[i_probe] <= t_stop:
                 probe_y[i_probe] = sol(probes[i_probe])
                 i_probe += 1
