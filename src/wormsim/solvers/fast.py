@@ -52,9 +52,13 @@ MAX_LENGTH_ERROR = 0.05
 MAX_CHANGES = 3  # mode changes a node may make within one step
 NEWTON_TOL = 1e-2  # error of the linearised tanh(x'/v_eps) (relative to mu F_n) that triggers a Newton step
 BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
+FASTMATH = {"contract", "arcp", "nsz"}
+"""LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (10 % off the step on
+the reference worm; results move in the last bits).  NaN and infinity keep their meaning, so the
+divergence and positive-definiteness checks still hold."""
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.ndarray, ds: float, dc: float) -> None:
     """Muscle rest angles (eqs. 12, 19) at ``t`` by a rotation recurrence over the joints (one sin, one cos).
 
@@ -75,7 +79,7 @@ def _drive(t: float, pres: Prescribed, nj: int, psi0: np.ndarray, psi0_rate: np.
         s, c = s * dc + c * ds, c * dc - s * ds
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _lengths(
     t: float, base: np.ndarray, pres: Prescribed, lengths: np.ndarray, rates: np.ndarray, inv_2l2: np.ndarray
 ) -> None:
@@ -97,7 +101,7 @@ def _lengths(
         inv_2l2[i] = 0.5 / (lengths[i] * lengths[i])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _tanh_sech2(u: float) -> tuple[float, float]:
     """``tanh(u)`` and ``1 - tanh(u)^2``, without the call where ``tanh`` is 1 to double precision."""
     if u > 20.0:
@@ -108,7 +112,7 @@ def _tanh_sech2(u: float) -> tuple[float, float]:
     return th, 1.0 - th * th
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -> bool:
     """In-place ``A = L D L^T`` of an SPD matrix with half-bandwidth 4 (unit ``L``), and ``rhs <- L^-1 rhs``.
 
@@ -141,7 +145,7 @@ def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _solve_ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -> None:
     """Finish ``L D L^T x = rhs`` in place after :func:`_ldl_band` (which did ``L^-1``).
 
@@ -157,7 +161,7 @@ def _solve_ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndar
         )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _project_rods(
     x: np.ndarray,
     z: np.ndarray,
@@ -248,7 +252,7 @@ def _project_rods(
     return err, min_cos
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", nogil=True)
 def fast_run(
     y0: np.ndarray,
     masses: np.ndarray,
@@ -687,7 +691,7 @@ def step_count(t_end: float, dt: float) -> tuple[int, float]:
     return n_steps, t_end / n_steps
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", nogil=True)
 def fast_simulation(
     y0: np.ndarray,
     masses: np.ndarray,
