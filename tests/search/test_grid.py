@@ -33,6 +33,7 @@ def test_explicit_list_keeps_order_and_single_value():
 
 def test_integer_keys_take_integers():
     assert parse_axis("body.N=5:20:4").values == (5, 10, 15, 20)
+    assert parse_axis("body.N=log:3:48:5").values == (3, 6, 12, 24, 48)  # geomspace round-off forgiven
     assert all(isinstance(v, int) for v in parse_axis("body.N=5,10").values)
 
 
@@ -43,6 +44,7 @@ BAD = [
     ("joints.k=1000:100:10", "inverted range"),
     ("joints.k=100:100:5", "empty range"),
     ("joints.k=100:1000:0", "empty range"),
+    ("drive.A=1:2:1", "one step needs LO = HI"),
     ("joints.k=100:1000:ten", "is not an integer"),
     ("joints.k=100:1000:2.5", "is not an integer"),
     ("joints.k=a:1000:3", "is not a number"),

@@ -74,13 +74,17 @@ def test_sigkill_loses_no_finished_evaluation(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, "the optimisation finished before it could be killed"
-    kept = _records(out) if log.read_bytes().endswith(b"\n") else None
     logged = log.read_bytes().count(b"\n")
+    assert 4 <= logged < 30
     resumed = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert json.loads(resumed.stdout)["computed"] == json.loads(resumed.stdout)["evaluations"] - logged
-    if kept is not None:
-        assert _records(out)[: len(kept)] == kept
+    # the same optimisation uninterrupted, in this process: the same log and the same best config
+    whole = tmp_path / "whole"
+    argv = command[command.index("optimize") :]
+    assert main([*argv[: argv.index("--out")], "--out", str(whole)]) == 0
+    assert _records(out) == _records(whole)
+    assert (out / "best.toml").read_text() == (whole / "best.toml").read_text()
 
 
 def test_cma_population_in_parallel_equals_serial(tmp_path, capsys):
@@ -109,6 +113,34 @@ def test_gaits_whose_rods_fold_back_are_infeasible(tmp_path, capsys):
     best = next(r for r in records if r["eval"] == feasible["best_eval"])
     assert best["max_rod_angle"] <= np.pi / 2 and best["mean_speed"] == feasible["best_objective"]
     assert unconstrained["best_objective"] > feasible["best_objective"]
+
+
+def test_invalid_combinations_inside_the_box_are_failed_evaluations(tmp_path, capsys):
+    # mu0 < mu is not a valid config: such candidates are logged as invalid, and the run goes on
+    args = ["optimize", *SHORT_SET, "--method", "cma", "--workers", "1", "--vary", "ground.mu,ground.mu0"]
+    args += ["--bounds", "ground.mu=0.1:0.6", "--bounds", "ground.mu0=0.5:0.9", "--max-evals", "12", "--popsize", "6"]
+    assert main([*args, "--quiet", "--json", "--out", str(tmp_path / "mu")]) == 0
+    records = _records(tmp_path / "mu")
+    invalid = [r for r in records if r["status"] == "invalid"]
+    assert invalid and all(r["params"]["ground.mu0"] < r["params"]["ground.mu"] for r in invalid)
+    assert all(r["objective"] is None and "must be >= ground.mu" in r["message"] for r in invalid)
+    best = json.loads(capsys.readouterr().out)["best_params"]
+    assert best["ground.mu0"] >= best["ground.mu"]
+
+
+def test_blank_lines_in_the_log_are_skipped_and_garbage_is_refused(tmp_path, capsys):
+    out = tmp_path / "opt"
+    args = ["optimize", *SHORT_SET, "--vary", "joints.b", "--max-evals", "4", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    log = out / "evaluations.jsonl"
+    lines = log.read_text().splitlines(keepends=True)
+    log.write_text(lines[0] + "\n" + "".join(lines[1:]))
+    assert main([*args, "--resume"]) == 0
+    log.write_text(lines[0] + "not json\n" + "".join(lines[1:]))
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "line 2 is not an evaluation record" in err and len(err.strip().splitlines()) == 1
 
 
 BAD = [

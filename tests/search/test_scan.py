@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from wormsim import Params
+from wormsim import Params, simulate
 from wormsim.batch import simulate_batch
 from wormsim.cli import main
 from wormsim.search import Grid, open_scan, parse_axis, run_scan
@@ -47,6 +47,11 @@ def test_store_equals_batch_runs_point_by_point(grid, serial_store):
         assert point["message"].item() == row["message"]
         for name in ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "n_steps"):
             np.testing.assert_array_equal(point[name].values, row[name])
+    # and the first point against simulate() itself: the same numbers through the other driver
+    single = simulate(grid.params((0, 0))).metrics
+    first = ds.isel({"drive.A": 0, "solver.dt": 0})
+    assert first["mean_speed"].item() == single.mean_speed and first["distance"].item() == single.distance
+    assert first["max_rod_angle"].item() == single.max_rod_angle
     statuses = ds["status"].values
     assert (statuses[:, :2] == "ok").all()
     assert (statuses[:, 2] == "diverged").all()
@@ -115,6 +120,8 @@ BAD = [
     (["--grid", "joints.k=1,2", "--workers", "0"], "--workers 0: must be >= 1"),
     (["--grid", "joints.k=1,2", "--chunk-size", "0"], "--chunk-size 0: must be >= 1"),
     (["--grid", "joints.k=1,2", "--config", "/nonexistent.toml"], "does not exist"),
+    (["--grid", "joints.k=1,2", "--scheduler", "foo:bar"], "expected [SCHEME://]HOST:PORT"),
+    (["--grid", "joints.k=1,2", "--scheduler", "http://127.0.0.1:9"], "expected [SCHEME://]HOST:PORT"),
 ]
 
 
@@ -137,6 +144,20 @@ def test_store_of_another_scan_or_not_a_scan_is_refused(grid, serial_store, tmp_
     xr.testing.assert_identical(open_scan(serial_store).load(), before)
     other = tmp_path / "notes"
     other.mkdir()
+    (other / "todo.txt").write_text("mine")
     code = main(["scan", *SHORT_SET, "--grid", "drive.A=1", "--out", str(other), "--quiet"])
     assert code == 2 and "is not a wormsim scan store" in capsys.readouterr().err
-    assert list(other.iterdir()) == []
+    assert [p.name for p in other.iterdir()] == ["todo.txt"]
+
+
+def test_an_empty_directory_becomes_the_store_and_a_file_in_the_path_is_refused(tmp_path, capsys):
+    empty = tmp_path / "empty.zarr"
+    empty.mkdir()
+    assert main(["scan", *SHORT_SET, "--grid", "drive.A=1", "--out", str(empty), "--workers", "1", "--quiet"]) == 0
+    assert open_scan(empty)["status"].values.tolist() == ["ok"]
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    capsys.readouterr()
+    code = main(["scan", *SHORT_SET, "--grid", "drive.A=1", "--out", str(blocker / "s.zarr"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot create the store there" in err and len(err.strip().splitlines()) == 1

@@ -73,9 +73,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     opt.add_argument(
         "--start",
-        metavar="FILE|table1",
+        metavar="FILE|table1|SCAN.zarr",
         default=None,
-        help="start point: the varied keys' values in a TOML config, or table1 (default: the --config values)",
+        help="start point: the varied keys' values in a TOML config, Table 1, or a scan's fastest point within "
+        "--max-rod-angle (default: the --config values)",
     )
     opt.add_argument(
         "--objective",
@@ -157,7 +158,7 @@ def _best_point(ds: object, max_rod_angle: float | None) -> tuple[float, dict[st
     if not bool(speed.notnull().any()):
         return None
     best = speed.argmax(...)
-    return float(speed.isel(best)), {key: float(ds[key][int(i)]) for key, i in best.items()}  # type: ignore[index]
+    return float(speed.isel(best)), {key: ds[key][int(i)].item() for key, i in best.items()}  # type: ignore[index]
 
 
 def _start_values(start: str | None, keys: list[str], max_rod_angle: float | None) -> dict[str, float] | None:

@@ -107,6 +107,7 @@ class DaskExecutor(Executor):
             from distributed import Client
         except ImportError:
             raise ConfigError("--scheduler needs dask.distributed: pip install 'wormsim[dask]'") from None
+        address = scheduler_address(address)
         try:
             self._client = Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -134,6 +135,30 @@ class DaskExecutor(Executor):
 
     def close(self) -> None:
         self._client.close()
+
+
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def scheduler_address(address: str) -> str:
+    """``address`` as ``SCHEME://HOST:PORT`` (``tcp://`` if none is given), checked before any connection.
+
+    Raises
+    ------
+    ConfigError
+        Not of the form ``[SCHEME://]HOST:PORT`` with a known scheme and a port number.
+    """
+    text = address.strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    host, colon, port = rest.rpartition(":")
+    if scheme not in SCHEMES or not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(
+            f"--scheduler {address!r}: expected [SCHEME://]HOST:PORT, e.g. tcp://10.0.0.5:8786 "
+            f"(schemes: {', '.join(SCHEMES)})"
+        )
+    return f"{scheme}://{host}:{port}"
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:

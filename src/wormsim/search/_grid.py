@@ -90,6 +90,8 @@ def parse_axis(spec: str) -> Axis:
             raise ConfigError(f"--grid {spec!r}: inverted range, LO = {lo:g} > HI = {hi:g}")
         if lo == hi and count > 1:
             raise ConfigError(f"--grid {spec!r}: empty range, LO = HI = {lo:g} with {count} steps")
+        if lo != hi and count == 1:
+            raise ConfigError(f"--grid {spec!r}: one step needs LO = HI; give N >= 2 or the value alone")
         if log and lo <= 0:
             raise ConfigError(f"--grid {spec!r}: a logarithmic range needs LO > 0, got {lo:g}")
         if count == 1:
@@ -108,7 +110,10 @@ def parse_axis(spec: str) -> Axis:
             raise ConfigError(f"--grid {spec!r}: repeated values")
     out: tuple[float, ...]
     if kind == "int":
-        if not np.all(values == np.round(values)):
+        rounded = np.round(values)
+        close = np.abs(values - rounded) <= 1e-9 * np.maximum(1.0, np.abs(rounded))  # geomspace round-off
+        values = np.where(close, rounded, values)
+        if not np.all(values == rounded):
             raise ConfigError(f"--grid {spec!r}: {key} takes integers; the grid gives {values.tolist()}")
         ints = [int(v) for v in values]
         if len(set(ints)) != len(ints):

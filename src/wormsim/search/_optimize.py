@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from wormsim.batch import run_fast_metrics
+from wormsim.batch import COLUMNS, run_fast_metrics
 from wormsim.config import config_toml, save_config
 from wormsim.errors import ConfigError
 from wormsim.gaits import GAIT_RANGES
@@ -230,9 +230,20 @@ def objective_value(row: Mapping[str, Any], objective: str, max_rod_angle: float
 
 
 def evaluate_candidate(task: tuple[Params, tuple[str, ...], tuple[float, ...]]) -> dict[str, Any]:
-    """One evaluation ``task = (base, keys, values)``: the fast integrator's metrics row."""
+    """One evaluation ``task = (base, keys, values)``: the fast integrator's metrics row.
+
+    A combination that is not a valid config (``ground.mu0 < ground.mu`` inside a box over both,
+    say) gives a row with status ``invalid`` and the reason, which the optimiser scores as failed.
+    """
     base, keys, values = task
-    return run_fast_metrics(base.updated(dict(zip(keys, values, strict=True))))
+    try:
+        params = base.updated(dict(zip(keys, values, strict=True)))
+    except ConfigError as exc:
+        row: dict[str, Any] = {name: math.nan for name in COLUMNS}
+        row.update(status="invalid", message=f"not a valid config: {exc}", n_steps=0)
+        row.update(stick_events=0, slip_events=0, contact_switches=0)
+        return row
+    return run_fast_metrics(params)
 
 
 class EvaluationLog:
@@ -248,9 +259,14 @@ class EvaluationLog:
         if path.exists():
             raw = path.read_bytes()
             good = raw[: raw.rfind(b"\n") + 1]  # drop a torn last line
-            for line in good.decode("utf-8").splitlines():
-                record = json.loads(line)
-                self.records[int(record["eval"])] = record
+            for number, line in enumerate(good.decode("utf-8", errors="replace").splitlines(), start=1):
+                if not line.strip():
+                    continue
+                try:
+                    record = json.loads(line)
+                    self.records[int(record["eval"])] = record
+                except (ValueError, KeyError, TypeError):
+                    raise ConfigError(f"{path}: line {number} is not an evaluation record; fix or remove it") from None
             if len(good) != len(raw):
                 with open(path, "r+b") as f:
                     f.truncate(len(good))

@@ -48,7 +48,7 @@ class ScanReport:
     done_before : int
         Points already in the store when it started (a resumed scan).
     computed : int
-        Points computed by this call.
+        Points computed and written by this call (results received, not tasks sent).
     not_ok : int
         Points of the whole grid whose status is not ``ok``.
     wall_time_s : float
@@ -112,15 +112,17 @@ def run_scan(
         done_before = grid.size - todo_points
         tasks = [(grid.base, grid.keys, [tuple(grid.point(i).values()) for i in u.indices()]) for u in todo]
         writer = UnitWriter(path)
+        written = 0
         with Progress(grid.size, "scan", "point", initial=done_before, enabled=progress) as bar:
             for position, rows in executor.imap_unordered(evaluate_points, tasks):
                 writer.write(todo[position], rows)
+                written += len(rows)
                 bar.update(len(rows))
     finally:
         if own:
             executor.close()
     not_ok = int((open_scan(path)["status"].values != "ok").sum())
-    return ScanReport(path, grid.size, done_before, todo_points, not_ok, time.perf_counter() - start)
+    return ScanReport(path, grid.size, done_before, written, not_ok, time.perf_counter() - start)
 
 
 def scan_grid(axes: Sequence[Any], base: Params | None = None) -> Grid:

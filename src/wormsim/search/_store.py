@@ -153,15 +153,27 @@ def read_spec(path: Path) -> dict[str, Any] | None:
         return None
 
 
+def _same_scan(old: Mapping[str, Any], new: Mapping[str, Any]) -> bool:
+    """Same format, grid (keys, order and values) and base config (compared as parsed TOML)."""
+    import tomllib
+
+    if old.get("format") != new["format"] or old.get("grid") != new["grid"]:
+        return False
+    try:
+        return tomllib.loads(old["base_config"]) == tomllib.loads(new["base_config"])
+    except (KeyError, TypeError, tomllib.TOMLDecodeError):
+        return False
+
+
 def _differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
+    if old.get("format") != new["format"]:
+        return f"it has store format {old.get('format')}, this wormsim writes {new['format']}"
     if list(old["grid"]) != list(new["grid"]):
         return f"it scans {', '.join(old['grid'])}, not {', '.join(new['grid'])}"
     for key, values in new["grid"].items():
         if old["grid"][key] != values:
             return f"its {key} values are {old['grid'][key]}, not {values}"
-    if old["base_config"] != new["base_config"]:
-        return "its base config differs"
-    return "its format differs"
+    return "its base config differs"
 
 
 def open_or_create(path: str | PathLike[str], grid: Grid, chunk_points: int) -> tuple[Path, tuple[int, ...]]:
@@ -177,11 +189,13 @@ def open_or_create(path: str | PathLike[str], grid: Grid, chunk_points: int) -> 
     """
     path = Path(path)
     spec = scan_spec(grid)
+    if path.is_dir() and not any(path.iterdir()):
+        path.rmdir()  # an empty directory (from mktemp -d, say) becomes the store
     if path.exists():
         old = read_spec(path)
         if old is None:
             raise ConfigError(f"--out {str(path)!r} exists and is not a wormsim scan store; choose another path")
-        if {k: old.get(k) for k in spec} != spec:
+        if not _same_scan(old, spec):
             raise ConfigError(
                 f"--out {str(path)!r} holds another scan ({_differences(old, spec)}); "
                 "use the same grid and config to resume it, or another --out"
@@ -192,8 +206,11 @@ def open_or_create(path: str | PathLike[str], grid: Grid, chunk_points: int) -> 
     chunks = chunk_shape(grid.shape, chunk_points)
     ds = _template(grid, spec)
     encoding = {name: {"chunks": chunks} for name in VARIABLES}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    except OSError as exc:
+        raise ConfigError(f"--out {str(path)!r}: cannot create the store there ({exc.strerror})") from None
     try:
         store = tmp / "store.zarr"
         ds.to_zarr(store, mode="w-", encoding=encoding, consolidated=False, zarr_format=3)
