@@ -214,7 +214,12 @@ def open_or_create(path: str | PathLike[str], grid: Grid, chunk_points: int) -> 
     try:
         store = tmp / "store.zarr"
         ds.to_zarr(store, mode="w-", encoding=encoding, consolidated=False, zarr_format=3)
-        os.replace(store, path)
+        try:
+            os.replace(store, path)
+        except OSError:
+            raise ConfigError(
+                f"--out {str(path)!r} was created by another process meanwhile; run the command again to resume it"
+            ) from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return path, chunks
