@@ -16,6 +16,7 @@ wormsim animate "$work/ref" --out docs/worm.gif --t-start 20 --t-end 26.25   # t
 wormsim scan --grid joints.k=log:250:1000:3 --grid joints.b=25:75:3 --grid drive.A=1.0:1.6:3 \
     --grid drive.omega=1.5:2.5:3 --grid drive.theta=4.75:5.75:3 --out "$work/scan.zarr"
 wormsim plot "$work/scan.zarr" --out docs/figures           # scan_slices.png, scan_max.png
+wormsim plot "$work/scan.zarr" --max-rod-angle 90 --out docs/figures/unfolded   # the same without folded gaits
 
 # Nelder-Mead over the same five keys from Table 1
 wormsim optimize --max-evals 60 --out "$work/opt"

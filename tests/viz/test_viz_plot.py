@@ -144,6 +144,33 @@ def test_scan_maps_hold_the_best_point_and_the_maximum_over_the_other_keys():
     np.testing.assert_array_equal(maxed.values, np.nanmax(speed, axis=1).T)
 
 
+def test_folded_gaits_are_masked_from_the_best_point_and_the_maps(tmp_path, capsys):
+    import xarray as xr
+
+    from wormsim.viz.scan_figures import best_point, mask_folded, pair_map
+
+    keys = ["joints.k", "drive.omega", "drive.A"]
+    grid, speed = synthetic_scan(keys)
+    angle = np.full(speed.shape, 1.0)
+    angle[tuple(np.unravel_index(np.nanargmax(speed), speed.shape))] = 3.0  # the fastest point folds
+    ds = xr.Dataset(
+        {"mean_speed": (keys, speed), "max_rod_angle": (keys, angle)},
+        coords={k: v for k, v in grid.items()},
+        attrs={"wormsim_scan": json.dumps({"grid": grid})},
+    )
+    masked = mask_folded(ds, 90.0)
+    unfolded = np.where(angle <= np.pi / 2, speed, np.nan)
+    best = best_point(masked)
+    assert masked["mean_speed"].sel(best).item() == np.nanmax(unfolded)
+    np.testing.assert_array_equal(pair_map(masked, "joints.k", "drive.A", "max").values, np.nanmax(unfolded, axis=1).T)
+    store = tmp_path / "scan.zarr"
+    ds.to_zarr(store, consolidated=False)
+    code, out, err = run_cli(["plot", str(store), "--out", str(tmp_path / "f"), "--max-rod-angle", "90"], capsys)
+    assert code == 0 and len(out.split()) == 2
+    code, out, err = run_cli(["plot", str(store), "--out", str(tmp_path / "g"), "--max-rod-angle", "0"], capsys)
+    assert code == 2 and "must be in (0, 180] degrees" in err and not (tmp_path / "g").exists()
+
+
 def _write_log(folder, values, objective="mean_speed"):
     """An optimisation log as ``wormsim optimize`` writes it: ``objective`` is the minimised score
     (minus the mean speed; 10^6 for a failure), the metric has its own column."""

@@ -52,6 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also (or only) the paper's Fig. 6: a two-mass rod's constraint error with and without stabilisation",
     )
     plot.add_argument("--format", choices=PLOT_FORMATS, default="png", help="file format (default png)")
+    plot.add_argument(
+        "--max-rod-angle",
+        metavar="DEG",
+        type=float,
+        help="scan maps: grey out gaits whose rods turn further than this from +x (90: folded or tumbling bodies)",
+    )
     plot.set_defaults(handler=cmd_plot)
 
 
@@ -96,6 +102,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
             job = ("run", open_run(args.path))
         elif kind == "scan":
             job = ("scan", open_scan(args.path))
+            if args.max_rod_angle is not None:
+                from wormsim.viz.scan_figures import mask_folded
+
+                if not 0.0 < args.max_rod_angle <= 180.0:
+                    raise ConfigError(f"--max-rod-angle {args.max_rod_angle:g}: must be in (0, 180] degrees")
+                job = ("scan", mask_folded(job[1], args.max_rod_angle))
         else:
             job = ("optimisation", read_optimisation_log(args.path))
     paths: list[Path] = []

@@ -29,6 +29,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 Reduce = Literal["best", "max"]
+FOLD_ATTR = "masked_rod_angle_deg"
+"""Attribute set by :func:`mask_folded`: the rod-angle limit beyond which points were masked."""
 MISSING_COLOUR = "#D9D9D9"
 VALUE = "mean_speed"
 VALUE_LABEL = "mean speed (m/s)"
@@ -156,6 +158,26 @@ def _best_text(best: dict[str, float], speed: float) -> str:
     return f"best: {speed:.4g} m/s at " + ", ".join(f"{k} = {v:.4g}" for k, v in best.items())
 
 
+def _failed(ds: xr.Dataset) -> str:
+    """What grey cells and crosses stand for: failed or not computed, and folded if masked."""
+    limit = ds.attrs.get(FOLD_ATTR)
+    return "failed, not computed" + (f" or rods beyond {limit:g} deg" if limit is not None else "")
+
+
+def mask_folded(ds: xr.Dataset, max_rod_angle_deg: float) -> xr.Dataset:
+    """A copy of a scan with ``mean_speed`` NaN where a rod turned beyond ``max_rod_angle_deg`` from +x.
+
+    Such gaits fold the body over itself or tumble (see the README, Metrics).  Stores written before
+    the ``max_rod_angle`` variable existed are returned unmasked.
+    """
+    if "max_rod_angle" not in ds:
+        return ds
+    out = ds.copy()
+    out[VALUE] = ds[VALUE].where(ds["max_rod_angle"] <= math.radians(max_rod_angle_deg))
+    out.attrs[FOLD_ATTR] = float(max_rod_angle_deg)
+    return out
+
+
 def scan_line_figure(ds: xr.Dataset) -> Figure:
     """One scanned key: mean speed against it, the best point marked."""
     (key,) = scan_keys(ds)
@@ -175,7 +197,7 @@ def scan_line_figure(ds: xr.Dataset) -> Figure:
             color=OKABE_ITO["vermillion"],
             transform=ax.get_xaxis_transform(),
             clip_on=False,
-            label="failed or not computed",
+            label=_failed(ds),
         )
         ax.legend(loc="best", fontsize=8)
     top = float(speed.sel({key: best[key]}))
@@ -201,7 +223,7 @@ def scan_heatmap_figure(ds: xr.Dataset) -> Figure:
     ax.set_ylabel(key_label(y_key))
     fig.colorbar(mesh, ax=ax, label=VALUE_LABEL)
     top = float(ds[VALUE].sel(best))
-    ax.set_title(_best_text(best, top) + "\n(grey: failed or not computed)", fontsize=9)
+    ax.set_title(_best_text(best, top) + f"\n(grey: {_failed(ds)})", fontsize=9)
     return fig
 
 
@@ -277,7 +299,7 @@ def scan_matrix_figure(ds: xr.Dataset, reduce: Reduce = "best") -> Figure:
     how = "other keys at the best point" if reduce == "best" else "maximised over the other keys"
     fig.suptitle(
         f"Mean speed over each pair of scanned keys ({how})\n"
-        "star: best point; grey cells, crosses: failed or not computed\n" + _best_text(best, top),
+        f"star: best point; grey cells, crosses: {_failed(ds)}\n" + _best_text(best, top),
         fontsize=10,
     )
     return fig
