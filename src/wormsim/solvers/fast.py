@@ -53,8 +53,8 @@ MAX_CHANGES = 3  # mode changes a node may make within one step
 NEWTON_TOL = 1e-2  # error of the linearised tanh(x'/v_eps) (relative to mu F_n) that triggers a Newton step
 BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
 FASTMATH = {"contract", "arcp", "nsz"}
-"""LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (10 % off the step on
-the reference worm; results move in the last bits).  NaN and infinity keep their meaning, so the
+"""LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (4-5 % off the step on
+the reference worm, side by side; results move in the last bits).  NaN and infinity keep their meaning, so the
 divergence and positive-definiteness checks still hold."""
 
 
