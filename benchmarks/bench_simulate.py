@@ -24,14 +24,12 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from wormsim import Params, simulate
 from wormsim.batch import simulate_batch
 from wormsim.gaits import random_gaits
 from wormsim.model import WormModel
 from wormsim.solvers.base import window_start
-from wormsim.solvers.fast import fast_run, step_count
+from wormsim.solvers.fast import simulate_metrics_only
 
 COMPILE_SNIPPET = (
     "import time; t = time.perf_counter(); from wormsim import Params, simulate; "
@@ -64,27 +62,14 @@ def step_cost(n_nodes: int, t_end: float = 10.0, dt: float = 2e-3, repeats: int 
     """Median wall time per fast step (no check, no output) for an N-node worm, in microseconds."""
     model = WormModel.from_params(Params().updated({"body.N": n_nodes}))
     y0 = model.initial_state()
-    n_steps, h = step_count(t_end, dt)
-    args = (
-        y0,
-        model.masses,
-        model.base_lengths,
-        model.prescribed,
-        model.const,
-        h,
-        n_steps,
-        window_start(t_end, 2.0, 2.0),
-        0,
-        np.empty((0, y0.size)),
-        np.empty((0, n_nodes), dtype=np.int64),
-    )
-    fast_run(*args)
+    ws = window_start(t_end, 2.0, 2.0)
+    simulate_metrics_only(model, y0, t_end, dt, ws, check=False)
     walls = []
     for _ in range(repeats):
         start = time.perf_counter()
-        fast_run(*args)
+        res = simulate_metrics_only(model, y0, t_end, dt, ws, check=False)
         walls.append(time.perf_counter() - start)
-    return statistics.median(walls) / n_steps * 1e6
+    return statistics.median(walls) / res[11] * 1e6
 
 
 def main() -> None:

@@ -7,13 +7,12 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-import numpy as np
 import pandas as pd
 
 from wormsim.model import WormModel
 from wormsim.params import Params
 from wormsim.solvers.base import run_metrics, window_start
-from wormsim.solvers.fast import CAUSES, MAX_LENGTH_ERROR, STATUS_NAMES, STATUS_OK, fast_simulation, step_count
+from wormsim.solvers.fast import CAUSES, MAX_LENGTH_ERROR, STATUS_NAMES, STATUS_OK, simulate_metrics_only
 
 COLUMNS = (
     "mean_speed",
@@ -40,25 +39,17 @@ def run_fast_metrics(params: Params) -> dict:
     """
     model = WormModel.from_params(params)
     run, solver = params.run, params.solver
-    n_steps, h = step_count(run.t_end, solver.dt)
     ws = window_start(run.t_end, run.t_settle, params.drive.omega)
-    y0 = model.initial_state()
-    res = fast_simulation(
-        y0,
-        model.masses,
-        model.base_lengths,
-        model.prescribed,
-        model.const,
-        n_steps,
-        h,
+    res = simulate_metrics_only(
+        model,
+        model.initial_state(),
+        run.t_end,
+        solver.dt,
         ws,
-        0,
         solver.check,
         solver.check_rtol,
         solver.check_atol,
         solver.max_refinements,
-        np.empty((0, y0.size)),
-        np.empty((0, model.n_nodes), dtype=np.int64),
     )
     status, t_stop, com_ws, com0, com_end, max_err, work, stick, slip, contact, _solves, steps, dt, estimate, angle = (
         res

@@ -10,11 +10,11 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from wormsim.batch import run_fast_metrics
 from wormsim.params import Params
 from wormsim.progress import Progress
 from wormsim.search._executors import Executor, make_executor
 from wormsim.search._grid import Grid
+from wormsim.search._optimize import evaluate_candidate
 from wormsim.search._store import UnitWriter, done_mask, open_or_create, open_scan, units
 
 MAX_CHUNK_POINTS = 32
@@ -27,7 +27,7 @@ def evaluate_points(task: tuple[Params, tuple[str, ...], list[tuple[Any, ...]]])
     The unit of work sent to a worker; module-level so that it pickles by reference.
     """
     base, keys, points = task
-    return [run_fast_metrics(base.updated(dict(zip(keys, values, strict=True)))) for values in points]
+    return [evaluate_candidate((base, keys, values)) for values in points]
 
 
 def default_chunk_points(size: int, workers: int) -> int:

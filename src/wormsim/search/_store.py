@@ -51,11 +51,8 @@ VARIABLES: dict[str, tuple[str, dict[str, str]]] = {
 }
 """Stored per point, in writing order (``status`` last: it marks a unit as done)."""
 
-ORDER = ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "status", "message") + tuple(
-    name
-    for name in VARIABLES
-    if name not in ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "status", "message")
-)
+_FIRST = ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "status", "message")
+ORDER = _FIRST + tuple(name for name in VARIABLES if name not in _FIRST)
 """Order of the variables in the opened Dataset: the issue's five first."""
 
 FILL = {"float64": math.nan, "int64": -1, "str": PENDING}

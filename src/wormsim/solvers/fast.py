@@ -772,6 +772,41 @@ def fast_simulation(
     )
 
 
+def simulate_metrics_only(
+    model: WormModel,
+    y0: np.ndarray,
+    t_end: float,
+    dt: float,
+    window_start: float,
+    check: bool = True,
+    speed_rtol: float = 0.01,
+    speed_atol: float = 1e-3,
+    max_refinements: int = 4,
+) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float, float, float]:
+    """:func:`fast_simulation` of ``model`` from ``y0`` over ``[0, t_end]`` without saving states.
+
+    Returns the tuple of :func:`fast_simulation`.  Raises nothing: the status says how it ended.
+    """
+    n_steps, h = step_count(t_end, dt)
+    return fast_simulation(
+        np.asarray(y0, dtype=float),
+        model.masses,
+        model.base_lengths,
+        model.prescribed,
+        model.const,
+        n_steps,
+        h,
+        window_start,
+        0,
+        check,
+        speed_rtol,
+        speed_atol,
+        max_refinements,
+        np.empty((0, y0.size)),
+        np.empty((0, model.n_nodes), dtype=np.int64),
+    )
+
+
 def integrate_fast(
     model: WormModel,
     y0: np.ndarray,
