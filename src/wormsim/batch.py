@@ -50,6 +50,7 @@ def run_fast_metrics(params: Params) -> dict:
         solver.check_rtol,
         solver.check_atol,
         solver.max_refinements,
+        solver.order,
     )
     status, t_stop, com_ws, com0, com_end, max_err, work, stick, slip, contact, _solves, steps, dt, estimate, angle = (
         res

@@ -131,6 +131,8 @@ class Solver(_Section):
     """scipy stiff method used by the reference integrator."""
     dt: float = _spec(1e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
     """Step of the fast integrator, s."""
+    order: int = _spec(2, "must be 1 or 2", lambda o: o in (1, 2), kind="int")
+    """Fast integrator's formula: 2 = BDF2 (an Euler step after each mode change), 1 = implicit Euler."""
     check: bool = _spec(True, "must be true or false", _any, kind="bool")
     """Fast integrator: estimate the mean speed's error by step doubling, and refine the step if needed."""
     check_rtol: float = _spec(0.01, "must be in (0, 1)", lambda x: 0 < x < 1)

@@ -80,6 +80,7 @@ def simulate(
             speed_rtol=solver.check_rtol,
             speed_atol=solver.check_atol,
             max_refinements=solver.max_refinements,
+            order=solver.order,
         )
         wall = time.perf_counter() - wall
     else:

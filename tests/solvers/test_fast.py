@@ -84,8 +84,15 @@ def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng
     assert masses @ z == pytest.approx(com_z, abs=1e-12)
 
 
-def test_centre_of_mass_follows_the_discrete_ballistic_parabola_exactly():
-    """q+ = q + h v+, v+ = v - g h: z_n = z0 + n h vz0 - g h^2 n (n + 1) / 2 for the centre of mass."""
+@pytest.mark.parametrize("order", [1, 2])
+def test_centre_of_mass_follows_the_discrete_ballistic_parabola_exactly(order):
+    """Free flight: the centre of mass follows each formula's discrete parabola.
+
+    Euler (q+ = q + h v+, v+ = v - g h): z_n = z0 + n h vz0 - g h^2 n (n + 1) / 2.
+    BDF2 after one Euler step: v_n = vz0 - g h n exactly, and the Euler step's
+    position error -g h^2 / 2 propagates by e+ = (4 e - e_old) / 3, which sums
+    to e_n = -(3/4) g h^2 (1 - 3^-n): z_n = z0 + n h vz0 - g (n h)^2 / 2 + e_n.
+    """
     n = 6
     p = _fast(
         **{
@@ -97,6 +104,7 @@ def test_centre_of_mass_follows_the_discrete_ballistic_parabola_exactly():
             "drive.soft_start": 0.0,
             "solver.check": False,
             "solver.dt": 1e-3,
+            "solver.order": order,
             "run.output_dt": 0.1,
         }
     )
@@ -106,10 +114,42 @@ def test_centre_of_mass_follows_the_discrete_ballistic_parabola_exactly():
     r = simulate(p, y0=np.concatenate([x, z, np.zeros(n), vz]))
     steps, h = step_count(1.0, 1e-3)
     k = np.rint(r.t / h)
+    g = 9.81
+    if order == 1:
+        expected = 20.0 + k * h * 0.7 - g * h**2 * k * (k + 1) / 2
+    else:
+        expected = 20.0 + k * h * 0.7 - g * (k * h) ** 2 / 2 - 0.75 * g * h**2 * (1.0 - 3.0**-k)
     com_z = r.z.mean(axis=1)
-    np.testing.assert_allclose(com_z, 20.0 + k * h * 0.7 - 9.81 * h**2 * k * (k + 1) / 2, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(com_z, expected, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(r.qd[:, n:].mean(axis=1), 0.7 - g * k * h, rtol=0, atol=1e-10)
     np.testing.assert_allclose(r.com_x, r.com_x[0], rtol=0, atol=1e-12)
     assert np.ptp(r.psi[:, 0]) > 0.1  # the muscles did work the body
+
+
+def test_in_flight_euler_converges_at_first_order_and_bdf2_at_second():
+    """Joint angles after 1 s of driven flight against the reference integrator at rtol 1e-11."""
+    n = 6
+    base = _fast(
+        **{
+            "body.N": n,
+            "run.t_end": 1.0,
+            "run.t_settle": 0.0,
+            "drive.A": 1.0,
+            "drive.omega": 6.0,
+            "run.output_dt": 0.25,
+            "solver.check": False,
+        }
+    )
+    y0 = np.concatenate([np.arange(n) * 0.1, np.full(n, 20.0), np.zeros(n), np.full(n, 0.5)])
+    exact = simulate(base.updated({"solver.integrator": "reference", "solver.rtol": 1e-11, "solver.atol": 1e-13}), y0=y0)
+    errors = {}
+    for order in (1, 2):
+        for dt in (2e-3, 1e-3):
+            r = simulate(base.updated({"solver.dt": dt, "solver.order": order}), y0=y0)
+            errors[order, dt] = np.abs(r.psi[-1] - exact.psi[-1]).max()
+    assert 1.8 < errors[1, 2e-3] / errors[1, 1e-3] < 2.2
+    assert 3.6 < errors[2, 2e-3] / errors[2, 1e-3] < 4.5
+    assert errors[2, 1e-3] < errors[1, 1e-3] / 50
 
 
 def test_sliding_rod_stops_near_the_coulomb_distance_and_then_sticks_exactly():

@@ -261,11 +261,12 @@ def fast_run(
     const: ModelConstants,
     dt: float,
     n_steps: int,
+    order: int,
     window_start: float,
     out_every: int,
     out_y: np.ndarray,
     out_mode: np.ndarray,
-) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int]:
+) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float]:
     """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (4N+4,)).
 
     Every ``out_every``-th state (from step 0) is written into ``out_y``
@@ -287,8 +288,10 @@ def fast_run(
     mu, mu0, veps = const.mu, const.mu0, const.v_eps
     smooth = const.smooth
     grav = const.gravity
-    cj = b + h * k  # implicit joint coefficient
-    bgh = bg + h * kg  # implicit ground coefficient
+    # c: the factor of v+ in q+ = qh + c v+ (h for Euler steps, 2h/3 for BDF2 steps)
+    c_euler, c_bdf2 = h, 2.0 * h / 3.0
+    cj1, cj2 = b + c_euler * k, b + c_bdf2 * k  # implicit joint coefficient
+    bgc1, bgc2 = bg + c_euler * kg, bg + c_bdf2 * kg  # implicit ground coefficient
     total_mass = masses.sum()
 
     x = y0[:n].copy()
@@ -305,11 +308,25 @@ def fast_run(
     econ = np.empty(nr)
     inv_2l2 = np.empty(nr)
     irr = np.empty(nr)
-    inv_h = 1.0 / h
+    jx = np.empty(nr)  # rods at the linearisation point of the joints
+    jz = np.empty(nr)
     inv_m = 1.0 / masses
-    m_h = masses / h
-    w_free = 1.0 / m_h
-    w_ground = 1.0 / (m_h + bgh)
+    m_c1 = masses / c_euler
+    m_c2 = masses / c_bdf2
+    w_free1 = 1.0 / m_c1
+    w_free2 = 1.0 / m_c2
+    w_ground1 = 1.0 / (m_c1 + bgc1)
+    w_ground2 = 1.0 / (m_c2 + bgc2)
+    xh = np.empty(n)  # qh, vh: the history part of q+ = qh + c v+ and of the momentum balance
+    zh = np.empty(n)
+    vhx = np.empty(n)
+    vhz = np.empty(n)
+    vpx = np.empty(n)  # predicted v+ (linearisation point)
+    vpz = np.empty(n)
+    xo = np.empty(n)  # the state one step back
+    zo = np.empty(n)
+    vxo = np.empty(n)
+    vzo = np.empty(n)
     mvx = np.empty(n)
     mvz = np.empty(n)
     lengths = np.empty(nr)
@@ -345,7 +362,7 @@ def fast_run(
     dummy = np.zeros(size, dtype=np.bool_)
     for i in (0, 1, 2, 3, 2 * n + 1, 2 * n + 2, 2 * n + 3):
         dummy[i] = True
-    if cj <= 0.0:  # no joint springs or dampers: the mu unknowns drop out
+    if cj1 <= 0.0:  # no joint springs or dampers: the mu unknowns drop out
         for j in range(-2, n):
             dummy[2 * j + 5] = True
     dummies = np.flatnonzero(dummy)
@@ -394,6 +411,9 @@ def fast_run(
     solves = 0
     i_out = 0
     com = com_start
+    restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
+    t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
+    power_last = 0.0
 
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
@@ -405,6 +425,7 @@ def fast_run(
                 out_mode[i_out, p] = mode[p]
             for w in range(N_WORK):
                 out_y[i_out, 4 * n + w] = work[w]
+            out_y[i_out, 4 * n] += (t - t_power) * power_last  # actuator work up to t
             i_out += 1
         if step == n_steps:
             break
@@ -412,15 +433,47 @@ def fast_run(
         _lengths(t_next, base_lengths, pres, lengths, rates, inv_2l2)
         _drive(t_next, pres, nj, psi0n, psi0n_rate, sin_theta, cos_theta)
 
-        # geometry at q: rods, midpoint rods, constraint targets, length error at t
+        # the step's formula: BDF2 (q+ = (4q - q_old)/3 + (2h/3) v+, likewise for v) after steps
+        # without mode changes, else implicit Euler (q+ = q + h v+); vp predicts v+
+        bdf2 = order == 2 and not restart
+        if bdf2:
+            cc, cj, bgc = c_bdf2, cj2, bgc2
+            m_c, w_free, w_ground = m_c2, w_free2, w_ground2
+            for p in range(n):
+                xh[p] = (4.0 * x[p] - xo[p]) * (1.0 / 3.0)
+                zh[p] = (4.0 * z[p] - zo[p]) * (1.0 / 3.0)
+                vhx[p] = (4.0 * vx[p] - vxo[p]) * (1.0 / 3.0)
+                vhz[p] = (4.0 * vz[p] - vzo[p]) * (1.0 / 3.0)
+                vpx[p] = 2.0 * vx[p] - vxo[p]
+                vpz[p] = 2.0 * vz[p] - vzo[p]
+        else:
+            cc, cj, bgc = c_euler, cj1, bgc1
+            m_c, w_free, w_ground = m_c1, w_free1, w_ground1
+            for p in range(n):
+                xh[p] = x[p]
+                zh[p] = z[p]
+                vhx[p] = vx[p]
+                vhz[p] = vz[p]
+                vpx[p] = vx[p]
+                vpz[p] = vz[p]
+        inv_c = 1.0 / cc
+        # rods: at qh, midpoint between qh and the predicted q+, constraint targets
         for i in range(nr):
-            rx[i] = x[i + 1] - x[i]
-            rz[i] = z[i + 1] - z[i]
-            mx[i] = rx[i] + 0.5 * h * (vx[i + 1] - vx[i])
-            mz[i] = rz[i] + 0.5 * h * (vz[i + 1] - vz[i])
+            rx[i] = xh[i + 1] - xh[i]
+            rz[i] = zh[i + 1] - zh[i]
+            dpx = cc * (vpx[i + 1] - vpx[i])
+            dpz = cc * (vpz[i + 1] - vpz[i])
+            mx[i] = rx[i] + 0.5 * dpx
+            mz[i] = rz[i] + 0.5 * dpz
             r2 = rx[i] * rx[i] + rz[i] * rz[i]
-            irr[i] = 1.0 / r2
-            econ[i] = (lengths[i] * lengths[i] - r2) * inv_h
+            econ[i] = (lengths[i] * lengths[i] - r2) * inv_c
+            if bdf2:  # joints linearised about the predicted q+ (BDF2 is then second order)
+                jx[i] = rx[i] + dpx
+                jz[i] = rz[i] + dpz
+            else:  # about q
+                jx[i] = rx[i]
+                jz[i] = rz[i]
+            irr[i] = 1.0 / (jx[i] * jx[i] + jz[i] * jz[i])
         # joints: gradients d psi / d P, angles, explicit torques -> forces
         for p in range(n):
             fx[p] = 0.0
@@ -429,13 +482,25 @@ def fast_run(
         for j in range(nj):
             ia = irr[j]
             ib = irr[j + 1]
-            gax[j], gaz[j] = -rz[j] * ia, rx[j] * ia
-            gbx[j], gbz[j] = -rz[j + 1] * ib, rx[j + 1] * ib
-            xi = rx[j] * rx[j + 1] + rz[j] * rz[j + 1]
-            zeta = rx[j] * rz[j + 1] - rz[j] * rx[j + 1]
+            gax[j], gaz[j] = -jz[j] * ia, jx[j] * ia
+            gbx[j], gbz[j] = -jz[j + 1] * ib, jx[j + 1] * ib
+            xi = jx[j] * jx[j + 1] + jz[j] * jz[j + 1]
+            zeta = jx[j] * jz[j + 1] - jz[j] * jx[j + 1]
             psi[j] = math.atan2(zeta, xi)
-            power_act -= k * (psi[j] - psi0[j]) * psi0_rate[j]
-            tau = k * (psi[j] - psi0n[j])
+            if bdf2:  # psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp): the G vp part is explicit
+                power_act -= k * (psi[j] - psi0n[j]) * psi0n_rate[j]
+                gvp = (
+                    gax[j] * vpx[j]
+                    + gaz[j] * vpz[j]
+                    - (gax[j] + gbx[j]) * vpx[j + 1]
+                    - (gaz[j] + gbz[j]) * vpz[j + 1]
+                    + gbx[j] * vpx[j + 2]
+                    + gbz[j] * vpz[j + 2]
+                )
+                tau = k * (psi[j] - psi0n[j] - cc * gvp)
+            else:
+                power_act -= k * (psi[j] - psi0[j]) * psi0_rate[j]
+                tau = k * (psi[j] - psi0n[j])
             # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
             fx[j] -= tau * gax[j]
             fz[j] -= tau * gaz[j]
@@ -443,7 +508,9 @@ def fast_run(
             fz[j + 1] += tau * (gaz[j] + gbz[j])
             fx[j + 2] -= tau * gbx[j]
             fz[j + 2] -= tau * gbz[j]
-        work[0] += h * power_act
+        t_sample = t_next if bdf2 else t  # where the actuator power was sampled
+        work[0] += 0.5 * (t_sample - t_power) * (power_act + power_last)
+        t_power, power_last = t_sample, power_act
         # directions of the unknowns at each node (zero where an unknown does not exist)
         for p in range(n):
             if p >= 1:  # rod p-1 ends at p
@@ -452,7 +519,7 @@ def fast_run(
             if p <= nr - 1:  # rod p starts at p
                 ux[p, 3] = -2.0 * mx[p]
                 uz[p, 3] = -2.0 * mz[p]
-            if cj > 0.0:
+            if cj1 > 0.0:
                 if 0 <= p - 2 < nj:
                     ux[p, 0] = gbx[p - 2]
                     uz[p, 0] = gbz[p - 2]
@@ -462,16 +529,16 @@ def fast_run(
                 if p < nj:
                     ux[p, 4] = gax[p]
                     uz[p, 4] = gaz[p]
-        # friction's normal force: the implicit formula at the old velocity
+        # friction's normal force: the implicit formula at the predicted velocity
         for p in range(n):
-            fn[p] = max(0.0, -kg * z[p] - bgh * vz[p]) if mode[p] != AIR else 0.0
+            fn[p] = max(0.0, -kg * zh[p] - bgc * vpz[p]) if mode[p] != AIR else 0.0
 
         for p in range(n):
             mode_start[p] = mode[p]
             changes[p] = 0
-            x_lin[p] = vx[p]
-            mvx[p] = m_h[p] * vx[p] + fx[p]
-            mvz[p] = m_h[p] * vz[p] + fz[p]
+            x_lin[p] = vpx[p]
+            mvx[p] = m_c[p] * vhx[p] + fx[p]
+            mvz[p] = m_c[p] * vhz[p] + fz[p]
         settled = False
         for _iteration in range(2 * n + 4):
             solves += 1
@@ -484,11 +551,11 @@ def fast_run(
                     bz[p] = mvz[p]
                 else:
                     wz[p] = w_ground[p]
-                    bz[p] = mvz[p] - kg * z[p]
+                    bz[p] = mvz[p] - kg * zh[p]
                     if smooth:  # tanh law linearised about x_lin (Newton iterate)
                         u = x_lin[p] * inv_veps
                         th, sech2 = _tanh_sech2(u)
-                        wx[p] = 1.0 / (m_h[p] + mu * fn[p] * sech2 * inv_veps)
+                        wx[p] = 1.0 / (m_c[p] + mu * fn[p] * sech2 * inv_veps)
                         bx[p] += -mu * fn[p] * th + mu * fn[p] * sech2 * u
                     elif mode[p] == STICK:
                         wx[p] = 0.0
@@ -514,9 +581,10 @@ def fast_run(
             for i in dummies:
                 band[i, 0] = 1.0
                 sol[i] = 0.0
-            if cj > 0.0:
+            if cj1 > 0.0:
+                inv_cj = 1.0 / cj
                 for j in range(nj):
-                    band[2 * j + 5, 0] += 1.0 / cj
+                    band[2 * j + 5, 0] += inv_cj
             if not _ldl_band(band, inv_diag, size, sol):
                 status = STATUS_SINGULAR
                 break
@@ -537,8 +605,8 @@ def fast_run(
             worst = -1
             worst_excess = 0.0
             for p in range(n):
-                zn = z[p] + h * vzn[p]
-                fnn = -kg * z[p] - bgh * vzn[p]
+                zn = zh[p] + cc * vzn[p]
+                fnn = -kg * zh[p] - bgc * vzn[p]
                 if changes[p] >= MAX_CHANGES:
                     continue  # a node that keeps flipping keeps its last mode for this step
                 if mode[p] == AIR:
@@ -589,7 +657,10 @@ def fast_run(
             break
         if not settled:
             unsettled += 1
+        restart = False
         for p in range(n):
+            if mode[p] != mode_start[p]:
+                restart = True
             if (mode[p] == AIR) != (mode_start[p] == AIR):
                 contact_switches += 1
             if mode[p] == STICK and mode_start[p] != STICK:
@@ -612,10 +683,11 @@ def fast_run(
             else:
                 friction[p] = 0.0
             if mode[p] != AIR:
-                p_ground += (-kg * z[p] - bgh * vzn[p]) * vzn[p]
+                p_ground += (-kg * zh[p] - bgc * vzn[p]) * vzn[p]
             p_fric += friction[p] * vxn[p]
-            x[p] += h * vxn[p]
-            z[p] += h * vzn[p]
+            xo[p], zo[p], vxo[p], vzo[p] = x[p], z[p], vx[p], vz[p]
+            x[p] = xh[p] + cc * vxn[p]
+            z[p] = zh[p] + cc * vzn[p]
             vx[p] = vxn[p]
             vz[p] = vzn[p]
         for j in range(nj):
@@ -653,6 +725,7 @@ def fast_run(
             break
         if err > max_err:
             max_err = err
+    work[0] += (t - t_power) * power_last  # the tail after the last power sample
     return (
         status,
         t,
@@ -700,6 +773,7 @@ def fast_simulation(
     const: ModelConstants,
     n_steps: int,
     dt: float,
+    order: int,
     window_start: float,
     out_every: int,
     check: bool,
@@ -724,13 +798,13 @@ def fast_simulation(
     """
     t_end = n_steps * dt
     span = t_end - window_start
-    res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
+    res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, order, window_start, out_every, out_y, out_mode)
     solves = res[11]
     status = res[0]
     estimate = math.nan
     if check and status == STATUS_OK:
         coarse = fast_run(
-            y0, masses, base_lengths, pres, const, 2.0 * dt, n_steps // 2, window_start, 0, out_y[:0], out_mode[:0]
+            y0, masses, base_lengths, pres, const, 2.0 * dt, n_steps // 2, order, window_start, 0, out_y[:0], out_mode[:0]
         )
         solves += coarse[11]
         v_coarse = (coarse[4] - coarse[2]) / span if coarse[0] == STATUS_OK else math.inf
@@ -748,7 +822,7 @@ def fast_simulation(
             n_steps *= 2
             dt *= 0.5
             out_every *= 2
-            res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, window_start, out_every, out_y, out_mode)
+            res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, order, window_start, out_every, out_y, out_mode)
             solves += res[11]
             if res[0] != STATUS_OK:
                 status = res[0]
@@ -782,6 +856,7 @@ def simulate_metrics_only(
     speed_rtol: float = 0.01,
     speed_atol: float = 1e-3,
     max_refinements: int = 4,
+    order: int = 2,
 ) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float, float, float]:
     """:func:`fast_simulation` of ``model`` from ``y0`` over ``[0, t_end]`` without saving states.
 
@@ -796,6 +871,7 @@ def simulate_metrics_only(
         model.const,
         n_steps,
         h,
+        order,
         window_start,
         0,
         check,
@@ -818,6 +894,7 @@ def integrate_fast(
     speed_rtol: float = 0.01,
     speed_atol: float = 1e-3,
     max_refinements: int = 4,
+    order: int = 2,
 ) -> Trajectory:
     """Run :func:`fast_simulation` and package its output as a :class:`Trajectory`.
 
@@ -849,6 +926,7 @@ def integrate_fast(
         model.const,
         n_steps,
         h,
+        order,
         window_start,
         out_every,
         check,
