@@ -97,5 +97,6 @@ def report(rows: list[dict], order: int) -> None:
     for label, rank in (("worst", -1), ("second worst", -2)):
         print(f"  {label}: " + "  ".join(f"dt={dt:g}: {100 * sorted(e)[rank]:.3f}%" for dt, e in errors.items()))
 
+
 if __name__ == "__main__":
     main()

@@ -141,7 +141,9 @@ def test_in_flight_euler_converges_at_first_order_and_bdf2_at_second():
         }
     )
     y0 = np.concatenate([np.arange(n) * 0.1, np.full(n, 20.0), np.zeros(n), np.full(n, 0.5)])
-    exact = simulate(base.updated({"solver.integrator": "reference", "solver.rtol": 1e-11, "solver.atol": 1e-13}), y0=y0)
+    exact = simulate(
+        base.updated({"solver.integrator": "reference", "solver.rtol": 1e-11, "solver.atol": 1e-13}), y0=y0
+    )
     errors = {}
     for order in (1, 2):
         for dt in (2e-3, 1e-3):

@@ -804,7 +804,18 @@ def fast_simulation(
     estimate = math.nan
     if check and status == STATUS_OK:
         coarse = fast_run(
-            y0, masses, base_lengths, pres, const, 2.0 * dt, n_steps // 2, order, window_start, 0, out_y[:0], out_mode[:0]
+            y0,
+            masses,
+            base_lengths,
+            pres,
+            const,
+            2.0 * dt,
+            n_steps // 2,
+            order,
+            window_start,
+            0,
+            out_y[:0],
+            out_mode[:0],
         )
         solves += coarse[11]
         v_coarse = (coarse[4] - coarse[2]) / span if coarse[0] == STATUS_OK else math.inf
@@ -822,7 +833,9 @@ def fast_simulation(
             n_steps *= 2
             dt *= 0.5
             out_every *= 2
-            res = fast_run(y0, masses, base_lengths, pres, const, dt, n_steps, order, window_start, out_every, out_y, out_mode)
+            res = fast_run(
+                y0, masses, base_lengths, pres, const, dt, n_steps, order, window_start, out_every, out_y, out_mode
+            )
             solves += res[11]
             if res[0] != STATUS_OK:
                 status = res[0]
