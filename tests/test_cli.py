@@ -103,7 +103,8 @@ def test_json_output_and_saved_files(tmp_path, capsys):
     params = load_config(out / "config.toml")
     assert params.body.N == 4 and params.run.t_end == 3.5 and params.ground.friction == "smooth"
     ds = xr.open_dataset(out / "result.nc")
-    assert ds.sizes["node"] == 4 and ds.sizes["time"] == 351
+    # 876 steps of 3.5/876 s (an even count, for the check), a sample every 5th (0.02 s) and at t_end
+    assert ds.sizes["node"] == 4 and ds.sizes["time"] == 177
     assert float(ds.time[-1]) == 3.5
     assert ds.attrs["mean_speed"] == pytest.approx(data["mean_speed"], rel=1e-12)
     assert load_config(None).updated({}) != params
@@ -115,5 +116,5 @@ def test_reference_runs_report_progress_on_stderr(capsys):
     code = main(["simulate", "--integrator", "reference", "--set", "run.t_end=1.0", "--set", "run.t_settle=0.5"])
     assert code == 0
     captured = capsys.readouterr()
-    assert "simulate: 101/101 samples (100 %)" in captured.err
+    assert "simulate: 51/51 samples (100 %)" in captured.err
     assert "mean speed" in captured.out and "samples" not in captured.out

@@ -18,7 +18,7 @@ def test_defaults_are_the_reference_scenario():
     assert (p.ground.mu, p.ground.mu0, p.ground.v_eps, p.ground.friction) == (0.5, 0.6, 1e-3, "stickslip")
     assert (p.solver.alpha, p.solver.beta, p.drive.soft_start) == (10.0, 10.0, 1.0)
     assert (p.run.t_end, p.run.t_settle, p.solver.integrator) == (30.0, 10.0, "fast")
-    assert (p.solver.dt, p.solver.check) == (1e-3, True)
+    assert (p.solver.dt, p.solver.order, p.solver.check) == (4e-3, 2, True)
 
 
 def test_toml_round_trip(tmp_path):

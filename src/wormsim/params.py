@@ -129,7 +129,7 @@ class Solver(_Section):
     atol: float = _spec(1e-9, "must be > 0", _positive)
     method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS)
     """scipy stiff method used by the reference integrator."""
-    dt: float = _spec(1e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
+    dt: float = _spec(4e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1)
     """Step of the fast integrator, s."""
     order: int = _spec(2, "must be 1 or 2", lambda o: o in (1, 2), kind="int")
     """Fast integrator's formula: 2 = BDF2 (an Euler step after each mode change), 1 = implicit Euler."""
@@ -152,7 +152,7 @@ class Run(_Section):
     t_end: float = _spec(30.0, "must be > 0", _positive)
     t_settle: float = _spec(10.0, "must be >= 0", _nonnegative)
     g: float = _spec(9.81, "must be >= 0", _nonnegative)
-    output_dt: float = _spec(0.01, "must be > 0", _positive)
+    output_dt: float = _spec(0.02, "must be > 0", _positive)
     """Spacing of the saved time series, s."""
 
 

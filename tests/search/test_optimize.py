@@ -16,7 +16,8 @@ from wormsim.batch import simulate_batch
 from wormsim.cli import main
 from wormsim.search import make_problem, run_optimization
 
-SHORT = {"run.t_end": 6.0, "run.t_settle": 2.0, "solver.check": False, "solver.dt": 2e-3}
+SHORT = {"run.t_end": 6.0, "run.t_settle": 2.0, "solver.check": False, "solver.dt": 1e-3}
+"""Short unchecked runs; the step is fine enough that speed against b is smooth at the grid's spacing."""
 SHORT_SET = [arg for key, value in SHORT.items() for arg in ("--set", f"{key}={str(value).lower()}")]
 BASE = Params().updated(SHORT)
 

@@ -1,17 +1,24 @@
 """The fast integrator: a fixed-step, linearly implicit velocity step compiled with numba.
 
-One step from ``t`` to ``t + h`` solves for the new velocities ``v+`` with
+One step from ``t`` to ``t + h`` solves for the new velocities ``v+`` of
+``q+ = qh + c v+`` and ``m (v+ - vh) / c = F(q+, v+)``: BDF2 (``qh = (4 q - q_old) / 3``,
+``vh`` likewise, ``c = 2h/3``, second order) after a step in which no node
+changed its contact or friction mode, implicit Euler (``qh = q``, ``vh = v``,
+``c = h``) otherwise and in the first step (``solver.order = 1``: Euler
+throughout), with
 
-* the joint springs and dampers implicit: ``tau+ = k (psi + h psi'+ - psi0(t+h)) + b psi'+``
-  (their geometric part, the change of ``d psi / d q`` over the step, is explicit);
-* the ground's Kelvin-Voigt force implicit: ``F_n+ = -k_g (z + h z'+) - b_g z'+``;
+* the joint springs and dampers implicit: ``tau+ = k (psi(qp) + G (q+ - qp) - psi0(t+h)) + b G v+``,
+  linearised about the predicted ``qp = qh + c (2 v - v_old)`` (about ``q`` in Euler
+  steps), the change of ``G = d psi / d q`` over the step explicit;
+* the ground's Kelvin-Voigt force implicit: ``F_n+ = -k_g (zh + c z'+) - b_g z'+``;
 * friction implicit: stuck nodes hold ``x'+ = 0`` exactly (the friction force is
-  the multiplier), sliding nodes feel ``-mu F_n sgn(x')``, smooth friction is
-  linearised and corrected by Newton steps where the linearisation is off;
-* the rods rigid: ``|r + h r'+|^2 = L(t+h)^2`` linearised about the midpoint
-  ``r + h r'/2``, so each step lands on the constraint to O(h^3).
+  the multiplier), sliding nodes feel ``-mu F_n sgn(x')`` with ``F_n`` at the
+  predicted velocity, smooth friction is linearised and corrected by Newton
+  steps where the linearisation is off;
+* the rods rigid: ``|rh + c r'+|^2 = L(t+h)^2`` linearised about the midpoint of
+  ``rh`` and the predicted ``r+``, so each step lands on the constraint to O(h^3).
 
-Then ``q+ = q + h v+``, and positions and velocities are projected onto the
+Then ``q+ = qh + c v+``, and positions and velocities are projected onto the
 rods (one Gauss-Newton step each, as in RATTLE), so no drift accumulates and no
 Baumgarte terms are needed.  With ``W`` the inverse of the (diagonal)
 mass-plus-ground-plus-friction matrix, ``v+ = W (b - G mu - J^T lam)``, where
@@ -20,7 +27,9 @@ system that is banded with half-bandwidth 4 when the unknowns are interleaved
 along the body: a banded LDL^T solve, O(N) per step.  Contact and friction
 modes are settled per step by an active-set loop (contact on while ``z+ < 0``
 and ``F_n+ > 0``; a sliding node whose ``x'`` would change sign sticks; a stuck
-node whose friction demand exceeds ``mu0 F_n`` slides, the worst first).
+node whose friction demand exceeds ``mu0 F_n`` slides, the worst first).  A
+mode change is a kink in time that no fixed step resolves; the Euler step that
+follows it keeps the history of BDF2 from carrying the kink on.
 
 Everything in the step loop is allocation-free; the workspace is made once
 per run.
@@ -110,6 +119,33 @@ def _tanh_sech2(u: float) -> tuple[float, float]:
         return -1.0, 0.0
     th = math.tanh(u)
     return th, 1.0 - th * th
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _turn(ax: float, az: float, bx: float, bz: float) -> float:
+    """The angle from vector ``a`` to vector ``b``, ``atan2(a x b, a . b)``.
+
+    Rods turn little in a step, so the arctangent's Taylor series (to ``t^13``,
+    error below ``1e-16`` for ``|t| <= 0.1``) replaces the call there.
+    """
+    cross = ax * bz - az * bx
+    dot = ax * bx + az * bz
+    if dot > 0.0 and abs(cross) <= 0.1 * dot:
+        t = cross / dot
+        t2 = t * t
+        return t * (
+            1.0
+            - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 * (1.0 / 11.0 - t2 / 13.0)))))
+        )
+    return math.atan2(cross, dot)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _wrap(angle: float) -> float:
+    """``angle`` shifted by a multiple of ``2 pi`` into ``(-pi, pi]``."""
+    if -math.pi < angle <= math.pi:
+        return angle
+    return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -310,6 +346,9 @@ def fast_run(
     irr = np.empty(nr)
     jx = np.empty(nr)  # rods at the linearisation point of the joints
     jz = np.empty(nr)
+    jx_last = y0[1:n] - y0[: n - 1]  # ... in the step before (at q0 to begin with)
+    jz_last = y0[n + 1 : 2 * n] - y0[n : 2 * n - 1]
+    rod_angle = np.arctan2(jz_last, jx_last)  # their angles from +x, followed continuously
     inv_m = 1.0 / masses
     m_c1 = masses / c_euler
     m_c2 = masses / c_bdf2
@@ -323,10 +362,10 @@ def fast_run(
     vhz = np.empty(n)
     vpx = np.empty(n)  # predicted v+ (linearisation point)
     vpz = np.empty(n)
-    xo = np.empty(n)  # the state one step back
-    zo = np.empty(n)
-    vxo = np.empty(n)
-    vzo = np.empty(n)
+    xo = x.copy()  # the state one step back
+    zo = z.copy()
+    vxo = vx.copy()
+    vzo = vz.copy()
     mvx = np.empty(n)
     mvz = np.empty(n)
     lengths = np.empty(nr)
@@ -439,25 +478,23 @@ def fast_run(
         if bdf2:
             cc, cj, bgc = c_bdf2, cj2, bgc2
             m_c, w_free, w_ground = m_c2, w_free2, w_ground2
-            for p in range(n):
-                xh[p] = (4.0 * x[p] - xo[p]) * (1.0 / 3.0)
-                zh[p] = (4.0 * z[p] - zo[p]) * (1.0 / 3.0)
-                vhx[p] = (4.0 * vx[p] - vxo[p]) * (1.0 / 3.0)
-                vhz[p] = (4.0 * vz[p] - vzo[p]) * (1.0 / 3.0)
-                vpx[p] = 2.0 * vx[p] - vxo[p]
-                vpz[p] = 2.0 * vz[p] - vzo[p]
+            a_new, a_old, e_old = 4.0 / 3.0, -1.0 / 3.0, 1.0
+            ps0, ps0r, c_gvp, j_pred = psi0n, psi0n_rate, c_bdf2, 1.0
         else:
             cc, cj, bgc = c_euler, cj1, bgc1
             m_c, w_free, w_ground = m_c1, w_free1, w_ground1
-            for p in range(n):
-                xh[p] = x[p]
-                zh[p] = z[p]
-                vhx[p] = vx[p]
-                vhz[p] = vz[p]
-                vpx[p] = vx[p]
-                vpz[p] = vz[p]
+            a_new, a_old, e_old = 1.0, 0.0, 0.0
+            ps0, ps0r, c_gvp, j_pred = psi0, psi0_rate, 0.0, 0.0
+        for p in range(n):  # branch-free: Euler is a_new = 1, a_old = e_old = 0
+            xh[p] = a_new * x[p] + a_old * xo[p]
+            zh[p] = a_new * z[p] + a_old * zo[p]
+            vhx[p] = a_new * vx[p] + a_old * vxo[p]
+            vhz[p] = a_new * vz[p] + a_old * vzo[p]
+            vpx[p] = (1.0 + e_old) * vx[p] - e_old * vxo[p]
+            vpz[p] = (1.0 + e_old) * vz[p] - e_old * vzo[p]
         inv_c = 1.0 / cc
-        # rods: at qh, midpoint between qh and the predicted q+, constraint targets
+        # rods: at qh, midpoint between qh and the predicted q+, constraint targets; the joints are
+        # linearised about the predicted q+ in BDF2 steps (then second order), about q in Euler steps
         for i in range(nr):
             rx[i] = xh[i + 1] - xh[i]
             rz[i] = zh[i + 1] - zh[i]
@@ -465,15 +502,13 @@ def fast_run(
             dpz = cc * (vpz[i + 1] - vpz[i])
             mx[i] = rx[i] + 0.5 * dpx
             mz[i] = rz[i] + 0.5 * dpz
-            r2 = rx[i] * rx[i] + rz[i] * rz[i]
-            econ[i] = (lengths[i] * lengths[i] - r2) * inv_c
-            if bdf2:  # joints linearised about the predicted q+ (BDF2 is then second order)
-                jx[i] = rx[i] + dpx
-                jz[i] = rz[i] + dpz
-            else:  # about q
-                jx[i] = rx[i]
-                jz[i] = rz[i]
+            econ[i] = (lengths[i] * lengths[i] - (rx[i] * rx[i] + rz[i] * rz[i])) * inv_c
+            jx[i] = rx[i] + j_pred * dpx
+            jz[i] = rz[i] + j_pred * dpz
             irr[i] = 1.0 / (jx[i] * jx[i] + jz[i] * jz[i])
+            rod_angle[i] += _turn(jx_last[i], jz_last[i], jx[i], jz[i])
+            jx_last[i] = jx[i]
+            jz_last[i] = jz[i]
         # joints: gradients d psi / d P, angles, explicit torques -> forces
         for p in range(n):
             fx[p] = 0.0
@@ -484,23 +519,18 @@ def fast_run(
             ib = irr[j + 1]
             gax[j], gaz[j] = -jz[j] * ia, jx[j] * ia
             gbx[j], gbz[j] = -jz[j + 1] * ib, jx[j + 1] * ib
-            xi = jx[j] * jx[j + 1] + jz[j] * jz[j + 1]
-            zeta = jx[j] * jz[j + 1] - jz[j] * jx[j + 1]
-            psi[j] = math.atan2(zeta, xi)
-            if bdf2:  # psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp): the G vp part is explicit
-                power_act -= k * (psi[j] - psi0n[j]) * psi0n_rate[j]
-                gvp = (
-                    gax[j] * vpx[j]
-                    + gaz[j] * vpz[j]
-                    - (gax[j] + gbx[j]) * vpx[j + 1]
-                    - (gaz[j] + gbz[j]) * vpz[j + 1]
-                    + gbx[j] * vpx[j + 2]
-                    + gbz[j] * vpz[j + 2]
-                )
-                tau = k * (psi[j] - psi0n[j] - cc * gvp)
-            else:
-                power_act -= k * (psi[j] - psi0[j]) * psi0_rate[j]
-                tau = k * (psi[j] - psi0n[j])
+            psi[j] = _wrap(rod_angle[j + 1] - rod_angle[j])  # = atan2(r_j x r_j+1, r_j . r_j+1)
+            power_act -= k * (psi[j] - ps0[j]) * ps0r[j]
+            # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
+            gvp = (
+                gax[j] * vpx[j]
+                + gaz[j] * vpz[j]
+                - (gax[j] + gbx[j]) * vpx[j + 1]
+                - (gaz[j] + gbz[j]) * vpz[j + 1]
+                + gbx[j] * vpx[j + 2]
+                + gbz[j] * vpz[j + 2]
+            )
+            tau = k * (psi[j] - psi0n[j] - c_gvp * gvp)
             # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
             fx[j] -= tau * gax[j]
             fz[j] -= tau * gaz[j]
@@ -786,7 +816,8 @@ def fast_simulation(
     """:func:`fast_run`, with an optional step-doubling check of the mean speed.
 
     With ``check``, the run is repeated at twice the step; the difference of
-    the two mean speeds estimates the error of the finer one (first order).
+    the two mean speeds estimates the error of the finer one (it equals that
+    error at first order and is three times it at second: safe either way).
     While it exceeds ``max(speed_rtol |v|, speed_atol)`` the step is halved,
     up to ``max_refinements`` times; outputs are those of the finest run.
 
