@@ -5,7 +5,8 @@ Prints, in one run:
 
 * numba compile time of the fast integrator with a cold and with a warm cache;
 * the reference integrator (both friction models);
-* the fast integrator, with its step-doubling check (the default) and without;
+* the fast integrator, with its step-doubling check (the default) and without, and with
+  the implicit Euler formula (``solver.order = 1``) at the step it needs for the same accuracy;
 * fast batch throughput (simulations per second) on all cores and on one;
 * MuJoCo (if installed: ``pip install -e '.[bench]'``) on the same 20-link chain;
 * the fast step's cost as N grows.
@@ -93,6 +94,9 @@ def main() -> None:
         rows.append((f"fast, checked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
         wall, total, m = median_wall(base.updated({"solver.integrator": "fast", "solver.check": False}), args.repeats)
         rows.append((f"fast, unchecked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
+        euler = {"solver.integrator": "fast", "solver.order": 1, "solver.dt": 1e-3}
+        wall, total, m = median_wall(base.updated(euler), args.repeats)
+        rows.append((f"fast, implicit Euler (order 1), checked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
 
     if not args.no_mujoco:
         try:
@@ -119,11 +123,11 @@ def main() -> None:
     fast_wall = next(w for what, fr, w, _, _ in rows if fr == "stickslip" and what.startswith("fast, checked"))
     print(f"\nreference scenario, {t_end:g} s simulated; medians of the integrator's wall time (and of the whole")
     print("simulate() call, with the time series' post-processing); ratio = wall / fast checked stickslip wall")
-    header = f"{'integrator':<50} {'friction':<10} {'solver':>10} {'simulate()':>11} {'x real time':>12} {'ratio':>8}"
+    header = f"{'integrator':<56} {'friction':<10} {'solver':>10} {'simulate()':>11} {'x real time':>12} {'ratio':>8}"
     print(header + f" {'speed m/s':>10}")
     for what, friction, wall, total, speed in rows:
         print(
-            f"{what:<50} {friction:<10} {wall * 1e3:8.1f}ms {total * 1e3:9.1f}ms {t_end / wall:12.0f} "
+            f"{what:<56} {friction:<10} {wall * 1e3:8.1f}ms {total * 1e3:9.1f}ms {t_end / wall:12.0f} "
             f"{wall / fast_wall:8.2f} {speed:10.6f}"
         )
 

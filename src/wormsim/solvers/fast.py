@@ -412,6 +412,9 @@ def fast_run(
     mode = np.empty(n, dtype=np.int64)
     mode_start = np.empty(n, dtype=np.int64)
     x_lin = np.empty(n)
+    th_lin = np.zeros(n)  # smooth friction: tanh and sech^2 at x_lin / v_eps, tanh at the latest x'+ / v_eps
+    s2_lin = np.zeros(n)
+    th_v = np.zeros(n)
     inv_veps = 1.0 / veps
     changes = np.empty(n, dtype=np.int64)
 
@@ -567,6 +570,8 @@ def fast_run(
             mode_start[p] = mode[p]
             changes[p] = 0
             x_lin[p] = vpx[p]
+            if smooth:
+                th_lin[p], s2_lin[p] = _tanh_sech2(vpx[p] * inv_veps)
             mvx[p] = m_c[p] * vhx[p] + fx[p]
             mvz[p] = m_c[p] * vhz[p] + fz[p]
         settled = False
@@ -584,9 +589,8 @@ def fast_run(
                     bz[p] = mvz[p] - kg * zh[p]
                     if smooth:  # tanh law linearised about x_lin (Newton iterate)
                         u = x_lin[p] * inv_veps
-                        th, sech2 = _tanh_sech2(u)
-                        wx[p] = 1.0 / (m_c[p] + mu * fn[p] * sech2 * inv_veps)
-                        bx[p] += -mu * fn[p] * th + mu * fn[p] * sech2 * u
+                        wx[p] = 1.0 / (m_c[p] + mu * fn[p] * s2_lin[p] * inv_veps)
+                        bx[p] += -mu * fn[p] * th_lin[p] + mu * fn[p] * s2_lin[p] * u
                     elif mode[p] == STICK:
                         wx[p] = 0.0
                     else:
@@ -630,6 +634,8 @@ def fast_run(
                 vxn[p] = wx[p] * (bx[p] - sx)
                 vzn[p] = wz[p] * (bz[p] - sz)
                 friction[p] = sx - bx[p] if mode[p] == STICK else 0.0
+                if smooth:
+                    th_v[p], _ = _tanh_sech2(vxn[p] * inv_veps)
             # settle the modes
             changed = False
             worst = -1
@@ -658,13 +664,14 @@ def fast_run(
                     # Newton on the tanh law where its linearisation was off by more than NEWTON_TOL
                     u_new = vxn[p] * inv_veps
                     u_lin = x_lin[p] * inv_veps
-                    th, sech2 = _tanh_sech2(u_lin)
-                    th_new, _ = _tanh_sech2(u_new)
-                    if abs(th_new - th - sech2 * (u_new - u_lin)) > NEWTON_TOL:
+                    if abs(th_v[p] - th_lin[p] - s2_lin[p] * (u_new - u_lin)) > NEWTON_TOL:
                         changed = True
                         changes[p] += 1
                         # from the far side of zero, restart at the inflection point
-                        x_lin[p] = 0.0 if (u_new * u_lin < 0.0 and abs(u_lin) > 1.0) else vxn[p]
+                        if u_new * u_lin < 0.0 and abs(u_lin) > 1.0:
+                            x_lin[p], th_lin[p], s2_lin[p] = 0.0, 0.0, 1.0
+                        else:
+                            x_lin[p], th_lin[p], s2_lin[p] = vxn[p], th_v[p], 1.0 - th_v[p] * th_v[p]
                 else:
                     if mode[p] == STICK:
                         excess = abs(friction[p]) - mu0 * fn[p]
@@ -707,7 +714,7 @@ def fast_run(
                 vxn[p] = 0.0
             elif mode[p] != AIR:
                 if smooth:
-                    friction[p] = -mu * fn[p] * math.tanh(vxn[p] / veps)
+                    friction[p] = -mu * fn[p] * th_v[p]
                 else:
                     friction[p] = -mu * mode[p] * fn[p]
             else:
