@@ -6,7 +6,7 @@ Prints, in one run:
 * numba compile time of the fast integrator with a cold and with a warm cache;
 * the reference integrator (both friction models);
 * the fast integrator, with its step-doubling check (the default) and without, and with
-  the implicit Euler formula (``solver.order = 1``) at the step it needs for the same accuracy;
+  the implicit Euler formula (``solver.order = 1``) at its former default step, 1e-3;
 * fast batch throughput (simulations per second) on all cores and on one;
 * MuJoCo (if installed: ``pip install -e '.[bench]'``) on the same 20-link chain;
 * the fast step's cost as N grows.
@@ -59,8 +59,9 @@ def median_wall(params: Params, repeats: int) -> tuple[float, float, object]:
     return statistics.median(solver), statistics.median(total), metrics
 
 
-def step_cost(n_nodes: int, t_end: float = 10.0, dt: float = 2e-3, repeats: int = 5) -> float:
-    """Median wall time per fast step (no check, no output) for an N-node worm, in microseconds."""
+def step_cost(n_nodes: int, t_end: float = 10.0, dt: float = 2e-3, repeats: int = 5) -> tuple[float, float]:
+    """Median wall time per fast step (no check, no output) for an N-node worm, in microseconds,
+    and the linear solves per step (the active-set loop re-solves when nodes change mode)."""
     model = WormModel.from_params(Params().updated({"body.N": n_nodes}))
     y0 = model.initial_state()
     ws = window_start(t_end, 2.0, 2.0)
@@ -70,7 +71,7 @@ def step_cost(n_nodes: int, t_end: float = 10.0, dt: float = 2e-3, repeats: int 
         start = time.perf_counter()
         res = simulate_metrics_only(model, y0, t_end, dt, ws, check=False)
         walls.append(time.perf_counter() - start)
-    return statistics.median(walls) / res[11] * 1e6
+    return statistics.median(walls) / res[11] * 1e6, res[10] / res[11]
 
 
 def main() -> None:
@@ -94,7 +95,7 @@ def main() -> None:
         rows.append((f"fast, checked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
         wall, total, m = median_wall(base.updated({"solver.integrator": "fast", "solver.check": False}), args.repeats)
         rows.append((f"fast, unchecked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
-        euler = {"solver.integrator": "fast", "solver.order": 1, "solver.dt": 1e-3}
+        euler = {"solver.integrator": "fast", "solver.order": 1, "solver.dt": 1e-3}  # the former default
         wall, total, m = median_wall(base.updated(euler), args.repeats)
         rows.append((f"fast, implicit Euler (order 1), checked (dt {m.dt:.3g})", friction, wall, total, m.mean_speed))
 
@@ -148,8 +149,11 @@ def main() -> None:
 
     print("\nfast step cost against N (dt 2e-3, no check):")
     for n in (5, 10, 20, 50, 100, 200):
-        cost = step_cost(n)
-        print(f"  N = {n:4d}: {cost:7.2f} us/step, {cost / n * 1e3:6.1f} ns per node-step")
+        cost, solves = step_cost(n)
+        print(
+            f"  N = {n:4d}: {cost:7.2f} us/step, {cost / n * 1e3:6.1f} ns per node-step, "
+            f"{solves:.3f} solves/step, {cost / solves / n * 1e3:6.1f} ns per node-solve"
+        )
 
 
 if __name__ == "__main__":

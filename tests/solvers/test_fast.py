@@ -10,7 +10,7 @@ from wormsim.batch import simulate_batch
 from wormsim.contact import STICK
 from wormsim.gaits import GAIT_RANGES, random_gaits
 from wormsim.kinematics import constraint_jacobian
-from wormsim.solvers.fast import _ldl_band, _project_rods, _solve_ldl_band, step_count
+from wormsim.solvers.fast import _ldl_band, _project_rods, _solve_band_split, _solve_ldl_band, step_count
 
 
 def _fast(**updates: object) -> Params:
@@ -42,6 +42,36 @@ def test_banded_ldl_solve_matches_dense(rng):
     not_spd[:, 0] = 1.0
     not_spd[10, 0] = -1.0
     assert not _ldl_band(not_spd, inv_d, size, np.zeros(size + 4))
+
+
+@pytest.mark.parametrize("size", [12, 14, 44, 104])
+def test_two_chain_banded_solve_matches_dense(rng, size):
+    dense = np.zeros((size, size))
+    for i in range(4, size):
+        for d in range(1, 5):
+            if i - d >= 4:
+                dense[i, i - d] = dense[i - d, i] = rng.normal(0, 0.3)
+    dense[4:, 4:] += np.diag(rng.uniform(3, 4, size - 4))
+    dense[:4, :4] = np.eye(4)
+    band = np.zeros((size + 4, 5))
+    for i in range(size):
+        for d in range(5):
+            if i - d >= 0:
+                band[i, d] = dense[i, i - d]
+    rhs = np.zeros(size + 4)
+    rhs[:size] = rng.normal(size=size)
+    expected = np.linalg.solve(dense, rhs[:size])
+    work = (np.ones(size + 4), np.zeros((size + 4, 5)), np.ones(size + 4), np.zeros(size + 4))
+    assert _solve_band_split(band, *work, size, rhs, np.zeros((4, 4)), np.zeros(8))
+    np.testing.assert_allclose(rhs[:size], expected, rtol=1e-12, atol=1e-12)
+    assert np.all(rhs[size:] == 0.0)
+    not_spd = np.zeros((size + 4, 5))
+    not_spd[:size, 0] = 1.0
+    for row in (5, size // 2 + 1, size - 2):  # top chain, separator, bottom chain
+        bad = not_spd.copy()
+        bad[row, 0] = -1.0
+        work = (np.ones(size + 4), np.zeros((size + 4, 5)), np.ones(size + 4), np.zeros(size + 4))
+        assert not _solve_band_split(bad, *work, size, np.zeros(size + 4), np.zeros((4, 4)), np.zeros(8))
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):
