@@ -6,7 +6,8 @@ The grid (default 10 x 10 x 10 x 10 = 10 000 points, each the 30 s reference sce
 k, b, A and omega around Table 1.  Printed, in one run:
 
 * ``simulate_batch`` (threads over the GIL-free kernel, all cores) on every ``--stride``-th grid
-  point, the median of ``--repeats`` repeats: the solver's own throughput;
+  point (a stride that divides an axis length would sample one value of the last axis only),
+  the median of ``--repeats`` repeats: the solver's own throughput;
 * ``run_scan`` (local worker processes, Zarr store, progress off) over the whole grid:
   wall time including worker start-up, points per second, and the ratio to the batch.
 
@@ -50,14 +51,21 @@ def main() -> None:
     parser.add_argument("--shape", default="10,10,10,10", help="values per key of k, b, A, omega")
     parser.add_argument("--set", action="append", default=[], dest="overrides", help="config override (repeatable)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--stride", type=int, default=10, help="batch on every STRIDE-th grid point")
+    parser.add_argument(
+        "--stride",
+        type=int,
+        default=11,
+        help="batch on every STRIDE-th grid point (11: prime to the axis lengths, so the sample spans every axis)",
+    )
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     shape = [int(n) for n in args.shape.split(",")]
     grid = grid_of(shape, args.overrides)
     sample = [grid.params(i) for n, i in enumerate(grid.indices()) if n % args.stride == 0]
     print(f"grid {' x '.join(map(str, shape))} = {grid.size} points over {', '.join(grid.keys)}")
-    print(f"config overrides: {args.overrides or 'none (defaults: fast, dt 1e-3, checked)'}; workers {args.workers}")
+    print(
+        f"config overrides: {args.overrides or 'none (defaults: fast, BDF2, dt 4e-3, checked)'}; workers {args.workers}"
+    )
 
     simulate_batch(sample[:2], workers=1)  # load the compiled kernels outside the timing
 

@@ -2,7 +2,7 @@
 # The paper's section 4 on the command line: a coarse 5-D scan around Table 1, Nelder-Mead from
 # the best grid point without the soft start, then with it, and Nelder-Mead from Table 1 itself.
 #
-#   bash examples/paper_workflow.sh [OUT_DIR]        (about 2-4 minutes on 2 cores)
+#   bash examples/paper_workflow.sh [OUT_DIR]        (about a minute on 2 cores)
 #
 # Every step resumes if the script is killed and started again (the same commands, the same
 # stores and logs). The grid's centre is Table 1 (k 500, b 50, A 1.3, omega 2, theta 5.25), so
