@@ -59,7 +59,11 @@ CAUSES = {
 }
 MAX_LENGTH_ERROR = 0.05
 MAX_CHANGES = 3  # mode changes a node may make within one step
-NEWTON_TOL = 1e-2  # error of the linearised tanh(x'/v_eps) (relative to mu F_n) that triggers a Newton step
+NEWTON_TOL = 0.1
+"""Error of the linearised tanh(x'/v_eps) law (relative to mu F_n) that triggers a Newton step.  Against 0.01 it
+moves the mean speed by at most 1.2e-5 m/s on the reference worm and 6 random gaits (smooth friction, at 4e-3 and
+1e-3 s; 1e-4 of the reference worm's speed), under 2 % of the step's own error at 4e-3, and takes about 10 % off
+the smooth run (1.17 instead of 1.30 solves per step on the reference worm)."""
 BAND = 4  # half-bandwidth of the interleaved (lam, mu) system
 FASTMATH = {"contract", "arcp", "nsz"}
 """LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (4-5 % off the step on
