@@ -609,6 +609,7 @@ def fast_run(
     com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
     t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
+    p_last = np.zeros(3)  # dampers', ground's and friction's power at t (zero for a body at rest)
     power_last = 0.0
 
     for step in range(n_steps + 1):
@@ -898,9 +899,13 @@ def fast_run(
             p_damp -= b * rate * rate
             psi0[j] = psi0n[j]
             psi0_rate[j] = psi0n_rate[j]
-        work[1] += h * p_damp
-        work[2] += h * p_ground
-        work[3] += h * p_fric
+        # the dissipated powers at t + h: by the trapezoidal rule with those at t in BDF2 steps, times h in
+        # Euler steps (the rule implicit Euler's dissipation follows; the balance closes best so)
+        w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
+        work[1] += w_new * p_damp + w_old * p_last[0]
+        work[2] += w_new * p_ground + w_old * p_last[1]
+        work[3] += w_new * p_fric + w_old * p_last[2]
+        p_last[0], p_last[1], p_last[2] = p_damp, p_ground, p_fric
         err, rod_cos = _project_rods(
             x, z, vx, vz, inv_m, mode, lengths, rates, inv_2l2, const.compliance, rx, rz, plam, plam_v, pdiag, poff
         )
