@@ -62,6 +62,8 @@ def test_integer_values_are_accepted_for_floats_but_not_the_reverse():
         ("ground.k_g", math.inf, r"ground\.k_g = inf: must be a finite number"),
         ("joints.k", "stiff", r"joints\.k = 'stiff': wrong type str, expected a number"),
         ("ground.friction", "viscous", r"ground\.friction = 'viscous': must be one of stickslip, smooth"),
+        ("solver.order", 3, r"solver\.order = 3: must be 1 or 2"),
+        ("solver.order", 2.0, r"solver\.order = 2\.0: wrong type float"),
         ("joints.spring", 1.0, r"unknown key joints\.spring"),
         ("muscles.A", 1.0, r"unknown table \[muscles\]"),
     ],

@@ -229,6 +229,7 @@ def _solve_band_split(
     cnt = m - 4  # rows per chain (top: 4..m-1, bottom: size-1 .. m+4)
     for i in range(4):
         inv_d[i] = 1.0
+        dd[i] = 1.0
     for tt in range(cnt):
         # top row i
         i = 4 + tt
@@ -463,6 +464,8 @@ def fast_run(
     stick_events, slip_events, contact_switches, unsettled_steps, linear_solves, min_rod_cos
     (the smallest cosine of a rod's angle from +x over the run)
     """
+    if order != 1 and order != 2:
+        raise ValueError("order must be 1 (implicit Euler) or 2 (BDF2)")
     n = masses.shape[0]
     nr = n - 1
     nj = n - 2
@@ -609,7 +612,7 @@ def fast_run(
     com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
     t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
-    p_last = np.zeros(3)  # dampers', ground's and friction's power at t (zero for a body at rest)
+    p_last = np.zeros(3)  # dampers', ground's and friction's power at t (the first step, Euler, does not use it)
     power_last = 0.0
 
     for step in range(n_steps + 1):
@@ -636,20 +639,20 @@ def fast_run(
         if bdf2:
             cc, cj, bgc = c_bdf2, cj2, bgc2
             m_c, w_free, w_ground = m_c2, w_free2, w_ground2
-            a_new, a_old, e_old = 4.0 / 3.0, -1.0 / 3.0, 1.0
+            a_hist, e_old = 1.0 / 3.0, 1.0
             ps0, ps0r, c_gvp, j_pred = psi0n, psi0n_rate, c_bdf2, 1.0
         else:
             cc, cj, bgc = c_euler, cj1, bgc1
             m_c, w_free, w_ground = m_c1, w_free1, w_ground1
-            a_new, a_old, e_old = 1.0, 0.0, 0.0
+            a_hist, e_old = 0.0, 0.0
             ps0, ps0r, c_gvp, j_pred = psi0, psi0_rate, 0.0, 0.0
-        for p in range(n):  # branch-free: Euler is a_new = 1, a_old = e_old = 0
-            xh[p] = a_new * x[p] + a_old * xo[p]
-            zh[p] = a_new * z[p] + a_old * zo[p]
-            vhx[p] = a_new * vx[p] + a_old * vxo[p]
-            vhz[p] = a_new * vz[p] + a_old * vzo[p]
-            vpx[p] = (1.0 + e_old) * vx[p] - e_old * vxo[p]
-            vpz[p] = (1.0 + e_old) * vz[p] - e_old * vzo[p]
+        for p in range(n):  # branch-free (Euler: a_hist = e_old = 0); increments, so that x == xo gives xh == x exactly
+            xh[p] = x[p] + a_hist * (x[p] - xo[p])
+            zh[p] = z[p] + a_hist * (z[p] - zo[p])
+            vhx[p] = vx[p] + a_hist * (vx[p] - vxo[p])
+            vhz[p] = vz[p] + a_hist * (vz[p] - vzo[p])
+            vpx[p] = vx[p] + e_old * (vx[p] - vxo[p])
+            vpz[p] = vz[p] + e_old * (vz[p] - vzo[p])
         inv_c = 1.0 / cc
         # rods: at qh, midpoint between qh and the predicted q+, constraint targets; the joints are
         # linearised about the predicted q+ in BDF2 steps (then second order), about q in Euler steps
@@ -874,7 +877,8 @@ def fast_run(
                 vxn[p] = 0.0
             elif mode[p] != AIR:
                 if smooth:
-                    friction[p] = -mu * fn[p] * th_v[p]
+                    # the linearised law the step applied (within NEWTON_TOL of tanh(x'+ / v_eps))
+                    friction[p] = -mu * fn[p] * (th_lin[p] + s2_lin[p] * (vxn[p] - x_lin[p]) * inv_veps)
                 else:
                     friction[p] = -mu * mode[p] * fn[p]
             else:
