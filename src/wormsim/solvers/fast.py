@@ -152,6 +152,34 @@ def _wrap(angle: float) -> float:
     return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _ldl_row(band: np.ndarray, inv_d: np.ndarray, rhs: np.ndarray, i: int) -> float:
+    """Row ``i`` of the banded ``L D L^T`` (see :func:`_ldl_band`) and of ``rhs <- L^-1 rhs``; returns ``D[i]``.
+
+    On a pivot that is not positive, returns it and writes nothing.
+    """
+    # t_m = L[i, m] D[m]; L[i, j] = (A[i, j] - sum_{m < j} t_m L[j, m]) / D[j]
+    t4 = band[i, 4]
+    l4 = t4 * inv_d[i - 4]
+    t3 = band[i, 3] - t4 * band[i - 3, 1]
+    l3 = t3 * inv_d[i - 3]
+    t2 = band[i, 2] - t4 * band[i - 2, 2] - t3 * band[i - 2, 1]
+    l2 = t2 * inv_d[i - 2]
+    t1 = band[i, 1] - t4 * band[i - 1, 3] - t3 * band[i - 1, 2] - t2 * band[i - 1, 1]
+    l1 = t1 * inv_d[i - 1]
+    d = band[i, 0] - (t4 * l4 + t3 * l3 + t2 * l2 + t1 * l1)
+    if not d > 0.0:
+        return d
+    inv_d[i] = 1.0 / d
+    band[i, 1] = l1
+    band[i, 2] = l2
+    band[i, 3] = l3
+    band[i, 4] = l4
+    # forward substitution L y = rhs, row by row as the factor is made
+    rhs[i] -= l1 * rhs[i - 1] + l2 * rhs[i - 2] + l3 * rhs[i - 3] + l4 * rhs[i - 4]
+    return d
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -> bool:
     """In-place ``A = L D L^T`` of an SPD matrix with half-bandwidth 4 (unit ``L``), and ``rhs <- L^-1 rhs``.
@@ -163,25 +191,9 @@ def _ldl_band(band: np.ndarray, inv_d: np.ndarray, size: int, rhs: np.ndarray) -
     for i in range(4):
         inv_d[i] = 1.0
     for i in range(4, size):
-        # t_m = L[i, m] D[m]; L[i, j] = (A[i, j] - sum_{m < j} t_m L[j, m]) / D[j]
-        t4 = band[i, 4]
-        l4 = t4 * inv_d[i - 4]
-        t3 = band[i, 3] - t4 * band[i - 3, 1]
-        l3 = t3 * inv_d[i - 3]
-        t2 = band[i, 2] - t4 * band[i - 2, 2] - t3 * band[i - 2, 1]
-        l2 = t2 * inv_d[i - 2]
-        t1 = band[i, 1] - t4 * band[i - 1, 3] - t3 * band[i - 1, 2] - t2 * band[i - 1, 1]
-        l1 = t1 * inv_d[i - 1]
-        d = band[i, 0] - (t4 * l4 + t3 * l3 + t2 * l2 + t1 * l1)
+        d = _ldl_row(band, inv_d, rhs, i)
         if not d > 0.0:
             return False
-        inv_d[i] = 1.0 / d
-        band[i, 1] = l1
-        band[i, 2] = l2
-        band[i, 3] = l3
-        band[i, 4] = l4
-        # forward substitution L y = rhs, row by row as the factor is made
-        rhs[i] -= l1 * rhs[i - 1] + l2 * rhs[i - 2] + l3 * rhs[i - 3] + l4 * rhs[i - 4]
     return True
 
 
@@ -233,24 +245,10 @@ def _solve_band_split(
     for tt in range(cnt):
         # top row i
         i = 4 + tt
-        t4 = band[i, 4]
-        l4 = t4 * inv_d[i - 4]
-        t3 = band[i, 3] - t4 * band[i - 3, 1]
-        l3 = t3 * inv_d[i - 3]
-        t2 = band[i, 2] - t4 * band[i - 2, 2] - t3 * band[i - 2, 1]
-        l2 = t2 * inv_d[i - 2]
-        t1 = band[i, 1] - t4 * band[i - 1, 3] - t3 * band[i - 1, 2] - t2 * band[i - 1, 1]
-        l1 = t1 * inv_d[i - 1]
-        d = band[i, 0] - (t4 * l4 + t3 * l3 + t2 * l2 + t1 * l1)
+        d = _ldl_row(band, inv_d, rhs, i)
         if not d > 0.0:
             return False
-        inv_d[i] = 1.0 / d
         dd[i] = d
-        band[i, 1] = l1
-        band[i, 2] = l2
-        band[i, 3] = l3
-        band[i, 4] = l4
-        rhs[i] -= l1 * rhs[i - 1] + l2 * rhs[i - 2] + l3 * rhs[i - 3] + l4 * rhs[i - 4]
         # bottom row k: A[k, k+e] = band[k+e, e]
         k = size - 1 - tt
         s4 = band[k + 4, 4]
