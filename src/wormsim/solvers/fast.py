@@ -1080,6 +1080,25 @@ def simulate_metrics_only(
     Returns the tuple of :func:`fast_simulation`.  Raises nothing: the status says how it ended.
     """
     n_steps, h = step_count(t_end, dt)
+    settings = (check, speed_rtol, speed_atol, max_refinements, order)
+    out_y, out_mode = np.empty((0, y0.size)), np.empty((0, model.n_nodes), dtype=np.int64)
+    return _run_kernel(model, y0, n_steps, h, window_start, 0, out_y, out_mode, settings)
+
+
+def _run_kernel(
+    model: WormModel,
+    y0: np.ndarray,
+    n_steps: int,
+    h: float,
+    window_start: float,
+    out_every: int,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+    settings: tuple[bool, float, float, int, int],
+) -> tuple[int, float, float, float, float, float, float, int, int, int, int, int, float, float, float]:
+    """:func:`fast_simulation` on ``model``'s arrays; ``settings = (check, speed_rtol, speed_atol,
+    max_refinements, order)``."""
+    check, speed_rtol, speed_atol, max_refinements, order = settings
     return fast_simulation(
         np.asarray(y0, dtype=float),
         model.masses,
@@ -1090,13 +1109,13 @@ def simulate_metrics_only(
         h,
         order,
         window_start,
-        0,
+        out_every,
         check,
         speed_rtol,
         speed_atol,
         max_refinements,
-        np.empty((0, y0.size)),
-        np.empty((0, model.n_nodes), dtype=np.int64),
+        out_y,
+        out_mode,
     )
 
 
@@ -1135,24 +1154,8 @@ def integrate_fast(
         steps.append(n_steps)
     out_y = np.empty((len(steps), y0.size))
     out_mode = np.empty((len(steps), n), dtype=np.int64)
-    res = fast_simulation(
-        np.asarray(y0, dtype=float),
-        model.masses,
-        model.base_lengths,
-        model.prescribed,
-        model.const,
-        n_steps,
-        h,
-        order,
-        window_start,
-        out_every,
-        check,
-        speed_rtol,
-        speed_atol,
-        max_refinements,
-        out_y,
-        out_mode,
-    )
+    settings = (check, speed_rtol, speed_atol, max_refinements, order)
+    res = _run_kernel(model, y0, n_steps, h, window_start, out_every, out_y, out_mode, settings)
     (
         status,
         t_stop,
