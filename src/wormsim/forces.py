@@ -38,15 +38,31 @@ def travelling_wave(
     psi0, psi0_rate : ndarray, shape (N-2,)
         The rest angles and their time derivatives.
     """
-    f, fd = soft_start_factor(t, rate)
     psi0 = np.empty(n_nodes - 2)
     psi0_rate = np.empty(n_nodes - 2)
-    for j in range(n_nodes - 2):
+    travelling_wave_into(t, amplitude, omega, theta, phase, offset, rate, psi0, psi0_rate)
+    return psi0, psi0_rate
+
+
+@njit(cache=True)
+def travelling_wave_into(
+    t: float,
+    amplitude: float,
+    omega: float,
+    theta: float,
+    phase: float,
+    offset: float,
+    rate: float,
+    psi0: np.ndarray,
+    psi0_rate: np.ndarray,
+) -> None:
+    """:func:`travelling_wave` into ``psi0`` and ``psi0_rate`` (shape (N-2,)), without allocating."""
+    f, fd = soft_start_factor(t, rate)
+    for j in range(psi0.shape[0]):
         arg = omega * t + theta * (j + 2) + phase
         wave = amplitude * np.sin(arg) + offset
         psi0[j] = wave * f
         psi0_rate[j] = amplitude * omega * np.cos(arg) * f + wave * fd
-    return psi0, psi0_rate
 
 
 @njit(cache=True)

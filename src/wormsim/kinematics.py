@@ -200,11 +200,26 @@ def rod_length_wave(
     lengths = np.empty(nr)
     rates = np.empty(nr)
     accels = np.empty(nr)
-    for i in range(nr):
+    rod_length_wave_into(t, base_lengths, amplitude, omega, phase, lengths, rates, accels)
+    return lengths, rates, accels
+
+
+@njit(cache=True)
+def rod_length_wave_into(
+    t: float,
+    base_lengths: np.ndarray,
+    amplitude: float,
+    omega: float,
+    phase: float,
+    lengths: np.ndarray,
+    rates: np.ndarray,
+    accels: np.ndarray,
+) -> None:
+    """:func:`rod_length_wave` into ``lengths``, ``rates``, ``accels`` (shape (N-1,)), without allocating."""
+    for i in range(base_lengths.shape[0]):
         arg = omega * t + phase * (i + 1)
         s = np.sin(arg)
         c = np.cos(arg)
         lengths[i] = base_lengths[i] * (1.0 + amplitude * s)
         rates[i] = base_lengths[i] * amplitude * omega * c
         accels[i] = -base_lengths[i] * amplitude * omega * omega * s
-    return lengths, rates, accels

@@ -142,3 +142,63 @@ def slip_direction(
     ua /= s
     un /= s
     return ua * tx - un * ty, ua * ty + un * tx
+
+
+@njit(cache=True)
+def friction_damping(
+    vx: float,
+    vy: float,
+    tx: float,
+    ty: float,
+    normal: float,
+    mu_forward: float,
+    mu_backward: float,
+    mu_lateral: float,
+    law: int,
+    v_eps: float,
+) -> tuple[float, float, float]:
+    """The damping ``D`` (N s/m, symmetric, positive semi-definite) of friction linearised about ``v``:
+    ``F(v + dv) ~ F(v) - D dv``, for an implicit step.  Returns ``(D_xx, D_xy, D_yy)``.
+
+    With ``u = v / |v|``, ``phi(s) = tanh(s / v_eps)`` (smooth) or 1 (Coulomb), ``g = phi(|v|) / |v|`` and
+    ``M = mu_dir t t^T + mu_lat n n^T``, the Jacobian is ``-dF/dv = F_n [g M + (phi' - g) M u u^T]``: stiff
+    across the motion (``g``), ``phi'`` along it.  It is not symmetric where the coefficients differ; ``D`` is
+    its symmetric part with a negative eigenvalue set to zero, exact for isotropic friction (then Newton steps on
+    it converge quadratically, otherwise linearly).  At rest (smooth law) ``D = F_n M / v_eps``; a Coulomb node
+    at rest has no linearisation (it sticks), and ``|v|`` is taken at least 1e-12 m/s there.
+    """
+    speed = math.sqrt(vx * vx + vy * vy)
+    if law == SMOOTH:
+        x = speed / v_eps
+        if x < 1e-4:
+            g = (1.0 - x * x / 3.0) / v_eps
+            ua, un = 1.0, 0.0  # direction-free to this order: phi' = g
+        else:
+            th = math.tanh(x) if x < 20.0 else 1.0
+            g = th / speed
+            ua = (vx * tx + vy * ty) / speed
+            un = (-vx * ty + vy * tx) / speed
+        slope = (1.0 - th * th) / v_eps if x >= 1e-4 else g
+    else:
+        speed = max(speed, 1e-12)
+        g = 1.0 / speed
+        slope = 0.0
+        ua = (vx * tx + vy * ty) / speed
+        un = (-vx * ty + vy * tx) / speed
+    md = mu_forward if vx * tx + vy * ty >= 0.0 else mu_backward
+    ml = mu_lateral
+    # in the (t, n) frame
+    s_tt = normal * (g * md + (slope - g) * md * ua * ua)
+    s_nn = normal * (g * ml + (slope - g) * ml * un * un)
+    s_tn = normal * (slope - g) * ua * un * 0.5 * (md + ml)
+    if s_tt * s_nn < s_tn * s_tn:  # indefinite: keep the positive eigenvalue's part
+        half = 0.5 * (s_tt + s_nn)
+        lam = half + math.sqrt(0.25 * (s_tt - s_nn) ** 2 + s_tn * s_tn)
+        ex, ey = (s_tn, lam - s_tt) if abs(lam - s_tt) >= abs(lam - s_nn) else (lam - s_nn, s_tn)
+        size2 = ex * ex + ey * ey
+        s_tt, s_tn, s_nn = lam * ex * ex / size2, lam * ex * ey / size2, lam * ey * ey / size2
+    # back to (x, y): D = R S R^T with R = [t n], n = (-ty, tx)
+    d_xx = s_tt * tx * tx - 2.0 * s_tn * tx * ty + s_nn * ty * ty
+    d_xy = s_tt * tx * ty + s_tn * (tx * tx - ty * ty) - s_nn * tx * ty
+    d_yy = s_tt * ty * ty + 2.0 * s_tn * tx * ty + s_nn * tx * tx
+    return d_xx, d_xy, d_yy

@@ -134,6 +134,7 @@ def bending_gradients(
 
     The lateral axis is a function of ``ra`` (given its sign), so these are the angles' full gradients: the
     joint torques ``-tau dpsi/dq`` derive from the bending energy, which depends on the positions alone.
+    (An array-returning form of :func:`joint_bending`, which the integrators call.)
 
     Returns
     -------
@@ -142,40 +143,102 @@ def bending_gradients(
         Gradients of ``psi`` and ``psi_lat`` with respect to ``ra`` and ``rb``; with respect to the nodes,
         ``d/dP_{i-1} = -d/dra``, ``d/dP_i = d/dra - d/drb``, ``d/dP_{i+1} = d/drb``.
     """
-    la = math.sqrt(dot(ra, ra))
-    t = ra / la
-    n, h, s = lateral_axis(t, memory)
-    b = cross(t, n)
-    alpha = dot(rb, t)
-    beta = dot(rb, n)
-    gamma = dot(rb, b)
+    rods = np.empty((3, 2))
+    rods[:, 0] = ra
+    rods[:, 1] = rb
+    memories = np.empty((3, 1))
+    memories[:, 0] = memory
+    grad = np.empty((4, 3))
+    psi, lat = joint_bending(rods, memories, 0, grad)
+    return psi, lat, grad[0].copy(), grad[1].copy(), grad[2].copy(), grad[3].copy()
 
-    # d t = P dra / la with P = I - t t^T; for h > 0, d n = s (I - n n^T)(-dt_y, dt_x, 0) / h
-    def through_t(g: np.ndarray) -> np.ndarray:  # d/dra of a function whose gradient in t is g
-        return (g - dot(g, t) * t) / la
 
-    def n_grad(u: np.ndarray) -> np.ndarray:  # gradient in t of u . n (u held)
-        out = np.zeros(3)
-        if h > 0.0:
-            w = (u - dot(u, n) * n) / h
-            out[0] = s * w[1]
-            out[1] = -s * w[0]
-        return out
+@njit(cache=True, inline="always")
+def _through_t(gx: float, gy: float, gz: float, tx: float, ty: float, tz: float, la: float):
+    """``(g - (g . t) t) / |r_a|``: the gradient in ``r_a`` of a function whose gradient in ``t = r_a / |r_a|`` is g."""
+    gt = gx * tx + gy * ty + gz * tz
+    return (gx - gt * tx) / la, (gy - gt * ty) / la, (gz - gt * tz) / la
 
-    d_alpha_a = through_t(rb)
-    d_beta_a = through_t(n_grad(rb))
-    # gamma = rb . (t x n): d gamma = dt . (n x rb) + dn . (rb x t)
-    d_gamma_a = through_t(cross(n, rb) + n_grad(cross(rb, t)))
+
+@njit(cache=True, inline="always")
+def _axis_gradient(ux: float, uy: float, uz: float, nx: float, ny: float, nz: float, h: float, s: float):
+    """Gradient in ``t`` of ``u . n`` (``u`` held) for the axis ``n = s (z x t) / |z x t|``: zero at a vertical rod."""
+    if not h > 0.0:
+        return 0.0, 0.0, 0.0
+    un = ux * nx + uy * ny + uz * nz
+    return s * (uy - un * ny) / h, -s * (ux - un * nx) / h, 0.0
+
+
+@njit(cache=True)
+def rod_axis(tx: float, ty: float, tz: float, mx: float, my: float, mz: float):
+    """:func:`lateral_axis` on scalars: ``(nx, ny, nz, h, s)`` of the unit rod direction ``t`` and axis memory ``m``."""
+    h = math.sqrt(tx * tx + ty * ty)
+    if not h > 0.0:  # vertical: the memory made perpendicular to t
+        mt = mx * tx + my * ty + mz * tz
+        px, py, pz = mx - mt * tx, my - mt * ty, mz - mt * tz
+        size = math.sqrt(px * px + py * py + pz * pz)
+        return px / size, py / size, pz / size, 0.0, 1.0
+    nx, ny = -ty / h, tx / h
+    s = 1.0 if nx * mx + ny * my >= 0.0 else -1.0
+    return s * nx, s * ny, 0.0, h, s
+
+
+@njit(cache=True)
+def joint_bending(rods: np.ndarray, memories: np.ndarray, j: int, grad: np.ndarray) -> tuple[float, float]:
+    """Bending angles of joint ``j`` (between rods ``j`` and ``j + 1``) and their gradients, without allocating.
+
+    Parameters
+    ----------
+    rods : ndarray, shape (3, N-1)
+        Rod vectors ``P_{a+1} - P_a``.
+    memories : ndarray, shape (3, N-1)
+        The rods' axis memories (they give the axes' signs only).
+    j : int
+        Joint index, 0-based (the paper's node ``j + 2``).
+    grad : ndarray, shape (4, 3)
+        Out: ``d psi / d r_a``, ``d psi / d r_b``, ``d psi_lat / d r_a``, ``d psi_lat / d r_b`` (``a = j``,
+        ``b = j + 1``).
+
+    Returns
+    -------
+    psi, psi_lat : float
+        rad; see the module docstring.
+    """
+    ax, ay, az = rods[0, j], rods[1, j], rods[2, j]
+    bx, by, bz = rods[0, j + 1], rods[1, j + 1], rods[2, j + 1]
+    la = math.sqrt(ax * ax + ay * ay + az * az)
+    tx, ty, tz = ax / la, ay / la, az / la
+    nx, ny, nz, h, s = rod_axis(tx, ty, tz, memories[0, j], memories[1, j], memories[2, j])
+    ux, uy, uz = ty * nz - tz * ny, tz * nx - tx * nz, tx * ny - ty * nx  # b = t x n
+    alpha = bx * tx + by * ty + bz * tz
+    beta = bx * nx + by * ny + bz * nz
+    gamma = bx * ux + by * uy + bz * uz
+    # d alpha / d ra, d beta / d ra; gamma = rb . (t x n): d gamma = dt . (n x rb) + dn . (rb x t)
+    aax, aay, aaz = _through_t(bx, by, bz, tx, ty, tz, la)
+    wx, wy, wz = _axis_gradient(bx, by, bz, nx, ny, nz, h, s)
+    bax, bay, baz = _through_t(wx, wy, wz, tx, ty, tz, la)
+    cx, cy, cz = by * tz - bz * ty, bz * tx - bx * tz, bx * ty - by * tx  # rb x t
+    wx, wy, wz = _axis_gradient(cx, cy, cz, nx, ny, nz, h, s)
+    wx += ny * bz - nz * by  # + n x rb
+    wy += nz * bx - nx * bz
+    wz += nx * by - ny * bx
+    gax, gay, gaz = _through_t(wx, wy, wz, tx, ty, tz, la)
     rho2 = alpha * alpha + gamma * gamma
     rho = math.sqrt(rho2)
-    dpsi_dra = (alpha * d_gamma_a - gamma * d_alpha_a) / rho2
-    dpsi_drb = (alpha * b - gamma * t) / rho2
+    grad[0, 0] = (alpha * gax - gamma * aax) / rho2
+    grad[0, 1] = (alpha * gay - gamma * aay) / rho2
+    grad[0, 2] = (alpha * gaz - gamma * aaz) / rho2
+    grad[1, 0] = (alpha * ux - gamma * tx) / rho2
+    grad[1, 1] = (alpha * uy - gamma * ty) / rho2
+    grad[1, 2] = (alpha * uz - gamma * tz) / rho2
     den = rho2 + beta * beta
-    drho_a = (alpha * d_alpha_a + gamma * d_gamma_a) / rho
-    drho_b = (alpha * t + gamma * b) / rho
-    dlat_dra = (rho * d_beta_a - beta * drho_a) / den
-    dlat_drb = (rho * n - beta * drho_b) / den
-    return math.atan2(gamma, alpha), math.atan2(beta, rho), dpsi_dra, dpsi_drb, dlat_dra, dlat_drb
+    grad[2, 0] = (rho * bax - beta * (alpha * aax + gamma * gax) / rho) / den
+    grad[2, 1] = (rho * bay - beta * (alpha * aay + gamma * gay) / rho) / den
+    grad[2, 2] = (rho * baz - beta * (alpha * aaz + gamma * gaz) / rho) / den
+    grad[3, 0] = (rho * nx - beta * (alpha * tx + gamma * ux) / rho) / den
+    grad[3, 1] = (rho * ny - beta * (alpha * ty + gamma * uy) / rho) / den
+    grad[3, 2] = (rho * nz - beta * (alpha * tz + gamma * uz) / rho) / den
+    return math.atan2(gamma, alpha), math.atan2(beta, rho)
 
 
 MEMORY_RATE = 50.0

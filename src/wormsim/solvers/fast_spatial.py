@@ -1,0 +1,1205 @@
+"""The fast integrator of the spatial chain: the planar fast step (:mod:`wormsim.solvers.fast`) in 3-D.
+
+One step from ``t`` to ``t + h`` solves for the new node velocities ``v+`` (shape (3, N)) of
+``P+ = Ph + c v+`` and ``m (v+ - vh) / c = F(P+, v+)``, BDF2 (``Ph = (4 P - P_old) / 3``, ``c = 2h/3``)
+after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) otherwise, with
+
+* both bending angles of every joint implicit: ``tau+ = k (psi(Pp) + G (P+ - Pp) - psi0(t+h)) + b G v+``
+  for the vertical angle and likewise for the lateral one, linearised about the predicted ``Pp``
+  (:func:`wormsim.spatial.geometry.joint_bending`);
+* the Kelvin-Voigt ground implicit in ``z``;
+* friction implicit: a stuck node holds its ground-plane velocity at zero (the friction force is the
+  multiplier); a sliding one feels the anisotropic law linearised about ``v_lin``,
+  ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_damping`), re-linearised
+  about ``v+`` (a Newton step) where that is off by more than :data:`~wormsim.solvers.fast.NEWTON_TOL`
+  of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the current one (Coulomb);
+* the rods rigid, linearised about the midpoint of the step.
+
+Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a 2x2 block in
+the ground plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the two joint torque
+increments of every joint.  Interleaved along the body (rod ``k`` at row ``3k + 5``, joint ``j``'s
+vertical and lateral increments at ``3j + 6``, ``3j + 7``) node ``p`` touches the 8 rows ``3p .. 3p + 7``,
+so the system is banded with half-bandwidth 7 and a banded ``L D L^T`` solves it in O(N).  Contact and
+stick/slip modes are settled per step by an active-set loop, as in the planar step: contact while
+``z+ < 0`` and ``F_n+ > 0``; a sliding node whose velocity turns against its linearisation direction sticks
+(Coulomb); a stuck node whose holding force leaves its static ellipse slides in its slip direction
+(:func:`~wormsim.spatial.friction.slip_direction`), the worst first.  Positions and velocities are then
+projected onto the rods, and each rod's lateral-axis memory is set to its axis (the reference integrator
+lets it follow at a finite rate; only its sign matters).
+
+The planar worm is the special case ``y = 0``: every lateral quantity stays zero, and the step is the planar
+one (the same formulas; the unknowns are ordered differently, so results agree to rounding).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from wormsim.contact import AIR, SLIP_FORWARD, STICK, mode_changes
+from wormsim.errors import InaccurateError, SimulationError
+from wormsim.forces import travelling_wave_into
+from wormsim.kinematics import rod_length_wave_into
+from wormsim.solvers.base import Trajectory
+from wormsim.solvers.fast import (
+    FASTMATH,
+    MAX_CHANGES,
+    MAX_LENGTH_ERROR,
+    NEWTON_TOL,
+    STATUS_INACCURATE,
+    FastSettings,
+    sample_steps,
+    speed_tolerance,
+    step_count,
+)
+from wormsim.spatial.friction import (
+    SMOOTH,
+    friction_damping,
+    friction_force,
+    slip_direction,
+    static_excess,
+)
+from wormsim.spatial.geometry import joint_bending, rod_axis
+from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
+
+if TYPE_CHECKING:
+    from wormsim.spatial.worm import SpatialWorm
+
+KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
+"""numba options of this module's functions (those of the planar kernel, with their wrappers: the tests
+call the step's parts directly)."""
+
+BAND = 7
+"""Half-bandwidth of the interleaved (rods, joints) system."""
+OFFSET = 5
+"""Row of the first rod's multiplier (rows 0..4 are identity rows for the missing unknowns of node 0)."""
+MAX_LATERAL_BEND = math.radians(85.0)
+"""A lateral bend this large stops the run (the bending angles are singular at 90 deg)."""
+
+STATUS_OK = 0
+STATUS_DIVERGED = 1
+STATUS_SINGULAR = 2
+STATUS_SINGULAR_CONFIGURATION = 4
+"""A lateral bend of :data:`MAX_LATERAL_BEND` or more, or a vertical body tangent of a node in contact under
+direction-dependent friction."""
+CAUSES = {
+    STATUS_DIVERGED: "diverged: rod length error beyond {:g} or a non-finite state",
+    STATUS_SINGULAR: "diverged: the step's linear system is not positive definite",
+    STATUS_INACCURATE: "inaccurate: the mean speed's error estimate stays above tolerance",
+    STATUS_SINGULAR_CONFIGURATION: (
+        "singular configuration: a lateral bend of 85 deg or more, or a vertical body tangent under "
+        "direction-dependent friction"
+    ),
+}
+
+
+class SpatialWorkspace(NamedTuple):
+    """Every array the step works on, made once per run (:func:`make_workspace`); shapes for ``N`` nodes."""
+
+    pos: np.ndarray
+    """Node positions at ``t`` (3, N), then at ``t + h``."""
+    vel: np.ndarray
+    """Node velocities (3, N)."""
+    pos_old: np.ndarray
+    """Positions one step back (3, N)."""
+    vel_old: np.ndarray
+    pos_h: np.ndarray
+    """The step's history part ``Ph`` (3, N)."""
+    vel_h: np.ndarray
+    vel_p: np.ndarray
+    """Predicted ``v+`` (3, N)."""
+    momentum: np.ndarray
+    """``m vh / c`` plus the explicit forces (3, N)."""
+    rhs: np.ndarray
+    """Right-hand side ``b`` of each node's equation (3, N)."""
+    vel_new: np.ndarray
+    """``v+`` (3, N)."""
+    weight: np.ndarray
+    """``W`` per node: ``W_xx, W_xy, W_yy, W_zz`` (4, N)."""
+    lin: np.ndarray
+    """Friction linearisation per node: ``v_lin`` (x, y), ``F(v_lin)`` (x, y), ``D_xx, D_xy, D_yy`` (7, N)."""
+    tangent: np.ndarray
+    """Unit ground-plane body tangents (2, N)."""
+    normal: np.ndarray
+    """Normal force friction is scaled by (N,)."""
+    holding: np.ndarray
+    """Friction force of each node after the step (static for stuck nodes) (2, N)."""
+    rods: np.ndarray
+    """Rods at ``Ph``, their midpoints over the step, and at the joints' linearisation point (3, 3, N-1)."""
+    rod_scalars: np.ndarray
+    """Lengths, rates, accelerations, ``1 / (2 L^2)`` and the constraint targets (5, N-1)."""
+    directors: np.ndarray
+    """The rods' lateral-axis memories (3, N-1)."""
+    grad: np.ndarray
+    """Gradients of each joint's angles in its two rods (:func:`joint_bending`) (N-2, 4, 3)."""
+    angles: np.ndarray
+    """Vertical and lateral angles at the linearisation point (2, N-2)."""
+    rest: np.ndarray
+    """Rest angles and rates at ``t``: ``psi0, psi0', lat0, lat0'`` (4, N-2); rows 4..7 the same at ``t + h``."""
+    directions: np.ndarray
+    """Direction of each of a node's 8 unknowns in its equation (N, 8, 3)."""
+    band: np.ndarray
+    """The banded system, ``band[i, d] = A[i, i - d]`` (S, 8)."""
+    solution: np.ndarray
+    """Right-hand side, then solution (S,)."""
+    inv_pivot: np.ndarray
+    """``1 / D`` of the factorisation (S,)."""
+    identity_rows: np.ndarray
+    """Rows of the system that stand for no unknown (S,) bool."""
+    modes: np.ndarray
+    """Mode at ``t + h``, at ``t``, and changes within the step (3, N) int."""
+    projection: np.ndarray
+    """Projection scratch (4, N-1)."""
+    work: np.ndarray
+    """The works of the balance and the positive actuator work (5,)."""
+
+
+def make_workspace(n: int) -> SpatialWorkspace:
+    """A workspace for ``n`` nodes."""
+    nr, nj = n - 1, max(n - 2, 0)
+    size = 3 * n + 5
+    nodes = lambda k: np.zeros((k, n))  # noqa: E731
+    return SpatialWorkspace(
+        pos=nodes(3),
+        vel=nodes(3),
+        pos_old=nodes(3),
+        vel_old=nodes(3),
+        pos_h=nodes(3),
+        vel_h=nodes(3),
+        vel_p=nodes(3),
+        momentum=nodes(3),
+        rhs=nodes(3),
+        vel_new=nodes(3),
+        weight=nodes(4),
+        lin=nodes(7),
+        tangent=nodes(2),
+        normal=np.zeros(n),
+        holding=nodes(2),
+        rods=np.zeros((3, 3, nr)),
+        rod_scalars=np.zeros((5, nr)),
+        directors=np.zeros((3, nr)),
+        grad=np.zeros((nj, 4, 3)),
+        angles=np.zeros((2, nj)),
+        rest=np.zeros((8, nj)),
+        directions=np.zeros((n, 8, 3)),
+        band=np.zeros((size, BAND + 1)),
+        solution=np.zeros(size),
+        inv_pivot=np.ones(size),
+        identity_rows=np.zeros(size, dtype=np.bool_),
+        modes=np.zeros((3, n), dtype=np.int64),
+        projection=np.zeros((4, nr)),
+        work=np.zeros(N_QUADRATURES),
+    )
+
+
+class StepCoefficients(NamedTuple):
+    """The formula of one step (implicit Euler or BDF2) and its implicit coefficients."""
+
+    c: float
+    """Factor of ``v+`` in ``P+ = Ph + c v+``, s."""
+    history: float
+    """Weight of ``P - P_old`` in ``Ph`` (0 or 1/3)."""
+    extrapolation: float
+    """Weight of ``v - v_old`` in the predicted velocity (0 or 1)."""
+    predicted: float
+    """1 where the joints are linearised about the predicted ``P+`` (BDF2), 0 about ``P`` (Euler)."""
+    joint: float
+    """``b + c k`` of the vertical angles, N m s/rad."""
+    joint_lateral: float
+    """``b_lat + c k_lat`` of the lateral angles."""
+    ground: float
+    """``b_g + c k_g``, N s/m."""
+
+
+@njit(**KERNEL)
+def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray) -> bool:
+    """Solve ``A x = rhs`` in place for an SPD ``A`` given by its lower band, ``band[i, d] = A[i, i - d]``.
+
+    ``L D L^T`` row by row (unit ``L`` overwrites the band, ``inv_pivot = 1 / D``) with the forward
+    substitution alongside, then the back substitution.  Returns False if a pivot is not positive.
+    """
+    size, width = band.shape
+    bw = width - 1
+    tmp = np.empty(width)
+    for i in range(size):
+        lo = max(0, i - bw)
+        # t_j = L[i, j] D[j] = A[i, j] - sum_{m < j} t_m L[j, m], columns j = lo .. i-1 in order
+        for j in range(lo, i):
+            s = band[i, i - j]
+            for m in range(max(lo, j - bw), j):
+                s -= tmp[i - m] * band[j, j - m]
+            tmp[i - j] = s
+        d = band[i, 0]
+        r = rhs[i]
+        for j in range(lo, i):
+            ell = tmp[i - j] * inv_pivot[j]
+            d -= tmp[i - j] * ell
+            band[i, i - j] = ell
+            r -= ell * rhs[j]
+        if not d > 0.0:
+            return False
+        inv_pivot[i] = 1.0 / d
+        rhs[i] = r
+    for i in range(size - 1, -1, -1):
+        r = rhs[i] * inv_pivot[i]
+        for k in range(i + 1, min(size, i + bw + 1)):
+            r -= band[k, k - i] * rhs[k]
+        rhs[i] = r
+    return True
+
+
+@njit(**KERNEL)
+def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
+    """``Ph``, ``vh`` and the predicted velocity (increments, so that ``P == P_old`` gives ``Ph == P`` exactly)."""
+    for d in range(3):
+        for p in range(ws.pos.shape[1]):
+            ws.pos_h[d, p] = ws.pos[d, p] + history * (ws.pos[d, p] - ws.pos_old[d, p])
+            ws.vel_h[d, p] = ws.vel[d, p] + history * (ws.vel[d, p] - ws.vel_old[d, p])
+            ws.vel_p[d, p] = ws.vel[d, p] + extrapolation * (ws.vel[d, p] - ws.vel_old[d, p])
+
+
+@njit(**KERNEL)
+def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
+    """Rods at ``Ph``, their midpoints over the predicted step, the joints' linearisation rods and the targets
+    ``(L(t+h)^2 - |r_h|^2) / c`` of the linearised constraints ``2 m . r'+ = target``."""
+    lengths = ws.rod_scalars[0]
+    target = ws.rod_scalars[4]
+    for a in range(ws.rods.shape[2]):
+        size2 = 0.0
+        for d in range(3):
+            r = ws.pos_h[d, a + 1] - ws.pos_h[d, a]
+            dp = c * (ws.vel_p[d, a + 1] - ws.vel_p[d, a])
+            ws.rods[0, d, a] = r
+            ws.rods[1, d, a] = r + 0.5 * dp
+            ws.rods[2, d, a] = r + predicted * dp
+            size2 += r * r
+        target[a] = (lengths[a] * lengths[a] - size2) / c
+
+
+@njit(**KERNEL)
+def joint_forces(
+    ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, rest_row: int
+) -> tuple[float, float, float]:
+    """Gravity, the pushes and the joints' explicit spring torques into ``ws.momentum``'s force part.
+
+    Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
+    ``k (psi - psi0(t+h) - c_gvp G vp)`` (its ``G v+`` part is implicit, through the joint's unknown).
+    ``rest_row`` (0 or 4) selects the rest angles the actuator power is sampled with.
+
+    Returns
+    -------
+    power, positive_power, largest_lateral_bend : float
+        Actuator power (W), its positive part summed over the joints' angles, and ``max |psi_lat|`` (rad).
+    """
+    n = masses.shape[0]
+    force = ws.momentum
+    for p in range(n):
+        force[0, p] = const.push_x
+        force[1, p] = const.push_y
+        force[2, p] = -masses[p] * const.gravity
+    lin_rods = ws.rods[2]
+    power = 0.0
+    positive = 0.0
+    largest = 0.0
+    for j in range(ws.grad.shape[0]):
+        g = ws.grad[j]
+        psi, lat = joint_bending(lin_rods, ws.directors, j, g)
+        ws.angles[0, j] = psi
+        ws.angles[1, j] = lat
+        largest = max(largest, abs(lat))
+        rate_v = 0.0
+        rate_l = 0.0
+        for d in range(3):
+            dva = ws.vel_p[d, j + 1] - ws.vel_p[d, j]
+            dvb = ws.vel_p[d, j + 2] - ws.vel_p[d, j + 1]
+            rate_v += g[0, d] * dva + g[1, d] * dvb
+            rate_l += g[2, d] * dva + g[3, d] * dvb
+        tau_v = const.stiffness * (psi - ws.rest[4, j] - c_gvp * rate_v)
+        tau_l = const.stiffness_lateral * (lat - ws.rest[6, j] - c_gvp * rate_l)
+        for d in range(3):
+            ga = tau_v * g[0, d] + tau_l * g[2, d]
+            gb = tau_v * g[1, d] + tau_l * g[3, d]
+            force[d, j] += ga
+            force[d, j + 1] -= ga - gb
+            force[d, j + 2] -= gb
+        power_v = -const.stiffness * (psi - ws.rest[rest_row, j]) * ws.rest[rest_row + 1, j]
+        power_l = -const.stiffness_lateral * (lat - ws.rest[rest_row + 2, j]) * ws.rest[rest_row + 3, j]
+        power += power_v + power_l
+        positive += max(power_v, 0.0) + max(power_l, 0.0)
+    return power, positive, largest
+
+
+@njit(**KERNEL)
+def unknown_directions(ws: SpatialWorkspace) -> None:
+    """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
+    increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist)."""
+    n = ws.directions.shape[0]
+    nr = n - 1
+    nj = ws.grad.shape[0]
+    mid = ws.rods[1]
+    for p in range(n):
+        for a in range(8):
+            for d in range(3):
+                ws.directions[p, a, d] = 0.0
+        for d in range(3):
+            if p >= 2:  # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
+                ws.directions[p, 0, d] = ws.grad[p - 2, 1, d]
+                ws.directions[p, 1, d] = ws.grad[p - 2, 3, d]
+            if p >= 1:
+                ws.directions[p, 2, d] = 2.0 * mid[d, p - 1]
+                if p - 1 < nj:  # P_{j+1}: d/dr_a - d/dr_b
+                    ws.directions[p, 3, d] = ws.grad[p - 1, 0, d] - ws.grad[p - 1, 1, d]
+                    ws.directions[p, 4, d] = ws.grad[p - 1, 2, d] - ws.grad[p - 1, 3, d]
+            if p < nr:
+                ws.directions[p, 5, d] = -2.0 * mid[d, p]
+            if p < nj:  # P_j: -d/dr_a
+                ws.directions[p, 6, d] = -ws.grad[p, 0, d]
+                ws.directions[p, 7, d] = -ws.grad[p, 2, d]
+
+
+@njit(**KERNEL)
+def body_tangents(ws: SpatialWorkspace) -> bool:
+    """Unit ground-plane body tangents at the nodes from the linearisation rods (``P_{i+1} - P_{i-1}``; the end
+    rods at the ends); False if one is undefined (a vertical chord)."""
+    n = ws.tangent.shape[1]
+    lin_rods = ws.rods[2]
+    ok = True
+    for p in range(n):
+        tx = 0.0
+        ty = 0.0
+        if p >= 1:
+            tx += lin_rods[0, p - 1]
+            ty += lin_rods[1, p - 1]
+        if p < n - 1:
+            tx += lin_rods[0, p]
+            ty += lin_rods[1, p]
+        size = math.sqrt(tx * tx + ty * ty)
+        if size > 0.0:
+            ws.tangent[0, p] = tx / size
+            ws.tangent[1, p] = ty / size
+        else:
+            ws.tangent[0, p] = 1.0
+            ws.tangent[1, p] = 0.0
+            ok = False
+    return ok
+
+
+@njit(**KERNEL)
+def linearise_friction(ws: SpatialWorkspace, p: int, vx: float, vy: float, const: SpatialConstants) -> None:
+    """Node ``p``'s friction linearised about ``(vx, vy)`` into ``ws.lin[:, p]``."""
+    tx, ty = ws.tangent[0, p], ws.tangent[1, p]
+    args = (ws.normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
+    fx, fy = friction_force(vx, vy, tx, ty, *args)
+    dxx, dxy, dyy = friction_damping(vx, vy, tx, ty, *args)
+    ws.lin[0, p] = vx
+    ws.lin[1, p] = vy
+    ws.lin[2, p] = fx
+    ws.lin[3, p] = fy
+    ws.lin[4, p] = dxx
+    ws.lin[5, p] = dxy
+    ws.lin[6, p] = dyy
+
+
+@njit(**KERNEL)
+def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
+    """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and each sliding node's
+    linearisation point: the predicted velocity (smooth law), the current one (Coulomb)."""
+    for p in range(ws.normal.shape[0]):
+        mode = ws.modes[0, p]
+        ws.normal[p] = max(0.0, -const.k_ground * ws.pos_h[2, p] - ground * ws.vel_p[2, p]) if mode != AIR else 0.0
+        if mode == AIR or mode == STICK:
+            continue
+        if const.law == SMOOTH:
+            linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
+        else:
+            vx, vy = ws.vel[0, p], ws.vel[1, p]
+            if vx == 0.0 and vy == 0.0:  # released in the last step's last iteration: keep its direction
+                vx, vy = ws.lin[0, p], ws.lin[1, p]
+            linearise_friction(ws, p, vx, vy, const)
+
+
+@njit(**KERNEL)
+def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
+    """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
+    for p in range(masses.shape[0]):
+        m_c = masses[p] / c
+        mode = ws.modes[0, p]
+        for d in range(3):
+            ws.rhs[d, p] = ws.momentum[d, p]
+        if mode == AIR:
+            ws.weight[0, p] = 1.0 / m_c
+            ws.weight[1, p] = 0.0
+            ws.weight[2, p] = 1.0 / m_c
+            ws.weight[3, p] = 1.0 / m_c
+            continue
+        ws.weight[3, p] = 1.0 / (m_c + ground)
+        ws.rhs[2, p] -= const.k_ground * ws.pos_h[2, p]
+        if mode == STICK:
+            ws.weight[0, p] = 0.0
+            ws.weight[1, p] = 0.0
+            ws.weight[2, p] = 0.0
+            continue
+        vx, vy, fx, fy = ws.lin[0, p], ws.lin[1, p], ws.lin[2, p], ws.lin[3, p]
+        dxx, dxy, dyy = ws.lin[4, p], ws.lin[5, p], ws.lin[6, p]
+        ws.rhs[0, p] += fx + dxx * vx + dxy * vy
+        ws.rhs[1, p] += fy + dxy * vx + dyy * vy
+        axx, ayy = m_c + dxx, m_c + dyy
+        det = axx * ayy - dxy * dxy
+        ws.weight[0, p] = ayy / det
+        ws.weight[1, p] = -dxy / det
+        ws.weight[2, p] = axx / det
+
+
+@njit(**KERNEL)
+def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> None:
+    """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: node ``p`` adds an 8x8 block at
+    row ``3p``; the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the diagonal."""
+    band, sol = ws.band, ws.solution
+    band[:, :] = 0.0
+    sol[:] = 0.0
+    w = ws.weight
+    for p in range(ws.directions.shape[0]):
+        u = ws.directions[p]
+        wxx, wxy, wyy, wzz = w[0, p], w[1, p], w[2, p], w[3, p]
+        bx, by, bz = ws.rhs[0, p], ws.rhs[1, p], ws.rhs[2, p]
+        o = 3 * p
+        for a in range(8):
+            wux = wxx * u[a, 0] + wxy * u[a, 1]
+            wuy = wxy * u[a, 0] + wyy * u[a, 1]
+            wuz = wzz * u[a, 2]
+            sol[o + a] += wux * bx + wuy * by + wuz * bz
+            for c2 in range(a + 1):
+                band[o + a, a - c2] += wux * u[c2, 0] + wuy * u[c2, 1] + wuz * u[c2, 2]
+    lengths = ws.rod_scalars[0]
+    for a in range(lengths.shape[0]):
+        row = 3 * a + OFFSET
+        band[row, 0] += const.compliance * 4.0 * lengths[a] ** 2 * (w[3, a] + w[3, a + 1])
+        sol[row] -= ws.rod_scalars[4, a]
+    for j in range(ws.grad.shape[0]):
+        if coef.joint > 0.0:
+            band[3 * j + OFFSET + 1, 0] += 1.0 / coef.joint
+        if coef.joint_lateral > 0.0:
+            band[3 * j + OFFSET + 2, 0] += 1.0 / coef.joint_lateral
+    for i in range(sol.shape[0]):
+        if ws.identity_rows[i]:
+            for d in range(BAND + 1):
+                band[i, d] = 0.0
+            band[i, 0] = 1.0
+            sol[i] = 0.0
+
+
+@njit(**KERNEL)
+def new_velocities(ws: SpatialWorkspace) -> None:
+    """``v+ = W (b - U s)`` per node, and the holding force ``U s - b`` of the stuck nodes."""
+    w = ws.weight
+    for p in range(ws.directions.shape[0]):
+        u = ws.directions[p]
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for a in range(8):
+            s = ws.solution[3 * p + a]
+            sx += u[a, 0] * s
+            sy += u[a, 1] * s
+            sz += u[a, 2] * s
+        rx, ry, rz = ws.rhs[0, p] - sx, ws.rhs[1, p] - sy, ws.rhs[2, p] - sz
+        ws.vel_new[0, p] = w[0, p] * rx + w[1, p] * ry
+        ws.vel_new[1, p] = w[1, p] * rx + w[2, p] * ry
+        ws.vel_new[2, p] = w[3, p] * rz
+        ws.holding[0, p] = -rx
+        ws.holding[1, p] = -ry
+
+
+@njit(**KERNEL)
+def linearisation_error(ws: SpatialWorkspace, p: int, const: SpatialConstants) -> float:
+    """How far the friction the step applied to node ``p`` is from the law at ``v+``, relative to ``mu F_n``."""
+    vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
+    ex = vx - ws.lin[0, p]
+    ey = vy - ws.lin[1, p]
+    applied_x = ws.lin[2, p] - ws.lin[4, p] * ex - ws.lin[5, p] * ey
+    applied_y = ws.lin[3, p] - ws.lin[5, p] * ex - ws.lin[6, p] * ey
+    tx, ty = ws.tangent[0, p], ws.tangent[1, p]
+    args = (ws.normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
+    fx, fy = friction_force(vx, vy, tx, ty, *args)
+    scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * ws.normal[p]
+    if not scale > 0.0:
+        return 0.0
+    return math.sqrt((fx - applied_x) ** 2 + (fy - applied_y) ** 2) / scale
+
+
+@njit(**KERNEL)
+def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
+    """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
+    mode = ws.modes[0]
+    changes = ws.modes[2]
+    changed = False
+    worst = -1
+    worst_excess = 0.0
+    smooth = const.law == SMOOTH
+    for p in range(mode.shape[0]):
+        if changes[p] >= MAX_CHANGES:
+            continue  # a node that keeps flipping keeps its last mode for this step
+        zn = ws.pos_h[2, p] + coef.c * ws.vel_new[2, p]
+        fnn = -const.k_ground * ws.pos_h[2, p] - coef.ground * ws.vel_new[2, p]
+        vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
+        if mode[p] == AIR:
+            if zn < 0.0 and fnn > 0.0:
+                changed = True
+                changes[p] += 1
+                ws.normal[p] = fnn
+                if not smooth and vx == 0.0 and vy == 0.0:
+                    mode[p] = STICK
+                else:
+                    mode[p] = SLIP_FORWARD
+                    linearise_friction(ws, p, vx, vy, const)
+        elif zn >= 0.0 or fnn <= 0.0:
+            changed = True
+            changes[p] += 1
+            mode[p] = AIR
+        elif mode[p] == STICK:
+            excess = static_excess(
+                ws.holding[0, p],
+                ws.holding[1, p],
+                ws.tangent[0, p],
+                ws.tangent[1, p],
+                ws.normal[p],
+                const.mu0_forward,
+                const.mu0_backward,
+                const.mu0_lateral,
+            )
+            if excess > worst_excess:
+                worst_excess = excess
+                worst = p
+        elif not smooth and vx * ws.lin[0, p] + vy * ws.lin[1, p] < 0.0:
+            changed = True  # the slide ran out within the step
+            changes[p] += 1
+            mode[p] = STICK
+        elif linearisation_error(ws, p, const) > NEWTON_TOL:
+            changed = True  # a Newton step on the friction law
+            changes[p] += 1
+            vlx, vly = ws.lin[0, p], ws.lin[1, p]
+            far = math.sqrt(vlx * vlx + vly * vly) > const.v_eps and vx * vlx + vy * vly < 0.0
+            if smooth and far:  # from the far side of zero: restart at rest, where the law is steepest
+                linearise_friction(ws, p, 0.0, 0.0, const)
+            else:
+                linearise_friction(ws, p, vx, vy, const)
+    if worst >= 0 and not changed:
+        changed = True
+        changes[worst] += 1
+        mode[worst] = SLIP_FORWARD
+        ux, uy = slip_direction(
+            -ws.holding[0, worst],
+            -ws.holding[1, worst],
+            ws.tangent[0, worst],
+            ws.tangent[1, worst],
+            const.mu_forward,
+            const.mu_backward,
+            const.mu_lateral,
+        )
+        linearise_friction(ws, worst, STOP_SPEED * ux, STOP_SPEED * uy, const)
+    return changed
+
+
+@njit(**KERNEL)
+def advance(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> tuple[float, float, float]:
+    """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
+    node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h``, W."""
+    n = ws.pos.shape[1]
+    p_ground = 0.0
+    p_fric = 0.0
+    for p in range(n):
+        mode = ws.modes[0, p]
+        if mode == STICK:
+            ws.vel_new[0, p] = 0.0
+            ws.vel_new[1, p] = 0.0
+        elif mode == AIR:
+            ws.holding[0, p] = 0.0
+            ws.holding[1, p] = 0.0
+        else:  # the linearised law the step applied
+            ex = ws.vel_new[0, p] - ws.lin[0, p]
+            ey = ws.vel_new[1, p] - ws.lin[1, p]
+            ws.holding[0, p] = ws.lin[2, p] - ws.lin[4, p] * ex - ws.lin[5, p] * ey
+            ws.holding[1, p] = ws.lin[3, p] - ws.lin[5, p] * ex - ws.lin[6, p] * ey
+        if mode != AIR:
+            p_ground += (-const.k_ground * ws.pos_h[2, p] - coef.ground * ws.vel_new[2, p]) * ws.vel_new[2, p]
+        p_fric += ws.holding[0, p] * ws.vel_new[0, p] + ws.holding[1, p] * ws.vel_new[1, p]
+        for d in range(3):
+            ws.pos_old[d, p] = ws.pos[d, p]
+            ws.vel_old[d, p] = ws.vel[d, p]
+            ws.pos[d, p] = ws.pos_h[d, p] + coef.c * ws.vel_new[d, p]
+            ws.vel[d, p] = ws.vel_new[d, p]
+    p_damp = 0.0
+    for j in range(ws.grad.shape[0]):
+        g = ws.grad[j]
+        rate_v = 0.0
+        rate_l = 0.0
+        for d in range(3):
+            dva = ws.vel[d, j + 1] - ws.vel[d, j]
+            dvb = ws.vel[d, j + 2] - ws.vel[d, j + 1]
+            rate_v += g[0, d] * dva + g[1, d] * dvb
+            rate_l += g[2, d] * dva + g[3, d] * dvb
+        p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
+    return p_damp, p_ground, p_fric
+
+
+@njit(**KERNEL)
+def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float]:
+    """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
+    ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE.
+
+    Returns the largest relative length error ``|phi_a| / (2 L_a^2)`` and stretching-rate error (m/s) after it.
+    """
+    pos, vel, mode = ws.pos, ws.vel, ws.modes[0]
+    lengths, rates, inv_2l2 = ws.rod_scalars[0], ws.rod_scalars[1], ws.rod_scalars[3]
+    lam, lam_v, diag, off = ws.projection[0], ws.projection[1], ws.projection[2], ws.projection[3]
+    r = ws.rods[0]  # scratch: the rods at the new positions
+    nr = lengths.shape[0]
+    for a in range(nr):
+        for d in range(3):
+            r[d, a] = pos[d, a + 1] - pos[d, a]
+    for a in range(nr):
+        wa, wb = inv_mass[a], inv_mass[a + 1]
+        ha = 0.0 if mode[a] == STICK else wa  # the ground-plane weights
+        hb = 0.0 if mode[a + 1] == STICK else wb
+        plane2 = r[0, a] * r[0, a] + r[1, a] * r[1, a]
+        diag[a] = 4.0 * (plane2 * (ha + hb) + r[2, a] * r[2, a] * (wa + wb) + compliance * lengths[a] ** 2 * (wa + wb))
+        if a + 1 < nr:
+            off[a] = -4.0 * ((r[0, a] * r[0, a + 1] + r[1, a] * r[1, a + 1]) * hb + r[2, a] * r[2, a + 1] * wb)
+        phi = -lengths[a] * lengths[a]
+        phid = -lengths[a] * rates[a]
+        for d in range(3):
+            phi += r[d, a] * r[d, a]
+            phid += r[d, a] * (vel[d, a + 1] - vel[d, a])
+        lam[a] = phi
+        lam_v[a] = 2.0 * phid
+    diag[0] = 1.0 / diag[0]
+    for a in range(1, nr):  # Thomas algorithm; diag holds inverses
+        f = off[a - 1] * diag[a - 1]
+        diag[a] = 1.0 / (diag[a] - f * off[a - 1])
+        lam[a] -= f * lam[a - 1]
+        lam_v[a] -= f * lam_v[a - 1]
+    lam[nr - 1] *= diag[nr - 1]
+    lam_v[nr - 1] *= diag[nr - 1]
+    for a in range(nr - 2, -1, -1):
+        lam[a] = (lam[a] - off[a] * lam[a + 1]) * diag[a]
+        lam_v[a] = (lam_v[a] - off[a] * lam_v[a + 1]) * diag[a]
+    for p in range(inv_mass.shape[0]):
+        w = 2.0 * inv_mass[p]
+        for d in range(3):
+            cp = 0.0
+            cv = 0.0
+            if p > 0:
+                cp += r[d, p - 1] * lam[p - 1]
+                cv += r[d, p - 1] * lam_v[p - 1]
+            if p < nr:
+                cp -= r[d, p] * lam[p]
+                cv -= r[d, p] * lam_v[p]
+            if d == 2 or mode[p] != STICK:
+                pos[d, p] -= cp * w
+                vel[d, p] -= cv * w
+    err = 0.0
+    rate_err = 0.0
+    for a in range(nr):
+        size2 = 0.0
+        stretch = 0.0
+        for d in range(3):
+            dd = pos[d, a + 1] - pos[d, a]
+            size2 += dd * dd
+            stretch += dd * (vel[d, a + 1] - vel[d, a])
+        e = abs(size2 - lengths[a] * lengths[a]) * inv_2l2[a]
+        if not e <= err:  # also catches NaN
+            err = e
+        er = abs(stretch / lengths[a] - rates[a])
+        if er > rate_err:
+            rate_err = er
+    return err, rate_err
+
+
+@njit(**KERNEL)
+def update_directors(ws: SpatialWorkspace) -> None:
+    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives."""
+    pos, m = ws.pos, ws.directors
+    for a in range(m.shape[1]):
+        rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
+        size = math.sqrt(rx * rx + ry * ry + rz * rz)
+        nx, ny, nz, _, _ = rod_axis(rx / size, ry / size, rz / size, m[0, a], m[1, a], m[2, a])
+        m[0, a], m[1, a], m[2, a] = nx, ny, nz
+
+
+@njit(**KERNEL)
+def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> float:
+    """Smallest cosine of a rod's angle from the start heading (shape (3, N) positions)."""
+    least = 1.0
+    for a in range(pos.shape[1] - 1):
+        rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
+        least = min(least, (cos_heading * rx + sin_heading * ry) / math.sqrt(rx * rx + ry * ry + rz * rz))
+    return least
+
+
+@njit(**KERNEL)
+def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
+    """Centre-of-mass ``(x, y)``."""
+    cx = 0.0
+    cy = 0.0
+    for p in range(masses.shape[0]):
+        cx += masses[p] * pos[0, p]
+        cy += masses[p] * pos[1, p]
+    total = masses.sum()
+    return cx / total, cy / total
+
+
+class StepReport(NamedTuple):
+    """What one step (:func:`spatial_step`) yields besides the new state in its workspace."""
+
+    status: int
+    solves: int
+    """Linear solves of its active-set loop."""
+    settled: bool
+    """Whether the active-set loop settled within its iteration limit."""
+    actuator_power: float
+    """Actuator power at the step's sample time (``t + h`` in BDF2 steps, ``t`` in Euler steps), W."""
+    positive_power: float
+    """Its positive part, summed over the joints' angles, W."""
+    damping_power: float
+    """Power of the joint dampers at ``t + h``, W."""
+    ground_power: float
+    friction_power: float
+    length_error: float
+    """Largest relative rod-length error after the projection."""
+    rate_error: float
+    """Largest stretching-rate error after the projection, m/s."""
+
+
+@njit(**KERNEL)
+def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoefficients:
+    """:class:`StepCoefficients` of an Euler (``bdf2`` False) or a BDF2 step of size ``h``."""
+    c = 2.0 * h / 3.0 if bdf2 else h
+    history = 1.0 / 3.0 if bdf2 else 0.0
+    flag = 1.0 if bdf2 else 0.0
+    return StepCoefficients(
+        c,
+        history,
+        flag,
+        flag,
+        const.damping + c * const.stiffness,
+        const.damping_lateral + c * const.stiffness_lateral,
+        const.b_ground + c * const.k_ground,
+    )
+
+
+@njit(**KERNEL)
+def spatial_step(
+    ws: SpatialWorkspace, masses: np.ndarray, inv_mass: np.ndarray, const: SpatialConstants, h: float, bdf2: bool
+) -> StepReport:
+    """One step of size ``h`` on the workspace: from the state at ``t`` in ``ws.pos, ws.vel, ws.modes[0]`` (and
+    one step back in ``ws.pos_old, ws.vel_old``) to the state at ``t + h`` in the same arrays.
+
+    The rod lengths at ``t + h`` (``ws.rod_scalars``) and the rest angles at ``t`` and ``t + h`` (``ws.rest``)
+    must be filled in by the caller.  ``bdf2`` False makes it an implicit Euler step.
+    """
+    coef = step_coefficients(h, bdf2, const)
+    predict(ws, coef.history, coef.extrapolation)
+    linearise_rods(ws, coef.c, coef.predicted)
+    power, positive, largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted, 4 if bdf2 else 0)
+    tangents_ok = body_tangents(ws)
+    anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
+    if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
+        return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0)
+    unknown_directions(ws)
+    for p in range(masses.shape[0]):
+        m_c = masses[p] / coef.c
+        for d in range(3):
+            ws.momentum[d, p] += m_c * ws.vel_h[d, p]
+        ws.modes[1, p] = ws.modes[0, p]
+        ws.modes[2, p] = 0
+    start_friction(ws, const, coef.ground)
+    settled = False
+    solves = 0
+    for _iteration in range(2 * masses.shape[0] + 4):
+        solves += 1
+        node_systems(ws, masses, const, coef.c, coef.ground)
+        assemble(ws, const, coef)
+        if not banded_solve(ws.band, ws.inv_pivot, ws.solution):
+            return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0)
+        new_velocities(ws)
+        if not settle_modes(ws, const, coef):
+            settled = True
+            break
+    p_damp, p_ground, p_fric = advance(ws, const, coef)
+    err, rate_err = project_rods(ws, inv_mass, const.compliance)
+    update_directors(ws)
+    status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
+    return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err)
+
+
+class SpatialRunSummary(NamedTuple):
+    """What one fixed-step spatial run (:func:`spatial_run`) yields besides its samples."""
+
+    status: int
+    t_stop: float
+    """Simulated time reached, s."""
+    com_start: tuple[float, float]
+    """Centre-of-mass ``(x, y)`` at ``t = 0``, m."""
+    com_window_start: tuple[float, float]
+    """... at the start of the mean-speed window (interpolated within its step)."""
+    com_end: tuple[float, float]
+    """... at ``t_stop``."""
+    max_length_error: float
+    max_rate_error: float
+    """m/s."""
+    actuator_work: float
+    """J."""
+    actuator_positive_work: float
+    stick_events: int
+    slip_events: int
+    contact_switches: int
+    unsettled_steps: int
+    linear_solves: int
+    min_heading_cos: float
+    """Smallest cosine of a rod's angle from the start heading over the run."""
+
+
+@njit(**KERNEL)
+def initial_modes(ws: SpatialWorkspace, const: SpatialConstants) -> None:
+    """Contact modes at the start: contact by the indicator of eq. (13); at rest under Coulomb friction, stuck."""
+    for p in range(ws.pos.shape[1]):
+        spring = -const.k_ground * ws.pos[2, p]
+        if min(spring, spring - const.b_ground * ws.vel[2, p]) > 0.0:
+            if const.law != SMOOTH and ws.vel[0, p] == 0.0 and ws.vel[1, p] == 0.0:
+                ws.modes[0, p] = STICK
+            else:
+                ws.modes[0, p] = SLIP_FORWARD
+                ws.lin[0, p] = ws.vel[0, p]
+                ws.lin[1, p] = ws.vel[1, p]
+        else:
+            ws.modes[0, p] = AIR
+
+
+@njit(**KERNEL)
+def load_state(ws: SpatialWorkspace, y: np.ndarray) -> None:
+    """``[positions, velocities, directors, works]`` (:mod:`wormsim.spatial.model`) into the workspace; the state
+    one step back is the same."""
+    n = ws.pos.shape[1]
+    nr = n - 1
+    for d in range(3):
+        for p in range(n):
+            ws.pos[d, p] = y[d * n + p]
+            ws.vel[d, p] = y[3 * n + d * n + p]
+            ws.pos_old[d, p] = ws.pos[d, p]
+            ws.vel_old[d, p] = ws.vel[d, p]
+        for a in range(nr):
+            ws.directors[d, a] = y[6 * n + d * nr + a]
+    for w in range(N_QUADRATURES):
+        ws.work[w] = y[6 * n + 3 * nr + w]
+
+
+@njit(**KERNEL)
+def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
+    """The workspace's state into ``row`` (the layout of :func:`load_state`)."""
+    n = ws.pos.shape[1]
+    nr = n - 1
+    for d in range(3):
+        for p in range(n):
+            row[d * n + p] = ws.pos[d, p]
+            row[3 * n + d * n + p] = ws.vel[d, p]
+        for a in range(nr):
+            row[6 * n + d * nr + a] = ws.directors[d, a]
+    for w in range(N_QUADRATURES):
+        row[6 * n + 3 * nr + w] = ws.work[w]
+
+
+@njit(**KERNEL)
+def mark_identity_rows(ws: SpatialWorkspace, const: SpatialConstants) -> None:
+    """Rows standing for no unknown: the missing neighbours of the end nodes, and the increments of angles
+    without a spring or damper."""
+    n = ws.pos.shape[1]
+    ws.identity_rows[:] = True
+    for a in range(n - 1):
+        ws.identity_rows[3 * a + OFFSET] = False
+    for j in range(n - 2):
+        ws.identity_rows[3 * j + OFFSET + 1] = not (const.damping > 0.0 or const.stiffness > 0.0)
+        ws.identity_rows[3 * j + OFFSET + 2] = not (const.damping_lateral > 0.0 or const.stiffness_lateral > 0.0)
+
+
+@njit(**KERNEL)
+def prescribe(
+    ws: SpatialWorkspace,
+    t: float,
+    base_lengths: np.ndarray,
+    vertical: np.ndarray,
+    lateral: np.ndarray,
+    stretch: np.ndarray,
+    row: int,
+) -> None:
+    """Rod lengths (eq. 10) at ``t`` into ``ws.rod_scalars``, and the rest angles of both waves (eqs. 12, 19)
+    at ``t`` into ``ws.rest[row : row + 4]``."""
+    s = ws.rod_scalars
+    rod_length_wave_into(t, base_lengths, stretch[0], stretch[1], stretch[2], s[0], s[1], s[2])
+    for a in range(base_lengths.shape[0]):
+        s[3, a] = 0.5 / (s[0, a] * s[0, a])
+    r = ws.rest
+    travelling_wave_into(
+        t, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], r[row], r[row + 1]
+    )
+    travelling_wave_into(
+        t, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], r[row + 2], r[row + 3]
+    )
+
+
+@njit(**KERNEL)
+def spatial_run(
+    ws: SpatialWorkspace,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    vertical: np.ndarray,
+    lateral: np.ndarray,
+    stretch: np.ndarray,
+    const: SpatialConstants,
+    dt: float,
+    n_steps: int,
+    order: int,
+    window_start: float,
+    heading: float,
+    out_every: int,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+) -> SpatialRunSummary:
+    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state loaded into ``ws`` (:func:`load_state`).
+
+    Every ``out_every``-th state (from step 0, and the last) is written into ``out_y`` (shape
+    (S, 9N + 2)) and its modes into ``out_mode`` (S, N); ``out_every = 0`` and empty arrays for metrics
+    only.  The state where the run stopped stays in ``ws`` (:func:`store_state`).  Every figure of the
+    summary is taken at every step.  ``order`` 2: BDF2 after steps without mode changes, else implicit
+    Euler; 1: Euler throughout.
+    """
+    n = masses.shape[0]
+    inv_mass = 1.0 / masses
+    work_row = 6 * n + 3 * (n - 1)
+    h = dt
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    mark_identity_rows(ws, const)
+    initial_modes(ws, const)
+    prescribe(ws, 0.0, base_lengths, vertical, lateral, stretch, 0)
+    t = 0.0
+    com_start = centre_of_mass(ws.pos, masses)
+    com_prev = com_start
+    com_ws = com_start if window_start <= 0.0 else (math.nan, math.nan)
+    min_cos = heading_cosine(ws.pos, cos_h, sin_h)
+    status = STATUS_OK
+    max_err = 0.0
+    max_rate_err = 0.0
+    sticks = slips = contacts = unsettled = solves = 0
+    i_out = 0
+    restart = True
+    t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
+    power_last = 0.0
+    positive_last = 0.0
+    dissipated_last = (0.0, 0.0, 0.0)
+    com = com_start
+    for step in range(n_steps + 1):
+        if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
+            store_state(ws, out_y[i_out])
+            out_mode[i_out, :] = ws.modes[0]
+            out_y[i_out, work_row] += (t - t_power) * power_last  # actuator work up to t
+            out_y[i_out, work_row + 4] += (t - t_power) * positive_last
+            i_out += 1
+        if step == n_steps:
+            break
+        t_next = (step + 1) * h
+        prescribe(ws, t_next, base_lengths, vertical, lateral, stretch, 4)
+        bdf2 = order == 2 and not restart
+        report = spatial_step(ws, masses, inv_mass, const, h, bdf2)
+        solves += report.solves
+        if report.status == STATUS_SINGULAR or report.status == STATUS_SINGULAR_CONFIGURATION:
+            status = report.status
+            break
+        unsettled += 0 if report.settled else 1
+        t_sample = t_next if bdf2 else t
+        ws.work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
+        ws.work[4] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+        t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
+        restart, c_switch, c_stick, c_slip = mode_changes(ws.modes[1], ws.modes[0])
+        contacts += c_switch
+        sticks += c_stick
+        slips += c_slip
+        # dissipated powers at t + h: trapezoidal with those at t in BDF2 steps, times h in Euler steps
+        w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
+        ws.work[1] += w_new * report.damping_power + w_old * dissipated_last[0]
+        ws.work[2] += w_new * report.ground_power + w_old * dissipated_last[1]
+        ws.work[3] += w_new * report.friction_power + w_old * dissipated_last[2]
+        dissipated_last = (report.damping_power, report.ground_power, report.friction_power)
+        for row in range(4):
+            ws.rest[row, :] = ws.rest[row + 4, :]
+        max_rate_err = max(max_rate_err, report.rate_error)
+        min_cos = min(min_cos, heading_cosine(ws.pos, cos_h, sin_h))
+        com = centre_of_mass(ws.pos, masses)
+        if t < window_start <= t_next:
+            f = (window_start - t) / h
+            com_ws = (com_prev[0] + (com[0] - com_prev[0]) * f, com_prev[1] + (com[1] - com_prev[1]) * f)
+        com_prev = com
+        t = t_next
+        err = report.length_error
+        if not (err <= MAX_LENGTH_ERROR) or not (math.isfinite(com[0]) and math.isfinite(com[1])):
+            status = STATUS_DIVERGED
+            max_err = max(max_err, err) if math.isfinite(err) else math.inf
+            break
+        max_err = max(max_err, err)
+    ws.work[0] += (t - t_power) * power_last  # the tail after the last power sample
+    ws.work[4] += (t - t_power) * positive_last
+    return SpatialRunSummary(
+        status,
+        t,
+        com_start,
+        com_ws,
+        com,
+        max_err,
+        max_rate_err,
+        ws.work[0],
+        ws.work[4],
+        sticks,
+        slips,
+        contacts,
+        unsettled,
+        solves,
+        min_cos,
+    )
+
+
+class SpatialOutcome(NamedTuple):
+    """How a checked spatial run ended (:func:`run_fast_spatial`) and its finest run's summary."""
+
+    status: int
+    """The finest run's status, or :data:`~wormsim.solvers.fast.STATUS_INACCURATE` if its check failed."""
+    run: SpatialRunSummary
+    linear_solves: int
+    """Linear solves of every run, the check's included."""
+    n_steps: int
+    dt: float
+    """Step of the finest run, s."""
+    speed_error_estimate: float
+    """Step-doubling estimate of the error of the mean ground velocity (its norm), m/s; NaN unchecked."""
+    max_rod_angle: float
+    """Largest angle of a rod from the start heading over the finest run, rad."""
+
+
+def window_velocity(run: SpatialRunSummary, span: float) -> np.ndarray:
+    """Mean centre-of-mass ground velocity ``(x, y)`` over the mean-speed window of length ``span``, m/s."""
+    return (np.asarray(run.com_end) - np.asarray(run.com_window_start)) / span
+
+
+def run_fast_spatial(
+    model: SpatialWorm,
+    y0: np.ndarray,
+    t_end: float,
+    window_start: float,
+    settings: FastSettings,
+    output_dt: float | None = None,
+) -> tuple[SpatialOutcome, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Run :func:`spatial_run` on ``model`` with the step-doubling check of :func:`wormsim.solvers.fast.fast_simulation`
+    on the mean ground velocity (the vector): raises nothing, the outcome's status says how it ended.
+
+    Returns
+    -------
+    outcome : SpatialOutcome
+    t : ndarray, shape (S,)
+        Sample times (empty without ``output_dt``).
+    y : ndarray, shape (S, state_size)
+    mode : ndarray of int64, shape (S, N)
+    y_end : ndarray, shape (state_size,)
+    """
+    y0 = np.asarray(y0, dtype=float)
+    n = model.n_nodes
+    if output_dt is None:
+        n_steps, dt = step_count(t_end, settings.dt)
+        out_every, samples = 0, 0
+    else:
+        n_steps, dt, out_every, samples = sample_steps(t_end, settings, output_dt)
+    out_y = np.empty((samples, y0.size))
+    out_mode = np.empty((samples, n), dtype=np.int64)
+    y_end = np.empty(y0.size)
+    span = t_end - window_start
+
+    def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
+        ws = make_workspace(n)
+        load_state(ws, y0)
+        args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
+        summary = spatial_run(
+            ws, *args, step, steps, settings.order, window_start, model.heading, every, into_y, into_mode
+        )
+        store_state(ws, end)
+        return summary
+
+    res = run(dt, n_steps, out_every, out_y, out_mode, y_end)
+    solves = res.linear_solves
+    status = res.status
+    estimate = math.nan
+    if settings.check and status == STATUS_OK:
+        coarse = run(2.0 * dt, n_steps // 2, 0, out_y[:0], out_mode[:0], np.empty_like(y_end))
+        solves += coarse.linear_solves
+        v_coarse = window_velocity(coarse, span) if coarse.status == STATUS_OK else np.full(2, math.inf)
+        level = 0
+        while True:
+            v = window_velocity(res, span)
+            estimate = float(np.hypot(*(v - v_coarse)))
+            if estimate <= speed_tolerance(float(np.hypot(*v)), settings.speed_rtol, settings.speed_atol):
+                break
+            if level == settings.max_refinements:
+                status = STATUS_INACCURATE
+                break
+            level += 1
+            v_coarse = v
+            n_steps *= 2
+            dt *= 0.5
+            out_every *= 2
+            res = run(dt, n_steps, out_every, out_y, out_mode, y_end)
+            solves += res.linear_solves
+            if res.status != STATUS_OK:
+                status = res.status
+                break
+    angle = math.acos(max(-1.0, min(1.0, res.min_heading_cos)))
+    outcome = SpatialOutcome(status, res, solves, n_steps, dt, estimate, angle)
+    t = np.minimum(np.arange(samples, dtype=float) * out_every * dt, t_end)
+    if samples:
+        t[-1] = t_end
+    return outcome, t, out_y, out_mode, y_end
+
+
+def integrate_fast_spatial(
+    model: SpatialWorm,
+    y0: np.ndarray,
+    t_end: float,
+    window_start: float,
+    settings: FastSettings,
+    output_dt: float | None = None,
+) -> Trajectory:
+    """:func:`run_fast_spatial`, packaged as a :class:`~wormsim.solvers.base.Trajectory`.
+
+    Raises
+    ------
+    SimulationError
+        If the run diverges, reaches a singular configuration, or (with the check) its error estimate stays
+        above tolerance.
+    """
+    outcome, t, out_y, out_mode, y_end = run_fast_spatial(model, y0, t_end, window_start, settings, output_dt)
+    run = outcome.run
+    if outcome.status != STATUS_OK:
+        cause = CAUSES[outcome.status].format(MAX_LENGTH_ERROR)
+        if outcome.status == STATUS_INACCURATE:
+            cause += f" ({outcome.speed_error_estimate:.3g} m/s at dt = {outcome.dt:.3g} s)"
+            raise InaccurateError(run.t_stop, cause)
+        raise SimulationError(run.t_stop, cause)
+    traj = Trajectory(t, out_y, out_mode.astype(np.int8))
+    traj.y_end = y_end
+    traj.com_start, traj.com_y_start = run.com_start
+    traj.com_window_start, traj.com_y_window_start = run.com_window_start
+    traj.com_end, traj.com_y_end = run.com_end
+    traj.work_end = y_end[model.quadrature_start :].copy()
+    traj.max_length_error, traj.max_rate_error = run.max_length_error, run.max_rate_error
+    traj.stick_events, traj.slip_events, traj.contact_switches = run.stick_events, run.slip_events, run.contact_switches
+    traj.n_steps, traj.n_rhs = outcome.n_steps, outcome.linear_solves
+    traj.dt, traj.speed_error_estimate = outcome.dt, outcome.speed_error_estimate
+    traj.max_rod_angle = outcome.max_rod_angle
+    return traj
