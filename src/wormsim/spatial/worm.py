@@ -20,6 +20,7 @@ from wormsim.model import DEFAULT_COMPLIANCE
 from wormsim.params import Params
 from wormsim.spatial.friction import COULOMB, SMOOTH, slip_direction, static_excess
 from wormsim.spatial.geometry import start_director
+from wormsim.spatial.jacobian import banded_blocks, spatial_jacobian
 from wormsim.spatial.model import (
     N_QUADRATURES,
     STOP_SPEED,
@@ -38,7 +39,7 @@ VERTICAL_TOLERANCE = 1e-3
 
 
 @njit(cache=True)
-def spatial_jacobian(
+def difference_jacobian(
     t: float,
     y: np.ndarray,
     masses: np.ndarray,
@@ -49,9 +50,11 @@ def spatial_jacobian(
     mode: np.ndarray,
     const: SpatialConstants,
 ) -> np.ndarray:
-    """Forward-difference Jacobian of :func:`~wormsim.spatial.model.spatial_derivative`, dense.
+    """Forward-difference Jacobian of :func:`~wormsim.spatial.model.spatial_derivative`, dense: one right-hand
+    side per state coordinate, O(N^2) work.
 
-    Only the implicit integrator's Newton iterations use it (its truncation error does not reach the solution).
+    The integrator uses :func:`~wormsim.spatial.jacobian.spatial_jacobian` (54 right-hand sides); this is the
+    plain difference it is tested against, the works' rows included.
     """
     f0 = spatial_derivative(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const)
     size = y.shape[0]
@@ -179,7 +182,17 @@ class SpatialWorm:
         return spatial_derivative(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
 
     def jacobian(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
+        """Dense ``d(dy/dt)/dy`` from the banded pieces (:func:`~wormsim.spatial.jacobian.spatial_jacobian`):
+        54 right-hand sides for any N; the works' rows zero."""
         return spatial_jacobian(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
+
+    def jacobian_blocks(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The banded pieces of ``d(dy/dt)/dy`` (:func:`~wormsim.spatial.jacobian.banded_blocks`), O(N).
+
+        Not the planar layout of :mod:`wormsim.jacobians`: :attr:`structured_jacobian` stays False until the
+        structured solvers can factor spatial blocks.
+        """
+        return banded_blocks(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
 
     def settle(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Consistent contact modes at a switching state, and the state with stuck nodes held.

@@ -1,0 +1,363 @@
+"""The spatial state Jacobian from banded pieces: O(1) right-hand sides per Jacobian instead of O(N).
+
+The accelerations of the spatial chain are ``q'' = h(y, lam(y))`` with, at fixed rod multipliers ``lam``
+(as in the planar :mod:`wormsim.jacobians`, in 3-D),
+
+    h(y, lam) = W (F(y) - phi_q^T lam)          (3N, banded in the nodes)
+    g(y, lam) = S(q) lam - (2 phi_q W F - eta)   (N-1, the multipliers' equation (18); g(y, lam(y)) = 0)
+
+(``W`` the inverse masses, zero along x and y on stuck nodes; ``S = 4 phi_q W phi_q^T / 4`` the tridiagonal
+Schur complement with the model's relative compliance; ``eta`` the Baumgarte right-hand side, eq. 17), so that
+
+    d q'' / d y = h_y - h_lam S^-1 g_y,        h_lam = -W phi_q^T,  g_lam = S.
+
+``h`` and ``g`` are not evaluated from a second copy of the force laws: one call of the model's
+:func:`~wormsim.spatial.model.motion_at` at a state ``y'`` yields ``q''(y') = h(y', lam*(y'))`` and ``lam*(y')``
+(``S(q') lam* = 2 phi_q W F - eta``), hence, at the multipliers ``lam`` of the unperturbed state,
+
+    h(y', lam) = q''(y') + W phi_q(q')^T (lam*(y') - lam),     g(y', lam) = S(q') (lam - lam*(y')).
+
+Node ``k`` of ``h`` depends on the nodes ``k-2..k+2`` (three joints, with the axis memories of their rods) and rod
+``i`` of ``g`` on the nodes ``i-2..i+3``; the memory rate of rod ``a`` on the nodes ``a, a+1`` and its own memory.
+So the forward differences perturb every :data:`GROUP_SPACING`-th node at once, one of its nine coordinates
+(position, velocity, axis memory) at a time: ``9 * GROUP_SPACING = 54`` evaluations for any N, where the dense
+forward difference took ``9N - 3``.  :func:`dense_jacobian` assembles ``d(dy/dt)/dy`` from the pieces with one
+tridiagonal solve per column, O(N^2) (the dense difference was O(N^2) evaluations of O(N) each, O(N^3)).
+
+Nothing depends on the works (the last :data:`~wormsim.spatial.model.N_QUADRATURES` entries of the state); their
+own rows (the powers) are left zero, as in the planar structured Jacobian: the implicit integrator's Newton
+correction of a work is then its residual over the Newton matrix's diagonal, and the works, which feed back into
+nothing, converge with the rest of the state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from wormsim.contact import STICK
+from wormsim.dynamics import solve_tridiagonal
+from wormsim.kinematics import rod_length_wave
+from wormsim.spatial.model import SpatialConstants, motion_at, unpack_state
+
+GROUP_SPACING = 6
+"""Nodes perturbed together are this far apart: no row of ``h``, ``g`` or the memory rates sees two of them."""
+COLUMNS = 9
+"""State coordinates per node: position (x, y, z), velocity (x', y', z'), the axis memory of the rod to the next
+node (m_x, m_y, m_z; none at the head node)."""
+H_BAND = 5
+"""Nodes ``k-2..k+2`` seen by node ``k``'s accelerations ``h``."""
+G_BAND = 6
+"""Nodes ``i-2..i+3`` seen by rod ``i``'s multiplier equation ``g``."""
+RELATIVE_STEP = 1e-8
+"""Forward-difference step, relative to ``max(1, |y_j|)`` (as the dense difference's)."""
+
+
+@njit(cache=True)
+def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """Diagonal of ``W = M^-1`` per axis, shape (3, N): zero along x and y on stuck nodes (their ground-plane
+    velocity is held)."""
+    n = masses.shape[0]
+    inv_mass = np.empty((3, n))
+    for i in range(n):
+        w = 1.0 / masses[i]
+        held = mode[i] == STICK
+        inv_mass[0, i] = 0.0 if held else w
+        inv_mass[1, i] = 0.0 if held else w
+        inv_mass[2, i] = w
+    return inv_mass
+
+
+@njit(cache=True)
+def schur_complement(
+    pos: np.ndarray, inv_mass: np.ndarray, lengths: np.ndarray, compliance: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tridiagonal ``S`` of the multipliers' equation (18), as :func:`~wormsim.spatial.model.rod_multipliers`
+    builds it: ``S_ii = 4 |r_i|^2-weighted (W_i + W_{i+1})`` plus the relative compliance, ``S_i,i+1 = -4 r_i W_{i+1}
+    r_{i+1}``.
+
+    Parameters
+    ----------
+    pos : ndarray, shape (3, N)
+    inv_mass : ndarray, shape (3, N)
+        From :func:`inverse_masses`.
+    lengths : ndarray, shape (N-1,)
+        Prescribed rod lengths ``L_i(t)`` (the compliance is relative to ``4 L_i^2 (W_z,i + W_z,i+1)``).
+    compliance : float
+
+    Returns
+    -------
+    lower, diag, upper : ndarray, shape (N-1,)
+        ``lower[i]`` multiplies ``lam[i-1]`` in row ``i``, ``upper[i]`` multiplies ``lam[i+1]``.
+    """
+    n = pos.shape[1]
+    nr = n - 1
+    lower = np.zeros(nr)
+    diag = np.empty(nr)
+    upper = np.zeros(nr)
+    for i in range(nr):
+        d_ii = 0.0
+        off = 0.0
+        for d in range(3):
+            r = pos[d, i + 1] - pos[d, i]
+            d_ii += r * r * (inv_mass[d, i] + inv_mass[d, i + 1])
+            if i + 1 < nr:
+                off += r * (pos[d, i + 2] - pos[d, i + 1]) * inv_mass[d, i + 1]
+        diag[i] = 4.0 * d_ii + compliance * 4.0 * lengths[i] ** 2 * (inv_mass[2, i] + inv_mass[2, i + 1])
+        if i + 1 < nr:
+            upper[i] = -4.0 * off
+            lower[i + 1] = -4.0 * off
+    return lower, diag, upper
+
+
+@njit(cache=True)
+def local_residuals(
+    t: float,
+    y: np.ndarray,
+    lam: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    vertical: np.ndarray,
+    lateral: np.ndarray,
+    stretch: np.ndarray,
+    mode: np.ndarray,
+    const: SpatialConstants,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``h(y, lam)``, ``g(y, lam)`` of the module docstring, the memory rates and the model's own multipliers.
+
+    Parameters
+    ----------
+    t : float
+    y : ndarray, shape (9N + 2,)
+        The spatial state (:mod:`wormsim.spatial.model`).
+    lam : ndarray, shape (N-1,)
+        The multipliers at which ``h`` and ``g`` are taken.
+    masses, base_lengths, vertical, lateral, stretch, mode, const
+        As :func:`~wormsim.spatial.model.spatial_derivative` takes them.
+
+    Returns
+    -------
+    h : ndarray, shape (3, N)
+        Accelerations at the multipliers ``lam``: ``q''(y) + W phi_q^T (lam*(y) - lam)``.
+    g : ndarray, shape (N-1,)
+        ``S(q) (lam - lam*(y))``; zero at ``lam = lam*(y)``.
+    rates : ndarray, shape (3, N-1)
+        The axis memories' rates ``m'``.
+    lam_star : ndarray, shape (N-1,)
+        The model's multipliers at ``y``.
+    """
+    n = masses.shape[0]
+    nr = n - 1
+    motion = motion_at(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const)
+    pos, _, _ = unpack_state(y, n)
+    inv_mass = inverse_masses(masses, mode)
+    lam_star = motion.multipliers
+    dlam = lam_star - lam
+    h = motion.acceleration.copy()
+    for k in range(n):
+        for d in range(3):
+            # W phi_q^T dlam: the rod force on node k is 2 (r_{k-1} lam_{k-1} - r_k lam_k), eq. (16)
+            c = 0.0
+            if k > 0:
+                c += 2.0 * (pos[d, k] - pos[d, k - 1]) * dlam[k - 1]
+            if k < nr:
+                c -= 2.0 * (pos[d, k + 1] - pos[d, k]) * dlam[k]
+            h[d, k] += inv_mass[d, k] * c
+    lengths = rod_length_wave(t, base_lengths, stretch[0], stretch[1], stretch[2])[0]
+    lower, diag, upper = schur_complement(pos, inv_mass, lengths, const.compliance)
+    g = np.empty(nr)
+    for i in range(nr):
+        s = -diag[i] * dlam[i]
+        if i > 0:
+            s -= lower[i] * dlam[i - 1]
+        if i + 1 < nr:
+            s -= upper[i] * dlam[i + 1]
+        g[i] = s
+    return h, g, motion.director_rates, lam_star
+
+
+@njit(cache=True)
+def _state_index(n: int, node: int, c: int) -> int:
+    """Index in the state of coordinate ``c`` (0..8: x, y, z, x', y', z', m_x, m_y, m_z) of ``node``; -1 for the
+    head node's (absent) memory."""
+    if c < 6:
+        return c * n + node
+    if node >= n - 1:
+        return -1
+    return 6 * n + (c - 6) * (n - 1) + node
+
+
+@njit(cache=True)
+def banded_blocks(
+    t: float,
+    y: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    vertical: np.ndarray,
+    lateral: np.ndarray,
+    stretch: np.ndarray,
+    mode: np.ndarray,
+    const: SpatialConstants,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The banded pieces of ``d(dy/dt)/dy`` at the state ``y`` (shape (9N + 2,)), by grouped forward differences.
+
+    Returns
+    -------
+    h_y : ndarray, shape (N, 3, 5, 9)
+        ``h_y[k, a, d, c] = d h_(a, node k) / d y_(c, node k+d-2)``: ``a`` one of x, y, z; ``c`` one of the
+        :data:`COLUMNS` coordinates x, y, z, x', y', z', m_x, m_y, m_z.
+    g_y : ndarray, shape (N-1, 6, 9)
+        ``g_y[i, d, c] = d g_i / d y_(c, node i+d-2)``.
+    m_y : ndarray, shape (N-1, 3, 2, 9)
+        ``m_y[a, e, d, c] = d m'_(e, rod a) / d y_(c, node a+d)``.
+    h_lam : ndarray, shape (N, 3, 2)
+        ``h_lam[k, a, 0] = d h_(a, node k) / d lam_(k-1)``, ``h_lam[k, a, 1] = d h_(a, node k) / d lam_k``.
+    s_lower, s_diag, s_upper : ndarray, shape (N-1,)
+        ``S = g_lam`` (:func:`schur_complement`).
+    held : ndarray of bool, shape (N,)
+        Stuck nodes, whose x and y are held (``dx/dt = dy/dt = 0``).
+    """
+    n = masses.shape[0]
+    nr = n - 1
+    lam0 = motion_at(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const).multipliers
+    h0, g0, m0, _ = local_residuals(t, y, lam0, masses, base_lengths, vertical, lateral, stretch, mode, const)
+    h_y = np.zeros((n, 3, H_BAND, COLUMNS))
+    g_y = np.zeros((nr, G_BAND, COLUMNS))
+    m_y = np.zeros((nr, 3, 2, COLUMNS))
+    steps = np.zeros(n)
+    yp = y.copy()
+    for c in range(COLUMNS):
+        for start in range(GROUP_SPACING):
+            any_node = False
+            for j in range(start, n, GROUP_SPACING):
+                idx = _state_index(n, j, c)
+                if idx >= 0:
+                    steps[j] = RELATIVE_STEP * max(1.0, abs(y[idx]))
+                    yp[idx] = y[idx] + steps[j]
+                    any_node = True
+            if not any_node:
+                continue
+            h1, g1, m1, _ = local_residuals(t, yp, lam0, masses, base_lengths, vertical, lateral, stretch, mode, const)
+            for j in range(start, n, GROUP_SPACING):
+                idx = _state_index(n, j, c)
+                if idx < 0:
+                    continue
+                yp[idx] = y[idx]
+                inv_h = 1.0 / steps[j]
+                for k in range(max(0, j - 2), min(n, j + 3)):
+                    for a in range(3):
+                        h_y[k, a, j - k + 2, c] = (h1[a, k] - h0[a, k]) * inv_h
+                for i in range(max(0, j - 3), min(nr, j + 3)):
+                    g_y[i, j - i + 2, c] = (g1[i] - g0[i]) * inv_h
+                for a in range(max(0, j - 1), min(nr, j + 1)):
+                    for e in range(3):
+                        m_y[a, e, j - a, c] = (m1[e, a] - m0[e, a]) * inv_h
+    pos, _, _ = unpack_state(y, n)
+    inv_mass = inverse_masses(masses, mode)
+    h_lam = np.zeros((n, 3, 2))
+    for k in range(n):
+        for a in range(3):
+            if k > 0:
+                h_lam[k, a, 0] = -2.0 * inv_mass[a, k] * (pos[a, k] - pos[a, k - 1])
+            if k < nr:
+                h_lam[k, a, 1] = 2.0 * inv_mass[a, k] * (pos[a, k + 1] - pos[a, k])
+    lengths = rod_length_wave(t, base_lengths, stretch[0], stretch[1], stretch[2])[0]
+    s_lower, s_diag, s_upper = schur_complement(np.ascontiguousarray(pos), inv_mass, lengths, const.compliance)
+    held = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        held[k] = mode[k] == STICK
+    return h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held
+
+
+@njit(cache=True)
+def dense_jacobian(
+    h_y: np.ndarray,
+    g_y: np.ndarray,
+    m_y: np.ndarray,
+    h_lam: np.ndarray,
+    s_lower: np.ndarray,
+    s_diag: np.ndarray,
+    s_upper: np.ndarray,
+    held: np.ndarray,
+    size: int,
+) -> np.ndarray:
+    """The dense ``d(dy/dt)/dy`` (shape (size, size)) of :func:`banded_blocks`' pieces, O(N^2).
+
+    Rows: positions ``dq/dt = E v`` (``E`` the identity without the x and y of stuck nodes), accelerations
+    ``h_y - h_lam S^-1 g_y`` (``S^-1 g_y`` by one Thomas solve per state column that ``g_y`` touches), memory rates
+    ``m_y``; the works' rows are zero (see the module docstring).
+    """
+    n = held.shape[0]
+    nr = n - 1
+    jac = np.zeros((size, size))
+    for k in range(n):
+        for a in range(3):
+            if a < 2 and held[k]:
+                continue
+            jac[a * n + k, (3 + a) * n + k] = 1.0
+    # h_y
+    for k in range(n):
+        for d in range(H_BAND):
+            node = k + d - 2
+            if node < 0 or node >= n:
+                continue
+            for c in range(COLUMNS):
+                col = _state_index(n, node, c)
+                if col < 0:
+                    continue
+                for a in range(3):
+                    jac[(3 + a) * n + k, col] += h_y[k, a, d, c]
+    # - h_lam S^-1 g_y, column by column: g_y's column of node j's coordinate c is nonzero on rods j-3..j+2
+    rhs = np.zeros(nr)
+    for node in range(n):
+        for c in range(COLUMNS):
+            col = _state_index(n, node, c)
+            if col < 0:
+                continue
+            rhs[:] = 0.0
+            nonzero = False
+            for i in range(max(0, node - 3), min(nr, node + 3)):
+                rhs[i] = g_y[i, node - i + 2, c]
+                nonzero = nonzero or rhs[i] != 0.0
+            if not nonzero:
+                continue
+            x = solve_tridiagonal(s_lower, s_diag, s_upper, rhs)
+            for k in range(n):
+                for a in range(3):
+                    v = 0.0
+                    if k > 0:
+                        v += h_lam[k, a, 0] * x[k - 1]
+                    if k < nr:
+                        v += h_lam[k, a, 1] * x[k]
+                    jac[(3 + a) * n + k, col] -= v
+    # memory rates
+    for r in range(nr):
+        for d in range(2):
+            node = r + d
+            for c in range(COLUMNS):
+                col = _state_index(n, node, c)
+                if col < 0:
+                    continue
+                for e in range(3):
+                    jac[6 * n + e * nr + r, col] += m_y[r, e, d, c]
+    return jac
+
+
+@njit(cache=True)
+def spatial_jacobian(
+    t: float,
+    y: np.ndarray,
+    masses: np.ndarray,
+    base_lengths: np.ndarray,
+    vertical: np.ndarray,
+    lateral: np.ndarray,
+    stretch: np.ndarray,
+    mode: np.ndarray,
+    const: SpatialConstants,
+) -> np.ndarray:
+    """``d(dy/dt)/dy`` of :func:`~wormsim.spatial.model.spatial_derivative`, dense, from :func:`banded_blocks`:
+    54 right-hand sides and O(N^2) assembly, whatever N.  Shape (9N + 2, 9N + 2); the works' rows zero."""
+    h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held = banded_blocks(
+        t, y, masses, base_lengths, vertical, lateral, stretch, mode, const
+    )
+    return dense_jacobian(h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held, y.shape[0])
