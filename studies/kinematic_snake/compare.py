@@ -4,9 +4,13 @@ Run with wormsim's own python (the system one, where wormsim is installed), from
 ``run_kinematic_snake.py`` has written ``kinematic_snake_speeds.json`` (it is committed, so this is not needed
 unless the mapping changes)::
 
-    python studies/kinematic_snake/compare.py                  # N = 20, 40, 80; reference integrator at N = 20
-    python studies/kinematic_snake/compare.py --nodes 20 --no-reference
+    python studies/kinematic_snake/compare.py                  # N = 20, 40, 80; fast and reference integrators
+    python studies/kinematic_snake/compare.py --nodes 20 --integrators fast
+    python studies/kinematic_snake/compare.py --integrators reference --k-factor 10   # stiffer joints
     python studies/kinematic_snake/compare.py --stiffness joint   # the same k per joint at every N (see README)
+
+An integrator that refuses the config (e.g. one without the spatial model yet) is skipped with its one-line
+reason, in the table and on stderr; a run that fails is reported the same way, and the others still run.
 
 Every body has the reference snake's length 1.9 m, total mass 40 kg and continuous curvature wave
 κ(s, t) = (A/L) sin(ω t + θ s/L + θ) with A/L = 7/1.9 per metre and θ/L = 2π/1.9 per metre, on N nodes
@@ -15,7 +19,7 @@ with v_eps = 1e-4 m/s, no vertical wave; t_end = 30 s, t_settle = 10 s. The join
 stiffness and damping k·L, b·L of the reference snake (k_lateral = 5000 N·m/rad at L = 0.1 m) by default.
 
 It uses only ``wormsim.Params().updated({...})`` and ``wormsim.simulate_metrics(params)`` (``.mean_ground_speed``,
-``.mean_speed``). Until the spatial model (issue 10) lands, wormsim refuses the lateral keys; this script then
+``.mean_speed``). A wormsim without the spatial model (issue 10) refuses the lateral keys; this script then
 says so and exits with status 2.
 """
 
@@ -36,6 +40,8 @@ BODY_LENGTH_M = 1.9
 TOTAL_MASS_KG = 40.0
 REFERENCE_L_M = 0.1  # the reference snake's rod length (N = 20)
 REFERENCE_JOINTS = {"joints.k": 500.0, "joints.b": 50.0, "joints.k_lateral": 5000.0, "joints.b_lateral": 5.0}
+INTEGRATORS = ("fast", "reference")
+"""wormsim's integrators, in the order of the table's columns."""
 
 
 def snake_overrides(n: int, stiffness: str = "bending", k_factor: float = 1.0) -> dict[str, Any]:
@@ -101,10 +107,13 @@ def make_params(wormsim: Any, overrides: dict[str, Any]) -> Any:
 
 
 def run_one(simulate_metrics: Callable[[Any], Any], params: Any) -> dict[str, Any]:
-    """One run's ground speed and speed along x, or the reason it failed."""
+    """One run's ground speed and speed along x; ``{"skipped": reason}`` where the integrator refuses the config
+    (a ``ValueError`` before anything runs: wormsim's ``ConfigError``), ``{"error": ...}`` where the run fails."""
     start = time.perf_counter()
     try:
         metrics = simulate_metrics(params)
+    except ValueError as exc:  # wormsim.errors.ConfigError: refused before running, with a one-line reason
+        return {"skipped": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}
     except Exception as exc:  # a diverged or inaccurate run is reported in the table, not raised
         return {"error": f"{type(exc).__name__}: {exc}", "wall_s": time.perf_counter() - start}
     if not hasattr(metrics, "mean_ground_speed"):
@@ -112,6 +121,8 @@ def run_one(simulate_metrics: Callable[[Any], Any], params: Any) -> dict[str, An
     return {
         "mean_ground_speed": float(metrics.mean_ground_speed),
         "mean_speed": float(metrics.mean_speed),
+        "mean_lateral_speed": float(getattr(metrics, "mean_lateral_speed", float("nan"))),
+        "n_steps": getattr(metrics, "n_steps", None),
         "dt": getattr(metrics, "dt", None),
         "speed_error_estimate": getattr(metrics, "speed_error_estimate", None),
         "wall_s": time.perf_counter() - start,
@@ -121,37 +132,73 @@ def run_one(simulate_metrics: Callable[[Any], Any], params: Any) -> dict[str, An
 def _speed_cell(run: dict[str, Any] | None) -> str:
     if run is None:
         return "–"
+    if "skipped" in run:
+        return "refused"
     if "error" in run:
         return f"failed ({run['error'][:60]})"
     return f"{run['mean_ground_speed']:.4f}"
 
 
 def _diff_cell(run: dict[str, Any] | None, ks: float) -> str:
-    if run is None or "error" in run:
+    if run is None or "mean_ground_speed" not in run:
         return "–"
     return f"{(run['mean_ground_speed'] - ks) / ks:+.2%}"
 
 
-def markdown_table(rows: list[dict[str, Any]]) -> str:
-    lines = [
-        "| N | L (m) | k_lateral (N·m/rad) | wormsim, fast (m/s) | wormsim, reference (m/s) | kinematic-snake (m/s) "
-        "| difference, fast | difference, reference |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+def _status(run: dict[str, Any]) -> str:
+    if "skipped" in run:
+        return f"skipped: {run['skipped']}"
+    if "error" in run:
+        return f"failed after {run['wall_s']:.1f} s: {run['error']}"
+    return f"{run['mean_ground_speed']:.5f} m/s ground speed ({run['wall_s']:.1f} s wall)"
+
+
+def markdown_table(rows: list[dict[str, Any]], integrators: Sequence[str] = INTEGRATORS) -> str:
+    """The rows as a Markdown table: one speed column and one difference column per integrator."""
+    header = (
+        "| N | L (m) | k_lateral (N·m/rad) | "
+        + " | ".join(f"wormsim, {name} (m/s)" for name in integrators)
+        + " | kinematic-snake (m/s) | "
+        + " | ".join(f"difference, {name}" for name in integrators)
+        + " |"
+    )
+    lines = [header, "|" + "---|" * (4 + 2 * len(integrators))]
     for row in rows:
         ks = row["kinematic_snake"]
+        runs = [row["runs"].get(name) for name in integrators]
         lines.append(
-            f"| {row['N']} | {row['L']:.5f} | {row['k_lateral']:.0f} | {_speed_cell(row['fast'])} "
-            f"| {_speed_cell(row['reference'])} | {ks:.4f} | {_diff_cell(row['fast'], ks)} "
-            f"| {_diff_cell(row['reference'], ks)} |"
+            f"| {row['N']} | {row['L']:.5f} | {row['k_lateral']:.0f} | "
+            + " | ".join(_speed_cell(run) for run in runs)
+            + f" | {ks:.4f} | "
+            + " | ".join(_diff_cell(run, ks) for run in runs)
+            + " |"
         )
+    refused = {name: run["skipped"] for row in rows for name, run in row["runs"].items() if run and "skipped" in run}
+    for name, reason in refused.items():
+        lines.append(f"\n{name} integrator refused the config: {reason}")
     return "\n".join(lines)
+
+
+def parse_integrators(text: str) -> list[str]:
+    """``"fast,reference"`` -> ``["fast", "reference"]``, checked against :data:`INTEGRATORS`."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in INTEGRATORS]
+    if unknown or not names:
+        bad = f" (not {unknown[0]!r})" if unknown else ""
+        raise argparse.ArgumentTypeError(f"{text!r}: a comma-separated list of {', '.join(INTEGRATORS)}{bad}")
+    return names
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80], help="node counts N (default 20 40 80)")
-    parser.add_argument("--no-reference", action="store_true", help="skip the reference integrator at N = 20")
+    parser.add_argument(
+        "--integrators",
+        type=parse_integrators,
+        default=list(INTEGRATORS),
+        help="comma-separated wormsim integrators to run at every N (default fast,reference); one that refuses the "
+        "config is skipped with its reason",
+    )
     parser.add_argument("--stiffness", choices=["bending", "joint"], default="bending")
     parser.add_argument("--k-factor", type=float, default=1.0, help="multiply every joint's k and b")
     parser.add_argument("--ks-json", type=Path, default=HERE / "kinematic_snake_speeds.json")
@@ -173,34 +220,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = make_params(wormsim, overrides)
         body = ks_data["bodies"].get(str(n))
         ks_speed = body["result"]["mean_ground_speed_m_s"] if body else ks_data["speed_m_s"]
-        fast = run_one(simulate_metrics, params.updated({"solver.integrator": "fast"}))
-        reference = None
-        if n == 20 and not args.no_reference:
-            reference = run_one(simulate_metrics, params.updated({"solver.integrator": "reference"}))
+        runs: dict[str, dict[str, Any]] = {}
+        for name in args.integrators:
+            runs[name] = run_one(simulate_metrics, params.updated({"solver.integrator": name}))
+            print(f"N = {n}, {name}: {_status(runs[name])}", file=sys.stderr, flush=True)
         rows.append(
             {
                 "N": n,
                 "L": overrides["body.L"],
                 "k_lateral": overrides["joints.k_lateral"],
                 "overrides": overrides,
-                "fast": fast,
-                "reference": reference,
+                "runs": runs,
                 "kinematic_snake": ks_speed,
             }
         )
-        for name, run in (("fast", fast), ("reference", reference)):
-            if run is not None:
-                print(f"N = {n}, {name}: {_speed_cell(run)} ({run['wall_s']:.1f} s)", file=sys.stderr, flush=True)
+        if args.json is not None:  # after every N: a long study keeps what it has
+            args.json.write_text(json.dumps(rows, indent=2, default=str) + "\n")
 
-    print(markdown_table(rows))
+    print(markdown_table(rows, args.integrators))
     print(
         f"\nkinematic-snake {ks_data['versions']['kinematic-snake']}: |net COM (x, y) displacement| / time over "
         f"[{ks_data['window_s'][0]:g}, {ks_data['window_s'][1]:g}] s from its impulsive start; wormsim: "
         f"mean_ground_speed over its mean-speed window; joint stiffness scaling: {args.stiffness}"
         + (f" x {args.k_factor:g}" if args.k_factor != 1.0 else "")
     )
-    if args.json is not None:
-        args.json.write_text(json.dumps(rows, indent=2, default=str) + "\n")
     return 0
 
 
