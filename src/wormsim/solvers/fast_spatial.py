@@ -12,7 +12,7 @@ after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) oth
   multiplier); a sliding one feels the anisotropic law linearised about ``v_lin``,
   ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_damping`), re-linearised
   about ``v+`` (a Newton step) where that is off by more than :data:`~wormsim.solvers.fast.NEWTON_TOL`
-  of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the current one (Coulomb);
+  of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the last step's ``v+`` (Coulomb);
 * the rods rigid, linearised about the midpoint of the step.
 
 Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a 2x2 block in
@@ -120,7 +120,8 @@ class SpatialWorkspace(NamedTuple):
     weight: np.ndarray
     """``W`` per node: ``W_xx, W_xy, W_yy, W_zz`` (4, N)."""
     lin: np.ndarray
-    """Friction linearisation per node: ``v_lin`` (x, y), ``F(v_lin)`` (x, y), ``D_xx, D_xy, D_yy`` (7, N)."""
+    """Friction linearisation per node: ``v_lin`` (x, y), ``F(v_lin)`` (x, y), ``D_xx, D_xy, D_yy``, and ``v_lin``
+    at the step's start (x, y) (9, N)."""
     tangent: np.ndarray
     """Unit ground-plane body tangents (2, N)."""
     normal: np.ndarray
@@ -174,7 +175,7 @@ def make_workspace(n: int) -> SpatialWorkspace:
         rhs=nodes(3),
         vel_new=nodes(3),
         weight=nodes(4),
-        lin=nodes(7),
+        lin=nodes(9),
         tangent=nodes(2),
         normal=np.zeros(n),
         holding=nodes(2),
@@ -406,7 +407,7 @@ def linearise_friction(ws: SpatialWorkspace, p: int, vx: float, vy: float, const
 @njit(**KERNEL)
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and each sliding node's
-    linearisation point: the predicted velocity (smooth law), the current one (Coulomb)."""
+    linearisation point: the predicted velocity (smooth law), the last step's solution (Coulomb)."""
     for p in range(ws.normal.shape[0]):
         mode = ws.modes[0, p]
         ws.normal[p] = max(0.0, -const.k_ground * ws.pos_h[2, p] - ground * ws.vel_p[2, p]) if mode != AIR else 0.0
@@ -415,10 +416,15 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
         if const.law == SMOOTH:
             linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
         else:
-            vx, vy = ws.vel[0, p], ws.vel[1, p]
-            if vx == 0.0 and vy == 0.0:  # released in the last step's last iteration: keep its direction
+            # along the velocity the last step solved for (before its projection, which may turn a slow node's
+            # velocity around), unless that runs against the direction its friction was applied with: a node
+            # out of mode changes (MAX_CHANGES) keeps its slide's direction, and sticks in this step's first pass
+            vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
+            if not vx * ws.lin[0, p] + vy * ws.lin[1, p] > 0.0:
                 vx, vy = ws.lin[0, p], ws.lin[1, p]
             linearise_friction(ws, p, vx, vy, const)
+            ws.lin[7, p] = vx
+            ws.lin[8, p] = vy
 
 
 @njit(**KERNEL)
@@ -552,9 +558,12 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
                 ws.normal[p] = fnn
                 if not smooth and vx == 0.0 and vy == 0.0:
                     mode[p] = STICK
-                else:
+                else:  # about the predicted velocity (smooth law) or along the velocity it lands with (Coulomb)
                     mode[p] = SLIP_FORWARD
-                    linearise_friction(ws, p, vx, vy, const)
+                    if smooth:
+                        linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
+                    else:
+                        linearise_friction(ws, p, vx, vy, const)
         elif zn >= 0.0 or fnn <= 0.0:
             changed = True
             changes[p] += 1
@@ -601,6 +610,20 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
         )
         linearise_friction(ws, worst, STOP_SPEED * ux, STOP_SPEED * uy, const)
     return changed
+
+
+@njit(**KERNEL)
+def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
+    """Whether a node slid through the whole step under Coulomb friction but ends it linearised against the
+    direction it started with (it left the ground and landed again the other way): a jump in its friction, as
+    a mode change is (the planar model's slip modes carry the direction, so there it is one)."""
+    if const.law == SMOOTH:
+        return False
+    for p in range(ws.normal.shape[0]):
+        if ws.modes[0, p] == SLIP_FORWARD and ws.modes[1, p] == SLIP_FORWARD:
+            if ws.lin[0, p] * ws.lin[7, p] + ws.lin[1, p] * ws.lin[8, p] < 0.0:
+                return True
+    return False
 
 
 @njit(**KERNEL)
@@ -1022,6 +1045,7 @@ def spatial_run(
         ws.work[4] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
         restart, c_switch, c_stick, c_slip = mode_changes(ws.modes[1], ws.modes[0])
+        restart = restart or reversed_slides(ws, const)  # the next step is an Euler step after a jump
         contacts += c_switch
         sticks += c_stick
         slips += c_slip

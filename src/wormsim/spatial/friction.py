@@ -170,15 +170,15 @@ def friction_damping(
     speed = math.sqrt(vx * vx + vy * vy)
     if law == SMOOTH:
         x = speed / v_eps
-        if x < 1e-4:
-            g = (1.0 - x * x / 3.0) / v_eps
-            ua, un = 1.0, 0.0  # direction-free to this order: phi' = g
-        else:
-            th = math.tanh(x) if x < 20.0 else 1.0
+        th = math.tanh(x) if x < 20.0 else 1.0
+        slope = (1.0 - th * th) / v_eps
+        if speed > 0.0:
             g = th / speed
             ua = (vx * tx + vy * ty) / speed
             un = (-vx * ty + vy * tx) / speed
-        slope = (1.0 - th * th) / v_eps if x >= 1e-4 else g
+        else:  # the limit at rest: phi' = g
+            g = slope
+            ua, un = 1.0, 0.0
     else:
         speed = max(speed, 1e-12)
         g = 1.0 / speed
