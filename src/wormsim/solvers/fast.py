@@ -685,7 +685,8 @@ def fast_run(
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
             _write_state(out_y[i_out], x, z, vx, vz, work)
-            out_mode[i_out, :] = mode
+            for p in range(n):  # a loop: the slice assignment compiles numba's shape-mismatch message (2.8 s)
+                out_mode[i_out, p] = mode[p]
             out_y[i_out, 4 * n] += (t - t_power) * power_last  # actuator work up to t
             out_y[i_out, 4 * n + POSITIVE_WORK] += (t - t_power) * positive_last
             i_out += 1
