@@ -43,45 +43,58 @@ COLUMNS = (
 )
 
 
+def _fast_summary(params: Params, ws: float) -> tuple:
+    """The fast integrator's outcome for ``params`` (planar or spatial), its failure message, and the centre of
+    mass ``(x, y)`` at the start, the window's start and the end."""
+    run = params.run
+    settings = FastSettings.from_params(params)
+    if params.is_spatial:
+        from wormsim.solvers import fast_spatial
+        from wormsim.spatial.worm import SpatialWorm
+
+        spatial = SpatialWorm.from_params(params)
+        outcome = fast_spatial.run_fast_spatial(spatial, spatial.initial_state(), run.t_end, ws, settings)[0]
+        s = outcome.run
+        coms = (s.com_start, s.com_window_start, s.com_end)
+        return outcome, fast_spatial.failure_cause, fast_spatial.SPATIAL_STATUS_NAMES, float(spatial.masses.sum()), coms
+    model = WormModel.from_params(params)
+    outcome = run_fast(model, model.initial_state(), run.t_end, ws, settings)[0]
+    s = outcome.run
+    coms = ((s.com_start, 0.0), (s.com_window_start, 0.0), (s.com_end, 0.0))
+    return outcome, failure_cause, STATUS_NAMES, float(model.masses.sum()), coms
+
+
 def run_fast_metrics(params: Params) -> dict:
     """One fast simulation without time series: the row of :func:`simulate_batch` for ``params``.
 
-    The compiled kernel releases the GIL, so threads running this run in parallel.
+    Planar or spatial (:attr:`Params.is_spatial`); the compiled kernels release the GIL, so threads running
+    this run in parallel.
     """
     check_supported(params, "fast")
     check_run_memory(params)
-    model = WormModel.from_params(params)
     run = params.run
     ws = window_start(run.t_end, run.t_settle, params.drive.omega)
-    outcome = run_fast(model, model.initial_state(), run.t_end, ws, FastSettings.from_params(params))[0]
+    outcome, cause, names, total_mass, (com_start, com_ws, com_end) = _fast_summary(params, ws)
     summary = outcome.run
     work = summary.actuator_work
-    mean_speed, distance, cot = run_metrics(
-        summary.com_start,
-        summary.com_window_start,
-        summary.com_end,
-        work,
-        float(model.masses.sum()),
-        run.g,
-        run.t_end,
-        ws,
-    )
+    mean_speed, distance, cot = run_metrics(com_start[0], com_ws[0], com_end[0], work, total_mass, run.g, run.t_end, ws)
+    lateral = (com_end[1] - com_ws[1]) / (run.t_end - ws)
     message = ""
     if outcome.status == STATUS_INACCURATE:
-        message = f"finished, but {failure_cause(outcome)}"
-        mean_speed = distance = cot = math.nan
+        message = f"finished, but {cause(outcome)}"
+        mean_speed = distance = cot = lateral = math.nan
     elif outcome.status != STATUS_OK:
-        message = f"stopped at t = {summary.t_stop:.6g} s: {failure_cause(outcome)}"
-        mean_speed = distance = cot = math.nan
+        message = f"stopped at t = {summary.t_stop:.6g} s: {cause(outcome)}"
+        mean_speed = distance = cot = lateral = math.nan
     return {
         "mean_speed": mean_speed,
-        "mean_ground_speed": abs(mean_speed),  # the fast integrator is planar: no lateral motion
-        "mean_lateral_speed": 0.0 if math.isfinite(mean_speed) else math.nan,
+        "mean_ground_speed": math.hypot(mean_speed, lateral),
+        "mean_lateral_speed": lateral,
         "distance": distance,
         "cost_of_transport": cot,
         "max_constraint_error": summary.max_length_error,
         "max_rod_angle": outcome.max_rod_angle,
-        "status": STATUS_NAMES[outcome.status],
+        "status": names[outcome.status],
         "message": message,
         "actuator_work": work,
         "actuator_positive_work": summary.actuator_positive_work,

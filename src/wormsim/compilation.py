@@ -24,7 +24,12 @@ def _key_functions(params: Params, series: bool) -> list[Any]:
         from wormsim.spatial import model as spatial_model
         from wormsim.spatial.worm import spatial_jacobian
 
-        functions += [spatial_model.spatial_derivative, spatial_model.motion_at, spatial_jacobian]
+        if params.solver.integrator == "fast":
+            from wormsim.solvers.fast_spatial import spatial_run
+
+            functions.append(spatial_run)
+        else:
+            functions += [spatial_model.spatial_derivative, spatial_model.motion_at, spatial_jacobian]
         if series:
             functions.append(spatial_model.spatial_sample_series)
         return functions

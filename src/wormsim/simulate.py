@@ -26,11 +26,11 @@ MEMORY_FRACTION = 0.5
 BYTES_PER_NODE_SAMPLE = 160
 """Bytes the series of one run take per node and sample, about: the state and modes the integrator saves,
 the forces, angles, multipliers and prescribed motion derived from them, and a copy when saving."""
-SPATIAL_INTEGRATORS: dict[str, tuple[str, ...]] = {"smooth": ("reference",)}
-"""Integrators with the spatial model, by friction law (filled as they land).  Spatial stick-slip exists in the
-model (:meth:`wormsim.spatial.worm.SpatialWorm.settle`, tested on pushed bodies) but its releases are not yet
-robust in driven gaits: a node released at 1e-9 m/s makes Coulomb friction's direction nearly singular for the
-implicit integrator's Newton iterations."""
+SPATIAL_INTEGRATORS: dict[str, tuple[str, ...]] = {"smooth": ("fast", "reference"), "stickslip": ("fast",)}
+"""Integrators with the spatial model, by friction law.  Spatial stick-slip exists in the reference model
+(:meth:`wormsim.spatial.worm.SpatialWorm.settle`, tested on pushed bodies) but its releases are not yet robust
+in driven gaits there: a node released at 1e-9 m/s makes Coulomb friction's direction nearly singular for the
+implicit integrator's Newton iterations.  The fast integrator's step settles sticking exactly per step."""
 PROGRESS_PROBES = 101
 """States a metrics-only reference run samples to report its progress (1 % of the run apart)."""
 BYTES_PER_SAMPLE = 320
@@ -200,7 +200,13 @@ def _integrate(
     wall = time.perf_counter()
     if solver.integrator == "fast":
         output_dt = run.output_dt if series else None
-        traj = integrate_fast(model, y_start, run.t_end, ws, FastSettings.from_params(params), output_dt)
+        settings = FastSettings.from_params(params)
+        if params.is_spatial:
+            from wormsim.solvers.fast_spatial import integrate_fast_spatial
+
+            traj = integrate_fast_spatial(model, y_start, run.t_end, ws, settings, output_dt)
+        else:
+            traj = integrate_fast(model, y_start, run.t_end, ws, settings, output_dt)
     else:
         from wormsim.solvers.reference import integrate  # scipy.integrate: imported where it is used
 

@@ -58,6 +58,13 @@ def _format_metrics(metrics: dict[str, object]) -> str:
             f"{metrics['mean_speed']:.6g} m/s  (window {metrics['window_start']:.4g}-{metrics['window_end']:.4g} s)",
         ),
         ("distance", f"{metrics['distance']:.6g} m"),
+    ]
+    if metrics.get("mean_lateral_speed"):  # a spatial run that moved sideways
+        rows += [
+            ("mean ground speed", f"{metrics['mean_ground_speed']:.6g} m/s  (centre of mass in the ground plane)"),
+            ("mean lateral speed", f"{metrics['mean_lateral_speed']:.6g} m/s  (along y)"),
+        ]
+    rows += [
         (
             "max rod angle",
             f"{math.degrees(metrics['max_rod_angle']):.4g} deg from +x"

@@ -50,6 +50,7 @@ from wormsim.solvers.fast import (
     MAX_LENGTH_ERROR,
     NEWTON_TOL,
     STATUS_INACCURATE,
+    STATUS_NAMES,
     FastSettings,
     sample_steps,
     speed_tolerance,
@@ -85,6 +86,8 @@ STATUS_SINGULAR = 2
 STATUS_SINGULAR_CONFIGURATION = 4
 """A lateral bend of :data:`MAX_LATERAL_BEND` or more, or a vertical body tangent of a node in contact under
 direction-dependent friction."""
+SPATIAL_STATUS_NAMES = {**STATUS_NAMES, STATUS_SINGULAR_CONFIGURATION: "diverged"}
+"""Status names as the batch tables give them (a singular configuration stops a run as a divergence does)."""
 CAUSES = {
     STATUS_DIVERGED: "diverged: rod length error beyond {:g} or a non-finite state",
     STATUS_SINGULAR: "diverged: the step's linear system is not positive definite",
@@ -406,15 +409,17 @@ def linearise_friction(ws: SpatialWorkspace, p: int, vx: float, vy: float, const
 
 @njit(**KERNEL)
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
-    """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and each sliding node's
-    linearisation point: the predicted velocity (smooth law), the last step's solution (Coulomb)."""
+    """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
+    linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
+    step (Coulomb)."""
     for p in range(ws.normal.shape[0]):
         mode = ws.modes[0, p]
         ws.normal[p] = max(0.0, -const.k_ground * ws.pos_h[2, p] - ground * ws.vel_p[2, p]) if mode != AIR else 0.0
+        if const.law == SMOOTH:  # every node, so that one landing within the step has its point too
+            linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
+            continue
         if mode == AIR or mode == STICK:
             continue
-        if const.law == SMOOTH:
-            linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
         else:
             # along the velocity the last step solved for (before its projection, which may turn a slow node's
             # velocity around), unless that runs against the direction its friction was applied with: a node
@@ -558,10 +563,10 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
                 ws.normal[p] = fnn
                 if not smooth and vx == 0.0 and vy == 0.0:
                     mode[p] = STICK
-                else:  # about the predicted velocity (smooth law) or along the velocity it lands with (Coulomb)
+                else:  # about its last linearisation point (smooth law) or the velocity it lands with (Coulomb)
                     mode[p] = SLIP_FORWARD
                     if smooth:
-                        linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
+                        linearise_friction(ws, p, ws.lin[0, p], ws.lin[1, p], const)
                     else:
                         linearise_friction(ws, p, vx, vy, const)
         elif zn >= 0.0 or fnn <= 0.0:
@@ -972,7 +977,7 @@ def prescribe(
     )
 
 
-@njit(**KERNEL)
+@njit(**KERNEL, nogil=True)
 def spatial_run(
     ws: SpatialWorkspace,
     masses: np.ndarray,
@@ -1191,6 +1196,14 @@ def run_fast_spatial(
     return outcome, t, out_y, out_mode, y_end
 
 
+def failure_cause(outcome: SpatialOutcome) -> str:
+    """Why a run did not end with :data:`STATUS_OK`, in one line (without the time)."""
+    cause = CAUSES[outcome.status].format(MAX_LENGTH_ERROR)
+    if outcome.status == STATUS_INACCURATE:
+        cause += f" ({outcome.speed_error_estimate:.3g} m/s at dt = {outcome.dt:.3g} s)"
+    return cause
+
+
 def integrate_fast_spatial(
     model: SpatialWorm,
     y0: np.ndarray,
@@ -1209,12 +1222,10 @@ def integrate_fast_spatial(
     """
     outcome, t, out_y, out_mode, y_end = run_fast_spatial(model, y0, t_end, window_start, settings, output_dt)
     run = outcome.run
+    if outcome.status == STATUS_INACCURATE:
+        raise InaccurateError(run.t_stop, failure_cause(outcome))
     if outcome.status != STATUS_OK:
-        cause = CAUSES[outcome.status].format(MAX_LENGTH_ERROR)
-        if outcome.status == STATUS_INACCURATE:
-            cause += f" ({outcome.speed_error_estimate:.3g} m/s at dt = {outcome.dt:.3g} s)"
-            raise InaccurateError(run.t_stop, cause)
-        raise SimulationError(run.t_stop, cause)
+        raise SimulationError(run.t_stop, failure_cause(outcome))
     traj = Trajectory(t, out_y, out_mode.astype(np.int8))
     traj.y_end = y_end
     traj.com_start, traj.com_y_start = run.com_start
