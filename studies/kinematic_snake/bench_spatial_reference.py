@@ -10,6 +10,13 @@ this shared 2-core machine threaded BLAS made dense LU factorisations up to 15x 
 
 Prints one line per N: wall seconds, wall seconds per simulated second, steps, right-hand sides, and the mean
 ground speed over the run (a check that before/after runs agree).
+
+``--newton dense`` (the default) is the integrator as it ships: scipy's Radau factors the dense Jacobian
+(:func:`wormsim.spatial.jacobian.spatial_jacobian`, 54 right-hand sides) with a dense LU, O(N^3).  ``--newton
+banded`` measures what the O(N) Newton solves of :mod:`wormsim.spatial.jacobian` (``factor_newton``,
+``solve_newton``: the banded augmented system, as the planar model's) give once the reference integrator hands
+spatial models to them: in this process only, it marks the spatial worm as structured and gives the reference
+integrator a Radau whose Newton matrices are those (``solvers/`` has no hook for a model's own factorisation yet).
 """
 
 from __future__ import annotations
@@ -27,14 +34,40 @@ sys.path.insert(0, str(HERE))
 from compare import snake_overrides  # noqa: E402
 
 
+def _use_banded_newton() -> None:
+    """In this process: spatial worms structured, their Newton matrices factored by ``factor_newton``."""
+    from wormsim.solvers import reference
+    from wormsim.solvers._structured import Identity, NewtonMatrix, StructuredRadau
+    from wormsim.spatial.jacobian import Factorisation, factor_newton, solve_newton
+    from wormsim.spatial.worm import SpatialWorm
+
+    class SpatialRadau(StructuredRadau):
+        def _install_structured(self) -> None:
+            def lu(matrix: NewtonMatrix) -> Factorisation:
+                self.nlu += 1
+                return factor_newton(matrix.a, matrix.b, matrix.jac.blocks, matrix.jac.size)
+
+            self.lu = lu
+            self.solve_lu = solve_newton
+            self.I = Identity()
+            self.J = self._first_jacobian
+
+    SpatialWorm.structured_jacobian = True
+    reference._STRUCTURED["Radau"] = SpatialRadau
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80])
     parser.add_argument("--t-end", type=float, default=2.0, help="simulated seconds per run (default 2)")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
+    parser.add_argument("--newton", choices=["dense", "banded"], default="dense", help="see the module docstring")
     args = parser.parse_args(argv)
 
     import wormsim
+
+    if args.newton == "banded":
+        _use_banded_newton()
 
     rows = []
     for n in args.nodes:
@@ -53,6 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "n_steps": metrics.n_steps,
             "n_rhs": metrics.n_rhs,
             "mean_ground_speed": metrics.mean_ground_speed,
+            "newton": args.newton,
         }
         rows.append(row)
         print(

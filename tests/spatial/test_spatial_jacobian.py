@@ -10,7 +10,15 @@ import pytest
 from wormsim import Params
 from wormsim.contact import AIR, SLIP_FORWARD, STICK
 from wormsim.dynamics import solve_tridiagonal
-from wormsim.spatial.jacobian import COLUMNS, GROUP_SPACING, banded_blocks, inverse_masses, schur_complement
+from wormsim.spatial.jacobian import (
+    COLUMNS,
+    GROUP_SPACING,
+    banded_blocks,
+    factor_newton,
+    inverse_masses,
+    schur_complement,
+    solve_newton,
+)
 from wormsim.spatial.model import motion_at, spatial_derivative
 from wormsim.spatial.worm import SpatialWorm, difference_jacobian
 
@@ -164,3 +172,23 @@ def test_the_jacobian_takes_a_fixed_number_of_right_hand_sides():
         k = worm.quadrature_start
         scale = np.abs(dense[:k, :k]).max(axis=1, keepdims=True) + 1.0
         assert np.all(np.abs(jac[:k, :k] - dense[:k, :k]) <= 1e-5 * scale)
+
+
+@pytest.mark.parametrize(("friction", "seed"), _cases())
+def test_banded_newton_solves_equal_dense_solves(friction, seed):
+    """``(a I - b J) x = r`` through the reduced banded system (positions eliminated, per node x', y', z' and the
+    rod's multiplier; memories and works recovered) equals numpy's dense solve with the dense Jacobian, for a
+    Radau-like real shift, a complex one and a BDF-like ``I - c J``."""
+    rng = np.random.default_rng(seed)
+    worm = _worm(friction)
+    mode = _mode(friction, seed)
+    t = 0.4
+    y = _random_state(worm, mode, rng)
+    blocks = worm.jacobian_blocks(t, y, mode)
+    jac = worm.jacobian(t, y, mode)
+    assert np.all(blocks[0][..., 6:] == 0.0)  # no rod vertical: the forces do not depend on the memories
+    for a, b in ((3.6e3, 1.0), (2.6e3 + 1.7e3j, 1.0), (1.0, 2e-4)):
+        rhs = rng.normal(size=y.size)
+        got = solve_newton(factor_newton(a, b, blocks, y.size), rhs)
+        expected = np.linalg.solve(a * np.eye(y.size) - b * jac, rhs)
+        assert np.abs(got - expected).max() <= 1e-10 * np.abs(expected).max()

@@ -28,12 +28,22 @@ Nothing depends on the works (the last :data:`~wormsim.spatial.model.N_QUADRATUR
 own rows (the powers) are left zero, as in the planar structured Jacobian: the implicit integrator's Newton
 correction of a work is then its residual over the Newton matrix's diagonal, and the works, which feed back into
 nothing, converge with the rest of the state.
+
+**Newton systems in O(N).**  :func:`factor_newton` and :func:`solve_newton` solve ``(a I - b J) x = r`` through the
+banded augmented system in ``(dv, dlam)`` with the positions eliminated (:func:`assemble_newton`; per node
+``[x', y', z', lam]``, bandwidths :data:`LOWER` = :data:`UPPER` = 11 for any N), as the planar
+:mod:`wormsim.solvers._structured` does for the planar blocks.  The reference integrator does not call them yet:
+``solvers/_structured.py`` factors the planar layout only, so the spatial worm hands scipy the dense
+:func:`spatial_jacobian` and scipy factors it densely, O(N^3) per factorisation.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
+from scipy.linalg import lapack
 
 from wormsim.contact import STICK
 from wormsim.dynamics import solve_tridiagonal
@@ -361,3 +371,187 @@ def spatial_jacobian(
         t, y, masses, base_lengths, vertical, lateral, stretch, mode, const
     )
     return dense_jacobian(h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held, y.shape[0])
+
+
+# --- Newton systems in O(N): the banded augmented system (for a structured solver; see the module docstring) ---
+
+PER_NODE = 4
+"""Unknowns per node of the reduced Newton system: x', y', z' and the multiplier of the rod to the next node."""
+LOWER = 11
+"""Lower bandwidth of the reduced Newton matrix (a rod's row sees the x' of the node two before its first)."""
+UPPER = 11
+"""Upper bandwidth of the reduced Newton matrix."""
+
+
+@njit(cache=True)
+def assemble_newton(
+    ab: np.ndarray,
+    a: complex,
+    b: float,
+    h_y: np.ndarray,
+    g_y: np.ndarray,
+    h_lam: np.ndarray,
+    s_lower: np.ndarray,
+    s_diag: np.ndarray,
+    s_upper: np.ndarray,
+    held: np.ndarray,
+) -> None:
+    """Write the reduced augmented matrix of ``a I - b J`` into ``ab`` in LAPACK's ``gbtrf`` band storage.
+
+    The positions are eliminated (``dq = (r_q + b E dv) / a``), leaving per node ``[x'_k, y'_k, z'_k, lam_k]``
+    (the spatial form of :func:`wormsim.jacobians.assemble_newton`)::
+
+        (a I - b h_v - (b^2 / a) h_q E) dv - b h_lam dlam = r_v + (b / a) h_q r_q
+        (g_v + (b / a) g_q E) dv + S dlam                 = -(1 / a) g_q r_q
+
+    The memories' columns of ``h_y`` and ``g_y`` are left out: the forces depend on a memory through the sign of
+    its rod's lateral axis only (zero derivative) except at an exactly vertical rod; the memories' own corrections
+    follow from ``dq`` (:func:`recover_solution`).  ``ab`` has shape ``(2 LOWER + UPPER + 1, 4N - 1)`` and is
+    zeroed here; entry ``(i, j)`` sits at ``ab[LOWER + UPPER + i - j, j]``.
+    """
+    n = held.shape[0]
+    nr = n - 1
+    ab[:, :] = 0.0
+    d0 = LOWER + UPPER
+    ba = b / a
+    for k in range(n):
+        for comp in range(3):
+            row = PER_NODE * k + comp
+            ab[d0, row] += a
+            for d in range(H_BAND):
+                node = k + d - 2
+                if node < 0 or node >= n:
+                    continue
+                for c in range(3):
+                    col = PER_NODE * node + c
+                    e = 0.0 if (c < 2 and held[node]) else 1.0
+                    ab[d0 + row - col, col] -= b * (h_y[k, comp, d, 3 + c] + ba * e * h_y[k, comp, d, c])
+            if k > 0:
+                col = PER_NODE * (k - 1) + 3
+                ab[d0 + row - col, col] -= b * h_lam[k, comp, 0]
+            if k < nr:
+                col = PER_NODE * k + 3
+                ab[d0 + row - col, col] -= b * h_lam[k, comp, 1]
+    for i in range(nr):
+        row = PER_NODE * i + 3
+        for d in range(G_BAND):
+            node = i + d - 2
+            if node < 0 or node >= n:
+                continue
+            for c in range(3):
+                col = PER_NODE * node + c
+                e = 0.0 if (c < 2 and held[node]) else 1.0
+                ab[d0 + row - col, col] += g_y[i, d, 3 + c] + ba * e * g_y[i, d, c]
+        ab[d0, row] += s_diag[i]
+        if i > 0:
+            ab[d0 + PER_NODE, row - PER_NODE] += s_lower[i]
+        if i + 1 < nr:
+            ab[d0 - PER_NODE, row + PER_NODE] += s_upper[i]
+
+
+@njit(cache=True)
+def reduced_rhs(out: np.ndarray, rhs: np.ndarray, a: complex, b: float, h_y: np.ndarray, g_y: np.ndarray) -> None:
+    """Right-hand side ``out`` (shape (4N-1,)) of :func:`assemble_newton`'s system for the state-ordered ``rhs``."""
+    n = h_y.shape[0]
+    nr = n - 1
+    ba = b / a
+    for k in range(n):
+        for comp in range(3):
+            acc = rhs[(3 + comp) * n + k] + 0.0 * a
+            for d in range(H_BAND):
+                node = k + d - 2
+                if 0 <= node < n:
+                    for c in range(3):
+                        acc += ba * h_y[k, comp, d, c] * rhs[c * n + node]
+            out[PER_NODE * k + comp] = acc
+    for i in range(nr):
+        acc = 0.0 * a
+        for d in range(G_BAND):
+            node = i + d - 2
+            if 0 <= node < n:
+                for c in range(3):
+                    acc -= g_y[i, d, c] * rhs[c * n + node]
+        out[PER_NODE * i + 3] = acc / a
+
+
+@njit(cache=True)
+def recover_solution(
+    out: np.ndarray, sol: np.ndarray, rhs: np.ndarray, a: complex, b: float, m_y: np.ndarray, held: np.ndarray
+) -> None:
+    """State-ordered solution ``out`` from the reduced one ``sol``.
+
+    ``dq = (r_q + b E dv) / a``; per rod, the memory's ``(a I - b M_m) dm = r_m + b M_q dq`` (a 3 x 3 solve,
+    ``M`` the memory rate's derivatives ``m_y``); ``r / a`` for the works.
+    """
+    n = held.shape[0]
+    nr = n - 1
+    for k in range(n):
+        for c in range(3):
+            dv = sol[PER_NODE * k + c]
+            out[(3 + c) * n + k] = dv
+            e = 0.0 if (c < 2 and held[k]) else 1.0
+            out[c * n + k] = (rhs[c * n + k] + b * e * dv) / a
+    mat = np.empty((3, 3), dtype=out.dtype)
+    vec = np.empty(3, dtype=out.dtype)
+    for r in range(nr):
+        for e in range(3):
+            acc = rhs[6 * n + e * nr + r] + 0.0 * a
+            for d in range(2):
+                for c in range(3):
+                    acc += b * m_y[r, e, d, c] * out[c * n + r + d]
+            vec[e] = acc
+            for f in range(3):
+                mat[e, f] = (a if e == f else 0.0) - b * m_y[r, e, 0, 6 + f]
+        x = np.linalg.solve(mat, vec)
+        for e in range(3):
+            out[6 * n + e * nr + r] = x[e]
+    for j in range(6 * n + 3 * nr, rhs.shape[0]):
+        out[j] = rhs[j] / a
+
+
+@dataclass
+class Factorisation:
+    """Banded LU of the reduced system of one Newton matrix ``a I - b J`` (:func:`factor_newton`)."""
+
+    lu: np.ndarray
+    ipiv: np.ndarray
+    a: complex
+    b: float
+    blocks: tuple[np.ndarray, ...]
+    """:func:`banded_blocks`' pieces."""
+    size: int
+    complex_: bool
+
+
+def factor_newton(a: complex, b: float, blocks: tuple[np.ndarray, ...], size: int) -> Factorisation:
+    """Assemble and LU-factor (``dgbtrf``/``zgbtrf``) the reduced banded matrix of ``a I - b J``, O(N).
+
+    ``blocks`` are :func:`banded_blocks`' pieces, ``size`` the state's length.
+    """
+    is_complex = isinstance(a, complex | np.complexfloating) and a.imag != 0.0
+    a = complex(a) if is_complex else float(np.real(a))
+    n = blocks[-1].shape[0]
+    h_y, g_y, _, h_lam, s_lower, s_diag, s_upper, held = blocks
+    dtype = np.complex128 if is_complex else np.float64
+    ab = np.empty((2 * LOWER + UPPER + 1, PER_NODE * n - 1), dtype=dtype, order="F")
+    assemble_newton(ab, a, float(b), h_y, g_y, h_lam, s_lower, s_diag, s_upper, held)
+    gbtrf = lapack.zgbtrf if is_complex else lapack.dgbtrf
+    lu, ipiv, info = gbtrf(ab, LOWER, UPPER, overwrite_ab=1)
+    if info < 0:
+        raise ValueError(f"gbtrf: illegal argument {-info}")
+    # info > 0 (an exactly singular pivot) is left to the Newton iteration, which then fails to converge
+    return Factorisation(lu, ipiv, a, float(b), blocks, size, is_complex)
+
+
+def solve_newton(fact: Factorisation, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``(a I - b J) x = rhs`` (shape (size,)) with a :func:`factor_newton` result, O(N)."""
+    h_y, g_y, m_y, held = fact.blocks[0], fact.blocks[1], fact.blocks[2], fact.blocks[-1]
+    dtype = np.complex128 if fact.complex_ else np.float64
+    reduced = np.empty(PER_NODE * held.shape[0] - 1, dtype=dtype)
+    rhs = np.asarray(rhs, dtype=dtype)
+    reduced_rhs(reduced, rhs, fact.a, fact.b, h_y, g_y)
+    gbtrs = lapack.zgbtrs if fact.complex_ else lapack.dgbtrs
+    sol, info = gbtrs(fact.lu, LOWER, UPPER, reduced, fact.ipiv, overwrite_b=1)
+    out = np.empty(fact.size, dtype=dtype)
+    recover_solution(out, sol, rhs, fact.a, fact.b, m_y, held)
+    return out
