@@ -15,8 +15,8 @@ ground speed over the run (a check that before/after runs agree).
 (:func:`wormsim.spatial.jacobian.spatial_jacobian`, 54 right-hand sides) with a dense LU, O(N^3).  ``--newton
 banded`` measures what the O(N) Newton solves of :mod:`wormsim.spatial.jacobian` (``factor_newton``,
 ``solve_newton``: the banded augmented system, as the planar model's) give once the reference integrator hands
-spatial models to them: in this process only, it marks the spatial worm as structured and gives the reference
-integrator a Radau whose Newton matrices are those (``solvers/`` has no hook for a model's own factorisation yet).
+spatial models to them (``compare.use_banded_newton``: in this process only; ``solvers/`` has no hook for a
+model's own factorisation yet).
 """
 
 from __future__ import annotations
@@ -31,29 +31,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from compare import snake_overrides  # noqa: E402
-
-
-def _use_banded_newton() -> None:
-    """In this process: spatial worms structured, their Newton matrices factored by ``factor_newton``."""
-    from wormsim.solvers import reference
-    from wormsim.solvers._structured import Identity, NewtonMatrix, StructuredRadau
-    from wormsim.spatial.jacobian import Factorisation, factor_newton, solve_newton
-    from wormsim.spatial.worm import SpatialWorm
-
-    class SpatialRadau(StructuredRadau):
-        def _install_structured(self) -> None:
-            def lu(matrix: NewtonMatrix) -> Factorisation:
-                self.nlu += 1
-                return factor_newton(matrix.a, matrix.b, matrix.jac.blocks, matrix.jac.size)
-
-            self.lu = lu
-            self.solve_lu = solve_newton
-            self.I = Identity()
-            self.J = self._first_jacobian
-
-    SpatialWorm.structured_jacobian = True
-    reference._STRUCTURED["Radau"] = SpatialRadau
+from compare import snake_overrides, use_banded_newton  # noqa: E402
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -67,7 +45,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import wormsim
 
     if args.newton == "banded":
-        _use_banded_newton()
+        use_banded_newton()
 
     rows = []
     for n in args.nodes:
