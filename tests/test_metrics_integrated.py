@@ -185,14 +185,19 @@ def test_first_run_says_it_compiles_and_keeps_the_compile_out_of_its_wall_time(t
         ({"ground.mu_backward": 0.7, "ground.mu0_backward": 0.8}, "direction-dependent friction needs"),
     ],
 )
-def test_spatial_runs_are_refused_where_no_integrator_has_the_spatial_model_yet(updates, what):
-    p = Params().updated({**SHORT, **updates})
-    with pytest.raises(ConfigError, match=what):
-        simulate_metrics(p)
-    from wormsim.batch import run_fast_metrics  # batches and scans refuse it the same way
+def test_spatial_runs_are_refused_where_the_integrator_lacks_the_spatial_model_and_batched_where_it_has_it(
+    updates, what
+):
+    p = Params().updated({**SHORT, **updates, "body.N": 6})
+    with pytest.raises(ConfigError, match=what + ".*reference integrator with stickslip friction"):
+        simulate_metrics(p.updated({"solver.integrator": "reference"}))
+    from wormsim.batch import run_fast_metrics  # batches and scans run the fast spatial step
 
-    with pytest.raises(ConfigError, match=what):
-        run_fast_metrics(p)
+    row = run_fast_metrics(p)
+    single = simulate_metrics(p.updated({"solver.integrator": "fast"}))
+    assert row["status"] == "ok"
+    for name in ("mean_speed", "mean_ground_speed", "mean_lateral_speed", "actuator_work", "stick_events"):
+        assert row[name] == getattr(single, name), name
 
 
 def test_a_worm_that_does_not_move_is_ok_with_a_zero_speed():

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from wormsim.jit import LAW_OPTIONS
+
 AIR = 0
 """No contact: no ground force."""
 SLIP_FORWARD = 1
@@ -91,7 +93,7 @@ def contact_state(mode: np.ndarray) -> np.ndarray:
     return np.where(mode == STICK, 2, np.abs(mode)).astype(np.int8)
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
     """A step's mode changes (shape (N,) each): whether any node changed, and the contact switches
     (air <-> ground), stick events (into :data:`STICK`) and slip events (out of it, still in contact)."""

@@ -9,10 +9,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from wormsim.jit import LAW_OPTIONS
 from wormsim.kinematics import rod_vectors
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def soft_start_factor(t: float, rate: float) -> tuple[float, float]:
     """Soft start ``f = 1 - exp(-a t)`` of eq. (19) and its time derivative.
 
@@ -44,7 +45,7 @@ def travelling_wave(
     return psi0, psi0_rate
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def travelling_wave_into(
     t: float,
     amplitude: float,

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from wormsim.jit import LAW_OPTIONS
+
 
 @njit(cache=True)
 def rod_vectors(q: np.ndarray) -> np.ndarray:
@@ -204,7 +206,7 @@ def rod_length_wave(
     return lengths, rates, accels
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def rod_length_wave_into(
     t: float,
     base_lengths: np.ndarray,

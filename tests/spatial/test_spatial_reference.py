@@ -98,10 +98,8 @@ def test_the_energy_balance_closes_in_three_dimensions():
     assert dataclasses.replace(bare, wall_time_s=0.0) == dataclasses.replace(m, wall_time_s=0.0)
 
 
-def test_spatial_runs_need_the_reference_integrator_with_smooth_friction_for_now():
-    with pytest.raises(ConfigError, match="fast integrator"):
-        simulate(Params().updated({**SNAKE, "solver.integrator": "fast"}))
-    with pytest.raises(ConfigError, match="stickslip friction"):
+def test_spatial_stick_slip_runs_need_the_fast_integrator_for_now():
+    with pytest.raises(ConfigError, match="reference integrator with stickslip friction"):
         simulate(Params().updated({**SNAKE, "ground.friction": "stickslip"}))
 
 

@@ -542,7 +542,7 @@ def linearisation_error(ws: SpatialWorkspace, p: int, const: SpatialConstants) -
 
 
 @njit(**KERNEL)
-def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
+def settle_modes(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> bool:
     """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
     mode = ws.modes[0]
     changes = ws.modes[2]
@@ -613,7 +613,11 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             const.mu_backward,
             const.mu_lateral,
         )
-        linearise_friction(ws, worst, STOP_SPEED * ux, STOP_SPEED * uy, const)
+        # linearised about the speed the demand would give it within the step (not about rest, where Coulomb's
+        # direction is singular: the slide can still turn as the released node's neighbours move)
+        demand = math.sqrt(ws.holding[0, worst] ** 2 + ws.holding[1, worst] ** 2)
+        speed = max(STOP_SPEED, demand * coef.c / masses[worst])
+        linearise_friction(ws, worst, speed * ux, speed * uy, const)
     return changed
 
 
@@ -853,7 +857,7 @@ def spatial_step(
         if not banded_solve(ws.band, ws.inv_pivot, ws.solution):
             return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0)
         new_velocities(ws)
-        if not settle_modes(ws, const, coef):
+        if not settle_modes(ws, masses, const, coef):
             settled = True
             break
     p_damp, p_ground, p_fric = advance(ws, const, coef)

@@ -20,13 +20,15 @@ import math
 
 from numba import njit
 
+from wormsim.jit import LAW_OPTIONS
+
 COULOMB = 0
 """Friction law: Coulomb (set-valued at rest: sticking)."""
 SMOOTH = 1
 """Friction law: Coulomb regularised by ``tanh(|v| / v_eps)``."""
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def body_tangent(prev_x: float, prev_y: float, next_x: float, next_y: float) -> tuple[float, float, bool]:
     """Unit ground-plane direction from ``(prev_x, prev_y)`` to ``(next_x, next_y)``; ``ok`` is False if they coincide.
 
@@ -43,7 +45,7 @@ def body_tangent(prev_x: float, prev_y: float, next_x: float, next_y: float) -> 
     return dx / size, dy / size, True
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def friction_force(
     vx: float,
     vy: float,
@@ -90,7 +92,7 @@ def friction_force(
     return f_along * tx - f_across * ty, f_along * ty + f_across * tx
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def static_excess(
     fx: float,
     fy: float,
@@ -117,7 +119,7 @@ def static_excess(
     return math.sqrt((f_along / mu_dir) ** 2 + (f_across / mu0_lateral) ** 2) - normal
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def slip_direction(
     fx: float, fy: float, tx: float, ty: float, mu_forward: float, mu_backward: float, mu_lateral: float
 ) -> tuple[float, float]:
@@ -144,7 +146,7 @@ def slip_direction(
     return ua * tx - un * ty, ua * ty + un * tx
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def friction_damping(
     vx: float,
     vy: float,
@@ -188,8 +190,9 @@ def friction_damping(
     md = mu_forward if vx * tx + vy * ty >= 0.0 else mu_backward
     ml = mu_lateral
     # in the (t, n) frame
-    s_tt = normal * (g * md + (slope - g) * md * ua * ua)
-    s_nn = normal * (g * ml + (slope - g) * ml * un * un)
+    # g M + (phi' - g) M u u^T with 1 - ua^2 = un^2 written out: no cancellation where g is large (slow slides)
+    s_tt = normal * md * (g * un * un + slope * ua * ua)
+    s_nn = normal * ml * (g * ua * ua + slope * un * un)
     s_tn = normal * (slope - g) * ua * un * 0.5 * (md + ml)
     if s_tt * s_nn < s_tn * s_tn:  # indefinite: keep the positive eigenvalue's part
         half = 0.5 * (s_tt + s_nn)

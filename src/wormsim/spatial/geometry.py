@@ -40,14 +40,16 @@ import math
 import numpy as np
 from numba import njit
 
+from wormsim.jit import LAW_OPTIONS
 
-@njit(cache=True)
+
+@njit(**LAW_OPTIONS)
 def dot(a: np.ndarray, b: np.ndarray) -> float:
     """``a . b`` of two 3-vectors."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` of two 3-vectors, shape (3,)."""
     out = np.empty(3)
@@ -57,7 +59,7 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def orthonormal_director(n: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, float]:
     """``n`` made perpendicular to the unit vector ``t`` and of unit length: ``(p / |p|, |p|)``, ``p = n - (n.t) t``."""
     nt = dot(n, t)
@@ -66,7 +68,7 @@ def orthonormal_director(n: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, floa
     return p / size, size
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def lateral_axis(t: np.ndarray, memory: np.ndarray) -> tuple[np.ndarray, float, float]:
     """A rod's lateral axis ``n = s (z x t) / |z x t|`` with the sign of its memory (see the module docstring).
 
@@ -100,7 +102,7 @@ def lateral_axis(t: np.ndarray, memory: np.ndarray) -> tuple[np.ndarray, float, 
     return n, h, s
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def bending_angles(ra: np.ndarray, rb: np.ndarray, memory: np.ndarray) -> tuple[float, float]:
     """Vertical and lateral bending angles ``(psi, psi_lat)`` of the joint between rods ``ra`` and ``rb``.
 
@@ -126,7 +128,7 @@ def bending_angles(ra: np.ndarray, rb: np.ndarray, memory: np.ndarray) -> tuple[
     return math.atan2(gamma, alpha), math.atan2(beta, math.sqrt(alpha * alpha + gamma * gamma))
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def bending_gradients(
     ra: np.ndarray, rb: np.ndarray, memory: np.ndarray
 ) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -153,14 +155,14 @@ def bending_gradients(
     return psi, lat, grad[0].copy(), grad[1].copy(), grad[2].copy(), grad[3].copy()
 
 
-@njit(cache=True, inline="always")
+@njit(**LAW_OPTIONS, inline="always")
 def _through_t(gx: float, gy: float, gz: float, tx: float, ty: float, tz: float, la: float):
     """``(g - (g . t) t) / |r_a|``: the gradient in ``r_a`` of a function whose gradient in ``t = r_a / |r_a|`` is g."""
     gt = gx * tx + gy * ty + gz * tz
     return (gx - gt * tx) / la, (gy - gt * ty) / la, (gz - gt * tz) / la
 
 
-@njit(cache=True, inline="always")
+@njit(**LAW_OPTIONS, inline="always")
 def _axis_gradient(ux: float, uy: float, uz: float, nx: float, ny: float, nz: float, h: float, s: float):
     """Gradient in ``t`` of ``u . n`` (``u`` held) for the axis ``n = s (z x t) / |z x t|``: zero at a vertical rod."""
     if not h > 0.0:
@@ -169,7 +171,7 @@ def _axis_gradient(ux: float, uy: float, uz: float, nx: float, ny: float, nz: fl
     return s * (uy - un * ny) / h, -s * (ux - un * nx) / h, 0.0
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def rod_axis(tx: float, ty: float, tz: float, mx: float, my: float, mz: float):
     """:func:`lateral_axis` on scalars: ``(nx, ny, nz, h, s)`` of the unit rod direction ``t`` and axis memory ``m``."""
     h = math.sqrt(tx * tx + ty * ty)
@@ -183,7 +185,7 @@ def rod_axis(tx: float, ty: float, tz: float, mx: float, my: float, mz: float):
     return s * nx, s * ny, 0.0, h, s
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def joint_bending(rods: np.ndarray, memories: np.ndarray, j: int, grad: np.ndarray) -> tuple[float, float]:
     """Bending angles of joint ``j`` (between rods ``j`` and ``j + 1``) and their gradients, without allocating.
 
@@ -246,7 +248,7 @@ MEMORY_RATE = 50.0
 sign can flip only where an axis turns by 90 deg within about 1 / MEMORY_RATE, i.e. at a vertical rod."""
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def memory_rate(memory: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Time derivative of a rod's axis memory, ``m' = MEMORY_RATE (n - m)``, shape (3,); zero when they agree."""
     size = math.sqrt(dot(r, r))
@@ -254,7 +256,7 @@ def memory_rate(memory: np.ndarray, r: np.ndarray) -> np.ndarray:
     return MEMORY_RATE * (n - memory)
 
 
-@njit(cache=True)
+@njit(**LAW_OPTIONS)
 def start_director(heading: float) -> np.ndarray:
     """The lateral axis of a straight body lying flat along the heading angle ``heading`` (rad from +x towards
     +y): ``z x h = (-sin, cos, 0)``, shape (3,)."""

@@ -1,0 +1,217 @@
+"""The fast integrator's spatial step: the planar step as its special case, the reference integrator, closed
+forms, symmetries and the energy balance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wormsim import Params, simulate, simulate_metrics
+from wormsim.gaits import random_gaits
+from wormsim.model import WormModel
+from wormsim.solvers.base import window_start
+from wormsim.solvers.fast import FastSettings, run_fast
+from wormsim.solvers.fast_spatial import STATUS_OK, run_fast_spatial
+from wormsim.spatial.worm import SpatialWorm
+
+SHORT = {"run.t_end": 14.0, "run.t_settle": 4.0}
+PLANAR_CASES = [Params(), *(p.updated(SHORT) for p in random_gaits(20, seed=2026))]
+"""The reference scenario and the 20 random gaits of the planar accuracy tests (tumbling ones among them)."""
+
+
+def _window(params: Params) -> float:
+    return window_start(params.run.t_end, params.run.t_settle, params.drive.omega)
+
+
+@pytest.mark.parametrize("friction", ["stickslip", "smooth"])
+def test_planar_configs_through_the_spatial_step_give_the_planar_step_s_numbers(friction):
+    """Mean speed and distance to 1e-9, the same events, and y = 0 throughout: one physics in 2-D and 3-D."""
+    for case, params in enumerate(PLANAR_CASES):
+        params = params.updated({"ground.friction": friction})
+        ws, settings = _window(params), FastSettings.from_params(params)
+        planar = WormModel.from_params(params)
+        spatial = SpatialWorm.from_params(params)
+        a = run_fast(planar, planar.initial_state(), params.run.t_end, ws, settings)[0]
+        b, _, _, _, y_end = run_fast_spatial(spatial, spatial.initial_state(), params.run.t_end, ws, settings)
+        assert (a.status, b.status) == (STATUS_OK, STATUS_OK), case
+        assert b.dt == a.dt, case
+        n = spatial.n_nodes
+        assert np.all(y_end[n : 2 * n] == 0.0) and np.all(y_end[4 * n : 5 * n] == 0.0), case  # y, y'
+        va = a.run.com_end - a.run.com_window_start
+        vb = b.run.com_end[0] - b.run.com_window_start[0]
+        assert vb == pytest.approx(va, rel=1e-9, abs=1e-12), case
+        assert b.run.com_end[0] - b.run.com_start[0] == pytest.approx(a.run.com_end - a.run.com_start, rel=1e-9)
+        assert (b.run.stick_events, b.run.slip_events, b.run.contact_switches) == (
+            a.run.stick_events,
+            a.run.slip_events,
+            a.run.contact_switches,
+        ), case
+        assert b.run.actuator_work == pytest.approx(a.run.actuator_work, rel=1e-8), case
+
+
+def spatial_gaits(count: int, seed: int) -> list[Params]:
+    """Random spatial gaits on 8 nodes: lateral and vertical waves, direction-dependent smooth friction."""
+    rng = np.random.default_rng(seed)
+    gaits = []
+    for _ in range(count):
+        updates = {
+            "body.N": 8,
+            "drive.omega": rng.uniform(math.pi / 2, 2 * math.pi),
+            "drive.A": rng.uniform(0.0, 0.3),
+            "drive.theta": rng.uniform(0.3, 1.2),
+            "drive_lateral.A": rng.uniform(0.2, 0.7),
+            "drive_lateral.theta": rng.uniform(0.4, 1.2),
+            "drive_lateral.phase": rng.uniform(0.0, 2 * math.pi),
+            "drive_lateral.c": rng.uniform(-0.1, 0.1),
+            "joints.k_lateral": rng.uniform(300.0, 3000.0),
+            "joints.b_lateral": 5.0,
+            "ground.mu": 0.11,
+            "ground.mu_backward": rng.uniform(0.11, 0.3),
+            "ground.mu_lateral": rng.uniform(0.15, 0.4),
+            "ground.v_eps": 1e-3,
+            "run.t_end": 6.0,
+            "run.t_settle": 2.0,
+        }
+        numbers = {key: float(value) for key, value in updates.items() if key != "body.N"}
+        gaits.append(Params().updated({**numbers, "body.N": 8, "ground.friction": "smooth"}))
+    return gaits
+
+
+REFERENCE = {"solver.integrator": "reference", "solver.rtol": 1e-5, "solver.atol": 1e-8}
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_fast_and_reference_agree_on_random_spatial_gaits(case):
+    """Mean speed along x and across, and ground speed, within 1 % or 1e-3 m/s of the event-driven reference."""
+    params = spatial_gaits(6, seed=11)[case]
+    ref = simulate_metrics(params.updated(REFERENCE))
+    fast = simulate_metrics(params.updated({"solver.integrator": "fast"}))
+    assert ref.mean_ground_speed > 0.02  # they do move
+    for name in ("mean_speed", "mean_lateral_speed", "mean_ground_speed"):
+        expected = getattr(ref, name)
+        assert abs(getattr(fast, name) - expected) <= max(0.01 * abs(expected), 1e-3), name
+    assert fast.max_constraint_error < 1e-6
+
+
+SNAKE = {
+    "body.N": 8,
+    "drive.A": 0.0,
+    "drive.omega": math.pi,
+    "drive_lateral.A": 0.6,
+    "drive_lateral.theta": 2 * math.pi / 7,
+    "joints.k_lateral": 800.0,
+    "joints.b_lateral": 5.0,
+    "ground.mu": 0.11,
+    "ground.mu0": 0.15,
+    "ground.mu_backward": 0.14,
+    "ground.mu_lateral": 0.19,
+    "run.t_end": 4.0,
+    "run.t_settle": 1.0,
+    "solver.integrator": "fast",
+}
+
+
+@pytest.mark.parametrize("friction", ["stickslip", "smooth"])
+def test_a_rotated_start_heading_rotates_the_fast_motion_and_nothing_else(friction):
+    base = Params().updated({**SNAKE, "ground.friction": friction})
+    heading = 0.7
+    straight = simulate(base)
+    turned = simulate(base.updated({"body.heading": heading}))
+    m0, m1 = straight.metrics, turned.metrics
+    assert m0.mean_ground_speed > 0.01
+    assert m1.mean_ground_speed == pytest.approx(m0.mean_ground_speed, rel=1e-8)
+    assert m1.actuator_work == pytest.approx(m0.actuator_work, rel=1e-8)
+    assert (m1.stick_events, m1.contact_switches) == (m0.stick_events, m0.contact_switches)
+    c, s = math.cos(heading), math.sin(heading)
+    x0, y0 = straight.x[-1], straight.lateral.y[-1]
+    np.testing.assert_allclose(turned.x[-1], c * x0 - s * y0, atol=1e-9)
+    np.testing.assert_allclose(turned.lateral.y[-1], s * x0 + c * y0, atol=1e-9)
+    np.testing.assert_allclose(turned.z, straight.z, atol=1e-10)
+
+
+@pytest.mark.parametrize("friction", ["stickslip", "smooth"])
+def test_a_mirrored_lateral_wave_mirrors_the_fast_motion_in_y(friction):
+    base = Params().updated({**SNAKE, "ground.friction": friction})
+    right = simulate(base)
+    left = simulate(base.updated({"drive_lateral.A": -SNAKE["drive_lateral.A"]}))
+    assert abs(right.metrics.mean_lateral_speed) > 1e-4  # it does drift sideways
+    assert left.metrics.mean_lateral_speed == pytest.approx(-right.metrics.mean_lateral_speed, rel=1e-8)
+    assert left.metrics.mean_speed == pytest.approx(right.metrics.mean_speed, rel=1e-8)
+    np.testing.assert_allclose(left.lateral.y, -right.lateral.y, atol=1e-10)
+    np.testing.assert_allclose(left.lateral.psi_lateral, -right.lateral.psi_lateral, atol=1e-9)
+
+
+def _balance_residual(params: Params) -> tuple[float, float]:
+    """Largest residual of the energy balance over the run, and the largest work, J."""
+    r = simulate(params)
+    mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
+    residual = (mech - mech[0]) - r.work.sum(axis=1)
+    assert np.abs(r.lateral.y).max() > 0.01
+    return float(np.abs(residual).max()), float(np.abs(r.work).max())
+
+
+@pytest.mark.parametrize("friction, order, bar", [("smooth", 2, 2e-5), ("stickslip", 1, 1e-4)])
+def test_the_fast_energy_balance_closes_in_three_dimensions_at_the_step_s_order(friction, order, bar):
+    """Change of T + V_gravity + V_springs (both bending planes) = work of muscles, dampers, ground and friction.
+
+    Each power is integrated by the step's own rule, so the residual falls with the step at its order: second
+    under smooth friction, first where nodes stick and slip (each stick or release is a kink that an Euler step
+    follows).  The snake stays on the ground throughout: landings add a first-order residual of their own, the
+    planar step's (whose numbers the spatial step reproduces, see above).
+    """
+    base = Params().updated({**SNAKE, "ground.friction": friction, "solver.check": False})
+    coarse, work = _balance_residual(base.updated({"solver.dt": 4e-3}))
+    fine, _ = _balance_residual(base.updated({"solver.dt": 1e-3}))
+    assert work > 100.0
+    assert coarse / fine > 0.75 * 4**order
+    assert fine < bar * work
+    m = simulate_metrics(base)
+    assert m.actuator_positive_work >= m.actuator_work
+    assert m.mean_ground_speed == pytest.approx(math.hypot(m.mean_speed, m.mean_lateral_speed))
+
+
+SLIDE = {
+    "body.N": 6,
+    "drive.A": 0.0,
+    "ground.mu": 0.3,
+    "ground.mu0": 0.4,
+    "ground.mu_backward": 0.5,
+    "ground.mu_lateral": 0.6,
+    "ground.friction": "stickslip",
+    "run.t_end": 1.0,
+    "run.t_settle": 0.0,
+    "solver.check": False,
+}
+
+
+@pytest.mark.parametrize(
+    "direction, kinetic, static",
+    [((1.0, 0.0), 0.3, 0.4), ((-1.0, 0.0), 0.5, 0.5 * 0.4 / 0.3), ((0.0, 1.0), 0.6, 0.6 * 0.4 / 0.3)],
+    ids=["forward", "backward", "across"],
+)
+def test_a_pushed_body_sticks_below_its_static_threshold_and_slides_as_the_closed_form_above(
+    direction, kinetic, static
+):
+    """A uniform force F on every node: held exactly below mu0 M g; above, T = t^2 / (2M) (|F| - mu_k M g)^2
+    (a constant acceleration, which BDF2 and implicit Euler integrate exactly)."""
+    params = Params().updated(SLIDE)
+    n, m, g = 6, 2.0, 9.81
+    for share, moves in ((0.97 * static, False), (1.03 * static, True)):
+        push = (share * m * g * direction[0], share * m * g * direction[1])
+        worm = SpatialWorm.from_params(params, push=push)
+        outcome, t, y, _, _ = run_fast_spatial(worm, worm.initial_state(), 1.0, 0.0, FastSettings(check=False), 0.1)
+        assert outcome.status == STATUS_OK
+        v = y[:, 3 * n : 5 * n]
+        kinetic_energy = 0.5 * m * np.sum(v**2, axis=1)
+        if not moves:
+            assert np.all(v == 0.0)  # held exactly
+            assert outcome.run.stick_events == 0 and outcome.run.slip_events == 0
+            continue
+        total_mass, force = n * m, share * m * g * n
+        expected = t**2 / (2 * total_mass) * (force - kinetic * total_mass * g) ** 2
+        np.testing.assert_allclose(kinetic_energy, expected, rtol=1e-9, atol=1e-12)
+        assert outcome.run.slip_events == n  # every node released once, none stuck again
+        # it slides straight along the push, in its plane
+        assert np.all(np.abs(y[-1, 2 * n : 3 * n] - y[0, 2 * n : 3 * n]) < 1e-9)
