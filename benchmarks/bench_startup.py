@@ -5,9 +5,10 @@ Not a test.  Every command runs pinned to one core (``taskset -c 0``, where avai
 quick ones are interleaved, round by round, so that a noisy neighbour weighs on all of them alike;
 the median and the fastest of ``--rounds`` runs (at least 7) are printed.  The cold run gets a
 fresh, empty ``NUMBA_CACHE_DIR`` (so numba compiles everything the run needs); the warm run then
-uses that same, now filled, directory.
+uses that same, now filled, directory; both are repeated ``--cold-runs`` times and reported as wall
+and CPU time (user + sys: steadier than wall on a shared machine), median and fastest.
 
-    python benchmarks/bench_startup.py [--rounds 9] [--src DIR]
+    python benchmarks/bench_startup.py [--rounds 9] [--cold-runs 3] [--src DIR]
 
 ``--src DIR`` times another checkout (``DIR/src`` first on ``PYTHONPATH``), e.g. an earlier commit
 unpacked by ``git archive COMMIT src | tar -x -C DIR``, for before/after figures (a command it
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -42,9 +44,22 @@ def _wormsim(*args: str) -> list[str]:
 
 def _time(argv: list[str], env: dict[str, str]) -> float:
     """Wall time of one run of ``argv``, s; NaN if it fails (an older checkout without the command)."""
+    return _time_cpu(argv, env)[0]
+
+
+def _time_cpu(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + sys of the child) of one run of ``argv``, s; NaN if it fails.
+
+    The CPU time is the steadier figure on a shared machine: a neighbour on the same core delays the run's wall
+    time but not its own CPU time (much).
+    """
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(_pinned(argv), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - start if done.returncode == 0 else float("nan")
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return (wall, cpu) if done.returncode == 0 else (float("nan"), float("nan"))
 
 
 def main() -> None:
@@ -52,6 +67,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=9, help="runs of each quick command (at least 7)")
     parser.add_argument("--src", metavar="DIR", help="time the checkout in DIR instead of the installed wormsim")
     parser.add_argument("--no-simulate", action="store_true", help="skip the cold and warm simulate runs")
+    parser.add_argument("--cold-runs", type=int, default=3, help="cold (then warm) simulate runs, each its own cache")
     args = parser.parse_args()
     rounds = max(7, args.rounds)
     env = dict(os.environ)
@@ -75,15 +91,26 @@ def main() -> None:
         print(f"  {name:<28} median {statistics.median(values):6.3f} s   fastest {min(values):6.3f} s")
     if args.no_simulate:
         return
-    cache = tempfile.mkdtemp(prefix="wormsim-numba-cache-")
-    try:
-        cold_env = {**env, "NUMBA_CACHE_DIR": cache}
-        cold = _time(_wormsim(*SIMULATE), cold_env)
-        warm = _time(_wormsim(*SIMULATE), cold_env)
-    finally:
-        shutil.rmtree(cache, ignore_errors=True)
-    print(f"  {'wormsim simulate, cold cache':<28} {cold:6.2f} s   (a fresh empty NUMBA_CACHE_DIR; one run)")
-    print(f"  {'wormsim simulate, warm cache':<28} {warm:6.2f} s   (the same cache, filled; one run)")
+    colds: list[tuple[float, float]] = []
+    warms: list[tuple[float, float]] = []
+    for _ in range(args.cold_runs):
+        cache = tempfile.mkdtemp(prefix="wormsim-numba-cache-")
+        try:
+            cold_env = {**env, "NUMBA_CACHE_DIR": cache}
+            colds.append(_time_cpu(_wormsim(*SIMULATE), cold_env))
+            warms.append(_time_cpu(_wormsim(*SIMULATE), cold_env))
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+    runs = f"{args.cold_runs} run{'s' if args.cold_runs > 1 else ''}"
+    for name, values, note in (
+        ("wormsim simulate, cold cache", colds, f"a fresh empty NUMBA_CACHE_DIR each; {runs}"),
+        ("wormsim simulate, warm cache", warms, f"the same cache, filled; {runs}"),
+    ):
+        wall, cpu = [w for w, _ in values], [c for _, c in values]
+        print(
+            f"  {name:<28} wall median {statistics.median(wall):6.2f} s fastest {min(wall):6.2f} s;"
+            f" CPU median {statistics.median(cpu):6.2f} s fastest {min(cpu):6.2f} s   ({note})"
+        )
 
 
 if __name__ == "__main__":

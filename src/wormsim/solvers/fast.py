@@ -628,22 +628,37 @@ def fast_run(
     ub = factors[1]
     schur = np.zeros((4, 4))
     split_tmp = np.zeros(8)
-    dummy = np.zeros(size, dtype=np.bool_)
-    dummy[:4] = True
-    dummy[2 * n + 1 :] = True
-    if not cj1 > 0.0:
-        dummy[1 : 2 * n + 4 : 2] = True  # mu_j at 2j + 5, j = -2 .. n - 1
-    dummies = np.flatnonzero(dummy)
-    jx_last = y0[1:n] - y0[: n - 1]  # ... in the step before (at q0 to begin with)
-    jz_last = y0[n + 1 : 2 * n] - y0[n : 2 * n - 1]
-    rod_angle = np.arctan2(jz_last, jx_last)  # their angles from +x, followed continuously
-    inv_m = 1.0 / masses
-    m_c1 = masses / c_euler
-    m_c2 = masses / c_bdf2
-    w_free1 = 1.0 / m_c1
-    w_free2 = 1.0 / m_c2
-    w_ground1 = 1.0 / (m_c1 + bgc1)
-    w_ground2 = 1.0 / (m_c2 + bgc2)
+    dummies = np.empty(size, dtype=np.int64)  # the identity rows, in order (np.flatnonzero took 0.25 s to compile)
+    n_dummies = 0
+    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1
+        if i < 4 or i >= 2 * n + 1 or (i % 2 == 1 and not cj1 > 0.0):
+            dummies[n_dummies] = i
+            n_dummies += 1
+    # loops, not array expressions: each of those is a loop nest of its own to compile
+    rod_last = np.empty((3, nr))
+    jx_last = rod_last[0]  # the rods' jx, jz in the step before (at q0 to begin with)
+    jz_last = rod_last[1]
+    rod_angle = rod_last[2]  # their angles from +x, followed continuously
+    for i in range(nr):
+        jx_last[i] = y0[i + 1] - y0[i]
+        jz_last[i] = y0[n + i + 1] - y0[n + i]
+        rod_angle[i] = math.atan2(jz_last[i], jx_last[i])
+    coefficients = np.empty((7, n))
+    inv_m = coefficients[0]
+    m_c1 = coefficients[1]  # m / c, c / m, 1 / (m / c + b_g + c k_g) of the Euler step, then of the BDF2 step
+    w_free1 = coefficients[2]
+    w_ground1 = coefficients[3]
+    m_c2 = coefficients[4]
+    w_free2 = coefficients[5]
+    w_ground2 = coefficients[6]
+    for p in range(n):
+        inv_m[p] = 1.0 / masses[p]
+        m_c1[p] = masses[p] / c_euler
+        m_c2[p] = masses[p] / c_bdf2
+        w_free1[p] = 1.0 / m_c1[p]
+        w_free2[p] = 1.0 / m_c2[p]
+        w_ground1[p] = 1.0 / (m_c1[p] + bgc1)
+        w_ground2[p] = 1.0 / (m_c2[p] + bgc2)
     xo = x.copy()  # the state one step back
     zo = z.copy()
     vxo = vx.copy()
@@ -837,7 +852,8 @@ def fast_run(
             for i in range(nr):
                 band[2 * i + 4, 0] += const.compliance * 4.0 * lengths[i] ** 2 * (wz[i] + wz[i + 1])
                 sol[2 * i + 4] -= econ[i]
-            for i in dummies:
+            for q in range(n_dummies):
+                i = dummies[q]
                 band[i, 0] = 1.0
                 sol[i] = 0.0
             if cj1 > 0.0:
