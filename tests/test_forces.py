@@ -73,7 +73,8 @@ def test_drive_angles_follow_eq12_with_one_based_node_index_and_soft_start():
     psi0, rate = drive_angles(t, n, A, om, th, c, a)
     i = np.arange(2, n)
     expected = (A * np.sin(om * t + th * i) + c) * (1 - np.exp(-a * t))
-    np.testing.assert_allclose(psi0, expected, rtol=1e-14)
+    # the joints' phases follow by a rotation recurrence, whose rounding grows as the node index times 1 ulp
+    np.testing.assert_allclose(psi0, expected, rtol=1e-14, atol=n * A * 2.3e-16)
     h = 1e-6
     fd = (drive_angles(t + h, n, A, om, th, c, a)[0] - drive_angles(t - h, n, A, om, th, c, a)[0]) / (2 * h)
     np.testing.assert_allclose(rate, fd, rtol=1e-7, atol=1e-9)

@@ -57,13 +57,21 @@ def travelling_wave_into(
     psi0: np.ndarray,
     psi0_rate: np.ndarray,
 ) -> None:
-    """:func:`travelling_wave` into ``psi0`` and ``psi0_rate`` (shape (N-2,)), without allocating."""
+    """:func:`travelling_wave` into ``psi0`` and ``psi0_rate`` (shape (N-2,)), without allocating.
+
+    The phases ``omega t + theta i + phase`` of successive joints differ by ``theta``: their sines and cosines
+    follow by a rotation recurrence from the first joint's (two sines and two cosines per call instead of two
+    per joint; the recurrence's rounding grows as ``i`` times the double precision).
+    """
     f, fd = soft_start_factor(t, rate)
+    arg = omega * t + theta * 2.0 + phase
+    s, c = np.sin(arg), np.cos(arg)
+    ds, dc = np.sin(theta), np.cos(theta)
     for j in range(psi0.shape[0]):
-        arg = omega * t + theta * (j + 2) + phase
-        wave = amplitude * np.sin(arg) + offset
+        wave = amplitude * s + offset
         psi0[j] = wave * f
-        psi0_rate[j] = amplitude * omega * np.cos(arg) * f + wave * fd
+        psi0_rate[j] = amplitude * omega * c * f + wave * fd
+        s, c = s * dc + c * ds, c * dc - s * ds
 
 
 @njit(cache=True)

@@ -75,8 +75,11 @@ call the step's parts directly)."""
 
 BAND = 7
 """Half-bandwidth of the interleaved (rods, joints) system."""
-OFFSET = 5
-"""Row of the first rod's multiplier (rows 0..4 are identity rows for the missing unknowns of node 0)."""
+OFFSET = BAND
+"""Row of the first rod's multiplier: rows 0..6 are identity rows (the missing unknowns of node 0 and padding),
+so that every other row has a full band (:func:`banded_solve`)."""
+NODE_ROW = OFFSET - 5
+"""Node ``p``'s 8 unknowns are the rows ``3p + NODE_ROW .. 3p + NODE_ROW + 7``."""
 MAX_LATERAL_BEND = math.radians(85.0)
 """A lateral bend this large stops the run (the bending angles are singular at 90 deg)."""
 
@@ -164,7 +167,7 @@ class SpatialWorkspace(NamedTuple):
 def make_workspace(n: int) -> SpatialWorkspace:
     """A workspace for ``n`` nodes."""
     nr, nj = n - 1, max(n - 2, 0)
-    size = 3 * n + 5
+    size = 3 * n + 5 + NODE_ROW
     nodes = lambda k: np.zeros((k, n))  # noqa: E731
     return SpatialWorkspace(
         pos=nodes(3),
@@ -220,37 +223,42 @@ class StepCoefficients(NamedTuple):
 
 @njit(**KERNEL)
 def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray) -> bool:
-    """Solve ``A x = rhs`` in place for an SPD ``A`` given by its lower band, ``band[i, d] = A[i, i - d]``.
+    """Solve ``A x = rhs`` in place for an SPD ``A`` of half-bandwidth :data:`BAND` given by its lower band,
+    ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)); the first :data:`BAND` rows must be identity rows (the
+    padding of :func:`mark_identity_rows`), so that every other row has a full band.
 
     ``L D L^T`` row by row (unit ``L`` overwrites the band, ``inv_pivot = 1 / D``) with the forward
-    substitution alongside, then the back substitution.  Returns False if a pivot is not positive.
+    substitution alongside, then the back substitution; the loops have the constant bounds of :data:`BAND`
+    (half the time of run-time bounds).  Returns False if a pivot is not positive.
     """
-    size, width = band.shape
-    bw = width - 1
-    tmp = np.empty(width)
-    for i in range(size):
-        lo = max(0, i - bw)
-        # t_j = L[i, j] D[j] = A[i, j] - sum_{m < j} t_m L[j, m], columns j = lo .. i-1 in order
-        for j in range(lo, i):
-            s = band[i, i - j]
-            for m in range(max(lo, j - bw), j):
-                s -= tmp[i - m] * band[j, j - m]
-            tmp[i - j] = s
+    size = band.shape[0]
+    tmp = np.empty(BAND + 1)
+    for i in range(BAND):
+        inv_pivot[i] = 1.0 / band[i, 0]
+        rhs[i] *= 1.0  # identity rows: nothing to eliminate
+    for i in range(BAND, size):
+        # t_e = L[i, i-e] D[i-e] = A[i, i-e] - sum_{f > e} t_f L[i-e, i-f], for e = BAND .. 1
+        for e in range(BAND, 0, -1):
+            t = band[i, e]
+            for f in range(e + 1, BAND + 1):
+                t -= tmp[f] * band[i - e, f - e]
+            tmp[e] = t
         d = band[i, 0]
         r = rhs[i]
-        for j in range(lo, i):
-            ell = tmp[i - j] * inv_pivot[j]
-            d -= tmp[i - j] * ell
-            band[i, i - j] = ell
-            r -= ell * rhs[j]
+        for e in range(1, BAND + 1):
+            ell = tmp[e] * inv_pivot[i - e]
+            d -= tmp[e] * ell
+            band[i, e] = ell
+            r -= ell * rhs[i - e]
         if not d > 0.0:
             return False
         inv_pivot[i] = 1.0 / d
         rhs[i] = r
     for i in range(size - 1, -1, -1):
         r = rhs[i] * inv_pivot[i]
-        for k in range(i + 1, min(size, i + bw + 1)):
-            r -= band[k, k - i] * rhs[k]
+        for e in range(1, BAND + 1):
+            if i + e < size:
+                r -= band[i + e, e] * rhs[i + e]
         rhs[i] = r
     return True
 
@@ -337,31 +345,35 @@ def joint_forces(
 
 
 @njit(**KERNEL)
-def unknown_directions(ws: SpatialWorkspace) -> None:
+def unknown_directions(ws: SpatialWorkspace, vertical: bool, lateral: bool) -> None:
     """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
-    increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist)."""
+    increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for the
+    vertical or lateral increments where those angles have neither spring nor damper: ``vertical``, ``lateral``
+    False)."""
     n = ws.directions.shape[0]
     nr = n - 1
     nj = ws.grad.shape[0]
     mid = ws.rods[1]
+    v = 1.0 if vertical else 0.0
+    w = 1.0 if lateral else 0.0
     for p in range(n):
         for a in range(8):
             for d in range(3):
                 ws.directions[p, a, d] = 0.0
         for d in range(3):
             if p >= 2:  # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
-                ws.directions[p, 0, d] = ws.grad[p - 2, 1, d]
-                ws.directions[p, 1, d] = ws.grad[p - 2, 3, d]
+                ws.directions[p, 0, d] = ws.grad[p - 2, 1, d] * v
+                ws.directions[p, 1, d] = ws.grad[p - 2, 3, d] * w
             if p >= 1:
                 ws.directions[p, 2, d] = 2.0 * mid[d, p - 1]
                 if p - 1 < nj:  # P_{j+1}: d/dr_a - d/dr_b
-                    ws.directions[p, 3, d] = ws.grad[p - 1, 0, d] - ws.grad[p - 1, 1, d]
-                    ws.directions[p, 4, d] = ws.grad[p - 1, 2, d] - ws.grad[p - 1, 3, d]
+                    ws.directions[p, 3, d] = (ws.grad[p - 1, 0, d] - ws.grad[p - 1, 1, d]) * v
+                    ws.directions[p, 4, d] = (ws.grad[p - 1, 2, d] - ws.grad[p - 1, 3, d]) * w
             if p < nr:
                 ws.directions[p, 5, d] = -2.0 * mid[d, p]
             if p < nj:  # P_j: -d/dr_a
-                ws.directions[p, 6, d] = -ws.grad[p, 0, d]
-                ws.directions[p, 7, d] = -ws.grad[p, 2, d]
+                ws.directions[p, 6, d] = -ws.grad[p, 0, d] * v
+                ws.directions[p, 7, d] = -ws.grad[p, 2, d] * w
 
 
 @njit(**KERNEL)
@@ -391,20 +403,31 @@ def body_tangents(ws: SpatialWorkspace) -> bool:
     return ok
 
 
-@njit(**KERNEL)
-def linearise_friction(ws: SpatialWorkspace, p: int, vx: float, vy: float, const: SpatialConstants) -> None:
-    """Node ``p``'s friction linearised about ``(vx, vy)`` into ``ws.lin[:, p]``."""
-    tx, ty = ws.tangent[0, p], ws.tangent[1, p]
-    args = (ws.normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
+@njit(**KERNEL, inline="always")
+def linearise_friction(
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+) -> None:
+    """Node ``p``'s friction linearised about ``(vx, vy)`` into ``lin[:, p]`` (``ws.lin``; the workspace's
+    arrays are passed one by one to the functions called per node, and these are inlined: passing the record
+    costs a reference count on each of its arrays per call, 7 us a step on the reference snake).
+
+    Parameters
+    ----------
+    lin : ndarray, shape (9, N)
+    tangent : ndarray, shape (2, N)
+    normal : ndarray, shape (N,)
+    """
+    tx, ty = tangent[0, p], tangent[1, p]
+    args = (normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
     fx, fy = friction_force(vx, vy, tx, ty, *args)
     dxx, dxy, dyy = friction_damping(vx, vy, tx, ty, *args)
-    ws.lin[0, p] = vx
-    ws.lin[1, p] = vy
-    ws.lin[2, p] = fx
-    ws.lin[3, p] = fy
-    ws.lin[4, p] = dxx
-    ws.lin[5, p] = dxy
-    ws.lin[6, p] = dyy
+    lin[0, p] = vx
+    lin[1, p] = vy
+    lin[2, p] = fx
+    lin[3, p] = fy
+    lin[4, p] = dxx
+    lin[5, p] = dxy
+    lin[6, p] = dyy
 
 
 @njit(**KERNEL)
@@ -415,8 +438,12 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
     for p in range(ws.normal.shape[0]):
         mode = ws.modes[0, p]
         ws.normal[p] = max(0.0, -const.k_ground * ws.pos_h[2, p] - ground * ws.vel_p[2, p]) if mode != AIR else 0.0
-        if const.law == SMOOTH:  # every node, so that one landing within the step has its point too
-            linearise_friction(ws, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
+        if const.law == SMOOTH:  # every node has its point, so that one landing within the step has it too
+            if mode == AIR:
+                ws.lin[0, p] = ws.vel_p[0, p]
+                ws.lin[1, p] = ws.vel_p[1, p]
+            else:
+                linearise_friction(ws.lin, ws.tangent, ws.normal, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
             continue
         if mode == AIR or mode == STICK:
             continue
@@ -427,7 +454,7 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
             vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
             if not vx * ws.lin[0, p] + vy * ws.lin[1, p] > 0.0:
                 vx, vy = ws.lin[0, p], ws.lin[1, p]
-            linearise_friction(ws, p, vx, vy, const)
+            linearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
             ws.lin[7, p] = vx
             ws.lin[8, p] = vy
 
@@ -476,7 +503,7 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
         u = ws.directions[p]
         wxx, wxy, wyy, wzz = w[0, p], w[1, p], w[2, p], w[3, p]
         bx, by, bz = ws.rhs[0, p], ws.rhs[1, p], ws.rhs[2, p]
-        o = 3 * p
+        o = 3 * p + NODE_ROW
         for a in range(8):
             wux = wxx * u[a, 0] + wxy * u[a, 1]
             wuy = wxy * u[a, 0] + wyy * u[a, 1]
@@ -512,7 +539,7 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         sy = 0.0
         sz = 0.0
         for a in range(8):
-            s = ws.solution[3 * p + a]
+            s = ws.solution[3 * p + NODE_ROW + a]
             sx += u[a, 0] * s
             sy += u[a, 1] * s
             sz += u[a, 2] * s
@@ -524,18 +551,20 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         ws.holding[1, p] = -ry
 
 
-@njit(**KERNEL)
-def linearisation_error(ws: SpatialWorkspace, p: int, const: SpatialConstants) -> float:
-    """How far the friction the step applied to node ``p`` is from the law at ``v+``, relative to ``mu F_n``."""
-    vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
-    ex = vx - ws.lin[0, p]
-    ey = vy - ws.lin[1, p]
-    applied_x = ws.lin[2, p] - ws.lin[4, p] * ex - ws.lin[5, p] * ey
-    applied_y = ws.lin[3, p] - ws.lin[5, p] * ex - ws.lin[6, p] * ey
-    tx, ty = ws.tangent[0, p], ws.tangent[1, p]
-    args = (ws.normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
+@njit(**KERNEL, inline="always")
+def linearisation_error(
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+) -> float:
+    """How far the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is from the law at its
+    new velocity ``(vx, vy)``, relative to ``mu F_n`` (arrays as :func:`linearise_friction` takes them)."""
+    ex = vx - lin[0, p]
+    ey = vy - lin[1, p]
+    applied_x = lin[2, p] - lin[4, p] * ex - lin[5, p] * ey
+    applied_y = lin[3, p] - lin[5, p] * ex - lin[6, p] * ey
+    tx, ty = tangent[0, p], tangent[1, p]
+    args = (normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
     fx, fy = friction_force(vx, vy, tx, ty, *args)
-    scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * ws.normal[p]
+    scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * normal[p]
     if not scale > 0.0:
         return 0.0
     return math.sqrt((fx - applied_x) ** 2 + (fy - applied_y) ** 2) / scale
@@ -566,9 +595,9 @@ def settle_modes(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
                 else:  # about its last linearisation point (smooth law) or the velocity it lands with (Coulomb)
                     mode[p] = SLIP_FORWARD
                     if smooth:
-                        linearise_friction(ws, p, ws.lin[0, p], ws.lin[1, p], const)
+                        linearise_friction(ws.lin, ws.tangent, ws.normal, p, ws.lin[0, p], ws.lin[1, p], const)
                     else:
-                        linearise_friction(ws, p, vx, vy, const)
+                        linearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
         elif zn >= 0.0 or fnn <= 0.0:
             changed = True
             changes[p] += 1
@@ -591,15 +620,15 @@ def settle_modes(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
             changed = True  # the slide ran out within the step
             changes[p] += 1
             mode[p] = STICK
-        elif linearisation_error(ws, p, const) > NEWTON_TOL:
+        elif linearisation_error(ws.lin, ws.tangent, ws.normal, p, vx, vy, const) > NEWTON_TOL:
             changed = True  # a Newton step on the friction law
             changes[p] += 1
             vlx, vly = ws.lin[0, p], ws.lin[1, p]
             far = math.sqrt(vlx * vlx + vly * vly) > const.v_eps and vx * vlx + vy * vly < 0.0
             if smooth and far:  # from the far side of zero: restart at rest, where the law is steepest
-                linearise_friction(ws, p, 0.0, 0.0, const)
+                linearise_friction(ws.lin, ws.tangent, ws.normal, p, 0.0, 0.0, const)
             else:
-                linearise_friction(ws, p, vx, vy, const)
+                linearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
     if worst >= 0 and not changed:
         changed = True
         changes[worst] += 1
@@ -617,7 +646,7 @@ def settle_modes(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
         # direction is singular: the slide can still turn as the released node's neighbours move)
         demand = math.sqrt(ws.holding[0, worst] ** 2 + ws.holding[1, worst] ** 2)
         speed = max(STOP_SPEED, demand * coef.c / masses[worst])
-        linearise_friction(ws, worst, speed * ux, speed * uy, const)
+        linearise_friction(ws.lin, ws.tangent, ws.normal, worst, speed * ux, speed * uy, const)
     return changed
 
 
@@ -840,7 +869,7 @@ def spatial_step(
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
         return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0)
-    unknown_directions(ws)
+    unknown_directions(ws, coef.joint > 0.0, coef.joint_lateral > 0.0)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
         for d in range(3):
@@ -969,9 +998,10 @@ def prescribe(
     """Rod lengths (eq. 10) at ``t`` into ``ws.rod_scalars``, and the rest angles of both waves (eqs. 12, 19)
     at ``t`` into ``ws.rest[row : row + 4]``."""
     s = ws.rod_scalars
-    rod_length_wave_into(t, base_lengths, stretch[0], stretch[1], stretch[2], s[0], s[1], s[2])
-    for a in range(base_lengths.shape[0]):
-        s[3, a] = 0.5 / (s[0, a] * s[0, a])
+    if stretch[0] != 0.0 or t == 0.0:  # constant rods: filled once
+        rod_length_wave_into(t, base_lengths, stretch[0], stretch[1], stretch[2], s[0], s[1], s[2])
+        for a in range(base_lengths.shape[0]):
+            s[3, a] = 0.5 / (s[0, a] * s[0, a])
     r = ws.rest
     travelling_wave_into(
         t, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], r[row], r[row + 1]

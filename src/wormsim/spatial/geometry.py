@@ -156,10 +156,11 @@ def bending_gradients(
 
 
 @njit(**LAW_OPTIONS, inline="always")
-def _through_t(gx: float, gy: float, gz: float, tx: float, ty: float, tz: float, la: float):
-    """``(g - (g . t) t) / |r_a|``: the gradient in ``r_a`` of a function whose gradient in ``t = r_a / |r_a|`` is g."""
+def _through_t(gx: float, gy: float, gz: float, tx: float, ty: float, tz: float, inv_la: float):
+    """``(g - (g . t) t) / |r_a|``: the gradient in ``r_a`` of a function whose gradient in ``t = r_a / |r_a|`` is g
+    (``inv_la = 1 / |r_a|``)."""
     gt = gx * tx + gy * ty + gz * tz
-    return (gx - gt * tx) / la, (gy - gt * ty) / la, (gz - gt * tz) / la
+    return (gx - gt * tx) * inv_la, (gy - gt * ty) * inv_la, (gz - gt * tz) * inv_la
 
 
 @njit(**LAW_OPTIONS, inline="always")
@@ -168,7 +169,8 @@ def _axis_gradient(ux: float, uy: float, uz: float, nx: float, ny: float, nz: fl
     if not h > 0.0:
         return 0.0, 0.0, 0.0
     un = ux * nx + uy * ny + uz * nz
-    return s * (uy - un * ny) / h, -s * (ux - un * nx) / h, 0.0
+    f = s / h
+    return f * (uy - un * ny), -f * (ux - un * nx), 0.0
 
 
 @njit(**LAW_OPTIONS)
@@ -209,37 +211,42 @@ def joint_bending(rods: np.ndarray, memories: np.ndarray, j: int, grad: np.ndarr
     ax, ay, az = rods[0, j], rods[1, j], rods[2, j]
     bx, by, bz = rods[0, j + 1], rods[1, j + 1], rods[2, j + 1]
     la = math.sqrt(ax * ax + ay * ay + az * az)
-    tx, ty, tz = ax / la, ay / la, az / la
+    inv_la = 1.0 / la  # reciprocals: multiplications are several times cheaper than divisions
+    tx, ty, tz = ax * inv_la, ay * inv_la, az * inv_la
     nx, ny, nz, h, s = rod_axis(tx, ty, tz, memories[0, j], memories[1, j], memories[2, j])
     ux, uy, uz = ty * nz - tz * ny, tz * nx - tx * nz, tx * ny - ty * nx  # b = t x n
     alpha = bx * tx + by * ty + bz * tz
     beta = bx * nx + by * ny + bz * nz
     gamma = bx * ux + by * uy + bz * uz
     # d alpha / d ra, d beta / d ra; gamma = rb . (t x n): d gamma = dt . (n x rb) + dn . (rb x t)
-    aax, aay, aaz = _through_t(bx, by, bz, tx, ty, tz, la)
+    aax, aay, aaz = _through_t(bx, by, bz, tx, ty, tz, inv_la)
     wx, wy, wz = _axis_gradient(bx, by, bz, nx, ny, nz, h, s)
-    bax, bay, baz = _through_t(wx, wy, wz, tx, ty, tz, la)
+    bax, bay, baz = _through_t(wx, wy, wz, tx, ty, tz, inv_la)
     cx, cy, cz = by * tz - bz * ty, bz * tx - bx * tz, bx * ty - by * tx  # rb x t
     wx, wy, wz = _axis_gradient(cx, cy, cz, nx, ny, nz, h, s)
     wx += ny * bz - nz * by  # + n x rb
     wy += nz * bx - nx * bz
     wz += nx * by - ny * bx
-    gax, gay, gaz = _through_t(wx, wy, wz, tx, ty, tz, la)
+    gax, gay, gaz = _through_t(wx, wy, wz, tx, ty, tz, inv_la)
     rho2 = alpha * alpha + gamma * gamma
     rho = math.sqrt(rho2)
-    grad[0, 0] = (alpha * gax - gamma * aax) / rho2
-    grad[0, 1] = (alpha * gay - gamma * aay) / rho2
-    grad[0, 2] = (alpha * gaz - gamma * aaz) / rho2
-    grad[1, 0] = (alpha * ux - gamma * tx) / rho2
-    grad[1, 1] = (alpha * uy - gamma * ty) / rho2
-    grad[1, 2] = (alpha * uz - gamma * tz) / rho2
-    den = rho2 + beta * beta
-    grad[2, 0] = (rho * bax - beta * (alpha * aax + gamma * gax) / rho) / den
-    grad[2, 1] = (rho * bay - beta * (alpha * aay + gamma * gay) / rho) / den
-    grad[2, 2] = (rho * baz - beta * (alpha * aaz + gamma * gaz) / rho) / den
-    grad[3, 0] = (rho * nx - beta * (alpha * tx + gamma * ux) / rho) / den
-    grad[3, 1] = (rho * ny - beta * (alpha * ty + gamma * uy) / rho) / den
-    grad[3, 2] = (rho * nz - beta * (alpha * tz + gamma * uz) / rho) / den
+    inv_rho2 = 1.0 / rho2
+    grad[0, 0] = (alpha * gax - gamma * aax) * inv_rho2
+    grad[0, 1] = (alpha * gay - gamma * aay) * inv_rho2
+    grad[0, 2] = (alpha * gaz - gamma * aaz) * inv_rho2
+    grad[1, 0] = (alpha * ux - gamma * tx) * inv_rho2
+    grad[1, 1] = (alpha * uy - gamma * ty) * inv_rho2
+    grad[1, 2] = (alpha * uz - gamma * tz) * inv_rho2
+    inv_den = 1.0 / (rho2 + beta * beta)
+    q = (
+        beta / rho
+    )  # d psi_lat = (rho d beta - beta d rho) / (rho^2 + beta^2), d rho = (alpha d alpha + gamma d gamma) / rho
+    grad[2, 0] = (rho * bax - q * (alpha * aax + gamma * gax)) * inv_den
+    grad[2, 1] = (rho * bay - q * (alpha * aay + gamma * gay)) * inv_den
+    grad[2, 2] = (rho * baz - q * (alpha * aaz + gamma * gaz)) * inv_den
+    grad[3, 0] = (rho * nx - q * (alpha * tx + gamma * ux)) * inv_den
+    grad[3, 1] = (rho * ny - q * (alpha * ty + gamma * uy)) * inv_den
+    grad[3, 2] = (rho * nz - q * (alpha * tz + gamma * uz)) * inv_den
     return math.atan2(gamma, alpha), math.atan2(beta, rho)
 
 
