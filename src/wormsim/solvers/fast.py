@@ -620,15 +620,19 @@ def fast_run(
     sol = system_rows[3]
     inv_diag[:] = 1.0
     inv_diag2[:] = 1.0
-    directions = np.zeros((2, n, 5))
-    ux = directions[0]
-    uz = directions[1]
-    factors = np.zeros((2, size + 4, BAND + 1))
-    band = factors[0]
-    ub = factors[1]
+    # every block two-dimensional: each other kind of np.zeros / np.empty (1-D, 3-D) is one more to compile
+    directions = np.zeros((2 * n, 5))
+    ux = directions[:n]
+    uz = directions[n:]
+    factors = np.zeros((2 * (size + 4), BAND + 1))
+    band = factors[: size + 4]
+    ub = factors[size + 4 :]
     schur = np.zeros((4, 4))
-    split_tmp = np.zeros(8)
-    dummies = np.empty(size, dtype=np.int64)  # the identity rows, in order (np.flatnonzero took 0.25 s to compile)
+    small_rows = np.zeros((2, 8))
+    split_tmp = small_rows[0]
+    p_last = small_rows[1]  # dampers', ground's and friction's power at t (the first step, Euler, does not use it)
+    identity_rows = np.empty((1, size), dtype=np.int64)
+    dummies = identity_rows[0]  # the identity rows, in order (np.flatnonzero took 0.25 s to compile)
     n_dummies = 0
     for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1
         if i < 4 or i >= 2 * n + 1 or (i % 2 == 1 and not cj1 > 0.0):
@@ -692,7 +696,6 @@ def fast_run(
     com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
     t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
-    p_last = np.zeros(3)  # dampers', ground's and friction's power at t (the first step, Euler, does not use it)
     power_last = 0.0
     positive_last = 0.0  # sum over the joints of the positive part of the actuator power, at t_power
     max_rate_err = 0.0
