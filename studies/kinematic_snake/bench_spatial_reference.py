@@ -8,8 +8,9 @@ this shared 2-core machine threaded BLAS made dense LU factorisations up to 15x 
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python studies/kinematic_snake/bench_spatial_reference.py --nodes 20 40 80
 
-Prints one line per N: wall seconds, wall seconds per simulated second, steps, right-hand sides, and the mean
-ground speed over the run (a check that before/after runs agree).
+Prints one line per N: wall seconds, wall and CPU seconds per simulated second (on a loaded machine the process's
+CPU time is the steadier figure), steps, right-hand sides, and the mean ground speed over the run (a check that
+before/after runs agree).
 
 ``--newton dense`` (the default) is the integrator as it ships: scipy's Radau factors the dense Jacobian
 (:func:`wormsim.spatial.jacobian.spatial_jacobian`, 54 right-hand sides) with a dense LU, O(N^3).  ``--newton
@@ -53,14 +54,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             {**snake_overrides(n), "solver.integrator": "reference", "run.t_end": args.t_end, "run.t_settle": 0.0}
         )
         wormsim.simulate_metrics(params.updated({"run.t_end": 0.01}))  # compile or load the kernels
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         metrics = wormsim.simulate_metrics(params)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
         row = {
             "N": n,
             "t_end_s": args.t_end,
             "wall_s": wall,
             "wall_per_simulated_s": wall / args.t_end,
+            "cpu_s": cpu,
+            "cpu_per_simulated_s": cpu / args.t_end,
             "n_steps": metrics.n_steps,
             "n_rhs": metrics.n_rhs,
             "mean_ground_speed": metrics.mean_ground_speed,
@@ -68,7 +71,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         }
         rows.append(row)
         print(
-            f"N = {n:3d}: {wall:8.2f} s wall, {wall / args.t_end:8.3f} s per simulated s, {metrics.n_steps} steps, "
+            f"N = {n:3d}: {wall:8.2f} s wall, {wall / args.t_end:8.3f} s per simulated s "
+            f"(CPU {cpu / args.t_end:8.3f} s), {metrics.n_steps} steps, "
             f"{metrics.n_rhs} rhs, mean ground speed {metrics.mean_ground_speed:.10f} m/s",
             flush=True,
         )
