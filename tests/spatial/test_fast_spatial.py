@@ -215,3 +215,90 @@ def test_a_pushed_body_sticks_below_its_static_threshold_and_slides_as_the_close
         assert outcome.run.slip_events == n  # every node released once, none stuck again
         # it slides straight along the push, in its plane
         assert np.all(np.abs(y[-1, 2 * n : 3 * n] - y[0, 2 * n : 3 * n]) < 1e-9)
+
+
+def _random_state(worm: SpatialWorm, rng: np.random.Generator, stuck: tuple[int, ...]) -> np.ndarray:
+    """A consistent random state: rods of their lengths, node velocities that keep them (``v_{i+1} = v_i +
+    w_i x r_i``), some nodes below the ground (in contact), ``stuck`` nodes at rest in the ground plane."""
+    n = worm.n_nodes
+    y = worm.initial_state()
+    pos = np.zeros((3, n))
+    vel = np.zeros((3, n))
+    heading, pitch = 0.3, 0.0
+    vel[:, 0] = rng.normal(0.0, 0.05, 3)
+    for a in range(n - 1):
+        heading += rng.normal(0.0, 0.3)
+        pitch = rng.normal(0.0, 0.02)
+        r = worm.base_lengths[a] * np.array(
+            [np.cos(pitch) * np.cos(heading), np.cos(pitch) * np.sin(heading), np.sin(pitch)]
+        )
+        pos[:, a + 1] = pos[:, a] + r
+        vel[:, a + 1] = vel[:, a] + np.cross(rng.normal(0.0, 0.5, 3), r)
+    pos[2] += -2e-4 - pos[2].mean()  # about the static sinkage: most nodes in contact
+    # the stuck nodes at rest in the ground plane, and the least change of the others that keeps the rods
+    free = np.ones((3, n), dtype=bool)
+    for p in stuck:
+        vel[:2, p] = 0.0
+        free[:2, p] = False
+    jac = np.zeros((n - 1, 3, n))  # d (r_a . (v_{a+1} - v_a)) / dv
+    for a in range(n - 1):
+        r = pos[:, a + 1] - pos[:, a]
+        jac[a, :, a + 1] = r
+        jac[a, :, a] = -r
+    jac = jac.reshape(n - 1, 3 * n)
+    mask = free.ravel()
+    fix = np.linalg.lstsq(jac[:, mask], -jac @ vel.ravel(), rcond=None)[0]
+    flat = vel.ravel()
+    flat[mask] += fix
+    vel = flat.reshape(3, n)
+    y[: 3 * n] = pos.ravel()
+    y[3 * n : 6 * n] = vel.ravel()
+    return y
+
+
+def _one_fast_step(worm: SpatialWorm, y: np.ndarray, t: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The velocity change per time of one fast Euler step of ``h`` from ``y`` at ``t``, and the modes before
+    and after it."""
+    from wormsim.solvers import fast_spatial as fs
+
+    n = worm.n_nodes
+    ws = fs.make_workspace(n)
+    fs.load_state(ws, y)
+    fs.mark_identity_rows(ws, worm.const)
+    fs.initial_modes(ws, worm.const)
+    mode = ws.modes[0].copy()
+    fs.prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
+    fs.prescribe(ws, t + h, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 4)
+    report = fs.spatial_step(ws, worm.masses, 1.0 / worm.masses, worm.const, h, False)
+    assert report.status == fs.STATUS_OK
+    return (ws.vel - y[3 * n : 6 * n].reshape(3, n)) / h, mode, ws.modes[0].copy()
+
+
+@pytest.mark.parametrize("friction", ["smooth", "stickslip"])
+def test_the_fast_step_and_the_reference_model_assemble_the_same_forces(friction, rng):
+    """One physics: from the same states, one fast Euler step changes the velocities by the reference model's
+    accelerations (joint springs and dampers in both planes, ground, anisotropic friction, stuck nodes, rods)
+    to first order in the step: the difference falls tenfold from 1e-7 s to 1e-8 s."""
+    # static friction high enough that the stuck nodes of these strongly bent states hold (as in the reference
+    # model, whose mode is given here)
+    params = Params().updated(
+        {**SNAKE, "ground.friction": friction, "ground.mu0": 2000.0, "drive.A": 0.2, "drive.theta": 1.0}
+    )
+    worm = SpatialWorm.from_params(params)
+    checked = 0
+    for trial in range(6):
+        y = _random_state(worm, rng, stuck=(2, 5) if friction == "stickslip" else ())
+        t = 1.3 + 0.1 * trial
+        coarse, mode, after_coarse = _one_fast_step(worm, y, t, 1e-7)
+        fine, _, after_fine = _one_fast_step(worm, y, t, 1e-8)
+        if not (np.array_equal(after_coarse, mode) and np.array_equal(after_fine, mode)):
+            continue  # a node left the ground within the step: another law than the reference's
+        reference = worm.motion(t, y, mode).acceleration
+        scale = np.abs(reference).max()
+        assert scale > 1.0
+        error_coarse = np.abs(coarse - reference).max() / scale
+        error_fine = np.abs(fine - reference).max() / scale
+        assert error_fine < 3e-4
+        assert error_coarse / error_fine > 8.0
+        checked += 1
+    assert checked >= 4

@@ -998,7 +998,7 @@ def prescribe(
     """Rod lengths (eq. 10) at ``t`` into ``ws.rod_scalars``, and the rest angles of both waves (eqs. 12, 19)
     at ``t`` into ``ws.rest[row : row + 4]``."""
     s = ws.rod_scalars
-    if stretch[0] != 0.0 or t == 0.0:  # constant rods: filled once
+    if stretch[0] != 0.0 or not s[0, 0] > 0.0:  # constant rods: filled once (a length is never 0)
         rod_length_wave_into(t, base_lengths, stretch[0], stretch[1], stretch[2], s[0], s[1], s[2])
         for a in range(base_lengths.shape[0]):
             s[3, a] = 0.5 / (s[0, a] * s[0, a])
