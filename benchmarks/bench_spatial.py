@@ -4,7 +4,8 @@ reference snake, at N = 20, 50, 100, 200 (issue 10, item 11).  Not a test.
 Every case runs 10 s of simulated time at a fixed step of 4 ms without the step-doubling check and without
 output (the checked run of a 30 s scenario costs 1.5x its finest run), pinned to one core; the cases are
 interleaved round by round so that a noisy neighbour weighs on all alike; the fastest and the median of the
-rounds are printed, as microseconds per step and per node-step, with the linear solves per step::
+rounds are printed, as microseconds of CPU time per step and per node-step (CPU time: on a loaded machine the
+wall time also counts the time slices given to others), with the linear solves per step::
 
     python benchmarks/bench_spatial.py [--rounds 7] [--core 0] [--nodes 20 50 100 200]
 """
@@ -101,17 +102,17 @@ def main() -> None:
     walls: dict[tuple[str, int], list[float]] = {key: [] for key in cases}
     for _ in range(args.rounds):
         for key, run in cases.items():
-            start = time.perf_counter()
+            start = time.process_time()
             run()
-            walls[key].append(time.perf_counter() - start)
+            walls[key].append(time.process_time() - start)
     print(f"fast integrator, {T_END:g} s at dt = {SETTINGS.dt:g} s unchecked, core {args.core}, {args.rounds} rounds")
-    print(f"{'case':<28} {'N':>4} {'us/step fastest':>16} {'median':>8} {'ns/node-step':>13} {'solves/step':>12}")
+    print(f"{'case':<28} {'N':>4} {'CPU us/step fastest':>20} {'median':>8} {'ns/node-step':>13} {'solves/step':>12}")
     per_step: dict[tuple[str, int], float] = {}
     for (name, n), times in walls.items():
         steps, solves = counts[(name, n)]
         fastest, median = min(times) / steps * 1e6, statistics.median(times) / steps * 1e6
         per_step[(name, n)] = median
-        print(f"{name:<28} {n:>4} {fastest:>16.2f} {median:>8.2f} {median / n * 1e3:>13.0f} {solves / steps:>12.2f}")
+        print(f"{name:<28} {n:>4} {fastest:>20.2f} {median:>8.2f} {median / n * 1e3:>13.0f} {solves / steps:>12.2f}")
     print("\nratios of the medians per step:")
     for n in args.nodes:
         base = per_step[("planar worm, planar step", n)]
