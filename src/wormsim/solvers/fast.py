@@ -38,8 +38,9 @@ per run.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -1103,14 +1104,67 @@ def fast_simulation(
     Plain Python around the compiled :func:`fast_run` (which releases the GIL): the loop costs
     microseconds, and compiling it with the kernel inlined three times took 2.6 s of the first run.
     """
-    t_end = n_steps * dt
-    span = t_end - window_start
+    span = n_steps * dt - window_start
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         return fast_run(
             y0, masses, base_lengths, pres, const, step, steps, order, window_start, every, into_y, into_mode, end
         )
 
+    def velocity(res: RunSummary) -> tuple[float, ...]:
+        return ((res.com_end - res.com_window_start) / span,)
+
+    checked = step_doubling(
+        run, velocity, n_steps, dt, out_every, check, speed_rtol, speed_atol, max_refinements, out_y, out_mode, y_end
+    )
+    res = checked.run
+    angle = math.acos(max(-1.0, min(1.0, res.min_rod_cos)))
+    return FastOutcome(
+        checked.status, res, checked.linear_solves, checked.n_steps, checked.dt, checked.speed_error_estimate, angle
+    )
+
+
+class CheckedRun(NamedTuple):
+    """What :func:`step_doubling` yields."""
+
+    status: int
+    """The finest run's status, or :data:`STATUS_INACCURATE` if its check failed."""
+    run: Any
+    """The finest run's summary (the one whose samples were saved)."""
+    linear_solves: int
+    """Linear solves of every run, the check's included."""
+    n_steps: int
+    """Steps of the finest run."""
+    dt: float
+    """Step of the finest run, s."""
+    speed_error_estimate: float
+    """Step-doubling estimate of the mean velocity's error (its norm), m/s; NaN without the check."""
+
+
+def step_doubling(
+    run: Callable[[float, int, int, np.ndarray, np.ndarray, np.ndarray], Any],
+    velocity: Callable[[Any], tuple[float, ...]],
+    n_steps: int,
+    dt: float,
+    out_every: int,
+    check: bool,
+    speed_rtol: float,
+    speed_atol: float,
+    max_refinements: int,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+    y_end: np.ndarray,
+) -> CheckedRun:
+    """A fixed-step run with an optional step-doubling check of its mean velocity, for any fast kernel.
+
+    ``run(dt, n_steps, out_every, out_y, out_mode, y_end)`` runs the kernel and returns its summary (with
+    ``status`` and ``linear_solves``); ``velocity(summary)`` is its mean velocity over the window (one
+    component for the planar worm, two in the ground plane for the spatial chain).  With ``check``, the run is
+    repeated at twice the step; the norm of the difference of the two velocities estimates the error of the
+    finer one (it equals that error at first order and is three times it at second: safe either way).  While
+    it exceeds :func:`speed_tolerance` of the velocity's norm the step is halved, up to ``max_refinements``
+    times; samples and ``y_end`` are those of the finest run.
+    """
     res = run(dt, n_steps, out_every, out_y, out_mode, y_end)
     solves = res.linear_solves
     status = res.status
@@ -1118,12 +1172,15 @@ def fast_simulation(
     if check and status == STATUS_OK:
         coarse = run(2.0 * dt, n_steps // 2, 0, out_y[:0], out_mode[:0], np.empty_like(y_end))
         solves += coarse.linear_solves
-        v_coarse = (coarse.com_end - coarse.com_window_start) / span if coarse.status == STATUS_OK else math.inf
+        v_coarse = velocity(coarse) if coarse.status == STATUS_OK else None
         level = 0
         while True:
-            v = (res.com_end - res.com_window_start) / span
-            estimate = abs(v - v_coarse)
-            if estimate <= speed_tolerance(v, speed_rtol, speed_atol):
+            v = velocity(res)
+            if v_coarse is None:
+                estimate = math.inf
+            else:
+                estimate = math.hypot(*(a - b for a, b in zip(v, v_coarse, strict=True)))
+            if estimate <= speed_tolerance(math.hypot(*v), speed_rtol, speed_atol):
                 break
             if level == max_refinements:
                 status = STATUS_INACCURATE
@@ -1138,8 +1195,7 @@ def fast_simulation(
             if res.status != STATUS_OK:
                 status = res.status
                 break
-    angle = math.acos(max(-1.0, min(1.0, res.min_rod_cos)))
-    return FastOutcome(status, res, solves, n_steps, dt, estimate, angle)
+    return CheckedRun(status, res, solves, n_steps, dt, estimate)
 
 
 def step_count(t_end: float, dt: float) -> tuple[int, float]:

@@ -53,8 +53,8 @@ from wormsim.solvers.fast import (
     STATUS_NAMES,
     FastSettings,
     sample_steps,
-    speed_tolerance,
     step_count,
+    step_doubling,
 )
 from wormsim.spatial.friction import (
     SMOOTH,
@@ -1161,7 +1161,7 @@ def run_fast_spatial(
     settings: FastSettings,
     output_dt: float | None = None,
 ) -> tuple[SpatialOutcome, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Run :func:`spatial_run` on ``model`` with the step-doubling check of :func:`wormsim.solvers.fast.fast_simulation`
+    """Run :func:`spatial_run` on ``model`` with the step-doubling check (:func:`~wormsim.solvers.fast.step_doubling`)
     on the mean ground velocity (the vector): raises nothing, the outcome's status says how it ended.
 
     Returns
@@ -1195,35 +1195,25 @@ def run_fast_spatial(
         store_state(ws, end)
         return summary
 
-    res = run(dt, n_steps, out_every, out_y, out_mode, y_end)
-    solves = res.linear_solves
-    status = res.status
-    estimate = math.nan
-    if settings.check and status == STATUS_OK:
-        coarse = run(2.0 * dt, n_steps // 2, 0, out_y[:0], out_mode[:0], np.empty_like(y_end))
-        solves += coarse.linear_solves
-        v_coarse = window_velocity(coarse, span) if coarse.status == STATUS_OK else np.full(2, math.inf)
-        level = 0
-        while True:
-            v = window_velocity(res, span)
-            estimate = float(np.hypot(*(v - v_coarse)))
-            if estimate <= speed_tolerance(float(np.hypot(*v)), settings.speed_rtol, settings.speed_atol):
-                break
-            if level == settings.max_refinements:
-                status = STATUS_INACCURATE
-                break
-            level += 1
-            v_coarse = v
-            n_steps *= 2
-            dt *= 0.5
-            out_every *= 2
-            res = run(dt, n_steps, out_every, out_y, out_mode, y_end)
-            solves += res.linear_solves
-            if res.status != STATUS_OK:
-                status = res.status
-                break
+    checked = step_doubling(
+        run,
+        lambda res: tuple(window_velocity(res, span)),
+        n_steps,
+        dt,
+        out_every,
+        settings.check,
+        settings.speed_rtol,
+        settings.speed_atol,
+        settings.max_refinements,
+        out_y,
+        out_mode,
+        y_end,
+    )
+    res = checked.run
     angle = math.acos(max(-1.0, min(1.0, res.min_heading_cos)))
-    outcome = SpatialOutcome(status, res, solves, n_steps, dt, estimate, angle)
+    outcome = SpatialOutcome(
+        checked.status, res, checked.linear_solves, checked.n_steps, checked.dt, checked.speed_error_estimate, angle
+    )
     t = np.minimum(np.arange(samples, dtype=float) * out_every * dt, t_end)
     if samples:
         t[-1] = t_end
