@@ -4,10 +4,11 @@ The accelerations of the spatial chain are ``q'' = h(y, lam(y))`` with, at fixed
 (as in the planar :mod:`wormsim.jacobians`, in 3-D),
 
     h(y, lam) = W (F(y) - phi_q^T lam)          (3N, banded in the nodes)
-    g(y, lam) = S(q) lam - (2 phi_q W F - eta)   (N-1, the multipliers' equation (18); g(y, lam(y)) = 0)
+    g(y, lam) = S(q) lam - (phi_q W F - eta)(y)  (N-1, the multipliers' equation (18); g(y, lam(y)) = 0)
 
-(``W`` the inverse masses, zero along x and y on stuck nodes; ``S = 4 phi_q W phi_q^T / 4`` the tridiagonal
-Schur complement with the model's relative compliance; ``eta`` the Baumgarte right-hand side, eq. 17), so that
+(``W`` the inverse masses, zero along x and y on stuck nodes; ``S = phi_q W phi_q^T`` the tridiagonal Schur
+complement, with the model's relative compliance; ``eta`` the Baumgarte terms of eq. (17) as
+:func:`~wormsim.spatial.model.rod_multipliers` writes them), so that
 
     d q'' / d y = h_y - h_lam S^-1 g_y,        h_lam = -W phi_q^T,  g_lam = S.
 
@@ -82,9 +83,9 @@ def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
 def schur_complement(
     pos: np.ndarray, inv_mass: np.ndarray, lengths: np.ndarray, compliance: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Tridiagonal ``S`` of the multipliers' equation (18), as :func:`~wormsim.spatial.model.rod_multipliers`
-    builds it: ``S_ii = 4 |r_i|^2-weighted (W_i + W_{i+1})`` plus the relative compliance, ``S_i,i+1 = -4 r_i W_{i+1}
-    r_{i+1}``.
+    """Tridiagonal ``S = phi_q W phi_q^T`` of the multipliers' equation (18), as
+    :func:`~wormsim.spatial.model.rod_multipliers` builds it: ``S_ii = 4 sum_d r_i,d^2 (W_d,i + W_d,i+1)`` plus the
+    relative compliance, ``S_i,i+1 = -4 sum_d r_i,d W_d,i+1 r_i+1,d`` (``r_i = P_{i+1} - P_i``, eq. 4).
 
     Parameters
     ----------
