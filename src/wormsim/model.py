@@ -20,7 +20,7 @@ from numba import njit
 from wormsim.contact import STICK
 from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
 from wormsim.forces import drive_angles
-from wormsim.kinematics import constraint_jacobian, rod_length_wave
+from wormsim.kinematics import constraint_jacobian, rod_length_wave, rod_length_wave_into
 from wormsim.params import Params
 
 N_WORK = 4
@@ -278,9 +278,12 @@ class WormModel:
         n = self.n_nodes
         if self.rod_lengths is None:
             # the interpreted form of the compiled law, once: a fast run need not compile the sampling functions
+            # (nor rod_length_wave_into, which rod_length_wave.py_func would call compiled)
             pres = self.prescribed
-            lengths, rates, _ = rod_length_wave.py_func(
-                0.0, self.base_lengths, pres.stretch, pres.stretch_omega, pres.stretch_phase
+            nr = self.base_lengths.shape[0]
+            lengths, rates, accels = np.empty(nr), np.empty(nr), np.empty(nr)
+            rod_length_wave_into.py_func(
+                0.0, self.base_lengths, pres.stretch, pres.stretch_omega, pres.stretch_phase, lengths, rates, accels
             )
         else:
             lengths, rates = self.prescribed_at(0.0)[:2]
