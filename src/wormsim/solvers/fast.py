@@ -507,50 +507,6 @@ class RunSummary(NamedTuple):
     """Smallest cosine of a rod's angle from +x over the run."""
 
 
-# rows of fast_run's scratch blocks, addressed by these constants (``block[_ROW, i]``) rather than bound to
-# views: each view is an array struct numba keeps on the stack, with refcounts, that LLVM has to optimise
-# away (60 of them; the first compile is a little shorter without, the results identical to the last bit)
-_RX, _RZ, _MX, _MZ, _ECON, _INV_2L2, _IRR, _JX, _JZ, _LENGTHS, _RATES, _PLAM, _PLAM_V, _PDIAG, _POFF = range(
-    15
-)  # rod_rows
-(
-    _XH,
-    _ZH,
-    _VHX,
-    _VHZ,
-    _VPX,
-    _VPZ,
-    _MVX,
-    _MVZ,
-    _FX,
-    _FZ,
-    _BX,
-    _BZ,
-    _WX,
-    _WZ,
-    _FN,
-    _VXN,
-    _VZN,
-    _FRICTION,
-    _X_LIN,
-    _TH_LIN,
-    _S2_LIN,
-    _TH_V,
-) = range(22)  # node_rows
-_GAX, _GAZ, _GBX, _GBZ, _PSI, _PSI0, _PSI0_RATE, _PSI0N, _PSI0N_RATE = range(9)  # joint_rows
-_MODE, _MODE_START, _CHANGES = range(3)  # int_rows
-_INV_DIAG, _INV_DIAG2, _PIVOTS, _SOL = range(4)  # system_rows
-_SPLIT_TMP, _P_LAST = range(2)  # small_rows
-# _P_LAST: dampers', ground's and friction's power at t (the first step, Euler, does not use it)
-(_DUMMIES,) = range(1)  # identity_rows
-# _DUMMIES: the identity rows, in order (np.flatnonzero took 0.25 s to compile)
-_JX_LAST, _JZ_LAST, _ROD_ANGLE = range(3)  # rod_last
-# _JX_LAST: the rods' jx, jz in the step before (at q0 to begin with)
-# _ROD_ANGLE: their angles from +x, followed continuously
-_INV_M, _M_C1, _W_FREE1, _W_GROUND1, _M_C2, _W_FREE2, _W_GROUND2 = range(7)  # coefficients
-# _M_C1: m / c, c / m, 1 / (m / c + b_g + c k_g) of the Euler step, then of the BDF2 step
-
-
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", nogil=True, no_cfunc_wrapper=True)
 def fast_run(
     y0: np.ndarray,
@@ -606,38 +562,108 @@ def fast_run(
     # that the two-chain solve has its 12 rows), 4 more at the end, and the mu rows without joint springs or dampers
     size = max(2 * n + 4, 12)
     rod_rows = np.empty((15, nr))
+    rx = rod_rows[0]
+    rz = rod_rows[1]
+    mx = rod_rows[2]
+    mz = rod_rows[3]
+    econ = rod_rows[4]
+    inv_2l2 = rod_rows[5]
+    irr = rod_rows[6]
+    jx = rod_rows[7]
+    jz = rod_rows[8]
+    lengths = rod_rows[9]
+    rates = rod_rows[10]
+    plam = rod_rows[11]
+    plam_v = rod_rows[12]
+    pdiag = rod_rows[13]
+    poff = rod_rows[14]
     node_rows = np.zeros((22, n))
+    xh = node_rows[0]
+    zh = node_rows[1]
+    vhx = node_rows[2]
+    vhz = node_rows[3]
+    vpx = node_rows[4]
+    vpz = node_rows[5]
+    mvx = node_rows[6]
+    mvz = node_rows[7]
+    fx = node_rows[8]
+    fz = node_rows[9]
+    bx = node_rows[10]
+    bz = node_rows[11]
+    wx = node_rows[12]
+    wz = node_rows[13]
+    fn = node_rows[14]
+    vxn = node_rows[15]
+    vzn = node_rows[16]
+    friction = node_rows[17]
+    x_lin = node_rows[18]
+    th_lin = node_rows[19]
+    s2_lin = node_rows[20]
+    th_v = node_rows[21]
     joint_rows = np.empty((9, max(nj, 1)))
+    gax = joint_rows[0]
+    gaz = joint_rows[1]
+    gbx = joint_rows[2]
+    gbz = joint_rows[3]
+    psi = joint_rows[4]
+    psi0 = joint_rows[5]
+    psi0_rate = joint_rows[6]
+    psi0n = joint_rows[7]
+    psi0n_rate = joint_rows[8]
     int_rows = np.empty((3, n), dtype=np.int64)
+    mode = int_rows[0]
+    mode_start = int_rows[1]
+    changes = int_rows[2]
     system_rows = np.zeros((4, size + 4))
-    system_rows[_INV_DIAG, :] = 1.0
-    system_rows[_INV_DIAG2, :] = 1.0
+    inv_diag = system_rows[0]
+    inv_diag2 = system_rows[1]
+    pivots = system_rows[2]
+    sol = system_rows[3]
+    inv_diag[:] = 1.0
+    inv_diag2[:] = 1.0
     # every block two-dimensional: each other kind of np.zeros / np.empty (1-D, 3-D) is one more to compile
     directions = np.zeros((2 * n, 5))
+    ux = directions[:n]
+    uz = directions[n:]
     factors = np.zeros((2 * (size + 4), BAND + 1))
+    band = factors[: size + 4]
+    ub = factors[size + 4 :]
     schur = np.zeros((4, 4))
     small_rows = np.zeros((2, 8))
+    split_tmp = small_rows[0]
+    p_last = small_rows[1]  # dampers', ground's and friction's power at t (the first step, Euler, does not use it)
     identity_rows = np.empty((1, size), dtype=np.int64)
+    dummies = identity_rows[0]  # the identity rows, in order (np.flatnonzero took 0.25 s to compile)
     n_dummies = 0
     for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1
         if i < 4 or i >= 2 * n + 1 or (i % 2 == 1 and not cj1 > 0.0):
-            identity_rows[_DUMMIES, n_dummies] = i
+            dummies[n_dummies] = i
             n_dummies += 1
     # loops, not array expressions: each of those is a loop nest of its own to compile
     rod_last = np.empty((3, nr))
+    jx_last = rod_last[0]  # the rods' jx, jz in the step before (at q0 to begin with)
+    jz_last = rod_last[1]
+    rod_angle = rod_last[2]  # their angles from +x, followed continuously
     for i in range(nr):
-        rod_last[_JX_LAST, i] = y0[i + 1] - y0[i]
-        rod_last[_JZ_LAST, i] = y0[n + i + 1] - y0[n + i]
-        rod_last[_ROD_ANGLE, i] = math.atan2(rod_last[_JZ_LAST, i], rod_last[_JX_LAST, i])
+        jx_last[i] = y0[i + 1] - y0[i]
+        jz_last[i] = y0[n + i + 1] - y0[n + i]
+        rod_angle[i] = math.atan2(jz_last[i], jx_last[i])
     coefficients = np.empty((7, n))
+    inv_m = coefficients[0]
+    m_c1 = coefficients[1]  # m / c, c / m, 1 / (m / c + b_g + c k_g) of the Euler step, then of the BDF2 step
+    w_free1 = coefficients[2]
+    w_ground1 = coefficients[3]
+    m_c2 = coefficients[4]
+    w_free2 = coefficients[5]
+    w_ground2 = coefficients[6]
     for p in range(n):
-        coefficients[_INV_M, p] = 1.0 / masses[p]
-        coefficients[_M_C1, p] = masses[p] / c_euler
-        coefficients[_M_C2, p] = masses[p] / c_bdf2
-        coefficients[_W_FREE1, p] = 1.0 / coefficients[_M_C1, p]
-        coefficients[_W_FREE2, p] = 1.0 / coefficients[_M_C2, p]
-        coefficients[_W_GROUND1, p] = 1.0 / (coefficients[_M_C1, p] + bgc1)
-        coefficients[_W_GROUND2, p] = 1.0 / (coefficients[_M_C2, p] + bgc2)
+        inv_m[p] = 1.0 / masses[p]
+        m_c1[p] = masses[p] / c_euler
+        m_c2[p] = masses[p] / c_bdf2
+        w_free1[p] = 1.0 / m_c1[p]
+        w_free2[p] = 1.0 / m_c2[p]
+        w_ground1[p] = 1.0 / (m_c1[p] + bgc1)
+        w_ground2[p] = 1.0 / (m_c2[p] + bgc2)
     xo = x.copy()  # the state one step back
     zo = z.copy()
     vxo = vx.copy()
@@ -645,11 +671,11 @@ def fast_run(
 
     inv_veps = 1.0 / veps
 
-    _initial_modes(z, vz, vx, kg, bg, smooth, int_rows[_MODE])
+    _initial_modes(z, vz, vx, kg, bg, smooth, mode)
 
     sin_theta, cos_theta = math.sin(pres.theta), math.cos(pres.theta)
-    _lengths(0.0, base_lengths, pres, rod_rows[_LENGTHS], rod_rows[_RATES], rod_rows[_INV_2L2])
-    _drive(0.0, pres, nj, joint_rows[_PSI0], joint_rows[_PSI0_RATE], sin_theta, cos_theta)
+    _lengths(0.0, base_lengths, pres, lengths, rates, inv_2l2)
+    _drive(0.0, pres, nj, psi0, psi0_rate, sin_theta, cos_theta)
     status = STATUS_OK
     t = 0.0
     com_start = 0.0
@@ -661,7 +687,7 @@ def fast_run(
     max_err = 0.0
     min_cos = 1.0
     for i in range(nr):
-        min_cos = min(min_cos, (x[i + 1] - x[i]) / rod_rows[_LENGTHS, i])
+        min_cos = min(min_cos, (x[i + 1] - x[i]) / lengths[i])
     stick_events = 0
     slip_events = 0
     contact_switches = 0
@@ -679,92 +705,85 @@ def fast_run(
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
             _write_state(out_y[i_out], x, z, vx, vz, work)
             for p in range(n):  # a loop: the slice assignment compiles numba's shape-mismatch message (2.8 s)
-                out_mode[i_out, p] = int_rows[_MODE, p]
+                out_mode[i_out, p] = mode[p]
             out_y[i_out, 4 * n] += (t - t_power) * power_last  # actuator work up to t
             out_y[i_out, 4 * n + POSITIVE_WORK] += (t - t_power) * positive_last
             i_out += 1
         if step == n_steps:
             break
         t_next = (step + 1) * h
-        _lengths(t_next, base_lengths, pres, rod_rows[_LENGTHS], rod_rows[_RATES], rod_rows[_INV_2L2])
-        _drive(t_next, pres, nj, joint_rows[_PSI0N], joint_rows[_PSI0N_RATE], sin_theta, cos_theta)
+        _lengths(t_next, base_lengths, pres, lengths, rates, inv_2l2)
+        _drive(t_next, pres, nj, psi0n, psi0n_rate, sin_theta, cos_theta)
 
         # the step's formula: BDF2 (q+ = (4q - q_old)/3 + (2h/3) v+, likewise for v) after steps
         # without mode changes, else implicit Euler (q+ = q + h v+); vp predicts v+
         bdf2 = order == 2 and not restart
         if bdf2:
             cc, cj, bgc = c_bdf2, cj2, bgc2
-            m_c, w_free, w_ground = _M_C2, _W_FREE2, _W_GROUND2
+            m_c, w_free, w_ground = m_c2, w_free2, w_ground2
             a_hist, e_old = 1.0 / 3.0, 1.0
-            ps0, ps0r, c_gvp, j_pred = _PSI0N, _PSI0N_RATE, c_bdf2, 1.0
+            ps0, ps0r, c_gvp, j_pred = psi0n, psi0n_rate, c_bdf2, 1.0
         else:
             cc, cj, bgc = c_euler, cj1, bgc1
-            m_c, w_free, w_ground = _M_C1, _W_FREE1, _W_GROUND1
+            m_c, w_free, w_ground = m_c1, w_free1, w_ground1
             a_hist, e_old = 0.0, 0.0
-            ps0, ps0r, c_gvp, j_pred = _PSI0, _PSI0_RATE, 0.0, 0.0
+            ps0, ps0r, c_gvp, j_pred = psi0, psi0_rate, 0.0, 0.0
         for p in range(n):  # branch-free (Euler: a_hist = e_old = 0); increments, so that x == xo gives xh == x exactly
-            node_rows[_XH, p] = x[p] + a_hist * (x[p] - xo[p])
-            node_rows[_ZH, p] = z[p] + a_hist * (z[p] - zo[p])
-            node_rows[_VHX, p] = vx[p] + a_hist * (vx[p] - vxo[p])
-            node_rows[_VHZ, p] = vz[p] + a_hist * (vz[p] - vzo[p])
-            node_rows[_VPX, p] = vx[p] + e_old * (vx[p] - vxo[p])
-            node_rows[_VPZ, p] = vz[p] + e_old * (vz[p] - vzo[p])
+            xh[p] = x[p] + a_hist * (x[p] - xo[p])
+            zh[p] = z[p] + a_hist * (z[p] - zo[p])
+            vhx[p] = vx[p] + a_hist * (vx[p] - vxo[p])
+            vhz[p] = vz[p] + a_hist * (vz[p] - vzo[p])
+            vpx[p] = vx[p] + e_old * (vx[p] - vxo[p])
+            vpz[p] = vz[p] + e_old * (vz[p] - vzo[p])
         inv_c = 1.0 / cc
         # rods: at qh, midpoint between qh and the predicted q+, constraint targets; the joints are
         # linearised about the predicted q+ in BDF2 steps (then second order), about q in Euler steps
         for i in range(nr):
-            rod_rows[_RX, i] = node_rows[_XH, i + 1] - node_rows[_XH, i]
-            rod_rows[_RZ, i] = node_rows[_ZH, i + 1] - node_rows[_ZH, i]
-            dpx = cc * (node_rows[_VPX, i + 1] - node_rows[_VPX, i])
-            dpz = cc * (node_rows[_VPZ, i + 1] - node_rows[_VPZ, i])
-            rod_rows[_MX, i] = rod_rows[_RX, i] + 0.5 * dpx
-            rod_rows[_MZ, i] = rod_rows[_RZ, i] + 0.5 * dpz
-            rod_rows[_ECON, i] = (
-                rod_rows[_LENGTHS, i] * rod_rows[_LENGTHS, i]
-                - (rod_rows[_RX, i] * rod_rows[_RX, i] + rod_rows[_RZ, i] * rod_rows[_RZ, i])
-            ) * inv_c
-            rod_rows[_JX, i] = rod_rows[_RX, i] + j_pred * dpx
-            rod_rows[_JZ, i] = rod_rows[_RZ, i] + j_pred * dpz
-            rod_rows[_IRR, i] = 1.0 / (rod_rows[_JX, i] * rod_rows[_JX, i] + rod_rows[_JZ, i] * rod_rows[_JZ, i])
-            rod_last[_ROD_ANGLE, i] += _turn(
-                rod_last[_JX_LAST, i], rod_last[_JZ_LAST, i], rod_rows[_JX, i], rod_rows[_JZ, i]
-            )
-            rod_last[_JX_LAST, i] = rod_rows[_JX, i]
-            rod_last[_JZ_LAST, i] = rod_rows[_JZ, i]
+            rx[i] = xh[i + 1] - xh[i]
+            rz[i] = zh[i + 1] - zh[i]
+            dpx = cc * (vpx[i + 1] - vpx[i])
+            dpz = cc * (vpz[i + 1] - vpz[i])
+            mx[i] = rx[i] + 0.5 * dpx
+            mz[i] = rz[i] + 0.5 * dpz
+            econ[i] = (lengths[i] * lengths[i] - (rx[i] * rx[i] + rz[i] * rz[i])) * inv_c
+            jx[i] = rx[i] + j_pred * dpx
+            jz[i] = rz[i] + j_pred * dpz
+            irr[i] = 1.0 / (jx[i] * jx[i] + jz[i] * jz[i])
+            rod_angle[i] += _turn(jx_last[i], jz_last[i], jx[i], jz[i])
+            jx_last[i] = jx[i]
+            jz_last[i] = jz[i]
         # joints: gradients d psi / d P, angles, explicit torques -> forces
         for p in range(n):
-            node_rows[_FX, p] = 0.0
-            node_rows[_FZ, p] = -masses[p] * grav
+            fx[p] = 0.0
+            fz[p] = -masses[p] * grav
         power_act = 0.0
         power_positive = 0.0
         for j in range(nj):
-            ia = rod_rows[_IRR, j]
-            ib = rod_rows[_IRR, j + 1]
-            joint_rows[_GAX, j], joint_rows[_GAZ, j] = -rod_rows[_JZ, j] * ia, rod_rows[_JX, j] * ia
-            joint_rows[_GBX, j], joint_rows[_GBZ, j] = -rod_rows[_JZ, j + 1] * ib, rod_rows[_JX, j + 1] * ib
-            joint_rows[_PSI, j] = _wrap(
-                rod_last[_ROD_ANGLE, j + 1] - rod_last[_ROD_ANGLE, j]
-            )  # = atan2(r_j x r_j+1, r_j . r_j+1)
-            joint_power = -k * (joint_rows[_PSI, j] - joint_rows[ps0, j]) * joint_rows[ps0r, j]
+            ia = irr[j]
+            ib = irr[j + 1]
+            gax[j], gaz[j] = -jz[j] * ia, jx[j] * ia
+            gbx[j], gbz[j] = -jz[j + 1] * ib, jx[j + 1] * ib
+            psi[j] = _wrap(rod_angle[j + 1] - rod_angle[j])  # = atan2(r_j x r_j+1, r_j . r_j+1)
+            joint_power = -k * (psi[j] - ps0[j]) * ps0r[j]
             power_act += joint_power
             power_positive += max(joint_power, 0.0)
             # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
             gvp = (
-                joint_rows[_GAX, j] * node_rows[_VPX, j]
-                + joint_rows[_GAZ, j] * node_rows[_VPZ, j]
-                - (joint_rows[_GAX, j] + joint_rows[_GBX, j]) * node_rows[_VPX, j + 1]
-                - (joint_rows[_GAZ, j] + joint_rows[_GBZ, j]) * node_rows[_VPZ, j + 1]
-                + joint_rows[_GBX, j] * node_rows[_VPX, j + 2]
-                + joint_rows[_GBZ, j] * node_rows[_VPZ, j + 2]
+                gax[j] * vpx[j]
+                + gaz[j] * vpz[j]
+                - (gax[j] + gbx[j]) * vpx[j + 1]
+                - (gaz[j] + gbz[j]) * vpz[j + 1]
+                + gbx[j] * vpx[j + 2]
+                + gbz[j] * vpz[j + 2]
             )
-            tau = k * (joint_rows[_PSI, j] - joint_rows[_PSI0N, j] - c_gvp * gvp)
+            tau = k * (psi[j] - psi0n[j] - c_gvp * gvp)
             # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
-            node_rows[_FX, j] -= tau * joint_rows[_GAX, j]
-            node_rows[_FZ, j] -= tau * joint_rows[_GAZ, j]
-            node_rows[_FX, j + 1] += tau * (joint_rows[_GAX, j] + joint_rows[_GBX, j])
-            node_rows[_FZ, j + 1] += tau * (joint_rows[_GAZ, j] + joint_rows[_GBZ, j])
-            node_rows[_FX, j + 2] -= tau * joint_rows[_GBX, j]
-            node_rows[_FZ, j + 2] -= tau * joint_rows[_GBZ, j]
+            fx[j] -= tau * gax[j]
+            fz[j] -= tau * gaz[j]
+            fx[j + 1] += tau * (gax[j] + gbx[j])
+            fz[j + 1] += tau * (gaz[j] + gbz[j])
+            fx[j + 2] -= tau * gbx[j]
+            fz[j + 2] -= tau * gbz[j]
         t_sample = t_next if bdf2 else t  # where the actuator power was sampled
         work[0] += 0.5 * (t_sample - t_power) * (power_act + power_last)
         work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (power_positive + positive_last)
@@ -772,99 +791,80 @@ def fast_run(
         # directions of the unknowns at each node (zero where an unknown does not exist)
         for p in range(n):
             if p >= 1:  # rod p-1 ends at p
-                directions[p, 1] = 2.0 * rod_rows[_MX, p - 1]
-                directions[n + p, 1] = 2.0 * rod_rows[_MZ, p - 1]
+                ux[p, 1] = 2.0 * mx[p - 1]
+                uz[p, 1] = 2.0 * mz[p - 1]
             if p <= nr - 1:  # rod p starts at p
-                directions[p, 3] = -2.0 * rod_rows[_MX, p]
-                directions[n + p, 3] = -2.0 * rod_rows[_MZ, p]
+                ux[p, 3] = -2.0 * mx[p]
+                uz[p, 3] = -2.0 * mz[p]
             if cj1 > 0.0:
                 if 0 <= p - 2 < nj:
-                    directions[p, 0] = joint_rows[_GBX, p - 2]
-                    directions[n + p, 0] = joint_rows[_GBZ, p - 2]
+                    ux[p, 0] = gbx[p - 2]
+                    uz[p, 0] = gbz[p - 2]
                 if 0 <= p - 1 < nj:
-                    directions[p, 2] = -(joint_rows[_GAX, p - 1] + joint_rows[_GBX, p - 1])
-                    directions[n + p, 2] = -(joint_rows[_GAZ, p - 1] + joint_rows[_GBZ, p - 1])
+                    ux[p, 2] = -(gax[p - 1] + gbx[p - 1])
+                    uz[p, 2] = -(gaz[p - 1] + gbz[p - 1])
                 if p < nj:
-                    directions[p, 4] = joint_rows[_GAX, p]
-                    directions[n + p, 4] = joint_rows[_GAZ, p]
+                    ux[p, 4] = gax[p]
+                    uz[p, 4] = gaz[p]
         # friction's normal force: the implicit formula at the predicted velocity
         for p in range(n):
-            node_rows[_FN, p] = (
-                max(0.0, -kg * node_rows[_ZH, p] - bgc * node_rows[_VPZ, p]) if int_rows[_MODE, p] != AIR else 0.0
-            )
+            fn[p] = max(0.0, -kg * zh[p] - bgc * vpz[p]) if mode[p] != AIR else 0.0
 
         for p in range(n):
-            int_rows[_MODE_START, p] = int_rows[_MODE, p]
-            int_rows[_CHANGES, p] = 0
-            node_rows[_X_LIN, p] = node_rows[_VPX, p]
+            mode_start[p] = mode[p]
+            changes[p] = 0
+            x_lin[p] = vpx[p]
             if smooth:
-                node_rows[_TH_LIN, p], node_rows[_S2_LIN, p] = _tanh_sech2(node_rows[_VPX, p] * inv_veps)
-            node_rows[_MVX, p] = coefficients[m_c, p] * node_rows[_VHX, p] + node_rows[_FX, p]
-            node_rows[_MVZ, p] = coefficients[m_c, p] * node_rows[_VHZ, p] + node_rows[_FZ, p]
+                th_lin[p], s2_lin[p] = _tanh_sech2(vpx[p] * inv_veps)
+            mvx[p] = m_c[p] * vhx[p] + fx[p]
+            mvz[p] = m_c[p] * vhz[p] + fz[p]
         settled = False
         for _iteration in range(2 * n + 4):
             solves += 1
             # diagonal operator and right-hand side per node
             for p in range(n):
-                node_rows[_BX, p] = node_rows[_MVX, p]
-                if int_rows[_MODE, p] == AIR:
-                    node_rows[_WX, p] = coefficients[w_free, p]
-                    node_rows[_WZ, p] = coefficients[w_free, p]
-                    node_rows[_BZ, p] = node_rows[_MVZ, p]
+                bx[p] = mvx[p]
+                if mode[p] == AIR:
+                    wx[p] = w_free[p]
+                    wz[p] = w_free[p]
+                    bz[p] = mvz[p]
                 else:
-                    node_rows[_WZ, p] = coefficients[w_ground, p]
-                    node_rows[_BZ, p] = node_rows[_MVZ, p] - kg * node_rows[_ZH, p]
+                    wz[p] = w_ground[p]
+                    bz[p] = mvz[p] - kg * zh[p]
                     if smooth:  # tanh law linearised about x_lin (Newton iterate)
-                        u = node_rows[_X_LIN, p] * inv_veps
-                        node_rows[_WX, p] = 1.0 / (
-                            coefficients[m_c, p] + mu * node_rows[_FN, p] * node_rows[_S2_LIN, p] * inv_veps
-                        )
-                        node_rows[_BX, p] += (
-                            -mu * node_rows[_FN, p] * node_rows[_TH_LIN, p]
-                            + mu * node_rows[_FN, p] * node_rows[_S2_LIN, p] * u
-                        )
-                    elif int_rows[_MODE, p] == STICK:
-                        node_rows[_WX, p] = 0.0
+                        u = x_lin[p] * inv_veps
+                        wx[p] = 1.0 / (m_c[p] + mu * fn[p] * s2_lin[p] * inv_veps)
+                        bx[p] += -mu * fn[p] * th_lin[p] + mu * fn[p] * s2_lin[p] * u
+                    elif mode[p] == STICK:
+                        wx[p] = 0.0
                     else:
-                        node_rows[_WX, p] = coefficients[w_free, p]
-                        node_rows[_BX, p] -= mu * int_rows[_MODE, p] * node_rows[_FN, p]
+                        wx[p] = w_free[p]
+                        bx[p] -= mu * mode[p] * fn[p]
             # assemble the banded SPD system: node p adds a 5x5 block at 2p
             for i in range(size):
                 for d in range(BAND + 1):
-                    factors[i, d] = 0.0
-                system_rows[_SOL, i] = 0.0
+                    band[i, d] = 0.0
+                sol[i] = 0.0
             for p in range(n):
                 o = 2 * p + 1
                 for a in range(5):
-                    wua_x = node_rows[_WX, p] * directions[p, a]
-                    wua_z = node_rows[_WZ, p] * directions[n + p, a]
-                    system_rows[_SOL, o + a] += wua_x * node_rows[_BX, p] + wua_z * node_rows[_BZ, p]
+                    wua_x = wx[p] * ux[p, a]
+                    wua_z = wz[p] * uz[p, a]
+                    sol[o + a] += wua_x * bx[p] + wua_z * bz[p]
                     for c2 in range(a + 1):
-                        factors[o + a, a - c2] += wua_x * directions[p, c2] + wua_z * directions[n + p, c2]
+                        band[o + a, a - c2] += wua_x * ux[p, c2] + wua_z * uz[p, c2]
             for i in range(nr):
-                factors[2 * i + 4, 0] += (
-                    const.compliance * 4.0 * rod_rows[_LENGTHS, i] ** 2 * (node_rows[_WZ, i] + node_rows[_WZ, i + 1])
-                )
-                system_rows[_SOL, 2 * i + 4] -= rod_rows[_ECON, i]
+                band[2 * i + 4, 0] += const.compliance * 4.0 * lengths[i] ** 2 * (wz[i] + wz[i + 1])
+                sol[2 * i + 4] -= econ[i]
             for q in range(n_dummies):
-                i = identity_rows[_DUMMIES, q]
-                factors[i, 0] = 1.0
-                system_rows[_SOL, i] = 0.0
+                i = dummies[q]
+                band[i, 0] = 1.0
+                sol[i] = 0.0
             if cj1 > 0.0:
                 inv_cj = 1.0 / cj
                 for j in range(nj):
-                    factors[2 * j + 5, 0] += inv_cj
-            if not _solve_band_split(
-                factors,
-                system_rows[_INV_DIAG],
-                factors[size + 4 :],
-                system_rows[_INV_DIAG2],
-                system_rows[_PIVOTS],
-                size,
-                system_rows[_SOL],
-                schur,
-                small_rows[_SPLIT_TMP],
-            ):
+                    band[2 * j + 5, 0] += inv_cj
+            if not _solve_band_split(band, inv_diag, ub, inv_diag2, pivots, size, sol, schur, split_tmp):
                 status = STATUS_SINGULAR
                 break
             # new velocities
@@ -873,70 +873,63 @@ def fast_run(
                 sx = 0.0
                 sz = 0.0
                 for a in range(5):
-                    sx += directions[p, a] * system_rows[_SOL, o + a]
-                    sz += directions[n + p, a] * system_rows[_SOL, o + a]
-                node_rows[_VXN, p] = node_rows[_WX, p] * (node_rows[_BX, p] - sx)
-                node_rows[_VZN, p] = node_rows[_WZ, p] * (node_rows[_BZ, p] - sz)
-                node_rows[_FRICTION, p] = sx - node_rows[_BX, p] if int_rows[_MODE, p] == STICK else 0.0
+                    sx += ux[p, a] * sol[o + a]
+                    sz += uz[p, a] * sol[o + a]
+                vxn[p] = wx[p] * (bx[p] - sx)
+                vzn[p] = wz[p] * (bz[p] - sz)
+                friction[p] = sx - bx[p] if mode[p] == STICK else 0.0
                 if smooth:
-                    node_rows[_TH_V, p], _ = _tanh_sech2(node_rows[_VXN, p] * inv_veps)
+                    th_v[p], _ = _tanh_sech2(vxn[p] * inv_veps)
             # settle the modes
             changed = False
             worst = -1
             worst_excess = 0.0
             for p in range(n):
-                zn = node_rows[_ZH, p] + cc * node_rows[_VZN, p]
-                fnn = -kg * node_rows[_ZH, p] - bgc * node_rows[_VZN, p]
-                if int_rows[_CHANGES, p] >= MAX_CHANGES:
+                zn = zh[p] + cc * vzn[p]
+                fnn = -kg * zh[p] - bgc * vzn[p]
+                if changes[p] >= MAX_CHANGES:
                     continue  # a node that keeps flipping keeps its last mode for this step
-                if int_rows[_MODE, p] == AIR:
+                if mode[p] == AIR:
                     if zn < 0.0 and fnn > 0.0:
                         changed = True
-                        int_rows[_CHANGES, p] += 1
-                        node_rows[_FN, p] = fnn
+                        changes[p] += 1
+                        fn[p] = fnn
                         if smooth:
-                            int_rows[_MODE, p] = 1
-                        elif node_rows[_VXN, p] == 0.0:
-                            int_rows[_MODE, p] = STICK
+                            mode[p] = 1
+                        elif vxn[p] == 0.0:
+                            mode[p] = STICK
                         else:
-                            int_rows[_MODE, p] = 1 if node_rows[_VXN, p] > 0.0 else -1
+                            mode[p] = 1 if vxn[p] > 0.0 else -1
                 elif zn >= 0.0 or fnn <= 0.0:
                     changed = True
-                    int_rows[_CHANGES, p] += 1
-                    int_rows[_MODE, p] = AIR
+                    changes[p] += 1
+                    mode[p] = AIR
                 elif smooth:
                     # Newton on the tanh law where its linearisation was off by more than NEWTON_TOL
-                    u_new = node_rows[_VXN, p] * inv_veps
-                    u_lin = node_rows[_X_LIN, p] * inv_veps
-                    if (
-                        abs(node_rows[_TH_V, p] - node_rows[_TH_LIN, p] - node_rows[_S2_LIN, p] * (u_new - u_lin))
-                        > NEWTON_TOL
-                    ):
+                    u_new = vxn[p] * inv_veps
+                    u_lin = x_lin[p] * inv_veps
+                    if abs(th_v[p] - th_lin[p] - s2_lin[p] * (u_new - u_lin)) > NEWTON_TOL:
                         changed = True
-                        int_rows[_CHANGES, p] += 1
+                        changes[p] += 1
                         # from the far side of zero, restart at the inflection point
                         if u_new * u_lin < 0.0 and abs(u_lin) > 1.0:
-                            node_rows[_X_LIN, p], node_rows[_TH_LIN, p], node_rows[_S2_LIN, p] = 0.0, 0.0, 1.0
+                            x_lin[p], th_lin[p], s2_lin[p] = 0.0, 0.0, 1.0
                         else:
-                            node_rows[_X_LIN, p], node_rows[_TH_LIN, p], node_rows[_S2_LIN, p] = (
-                                node_rows[_VXN, p],
-                                node_rows[_TH_V, p],
-                                1.0 - node_rows[_TH_V, p] * node_rows[_TH_V, p],
-                            )
+                            x_lin[p], th_lin[p], s2_lin[p] = vxn[p], th_v[p], 1.0 - th_v[p] * th_v[p]
                 else:
-                    if int_rows[_MODE, p] == STICK:
-                        excess = abs(node_rows[_FRICTION, p]) - mu0 * node_rows[_FN, p]
+                    if mode[p] == STICK:
+                        excess = abs(friction[p]) - mu0 * fn[p]
                         if excess > worst_excess:
                             worst_excess = excess
                             worst = p
-                    elif int_rows[_MODE, p] * node_rows[_VXN, p] < 0.0:
+                    elif mode[p] * vxn[p] < 0.0:
                         changed = True
-                        int_rows[_CHANGES, p] += 1
-                        int_rows[_MODE, p] = STICK
+                        changes[p] += 1
+                        mode[p] = STICK
             if worst >= 0 and not changed:
                 changed = True
-                int_rows[_CHANGES, worst] += 1
-                int_rows[_MODE, worst] = -1 if node_rows[_FRICTION, worst] > 0.0 else 1
+                changes[worst] += 1
+                mode[worst] = -1 if friction[worst] > 0.0 else 1
             if not changed:
                 settled = True
                 break
@@ -945,7 +938,7 @@ def fast_run(
             break
         if not settled:
             unsettled += 1
-        restart, contacts, sticks, slips = _count_switches(int_rows[_MODE_START], int_rows[_MODE])
+        restart, contacts, sticks, slips = _count_switches(mode_start, mode)
         contact_switches += contacts
         stick_events += sticks
         slip_events += slips
@@ -955,67 +948,45 @@ def fast_run(
         p_ground = 0.0
         p_fric = 0.0
         for p in range(n):
-            if int_rows[_MODE, p] == STICK:
-                node_rows[_VXN, p] = 0.0
-            elif int_rows[_MODE, p] != AIR:
+            if mode[p] == STICK:
+                vxn[p] = 0.0
+            elif mode[p] != AIR:
                 if smooth:
                     # the linearised law the step applied (within NEWTON_TOL of tanh(x'+ / v_eps))
-                    node_rows[_FRICTION, p] = (
-                        -mu
-                        * node_rows[_FN, p]
-                        * (
-                            node_rows[_TH_LIN, p]
-                            + node_rows[_S2_LIN, p] * (node_rows[_VXN, p] - node_rows[_X_LIN, p]) * inv_veps
-                        )
-                    )
+                    friction[p] = -mu * fn[p] * (th_lin[p] + s2_lin[p] * (vxn[p] - x_lin[p]) * inv_veps)
                 else:
-                    node_rows[_FRICTION, p] = -mu * int_rows[_MODE, p] * node_rows[_FN, p]
+                    friction[p] = -mu * mode[p] * fn[p]
             else:
-                node_rows[_FRICTION, p] = 0.0
-            if int_rows[_MODE, p] != AIR:
-                p_ground += (-kg * node_rows[_ZH, p] - bgc * node_rows[_VZN, p]) * node_rows[_VZN, p]
-            p_fric += node_rows[_FRICTION, p] * node_rows[_VXN, p]
+                friction[p] = 0.0
+            if mode[p] != AIR:
+                p_ground += (-kg * zh[p] - bgc * vzn[p]) * vzn[p]
+            p_fric += friction[p] * vxn[p]
             xo[p], zo[p], vxo[p], vzo[p] = x[p], z[p], vx[p], vz[p]
-            x[p] = node_rows[_XH, p] + cc * node_rows[_VXN, p]
-            z[p] = node_rows[_ZH, p] + cc * node_rows[_VZN, p]
-            vx[p] = node_rows[_VXN, p]
-            vz[p] = node_rows[_VZN, p]
+            x[p] = xh[p] + cc * vxn[p]
+            z[p] = zh[p] + cc * vzn[p]
+            vx[p] = vxn[p]
+            vz[p] = vzn[p]
         for j in range(nj):
             rate = (
-                joint_rows[_GAX, j] * vx[j]
-                + joint_rows[_GAZ, j] * vz[j]
-                - (joint_rows[_GAX, j] + joint_rows[_GBX, j]) * vx[j + 1]
-                - (joint_rows[_GAZ, j] + joint_rows[_GBZ, j]) * vz[j + 1]
-                + joint_rows[_GBX, j] * vx[j + 2]
-                + joint_rows[_GBZ, j] * vz[j + 2]
+                gax[j] * vx[j]
+                + gaz[j] * vz[j]
+                - (gax[j] + gbx[j]) * vx[j + 1]
+                - (gaz[j] + gbz[j]) * vz[j + 1]
+                + gbx[j] * vx[j + 2]
+                + gbz[j] * vz[j + 2]
             )
             p_damp -= b * rate * rate
-            joint_rows[_PSI0, j] = joint_rows[_PSI0N, j]
-            joint_rows[_PSI0_RATE, j] = joint_rows[_PSI0N_RATE, j]
+            psi0[j] = psi0n[j]
+            psi0_rate[j] = psi0n_rate[j]
         # the dissipated powers at t + h: by the trapezoidal rule with those at t in BDF2 steps, times h in
         # Euler steps (the rule implicit Euler's dissipation follows; the balance closes best so)
         w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
-        work[1] += w_new * p_damp + w_old * small_rows[_P_LAST, 0]
-        work[2] += w_new * p_ground + w_old * small_rows[_P_LAST, 1]
-        work[3] += w_new * p_fric + w_old * small_rows[_P_LAST, 2]
-        small_rows[_P_LAST, 0], small_rows[_P_LAST, 1], small_rows[_P_LAST, 2] = p_damp, p_ground, p_fric
+        work[1] += w_new * p_damp + w_old * p_last[0]
+        work[2] += w_new * p_ground + w_old * p_last[1]
+        work[3] += w_new * p_fric + w_old * p_last[2]
+        p_last[0], p_last[1], p_last[2] = p_damp, p_ground, p_fric
         err, rate_err, rod_cos = _project_rods(
-            x,
-            z,
-            vx,
-            vz,
-            coefficients[_INV_M],
-            int_rows[_MODE],
-            rod_rows[_LENGTHS],
-            rod_rows[_RATES],
-            rod_rows[_INV_2L2],
-            const.compliance,
-            rod_rows[_RX],
-            rod_rows[_RZ],
-            rod_rows[_PLAM],
-            rod_rows[_PLAM_V],
-            rod_rows[_PDIAG],
-            rod_rows[_POFF],
+            x, z, vx, vz, inv_m, mode, lengths, rates, inv_2l2, const.compliance, rx, rz, plam, plam_v, pdiag, poff
         )
         if rod_cos < min_cos:
             min_cos = rod_cos
