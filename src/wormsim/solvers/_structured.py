@@ -131,16 +131,28 @@ def solve(fact: Factorisation, rhs: np.ndarray) -> np.ndarray:
 JacobianFunction = Callable[[float, np.ndarray], StructuredJacobian]
 
 
+NewtonFactor = Callable[[NewtonMatrix], object]
+"""Factors ``a I - b J`` (a :class:`NewtonMatrix`); what it returns, :data:`NewtonSolve` takes."""
+NewtonSolve = Callable[[object, np.ndarray], np.ndarray]
+
+
 class _StructuredMixin:
-    """Replaces scipy's Jacobian handling; ``jac`` must return a :class:`StructuredJacobian`."""
+    """Replaces scipy's Jacobian handling; ``jac`` must return a :class:`StructuredJacobian`.
+
+    ``newton_factor`` and ``newton_solve`` factor and solve the Newton systems: the planar layout's
+    :func:`factor` and :func:`solve` here; a model with other blocks supplies its own (:func:`with_newton`).
+    """
+
+    newton_factor: NewtonFactor = staticmethod(factor)
+    newton_solve: NewtonSolve = staticmethod(solve)
 
     def _install_structured(self) -> None:
-        def lu(matrix: NewtonMatrix) -> Factorisation:
+        def lu(matrix: NewtonMatrix) -> object:
             self.nlu += 1
-            return factor(matrix)
+            return self.newton_factor(matrix)
 
         self.lu = lu
-        self.solve_lu = solve
+        self.solve_lu = self.newton_solve
         self.I = Identity()
         self.J = self._first_jacobian
 
@@ -177,3 +189,12 @@ class StructuredBDF(_StructuredMixin, BDF):
     def __init__(self, fun: Callable, t0: float, y0: np.ndarray, t_bound: float, **options: object) -> None:
         super().__init__(fun, t0, y0, t_bound, **options)
         self._install_structured()
+
+
+def with_newton(solver: type, newton_factor: NewtonFactor, newton_solve: NewtonSolve) -> type:
+    """``solver`` (:class:`StructuredRadau` or :class:`StructuredBDF`) with another model's Newton solves."""
+    return type(
+        solver.__name__,
+        (solver,),
+        {"newton_factor": staticmethod(newton_factor), "newton_solve": staticmethod(newton_solve)},
+    )

@@ -26,7 +26,7 @@ from wormsim.contact import AIR, SLIP_FORWARD, STICK, contact_indicator
 from wormsim.errors import SimulationError
 from wormsim.kinematics import rod_vectors
 from wormsim.model import WormModel
-from wormsim.solvers._structured import StructuredBDF, StructuredJacobian, StructuredRadau
+from wormsim.solvers._structured import StructuredBDF, StructuredJacobian, StructuredRadau, with_newton
 from wormsim.solvers.base import Switch, Trajectory
 
 _METHODS = {"Radau": Radau, "BDF": BDF, "LSODA": LSODA}
@@ -165,6 +165,8 @@ def integrate(
         raise ValueError(f"jacobian must be one of {JACOBIANS}, got {jacobian!r}")
     structured = jacobian == "structured" and method in _STRUCTURED and model.structured_jacobian
     solver_cls = _STRUCTURED[method] if structured else _METHODS[method]
+    if structured and getattr(model, "newton_solvers", None) is not None:  # blocks of another layout
+        solver_cls = with_newton(solver_cls, *model.newton_solvers)
     samples = _Samples(np.asarray(t_eval, dtype=float), np.array([window_start, t_end]), y0.size, n)
     traj = Trajectory(samples.t, samples.y, samples.mode)
     counters = {"rhs": 0, "jac": 0, "lu": 0, "restarts": 0}

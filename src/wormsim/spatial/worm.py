@@ -7,8 +7,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
@@ -85,7 +86,20 @@ class SpatialWorm:
     const: SpatialConstants
     heading: float
 
-    structured_jacobian: ClassVar[bool] = False
+    structured_jacobian: ClassVar[bool] = True
+    """:meth:`jacobian_blocks` exists: the reference integrator solves its Newton systems in O(N), through
+    :attr:`newton_solvers` (the spatial blocks, not the planar layout)."""
+
+    @property
+    def newton_solvers(self) -> tuple[Callable, Callable]:
+        """Factor and solve of the Newton systems ``a I - b J`` (:func:`~wormsim.spatial.jacobian.factor_newton`,
+        :func:`~wormsim.spatial.jacobian.solve_newton`), for :func:`wormsim.solvers._structured.with_newton`."""
+        from wormsim.spatial.jacobian import factor_newton, solve_newton
+
+        def factor(matrix: Any) -> Any:
+            return factor_newton(matrix.a, matrix.b, matrix.jac.blocks, matrix.jac.size)
+
+        return factor, solve_newton
 
     @classmethod
     def from_params(
@@ -189,8 +203,7 @@ class SpatialWorm:
     def jacobian_blocks(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, ...]:
         """The banded pieces of ``d(dy/dt)/dy`` (:func:`~wormsim.spatial.jacobian.banded_blocks`), O(N).
 
-        Not the planar layout of :mod:`wormsim.jacobians`: :attr:`structured_jacobian` stays False until the
-        structured solvers can factor spatial blocks.
+        Not the planar layout of :mod:`wormsim.jacobians`: :attr:`newton_solvers` factors them.
         """
         return banded_blocks(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
 
