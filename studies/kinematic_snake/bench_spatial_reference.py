@@ -4,7 +4,7 @@ A measurement, not a test.  Every body is the reference snake of ``compare.py`` 
 40 kg, one lateral wave per body, Hu et al.'s cloth coefficients, smooth friction), run from rest for
 ``--t-end`` seconds with the reference integrator (metrics only).  The numba kernels are compiled (or loaded)
 first by a tiny run, outside the timing.  Time it with single-threaded BLAS (``OPENBLAS_NUM_THREADS=1``): on
-this shared 2-core machine threaded BLAS made dense LU factorisations up to 15x slower.
+this shared 2-core machine threaded BLAS made the dense LU factorisations of earlier versions up to 15x slower.
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python studies/kinematic_snake/bench_spatial_reference.py --nodes 20 40 80
 
@@ -12,12 +12,10 @@ Prints one line per N: wall seconds, wall and CPU seconds per simulated second (
 CPU time is the steadier figure), steps, right-hand sides, and the mean ground speed over the run (a check that
 before/after runs agree).
 
-``--newton dense`` (the default) is the integrator as it ships: scipy's Radau factors the dense Jacobian
-(:func:`wormsim.spatial.jacobian.spatial_jacobian`, 54 right-hand sides) with a dense LU, O(N^3).  ``--newton
-banded`` measures what the O(N) Newton solves of :mod:`wormsim.spatial.jacobian` (``factor_newton``,
-``solve_newton``: the banded augmented system, as the planar model's) give once the reference integrator hands
-spatial models to them (``compare.use_banded_newton``: in this process only; ``solvers/`` has no hook for a
-model's own factorisation yet).
+It measures the reference integrator as wormsim ships it: since the spatial model supplies its own Newton solves
+(``SpatialWorm.newton_solvers``: :func:`wormsim.spatial.jacobian.factor_newton` and ``solve_newton``, the banded
+augmented system, handed to the structured Radau by ``wormsim.solvers._structured.with_newton``), every Newton
+system is factored and solved in O(N); the Jacobian comes from its banded pieces (54 right-hand sides).
 """
 
 from __future__ import annotations
@@ -32,7 +30,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from compare import snake_overrides, use_banded_newton  # noqa: E402
+from compare import snake_overrides  # noqa: E402
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -40,13 +38,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80])
     parser.add_argument("--t-end", type=float, default=2.0, help="simulated seconds per run (default 2)")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
-    parser.add_argument("--newton", choices=["dense", "banded"], default="dense", help="see the module docstring")
     args = parser.parse_args(argv)
 
     import wormsim
-
-    if args.newton == "banded":
-        use_banded_newton()
 
     rows = []
     for n in args.nodes:
@@ -67,7 +61,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             "n_steps": metrics.n_steps,
             "n_rhs": metrics.n_rhs,
             "mean_ground_speed": metrics.mean_ground_speed,
-            "newton": args.newton,
         }
         rows.append(row)
         print(

@@ -21,6 +21,8 @@ stiffness and damping k·L, b·L of the reference snake (k_lateral = 5000 N·m/r
 It uses only ``wormsim.Params().updated({...})`` and ``wormsim.simulate_metrics(params)`` (``.mean_ground_speed``,
 ``.mean_speed``). A wormsim without the spatial model (issue 10) refuses the lateral keys; this script then
 says so and exits with status 2.
+The reference integrator runs as wormsim ships it: it solves the spatial Newton systems in O(N) itself
+(``SpatialWorm.newton_solvers``), so nothing here patches it.
 """
 
 from __future__ import annotations
@@ -179,34 +181,6 @@ def markdown_table(rows: list[dict[str, Any]], integrators: Sequence[str] = INTE
     return "\n".join(lines)
 
 
-def use_banded_newton() -> None:
-    """In this process only: the reference integrator solves spatial Newton systems in O(N).
-
-    :func:`wormsim.spatial.jacobian.factor_newton` and ``solve_newton`` (the banded augmented system, tested against
-    dense solves) take the place of scipy's dense LU of the dense spatial Jacobian, through a Radau subclass given
-    to the reference integrator and the spatial worm marked structured.  The integrator and its tolerances are
-    unchanged, so are the results to its tolerance; ``wormsim.solvers`` has no hook for this yet, hence the patch.
-    """
-    from wormsim.solvers import reference
-    from wormsim.solvers._structured import Identity, NewtonMatrix, StructuredRadau
-    from wormsim.spatial.jacobian import Factorisation, factor_newton, solve_newton
-    from wormsim.spatial.worm import SpatialWorm
-
-    class SpatialRadau(StructuredRadau):
-        def _install_structured(self) -> None:
-            def lu(matrix: NewtonMatrix) -> Factorisation:
-                self.nlu += 1
-                return factor_newton(matrix.a, matrix.b, matrix.jac.blocks, matrix.jac.size)
-
-            self.lu = lu
-            self.solve_lu = solve_newton
-            self.I = Identity()
-            self.J = self._first_jacobian
-
-    SpatialWorm.structured_jacobian = True
-    reference._STRUCTURED["Radau"] = SpatialRadau
-
-
 def parse_integrators(text: str) -> list[str]:
     """``"fast,reference"`` -> ``["fast", "reference"]``, checked against :data:`INTEGRATORS`."""
     names = [name.strip() for name in text.split(",") if name.strip()]
@@ -237,12 +211,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="TABLE.KEY=VALUE",
         help="a further wormsim config override for every run (repeatable), e.g. run.t_settle=30",
     )
-    parser.add_argument(
-        "--newton",
-        choices=["dense", "banded"],
-        default="dense",
-        help="reference integrator's Newton solves: dense (as wormsim ships) or banded, O(N) (use_banded_newton)",
-    )
     parser.add_argument("--ks-json", type=Path, default=HERE / "kinematic_snake_speeds.json")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
     args = parser.parse_args(argv)
@@ -265,8 +233,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
     wormsim, simulate_metrics = load_wormsim()
-    if args.newton == "banded":
-        use_banded_newton()
     rows: list[dict[str, Any]] = []
     for n in args.nodes:
         overrides = {**snake_overrides(n, args.stiffness, args.k_factor), **extra}
@@ -297,7 +263,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"mean_ground_speed over its mean-speed window; joint stiffness scaling: {args.stiffness}"
         + (f" x {args.k_factor:g}" if args.k_factor != 1.0 else "")
         + (f"; overrides {', '.join(args.sets)}" if args.sets else "")
-        + ("; reference Newton solves banded (O(N))" if args.newton == "banded" else "")
     )
     return 0
 
