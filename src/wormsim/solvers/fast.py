@@ -1302,18 +1302,61 @@ def run_fast(
         out_mode,
         y_end,
     )
-    t = np.minimum(np.arange(samples, dtype=float) * out_every * h, t_end)
+    return outcome, sample_times(samples, out_every * h, t_end), out_y, out_mode, y_end
+
+
+def sample_times(samples: int, spacing: float, t_end: float) -> np.ndarray:
+    """Times of ``samples`` samples ``spacing`` apart from 0, the last at ``t_end``, shape (samples,)."""
+    t = np.minimum(np.arange(samples, dtype=float) * spacing, t_end)
     if samples:
         t[-1] = t_end
-    return outcome, t, out_y, out_mode, y_end
+    return t
 
 
-def failure_cause(outcome: FastOutcome) -> str:
-    """Why a run did not end with :data:`STATUS_OK`, in one line (without the time)."""
-    cause = CAUSES[outcome.status].format(MAX_LENGTH_ERROR)
+def failure_cause(outcome: FastOutcome, causes: dict[int, str] = CAUSES) -> str:
+    """Why a run did not end with :data:`STATUS_OK`, in one line (without the time); ``causes`` by status."""
+    cause = causes[outcome.status].format(MAX_LENGTH_ERROR)
     if outcome.status == STATUS_INACCURATE:
         cause += f" ({outcome.speed_error_estimate:.3g} m/s at dt = {outcome.dt:.3g} s)"
     return cause
+
+
+def fast_trajectory(
+    outcome: Any,
+    t: np.ndarray,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+    y_end: np.ndarray,
+    work_start: int,
+    coms: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
+    causes: dict[int, str] = CAUSES,
+) -> Trajectory:
+    """A fast run's samples and summary as a :class:`Trajectory` (either kernel's outcome).
+
+    ``work_start``: index of the first work in the state; ``coms``: the centre of mass ``(x, y)`` at the start,
+    the window's start and the end.
+
+    Raises
+    ------
+    InaccurateError, SimulationError
+        If the run did not end with :data:`STATUS_OK` (:func:`failure_cause` says why).
+    """
+    run = outcome.run
+    if outcome.status == STATUS_INACCURATE:
+        raise InaccurateError(run.t_stop, failure_cause(outcome, causes))
+    if outcome.status != STATUS_OK:
+        raise SimulationError(run.t_stop, failure_cause(outcome, causes))
+    traj = Trajectory(t, out_y, out_mode.astype(np.int8))
+    traj.y_end = y_end
+    (traj.com_start, traj.com_y_start), (traj.com_window_start, traj.com_y_window_start) = coms[0], coms[1]
+    traj.com_end, traj.com_y_end = coms[2]
+    traj.work_end = y_end[work_start:].copy()
+    traj.max_length_error, traj.max_rate_error = run.max_length_error, run.max_rate_error
+    traj.stick_events, traj.slip_events, traj.contact_switches = run.stick_events, run.slip_events, run.contact_switches
+    traj.n_steps, traj.n_rhs = outcome.n_steps, outcome.linear_solves
+    traj.dt, traj.speed_error_estimate = outcome.dt, outcome.speed_error_estimate
+    traj.max_rod_angle = outcome.max_rod_angle
+    return traj
 
 
 def integrate_fast(
@@ -1335,17 +1378,5 @@ def integrate_fast(
     """
     outcome, t, out_y, out_mode, y_end = run_fast(model, y0, t_end, window_start, settings, output_dt)
     run = outcome.run
-    if outcome.status != STATUS_OK:
-        if outcome.status == STATUS_INACCURATE:
-            raise InaccurateError(run.t_stop, failure_cause(outcome))
-        raise SimulationError(run.t_stop, failure_cause(outcome))
-    traj = Trajectory(t, out_y, out_mode.astype(np.int8))
-    traj.y_end = y_end
-    traj.com_start, traj.com_window_start, traj.com_end = run.com_start, run.com_window_start, run.com_end
-    traj.work_end = y_end[4 * model.n_nodes :].copy()
-    traj.max_length_error, traj.max_rate_error = run.max_length_error, run.max_rate_error
-    traj.stick_events, traj.slip_events, traj.contact_switches = run.stick_events, run.slip_events, run.contact_switches
-    traj.n_steps, traj.n_rhs = outcome.n_steps, outcome.linear_solves
-    traj.dt, traj.speed_error_estimate = outcome.dt, outcome.speed_error_estimate
-    traj.max_rod_angle = outcome.max_rod_angle
-    return traj
+    coms = ((run.com_start, 0.0), (run.com_window_start, 0.0), (run.com_end, 0.0))
+    return fast_trajectory(outcome, t, out_y, out_mode, y_end, 4 * model.n_nodes, coms)

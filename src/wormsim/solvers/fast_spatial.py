@@ -40,9 +40,9 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, STICK, mode_changes
-from wormsim.errors import InaccurateError, SimulationError
 from wormsim.forces import travelling_wave_into
 from wormsim.kinematics import rod_length_wave_into
+from wormsim.solvers import fast
 from wormsim.solvers.base import Trajectory
 from wormsim.solvers.fast import (
     FASTMATH,
@@ -53,6 +53,7 @@ from wormsim.solvers.fast import (
     STATUS_NAMES,
     FastSettings,
     sample_steps,
+    sample_times,
     step_count,
     step_doubling,
 )
@@ -1214,18 +1215,12 @@ def run_fast_spatial(
     outcome = SpatialOutcome(
         checked.status, res, checked.linear_solves, checked.n_steps, checked.dt, checked.speed_error_estimate, angle
     )
-    t = np.minimum(np.arange(samples, dtype=float) * out_every * dt, t_end)
-    if samples:
-        t[-1] = t_end
-    return outcome, t, out_y, out_mode, y_end
+    return outcome, sample_times(samples, out_every * dt, t_end), out_y, out_mode, y_end
 
 
 def failure_cause(outcome: SpatialOutcome) -> str:
     """Why a run did not end with :data:`STATUS_OK`, in one line (without the time)."""
-    cause = CAUSES[outcome.status].format(MAX_LENGTH_ERROR)
-    if outcome.status == STATUS_INACCURATE:
-        cause += f" ({outcome.speed_error_estimate:.3g} m/s at dt = {outcome.dt:.3g} s)"
-    return cause
+    return fast.failure_cause(outcome, CAUSES)
 
 
 def integrate_fast_spatial(
@@ -1246,19 +1241,5 @@ def integrate_fast_spatial(
     """
     outcome, t, out_y, out_mode, y_end = run_fast_spatial(model, y0, t_end, window_start, settings, output_dt)
     run = outcome.run
-    if outcome.status == STATUS_INACCURATE:
-        raise InaccurateError(run.t_stop, failure_cause(outcome))
-    if outcome.status != STATUS_OK:
-        raise SimulationError(run.t_stop, failure_cause(outcome))
-    traj = Trajectory(t, out_y, out_mode.astype(np.int8))
-    traj.y_end = y_end
-    traj.com_start, traj.com_y_start = run.com_start
-    traj.com_window_start, traj.com_y_window_start = run.com_window_start
-    traj.com_end, traj.com_y_end = run.com_end
-    traj.work_end = y_end[model.quadrature_start :].copy()
-    traj.max_length_error, traj.max_rate_error = run.max_length_error, run.max_rate_error
-    traj.stick_events, traj.slip_events, traj.contact_switches = run.stick_events, run.slip_events, run.contact_switches
-    traj.n_steps, traj.n_rhs = outcome.n_steps, outcome.linear_solves
-    traj.dt, traj.speed_error_estimate = outcome.dt, outcome.speed_error_estimate
-    traj.max_rod_angle = outcome.max_rod_angle
-    return traj
+    coms = (run.com_start, run.com_window_start, run.com_end)
+    return fast.fast_trajectory(outcome, t, out_y, out_mode, y_end, model.quadrature_start, coms, CAUSES)
