@@ -302,3 +302,28 @@ def test_the_fast_step_and_the_reference_model_assemble_the_same_forces(friction
         assert error_coarse / error_fine > 8.0
         checked += 1
     assert checked >= 4
+
+
+@pytest.mark.parametrize("friction", ["smooth", "stickslip"])
+def test_a_lateral_bend_near_90_degrees_stops_the_fast_run_with_its_time_and_cause(friction):
+    """A constant lateral rest angle of 1.6 rad (past 85 deg): the run stops there, as the reference one does."""
+    from wormsim.errors import SimulationError
+
+    p = Params().updated(
+        {
+            **SNAKE,
+            "ground.friction": friction,
+            "drive_lateral.A": 0.0,
+            "drive_lateral.c": 1.6,
+            "drive.soft_start": 3.0,
+            "run.t_end": 2.0,
+            "run.t_settle": 0.0,
+        }
+    )
+    with pytest.raises(SimulationError, match="singular configuration: a lateral bend of 85 deg") as caught:
+        simulate_metrics(p)
+    assert 0.0 < caught.value.time < 2.0
+    if friction == "smooth":  # at the instant the reference integrator stops (to the fast step, 4 ms)
+        with pytest.raises(SimulationError) as ref:
+            simulate_metrics(p.updated({"solver.integrator": "reference"}))
+        assert caught.value.time == pytest.approx(ref.value.time, abs=0.02)
