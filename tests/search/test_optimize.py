@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,18 @@ def test_an_existing_optimisation_is_not_overwritten_or_mixed(tmp_path, capsys):
     assert main([*args, "--objective", "cost_of_transport", "--resume"]) == 2
     assert "holds a different optimisation (objective differ)" in capsys.readouterr().err
     assert (out / "evaluations.jsonl").read_bytes() == before
+
+
+def test_a_snake_optimised_for_its_ground_speed(tmp_path):
+    """The spatial fast integrator under the optimiser: the best ground speed is the best logged one, and the
+    best config reproduces it."""
+    snake = Path(__file__).resolve().parents[2] / "examples" / "snake.toml"
+    base = load_config(snake).updated({**SHORT, "body.N": 8, "drive_lateral.theta": 0.9})
+    problem = make_problem(
+        base, ["drive_lateral.A"], bounds={"drive_lateral.A": (0.1, 0.6)}, objective="mean_ground_speed"
+    )
+    report = run_optimization(problem, tmp_path / "snake", max_evals=12, progress=False)
+    records = _records(tmp_path / "snake")
+    assert report.best_objective == max(r["mean_ground_speed"] for r in records) > 0.01
+    again = simulate(load_config(tmp_path / "snake" / "best.toml"))
+    assert again.metrics.mean_ground_speed == report.best_objective

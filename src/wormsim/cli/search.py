@@ -87,9 +87,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     opt.add_argument(
         "--objective",
-        choices=("mean_speed", "cost_of_transport"),
+        choices=("mean_speed", "mean_ground_speed", "cost_of_transport"),
         default="mean_speed",
-        help="maximise mean_speed (default) or minimise cost_of_transport",
+        help="maximise mean_speed (along x, the default) or mean_ground_speed (in the ground plane: snakes, "
+        "sidewinders), or minimise cost_of_transport",
     )
     opt.add_argument("--max-evals", metavar="N", type=int, default=200, help="budget of simulations (default 200)")
     opt.add_argument("--seed", metavar="S", type=int, default=1, help="random seed of CMA-ES (default 1)")
@@ -279,7 +280,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({k: _finite(v) for k, v in summary.items()}))
         return 0
-    unit = "m/s" if args.objective == "mean_speed" else ""
+    unit = "m/s" if args.objective.endswith("speed") else ""
     print(f"evaluations       {report.evaluations} ({report.computed} computed now)")
     print(f"stopped           {report.message}")
     if report.best_params is not None:

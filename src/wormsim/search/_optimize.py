@@ -32,7 +32,9 @@ from wormsim.search._executors import Executor, SerialExecutor
 from wormsim.search._grid import kind_words
 
 METHODS = ("nelder-mead", "cma")
-OBJECTIVES = ("mean_speed", "cost_of_transport")
+OBJECTIVES = ("mean_speed", "mean_ground_speed", "cost_of_transport")
+MAXIMISED = ("mean_speed", "mean_ground_speed")
+"""The objectives maximised (speeds, m/s); the others are minimised."""
 PENALTY = 1e6
 """What the optimiser sees for an evaluation that failed (diverged, inaccurate, infeasible, or not moving forward)."""
 LOG_NAME = "evaluations.jsonl"
@@ -60,7 +62,8 @@ class Problem:
     start : tuple of float
         The start point, shape (d,), within the bounds.
     objective : str
-        ``"mean_speed"`` (maximised) or ``"cost_of_transport"`` (minimised).
+        ``"mean_speed"`` (along x) or ``"mean_ground_speed"`` (in the ground plane, for snakes and sidewinders),
+        maximised, or ``"cost_of_transport"``, minimised.
     method : str
         ``"nelder-mead"`` or ``"cma"``.
     seed : int
@@ -218,13 +221,13 @@ def feasible(row: Mapping[str, Any], max_rod_angle: float | None) -> bool:
 def objective_value(row: Mapping[str, Any], objective: str, max_rod_angle: float | None = None) -> float | None:
     """The value to minimise for a batch row, or None for a failed or infeasible evaluation.
 
-    ``mean_speed`` is negated (so minimising maximises speed); ``cost_of_transport`` counts only
-    for gaits that move forward.
+    The speeds (:data:`MAXIMISED`) are negated (so minimising maximises them); ``cost_of_transport`` counts
+    only for gaits that move forward.
     """
     if row["status"] != "ok" or not feasible(row, max_rod_angle):
         return None
-    if objective == "mean_speed":
-        return -float(row["mean_speed"])
+    if objective in MAXIMISED:
+        return -float(row[objective])
     if not row["mean_speed"] > 0 or not math.isfinite(row["cost_of_transport"]):
         return None
     return float(row["cost_of_transport"])
@@ -517,7 +520,7 @@ def run_optimization(
         if own:
             executor.close()
     best = evaluate.best
-    sign = -1.0 if problem.objective == "mean_speed" else 1.0
+    sign = -1.0 if problem.objective in MAXIMISED else 1.0
     report = OptimizationReport(
         best_params=None if best is None else dict(best["params"]),
         best_objective=None if best is None else sign * best["objective"],
