@@ -71,8 +71,11 @@ if TYPE_CHECKING:
     from wormsim.spatial.worm import SpatialWorm
 
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
-"""numba options of this module's functions (those of the planar kernel, with their wrappers: the tests
-call the step's parts directly)."""
+"""numba options of the functions Python calls (the run, the step, the state's loading and storing; the tests
+call the step on its own): the planar kernel's."""
+INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+"""Options of the functions only compiled code calls: without Python and C wrappers, which took a fifth of the
+cold compile."""
 
 BAND = 7
 """Half-bandwidth of the interleaved (rods, joints) system."""
@@ -222,7 +225,7 @@ class StepCoefficients(NamedTuple):
     """``b_g + c k_g``, N s/m."""
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray) -> bool:
     """Solve ``A x = rhs`` in place for an SPD ``A`` of half-bandwidth :data:`BAND` given by its lower band,
     ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)); the first :data:`BAND` rows must be identity rows (the
@@ -264,7 +267,7 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray) -> bo
     return True
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
     """``Ph``, ``vh`` and the predicted velocity (increments, so that ``P == P_old`` gives ``Ph == P`` exactly)."""
     for d in range(3):
@@ -274,7 +277,7 @@ def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
             ws.vel_p[d, p] = ws.vel[d, p] + extrapolation * (ws.vel[d, p] - ws.vel_old[d, p])
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
     """Rods at ``Ph``, their midpoints over the predicted step, the joints' linearisation rods and the targets
     ``(L(t+h)^2 - |r_h|^2) / c`` of the linearised constraints ``2 m . r'+ = target``."""
@@ -292,7 +295,7 @@ def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
         target[a] = (lengths[a] * lengths[a] - size2) / c
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def joint_forces(
     ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, rest_row: int
 ) -> tuple[float, float, float]:
@@ -345,7 +348,7 @@ def joint_forces(
     return power, positive, largest
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def unknown_directions(ws: SpatialWorkspace, vertical: bool, lateral: bool) -> None:
     """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
     increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for the
@@ -377,7 +380,7 @@ def unknown_directions(ws: SpatialWorkspace, vertical: bool, lateral: bool) -> N
                 ws.directions[p, 7, d] = -ws.grad[p, 2, d] * w
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def body_tangents(ws: SpatialWorkspace) -> bool:
     """Unit ground-plane body tangents at the nodes from the linearisation rods (``P_{i+1} - P_{i-1}``; the end
     rods at the ends); False if one is undefined (a vertical chord)."""
@@ -404,7 +407,7 @@ def body_tangents(ws: SpatialWorkspace) -> bool:
     return ok
 
 
-@njit(**KERNEL, inline="always")
+@njit(**INTERNAL_KERNEL, inline="always")
 def linearise_friction(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
 ) -> None:
@@ -431,7 +434,7 @@ def linearise_friction(
     lin[6, p] = dyy
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
     linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
@@ -460,7 +463,7 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
             ws.lin[8, p] = vy
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
     """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
     for p in range(masses.shape[0]):
@@ -492,7 +495,7 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
         ws.weight[2, p] = axx / det
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: node ``p`` adds an 8x8 block at
     row ``3p``; the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the diagonal."""
@@ -530,7 +533,7 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
             sol[i] = 0.0
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def new_velocities(ws: SpatialWorkspace) -> None:
     """``v+ = W (b - U s)`` per node, and the holding force ``U s - b`` of the stuck nodes."""
     w = ws.weight
@@ -552,7 +555,7 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         ws.holding[1, p] = -ry
 
 
-@njit(**KERNEL, inline="always")
+@njit(**INTERNAL_KERNEL, inline="always")
 def linearisation_error(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
 ) -> float:
@@ -571,7 +574,7 @@ def linearisation_error(
     return math.sqrt((fx - applied_x) ** 2 + (fy - applied_y) ** 2) / scale
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def settle_modes(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> bool:
     """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
     mode = ws.modes[0]
@@ -651,7 +654,7 @@ def settle_modes(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
     return changed
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     """Whether a node slid through the whole step under Coulomb friction but ends it linearised against the
     direction it started with (it left the ground and landed again the other way): a jump in its friction, as
@@ -665,7 +668,7 @@ def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     return False
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def advance(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> tuple[float, float, float]:
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h``, W."""
@@ -707,7 +710,7 @@ def advance(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficient
     return p_damp, p_ground, p_fric
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float]:
     """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
     ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE.
@@ -780,7 +783,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
     return err, rate_err
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def update_directors(ws: SpatialWorkspace) -> None:
     """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives."""
     pos, m = ws.pos, ws.directors
@@ -791,7 +794,7 @@ def update_directors(ws: SpatialWorkspace) -> None:
         m[0, a], m[1, a], m[2, a] = nx, ny, nz
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> float:
     """Smallest cosine of a rod's angle from the start heading (shape (3, N) positions)."""
     least = 1.0
@@ -801,7 +804,7 @@ def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> f
     return least
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
     """Centre-of-mass ``(x, y)``."""
     cx = 0.0
@@ -835,7 +838,7 @@ class StepReport(NamedTuple):
     """Largest stretching-rate error after the projection, m/s."""
 
 
-@njit(**KERNEL)
+@njit(**INTERNAL_KERNEL)
 def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoefficients:
     """:class:`StepCoefficients` of an Euler (``bdf2`` False) or a BDF2 step of size ``h``."""
     c = 2.0 * h / 3.0 if bdf2 else h
