@@ -49,7 +49,7 @@ from scipy.linalg import lapack
 from wormsim.contact import STICK
 from wormsim.dynamics import solve_tridiagonal
 from wormsim.kinematics import rod_length_wave
-from wormsim.spatial.model import SpatialConstants, motion_at, unpack_state
+from wormsim.spatial.model import SpatialConstants, motion_at, schur_complement, unpack_state
 
 GROUP_SPACING = 6
 """Nodes perturbed together are this far apart: no row of ``h``, ``g`` or the memory rates sees two of them."""
@@ -77,48 +77,6 @@ def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
         inv_mass[1, i] = 0.0 if held else w
         inv_mass[2, i] = w
     return inv_mass
-
-
-@njit(cache=True)
-def schur_complement(
-    pos: np.ndarray, inv_mass: np.ndarray, lengths: np.ndarray, compliance: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Tridiagonal ``S = phi_q W phi_q^T`` of the multipliers' equation (18), as
-    :func:`~wormsim.spatial.model.rod_multipliers` builds it: ``S_ii = 4 sum_d r_i,d^2 (W_d,i + W_d,i+1)`` plus the
-    relative compliance, ``S_i,i+1 = -4 sum_d r_i,d W_d,i+1 r_i+1,d`` (``r_i = P_{i+1} - P_i``, eq. 4).
-
-    Parameters
-    ----------
-    pos : ndarray, shape (3, N)
-    inv_mass : ndarray, shape (3, N)
-        From :func:`inverse_masses`.
-    lengths : ndarray, shape (N-1,)
-        Prescribed rod lengths ``L_i(t)`` (the compliance is relative to ``4 L_i^2 (W_z,i + W_z,i+1)``).
-    compliance : float
-
-    Returns
-    -------
-    lower, diag, upper : ndarray, shape (N-1,)
-        ``lower[i]`` multiplies ``lam[i-1]`` in row ``i``, ``upper[i]`` multiplies ``lam[i+1]``.
-    """
-    n = pos.shape[1]
-    nr = n - 1
-    lower = np.zeros(nr)
-    diag = np.empty(nr)
-    upper = np.zeros(nr)
-    for i in range(nr):
-        d_ii = 0.0
-        off = 0.0
-        for d in range(3):
-            r = pos[d, i + 1] - pos[d, i]
-            d_ii += r * r * (inv_mass[d, i] + inv_mass[d, i + 1])
-            if i + 1 < nr:
-                off += r * (pos[d, i + 2] - pos[d, i + 1]) * inv_mass[d, i + 1]
-        diag[i] = 4.0 * d_ii + compliance * 4.0 * lengths[i] ** 2 * (inv_mass[2, i] + inv_mass[2, i + 1])
-        if i + 1 < nr:
-            upper[i] = -4.0 * off
-            lower[i + 1] = -4.0 * off
-    return lower, diag, upper
 
 
 @njit(cache=True)

@@ -104,6 +104,48 @@ def node_tangents(pos: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 @njit(cache=True)
+def schur_complement(
+    pos: np.ndarray, inv_mass: np.ndarray, lengths: np.ndarray, compliance: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tridiagonal ``S = phi_q W phi_q^T`` of the multipliers' equation (18): ``S_ii = 4 sum_d r_i,d^2 (W_d,i +
+    W_d,i+1)`` plus the relative compliance, ``S_i,i+1 = -4 sum_d r_i,d W_d,i+1 r_i+1,d`` (``r_i = P_{i+1} - P_i``,
+    eq. 4).
+
+    Parameters
+    ----------
+    pos, inv_mass : ndarray, shape (dim, N)
+        Positions and inverse masses per axis (a zero holds that coordinate); the last axis is the vertical.
+    lengths : ndarray, shape (N-1,)
+        Prescribed rod lengths ``L_i(t)`` (the compliance is relative to ``4 L_i^2 (W_z,i + W_z,i+1)``).
+    compliance : float
+
+    Returns
+    -------
+    lower, diag, upper : ndarray, shape (N-1,)
+        ``lower[i]`` multiplies ``lam[i-1]`` in row ``i``, ``upper[i]`` multiplies ``lam[i+1]``.
+    """
+    dim, n = pos.shape
+    nr = n - 1
+    up = dim - 1
+    lower = np.zeros(nr)
+    diag = np.empty(nr)
+    upper = np.zeros(nr)
+    for i in range(nr):
+        d_ii = 0.0
+        off = 0.0
+        for d in range(dim):
+            r = pos[d, i + 1] - pos[d, i]
+            d_ii += r * r * (inv_mass[d, i] + inv_mass[d, i + 1])
+            if i + 1 < nr:
+                off += r * (pos[d, i + 2] - pos[d, i + 1]) * inv_mass[d, i + 1]
+        diag[i] = 4.0 * d_ii + compliance * 4.0 * lengths[i] ** 2 * (inv_mass[up, i] + inv_mass[up, i + 1])
+        if i + 1 < nr:
+            upper[i] = -4.0 * off
+            lower[i + 1] = -4.0 * off
+    return lower, diag, upper
+
+
+@njit(cache=True)
 def rod_multipliers(
     pos: np.ndarray,
     vel: np.ndarray,
@@ -133,32 +175,20 @@ def rod_multipliers(
     """
     dim, n = pos.shape
     nr = n - 1
-    lower = np.zeros(nr)
-    diag = np.empty(nr)
-    upper = np.zeros(nr)
+    lower, diag, upper = schur_complement(pos, inv_mass, lengths, compliance)
     rhs = np.empty(nr)
-    up = dim - 1
     for i in range(nr):
-        d_ii = 0.0
         jwf = 0.0
         phi = -(lengths[i] ** 2)
         phid = -2.0 * lengths[i] * length_rates[i]
         bias = -2.0 * (length_rates[i] ** 2 + lengths[i] * length_accels[i])
-        off = 0.0
         for d in range(dim):
             r = pos[d, i + 1] - pos[d, i]
             rd = vel[d, i + 1] - vel[d, i]
-            d_ii += r * r * (inv_mass[d, i] + inv_mass[d, i + 1])
             jwf += r * (inv_mass[d, i + 1] * force[d, i + 1] - inv_mass[d, i] * force[d, i])
             phi += r * r
             phid += 2.0 * r * rd
             bias += 2.0 * rd * rd
-            if i + 1 < nr:
-                off += r * (pos[d, i + 2] - pos[d, i + 1]) * inv_mass[d, i + 1]
-        diag[i] = 4.0 * d_ii + compliance * 4.0 * lengths[i] ** 2 * (inv_mass[up, i] + inv_mass[up, i + 1])
-        if i + 1 < nr:
-            upper[i] = -4.0 * off
-            lower[i + 1] = -4.0 * off
         eta = -bias - 2.0 * alpha * phid - beta * beta * phi
         rhs[i] = 2.0 * jwf - eta
     return solve_tridiagonal(lower, diag, upper, rhs)
