@@ -178,26 +178,23 @@ def test_first_run_says_it_compiles_and_keeps_the_compile_out_of_its_wall_time(t
 
 
 @pytest.mark.parametrize(
-    "updates, what",
-    [
-        ({"drive_lateral.A": 0.3}, "a lateral drive needs"),
-        ({"body.heading": 0.5}, "body.heading != 0 needs"),
-        ({"ground.mu_backward": 0.7, "ground.mu0_backward": 0.8}, "direction-dependent friction needs"),
-    ],
+    "updates",
+    [{"drive_lateral.A": 0.3}, {"body.heading": 0.5}, {"ground.mu_backward": 0.7, "ground.mu0_backward": 0.8}],
+    ids=["lateral drive", "heading", "direction-dependent friction"],
 )
-def test_spatial_runs_are_refused_where_the_integrator_lacks_the_spatial_model_and_batched_where_it_has_it(
-    updates, what
-):
+def test_spatial_runs_batch_as_single_runs_do(updates):
+    """Whatever makes a run spatial, a batch row (as scans and optimisations get them) has the single run's
+    metrics exactly; Python control functions, which only the planar model takes, are refused."""
     p = Params().updated({**SHORT, **updates, "body.N": 6})
-    with pytest.raises(ConfigError, match=what + ".*reference integrator with stickslip friction"):
-        simulate_metrics(p.updated({"solver.integrator": "reference"}))
-    from wormsim.batch import run_fast_metrics  # batches and scans run the fast spatial step
+    from wormsim.batch import run_fast_metrics
 
     row = run_fast_metrics(p)
     single = simulate_metrics(p.updated({"solver.integrator": "fast"}))
     assert row["status"] == "ok"
     for name in ("mean_speed", "mean_ground_speed", "mean_lateral_speed", "actuator_work", "stick_events"):
         assert row[name] == getattr(single, name), name
+    with pytest.raises(ConfigError, match="planar model only"):
+        simulate_metrics(p, control=lambda t, i: 0.0 * i)
 
 
 def test_a_worm_that_does_not_move_is_ok_with_a_zero_speed():

@@ -26,11 +26,8 @@ MEMORY_FRACTION = 0.5
 BYTES_PER_NODE_SAMPLE = 160
 """Bytes the series of one run take per node and sample, about: the state and modes the integrator saves,
 the forces, angles, multipliers and prescribed motion derived from them, and a copy when saving."""
-SPATIAL_INTEGRATORS: dict[str, tuple[str, ...]] = {"smooth": ("fast", "reference"), "stickslip": ("fast",)}
-"""Integrators with the spatial model, by friction law.  Spatial stick-slip exists in the reference model
-(:meth:`wormsim.spatial.worm.SpatialWorm.settle`, tested on pushed bodies) but its releases are not yet robust
-in driven gaits there: a node released at 1e-9 m/s makes Coulomb friction's direction nearly singular for the
-implicit integrator's Newton iterations.  The fast integrator's step settles sticking exactly per step."""
+SPATIAL_INTEGRATORS: dict[str, tuple[str, ...]] = {"smooth": ("fast", "reference"), "stickslip": ("fast", "reference")}
+"""Integrators with the spatial model, by friction law (every one, so far; a new integrator or law starts here)."""
 PROGRESS_PROBES = 101
 """States a metrics-only reference run samples to report its progress (1 % of the run apart)."""
 BYTES_PER_SAMPLE = 320

@@ -327,3 +327,16 @@ def test_a_lateral_bend_near_90_degrees_stops_the_fast_run_with_its_time_and_cau
         with pytest.raises(SimulationError) as ref:
             simulate_metrics(p.updated({"solver.integrator": "reference"}))
         assert caught.value.time == pytest.approx(ref.value.time, abs=0.02)
+
+
+def test_fast_and_reference_agree_on_a_driven_stick_slip_snake():
+    """The short snake of the symmetry tests under stick-slip friction (static 0.15, kinetic 0.11 / 0.14 /
+    0.19): mean speeds within 1 % or 1e-3 m/s of the reference integrator's, which sticks exactly too."""
+    params = Params().updated({**SNAKE, "ground.friction": "stickslip"})
+    ref = simulate_metrics(params.updated(REFERENCE))
+    fast = simulate_metrics(params)
+    assert ref.stick_events > 0 and fast.stick_events > 0
+    assert ref.mean_ground_speed > 0.01
+    for name in ("mean_speed", "mean_lateral_speed", "mean_ground_speed"):
+        expected = getattr(ref, name)
+        assert abs(getattr(fast, name) - expected) <= max(0.01 * abs(expected), 1e-3), name

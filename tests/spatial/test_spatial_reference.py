@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from wormsim import ConfigError, Params, simulate, simulate_metrics
+from wormsim import Params, simulate, simulate_metrics
 from wormsim.model import WormModel
 from wormsim.solvers.base import window_start
 from wormsim.solvers.reference import integrate
+from wormsim.spatial.model import STOP_SPEED
 from wormsim.spatial.worm import SpatialWorm
 
 TIGHT = {"solver.integrator": "reference", "solver.rtol": 1e-9, "solver.atol": 1e-12}
@@ -98,11 +99,6 @@ def test_the_energy_balance_closes_in_three_dimensions():
     assert dataclasses.replace(bare, wall_time_s=0.0) == dataclasses.replace(m, wall_time_s=0.0)
 
 
-def test_spatial_stick_slip_runs_need_the_fast_integrator_for_now():
-    with pytest.raises(ConfigError, match="reference integrator with stickslip friction"):
-        simulate(Params().updated({**SNAKE, "ground.friction": "stickslip"}))
-
-
 SLIDE = {
     "body.N": 6,
     "drive.A": 0.0,
@@ -125,7 +121,8 @@ SLIDE = {
 def test_a_straight_body_pushed_sticks_below_its_static_threshold_and_slides_as_the_closed_form_above(
     direction, kinetic, static
 ):
-    """A uniform force F on every node: at rest below mu0 M g; above, T = t^2 / (2M) (|F| - mu_k M g)^2."""
+    """A uniform force F on every node: at rest below mu0 M g; above, T = t^2 / (2M) (|F| - mu_k M g)^2 (from the
+    release speed STOP_SPEED: T = M (STOP_SPEED + a t)^2 / 2 with a = |F| / M - mu_k g)."""
     p = Params().updated(SLIDE)
     n, m, g = 6, 2.0, 9.81
     for share, moves in ((0.97 * static, False), (1.03 * static, True)):
@@ -138,7 +135,9 @@ def test_a_straight_body_pushed_sticks_below_its_static_threshold_and_slides_as_
             assert np.all(v == 0.0)  # held exactly
             continue
         total_mass, force = n * m, share * m * g * n
-        expected = traj.t**2 / (2 * total_mass) * (force - kinetic * total_mass * g) ** 2
+        # released at STOP_SPEED in the slip direction, then a constant acceleration
+        acceleration = (force - kinetic * total_mass * g) / total_mass
+        expected = 0.5 * total_mass * (STOP_SPEED + acceleration * traj.t) ** 2
         np.testing.assert_allclose(kinetic_energy, expected, rtol=1e-6, atol=1e-12)
         # it slides straight along the push, in its plane
         assert np.all(np.abs(traj.y[-1, 2 * n : 3 * n] - traj.y[0, 2 * n : 3 * n]) < 1e-9)
