@@ -10,8 +10,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wormsim.jit import LAW_OPTIONS
-
 AIR = 0
 """No contact: no ground force."""
 SLIP_FORWARD = 1
@@ -91,21 +89,3 @@ def contact_state(mode: np.ndarray) -> np.ndarray:
     """Reported contact state codes: 0 air, 1 slip, 2 stick (see :data:`STATE_NAMES`)."""
     mode = np.asarray(mode)
     return np.where(mode == STICK, 2, np.abs(mode)).astype(np.int8)
-
-
-@njit(**LAW_OPTIONS)
-def mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
-    """A step's mode changes (shape (N,) each): whether any node changed, and the contact switches
-    (air <-> ground), stick events (into :data:`STICK`) and slip events (out of it, still in contact)."""
-    changed = False
-    contacts = sticks = slips = 0
-    for p in range(before.shape[0]):
-        if after[p] != before[p]:
-            changed = True
-        if (after[p] == AIR) != (before[p] == AIR):
-            contacts += 1
-        if after[p] == STICK and before[p] != STICK:
-            sticks += 1
-        elif before[p] == STICK and after[p] != STICK and after[p] != AIR:
-            slips += 1
-    return changed, contacts, sticks, slips

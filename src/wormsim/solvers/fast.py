@@ -460,7 +460,7 @@ def _write_state(
 
 
 @njit(**INTERNAL)
-def _count_switches(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
+def count_mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
     """A step's mode changes: whether any node changed, and its contact switches, stick events and slip events."""
     changed = False
     contacts = sticks = slips = 0
@@ -938,7 +938,7 @@ def fast_run(
             break
         if not settled:
             unsettled += 1
-        restart, contacts, sticks, slips = _count_switches(mode_start, mode)
+        restart, contacts, sticks, slips = count_mode_changes(mode_start, mode)
         contact_switches += contacts
         stick_events += sticks
         slip_events += slips

@@ -39,19 +39,23 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, SLIP_FORWARD, STICK, mode_changes
+from wormsim.contact import AIR, SLIP_FORWARD, STICK
 from wormsim.forces import travelling_wave_into
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
 from wormsim.solvers.base import Trajectory
+from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.solvers.fast import (
     FASTMATH,
     MAX_CHANGES,
     MAX_LENGTH_ERROR,
     NEWTON_TOL,
-    STATUS_INACCURATE,
+    STATUS_DIVERGED,
     STATUS_NAMES,
+    STATUS_OK,
+    STATUS_SINGULAR,
     FastSettings,
+    count_mode_changes,
     sample_steps,
     sample_times,
     step_count,
@@ -64,7 +68,7 @@ from wormsim.spatial.friction import (
     slip_direction,
     static_excess,
 )
-from wormsim.spatial.geometry import joint_bending, rod_axis
+from wormsim.spatial.geometry import MAX_LATERAL_BEND, joint_bending, rod_axis
 from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
 
 if TYPE_CHECKING:
@@ -84,21 +88,13 @@ OFFSET = BAND
 so that every other row has a full band (:func:`banded_solve`)."""
 NODE_ROW = OFFSET - 5
 """Node ``p``'s 8 unknowns are the rows ``3p + NODE_ROW .. 3p + NODE_ROW + 7``."""
-MAX_LATERAL_BEND = math.radians(85.0)
-"""A lateral bend this large stops the run (the bending angles are singular at 90 deg)."""
-
-STATUS_OK = 0
-STATUS_DIVERGED = 1
-STATUS_SINGULAR = 2
 STATUS_SINGULAR_CONFIGURATION = 4
 """A lateral bend of :data:`MAX_LATERAL_BEND` or more, or a vertical body tangent of a node in contact under
 direction-dependent friction."""
 SPATIAL_STATUS_NAMES = {**STATUS_NAMES, STATUS_SINGULAR_CONFIGURATION: "diverged"}
 """Status names as the batch tables give them (a singular configuration stops a run as a divergence does)."""
 CAUSES = {
-    STATUS_DIVERGED: "diverged: rod length error beyond {:g} or a non-finite state",
-    STATUS_SINGULAR: "diverged: the step's linear system is not positive definite",
-    STATUS_INACCURATE: "inaccurate: the mean speed's error estimate stays above tolerance",
+    **PLANAR_CAUSES,
     STATUS_SINGULAR_CONFIGURATION: (
         "singular configuration: a lateral bend of 85 deg or more, or a vertical body tangent under "
         "direction-dependent friction"
@@ -1087,7 +1083,7 @@ def spatial_run(
         ws.work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
         ws.work[4] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
-        restart, c_switch, c_stick, c_slip = mode_changes(ws.modes[1], ws.modes[0])
+        restart, c_switch, c_stick, c_slip = count_mode_changes(ws.modes[1], ws.modes[0])
         restart = restart or reversed_slides(ws, const)  # the next step is an Euler step after a jump
         contacts += c_switch
         sticks += c_stick

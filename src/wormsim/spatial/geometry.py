@@ -42,6 +42,10 @@ from numba import njit
 
 from wormsim.jit import LAW_OPTIONS
 
+MAX_LATERAL_BEND = math.radians(85.0)
+"""A lateral bend this large stops a spatial run in either integrator: the two bending angles are singular at 90
+deg."""
+
 
 @njit(**LAW_OPTIONS)
 def dot(a: np.ndarray, b: np.ndarray) -> float:

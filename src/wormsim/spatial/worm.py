@@ -20,7 +20,7 @@ from wormsim.kinematics import rod_length_wave
 from wormsim.model import DEFAULT_COMPLIANCE
 from wormsim.params import Params
 from wormsim.spatial.friction import COULOMB, SMOOTH, slip_direction, static_excess
-from wormsim.spatial.geometry import start_director
+from wormsim.spatial.geometry import MAX_LATERAL_BEND, start_director
 from wormsim.spatial.jacobian import banded_blocks, spatial_jacobian
 from wormsim.spatial.model import (
     N_QUADRATURES,
@@ -33,8 +33,6 @@ from wormsim.spatial.model import (
     unpack_state,
 )
 
-MAX_LATERAL_BEND = math.radians(85.0)
-"""A lateral bend this large stops a spatial run: the two bending angles are singular at 90 deg."""
 VERTICAL_TOLERANCE = 1e-3
 """A rod whose ground-plane direction is shorter than this fraction of it counts as vertical."""
 
