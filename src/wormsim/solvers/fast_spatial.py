@@ -237,32 +237,44 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: 
     substitution alongside, then the back substitution; the loops have the constant bounds of :data:`BAND`
     (half the time of run-time bounds); ``tmp`` (shape (BAND + 1,)) is scratch.  Returns False if a pivot is not
     positive.
+
+    The solve is bound by the latency of its chains of dependent multiply-adds, not by their number, so every sum
+    takes the term that was computed last at its end (the others are summed while that one is computed) and the
+    pivot's and the right-hand side's sums run in two halves: a row then waits for the row before it by about one
+    multiply-add per band entry, not by all of them (half the time of the sums in index order).
     """
     size = band.shape[0]
     for i in range(BAND):
         inv_pivot[i] = 1.0 / band[i, 0]
-        rhs[i] *= 1.0  # identity rows: nothing to eliminate
     for i in range(BAND, size):
-        # t_e = L[i, i-e] D[i-e] = A[i, i-e] - sum_{f > e} t_f L[i-e, i-f], for e = BAND .. 1
+        # t_e = L[i, i-e] D[i-e] = A[i, i-e] - sum_{f > e} t_f L[i-e, i-f], for e = BAND .. 1, t_{e+1} last
         for e in range(BAND, 0, -1):
             t = band[i, e]
-            for f in range(e + 1, BAND + 1):
+            for f in range(BAND, e, -1):
                 t -= tmp[f] * band[i - e, f - e]
             tmp[e] = t
-        d = band[i, 0]
-        r = rhs[i]
-        for e in range(1, BAND + 1):
+        d_odd = 0.0  # D[i] = A[i, i] - sum_e t_e L[i, i-e], in the halves of odd and even e
+        d_even = band[i, 0]
+        r_odd = 0.0
+        r_even = rhs[i]
+        for e in range(BAND, 0, -2):
             ell = tmp[e] * inv_pivot[i - e]
-            d -= tmp[e] * ell
             band[i, e] = ell
-            r -= ell * rhs[i - e]
+            d_odd += tmp[e] * ell
+            r_odd += ell * rhs[i - e]
+        for e in range(BAND - 1, 0, -2):
+            ell = tmp[e] * inv_pivot[i - e]
+            band[i, e] = ell
+            d_even -= tmp[e] * ell
+            r_even -= ell * rhs[i - e]
+        d = d_even - d_odd
         if not d > 0.0:
             return False
         inv_pivot[i] = 1.0 / d
-        rhs[i] = r
+        rhs[i] = r_even - r_odd
     for i in range(size - 1, -1, -1):
         r = rhs[i] * inv_pivot[i]
-        for e in range(1, BAND + 1):
+        for e in range(BAND, 0, -1):  # rhs[i + 1] last
             if i + e < size:
                 r -= band[i + e, e] * rhs[i + e]
         rhs[i] = r
