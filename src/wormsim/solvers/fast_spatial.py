@@ -227,56 +227,81 @@ class StepCoefficients(NamedTuple):
     """``b_g + c k_g``, N s/m."""
 
 
-@njit(**INTERNAL_KERNEL)
-def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray) -> bool:
-    """Solve ``A x = rhs`` in place for an SPD ``A`` of half-bandwidth :data:`BAND` given by its lower band,
-    ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)); the first :data:`BAND` rows must be identity rows (the
-    padding of :func:`mark_identity_rows`), so that every other row has a full band.
+ROW_REACH = (5, 6, 7)
+"""How far left of the diagonal the rows of rod ``k``, of joint ``k``'s vertical and of its lateral increment
+(rows ``3k + OFFSET + 0, 1, 2``) reach: the first column of any node's 8 rows that holds them (node ``k``'s first
+row ``3k + NODE_ROW``).  The factor ``L`` stays within this profile (no fill outside it)."""
 
-    ``L D L^T`` row by row (unit ``L`` overwrites the band, ``inv_pivot = 1 / D``) with the forward
-    substitution alongside, then the back substitution; the loops have the constant bounds of :data:`BAND`
-    (half the time of run-time bounds); ``tmp`` (shape (BAND + 1,)) is scratch.  Returns False if a pivot is not
-    positive.
 
-    The solve is bound by the latency of its chains of dependent multiply-adds, not by their number, so every sum
+@njit(**INTERNAL_KERNEL, inline="always")
+def factor_row(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, i: int, reach: int) -> bool:
+    """Row ``i`` of the banded ``L D L^T`` of :func:`banded_solve` and of the forward substitution, for a row whose
+    entries reach ``reach`` columns left of the diagonal (a constant once inlined: loops of constant bounds run
+    in half the time of loops of run-time bounds); False if its pivot is not positive.
+
+    The row is bound by the latency of its chains of dependent multiply-adds, not by their number, so every sum
     takes the term that was computed last at its end (the others are summed while that one is computed) and the
     pivot's and the right-hand side's sums run in two halves: a row then waits for the row before it by about one
-    multiply-add per band entry, not by all of them (half the time of the sums in index order).
+    multiply-add per entry, not by all of them (half the time of the sums in index order).
+    """
+    # t_e = L[i, i-e] D[i-e] = A[i, i-e] - sum_{f > e} t_f L[i-e, i-f], for e = reach .. 1, t_{e+1} last
+    for e in range(reach, 0, -1):
+        t = band[i, e]
+        for f in range(reach, e, -1):
+            t -= tmp[f] * band[i - e, f - e]
+        tmp[e] = t
+    d_odd = 0.0  # D[i] = A[i, i] - sum_e t_e L[i, i-e], in the halves of odd and even e
+    d_even = band[i, 0]
+    r_odd = 0.0
+    r_even = rhs[i]
+    for e in range(reach, 0, -2):
+        ell = tmp[e] * inv_pivot[i - e]
+        band[i, e] = ell
+        d_odd += tmp[e] * ell
+        r_odd += ell * rhs[i - e]
+    for e in range(reach - 1, 0, -2):
+        ell = tmp[e] * inv_pivot[i - e]
+        band[i, e] = ell
+        d_even -= tmp[e] * ell
+        r_even -= ell * rhs[i - e]
+    d = d_even - d_odd
+    inv_pivot[i] = 1.0 / d
+    rhs[i] = r_even - r_odd
+    return d > 0.0
+
+
+@njit(**INTERNAL_KERNEL)
+def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray) -> bool:
+    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble`: half-bandwidth :data:`BAND`, given by
+    its lower band ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)), the first :data:`BAND` rows identity rows
+    (the padding of :func:`mark_identity_rows`), then ``N`` triples of rows (a rod's, a joint's two), each
+    within its :data:`ROW_REACH` profile.
+
+    ``L D L^T`` row by row (:func:`factor_row`: unit ``L`` overwrites the band, ``inv_pivot = 1 / D``) with the
+    forward substitution alongside, then the back substitution (``rhs[i + 1]``'s term last); ``tmp`` (shape
+    (BAND + 1,)) is scratch.  Returns False if a pivot is not positive (the solution is then garbage).
     """
     size = band.shape[0]
     for i in range(BAND):
         inv_pivot[i] = 1.0 / band[i, 0]
-    for i in range(BAND, size):
-        # t_e = L[i, i-e] D[i-e] = A[i, i-e] - sum_{f > e} t_f L[i-e, i-f], for e = BAND .. 1, t_{e+1} last
-        for e in range(BAND, 0, -1):
-            t = band[i, e]
-            for f in range(BAND, e, -1):
-                t -= tmp[f] * band[i - e, f - e]
-            tmp[e] = t
-        d_odd = 0.0  # D[i] = A[i, i] - sum_e t_e L[i, i-e], in the halves of odd and even e
-        d_even = band[i, 0]
-        r_odd = 0.0
-        r_even = rhs[i]
-        for e in range(BAND, 0, -2):
-            ell = tmp[e] * inv_pivot[i - e]
-            band[i, e] = ell
-            d_odd += tmp[e] * ell
-            r_odd += ell * rhs[i - e]
-        for e in range(BAND - 1, 0, -2):
-            ell = tmp[e] * inv_pivot[i - e]
-            band[i, e] = ell
-            d_even -= tmp[e] * ell
-            r_even -= ell * rhs[i - e]
-        d = d_even - d_odd
-        if not d > 0.0:
-            return False
-        inv_pivot[i] = 1.0 / d
-        rhs[i] = r_even - r_odd
-    for i in range(size - 1, -1, -1):
+    positive = True
+    for triple in range((size - BAND) // 3):
+        i = BAND + 3 * triple
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i, ROW_REACH[0])
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i + 1, ROW_REACH[1])
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i + 2, ROW_REACH[2])
+    if not positive:
+        return False
+    for i in range(size - 1, size - 1 - BAND, -1):
         r = rhs[i] * inv_pivot[i]
-        for e in range(BAND, 0, -1):  # rhs[i + 1] last
+        for e in range(BAND, 0, -1):
             if i + e < size:
                 r -= band[i + e, e] * rhs[i + e]
+        rhs[i] = r
+    for i in range(size - 1 - BAND, -1, -1):
+        r = rhs[i] * inv_pivot[i]
+        for e in range(BAND, 0, -1):  # rhs[i + 1] last
+            r -= band[i + e, e] * rhs[i + e]
         rhs[i] = r
     return True
 
