@@ -36,9 +36,9 @@ def _key_functions(params: Params, series: bool) -> list[Any]:
     from wormsim import model
 
     if params.solver.integrator == "fast":
-        from wormsim.solvers.fast import fast_run
+        from wormsim.solvers.fast import planar_run
 
-        functions.append(fast_run)
+        functions.append(planar_run)
     else:
         from wormsim import jacobians
 

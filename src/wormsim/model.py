@@ -358,7 +358,11 @@ def prescribed_series(
     )
     for s in range(t.shape[0]):
         lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t[s], base_lengths, pres)
-        out[0][s], out[1][s], out[2][s], out[3][s], out[4][s] = lengths, rates, accels, psi0, psi0_rate
+        # loops, not row assignments: those compile numba's shape-mismatch message (about 1 s of the first run)
+        for a in range(nr):
+            out[0][s, a], out[1][s, a], out[2][s, a] = lengths[a], rates[a], accels[a]
+        for j in range(nr - 1):
+            out[3][s, j], out[4][s, j] = psi0[j], psi0_rate[j]
     return out
 
 
@@ -409,9 +413,12 @@ def sample_series(
             mode[s].astype(np.int64),
             const,
         )
-        normal[s] = motion.normal
-        friction[s] = motion.friction
-        psi[s] = motion.psi
-        lam[s] = motion.multipliers
+        for p in range(n):  # loops, not row assignments (those compile numba's shape-mismatch message)
+            normal[s, p] = motion.normal[p]
+            friction[s, p] = motion.friction[p]
+        for j in range(n - 2):
+            psi[s, j] = motion.psi[j]
+        for a in range(n - 1):
+            lam[s, a] = motion.multipliers[a]
         spring[s] = 0.5 * const.stiffness * np.sum((motion.psi - psi0[s]) ** 2)
     return normal, friction, psi, lam, spring

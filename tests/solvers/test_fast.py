@@ -11,13 +11,14 @@ from wormsim.batch import simulate_batch
 from wormsim.contact import STICK
 from wormsim.gaits import GAIT_RANGES, random_gaits
 from wormsim.kinematics import constraint_jacobian
-from wormsim.solvers.fast import _project_rods, _solve_band_split, step_count
+from wormsim.solvers import fast
+from wormsim.solvers.fast import _project_rods, step_count
 
 
 @njit
-def solve_band_split(*args):
-    """The kernel's two-chain solve, called from Python (the kernel's own functions have no Python wrapper)."""
-    return _solve_band_split(*args)
+def banded_solve(*args):
+    """The kernel's banded solve, called from Python (the kernel's own functions have no Python wrapper)."""
+    return fast.banded_solve(*args)
 
 
 @njit
@@ -30,37 +31,44 @@ def _fast(**updates: object) -> Params:
     return Params().updated({"solver.integrator": "fast", **updates})
 
 
-@pytest.mark.parametrize("size, padded", [(12, 0), (12, 4), (12, 6), (14, 0), (44, 0), (104, 0)])
-def test_two_chain_banded_solve_matches_dense(rng, size, padded):
-    """Against a dense solve; ``padded`` trailing identity rows, as the kernel pads the systems of N < 4."""
+def _node_block_system(rng: np.random.Generator, n: int, joints: bool) -> np.ndarray:
+    """A dense SPD matrix with the planar step system's structure: node p adds a 5x5 block ``u^T W u`` at row
+    2p + 1 (only the unknowns that exist), the joints their diagonal; identity rows elsewhere."""
+    size = 2 * n + 4
     dense = np.zeros((size, size))
-    live = size - padded
-    for i in range(4, live):
-        for d in range(1, 5):
-            if i - d >= 4:
-                dense[i, i - d] = dense[i - d, i] = rng.normal(0, 0.3)
-    dense[4:live, 4:live] += np.diag(rng.uniform(3, 4, live - 4))
-    dense[:4, :4] = np.eye(4)
-    dense[live:, live:] = np.eye(padded)
-    band = np.zeros((size + 4, 5))
+    rows = set(2 * k + 4 for k in range(n - 1)) | (set(2 * j + 5 for j in range(n - 2)) if joints else set())
+    for p in range(n):
+        block = [2 * p + 1 + a for a in range(5) if 2 * p + 1 + a in rows]
+        u = rng.normal(size=(len(block), 2))
+        dense[np.ix_(block, block)] += u @ np.diag(rng.uniform(0.5, 1.5, 2)) @ u.T
+    for i in range(size):
+        if i in rows:
+            dense[i, i] += 5.0 if i % 2 else 1e-3  # the joints' 1 / (b + c k); the rods' compliance
+        else:
+            dense[i, i] = 1.0
+    return dense
+
+
+@pytest.mark.parametrize("n, joints", [(2, False), (3, True), (3, False), (5, True), (20, True), (50, True)])
+def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints):
+    """Against a dense solve, on systems with the step's structure: it eliminates each row over its profile
+    only (a rod's row reaches 3 columns left, a joint's 4), which is exact for those systems."""
+    dense = _node_block_system(rng, n, joints)
+    size = dense.shape[0]
+    band = np.zeros((size, 5))
     for i in range(size):
         for d in range(5):
             if i - d >= 0:
                 band[i, d] = dense[i, i - d]
-    rhs = np.zeros(size + 4)
-    rhs[:size] = rng.normal(size=size)
-    expected = np.linalg.solve(dense, rhs[:size])
-    work = (np.ones(size + 4), np.zeros((size + 4, 5)), np.ones(size + 4), np.zeros(size + 4))
-    assert solve_band_split(band, *work, size, rhs, np.zeros((4, 4)), np.zeros(8))
-    np.testing.assert_allclose(rhs[:size], expected, rtol=1e-12, atol=1e-12)
-    assert np.all(rhs[size:] == 0.0)
-    not_spd = np.zeros((size + 4, 5))
-    not_spd[:size, 0] = 1.0
-    for row in (5, size // 2 + 1, size - 2):  # top chain, separator, bottom chain
-        bad = not_spd.copy()
+    rhs = rng.normal(size=size)
+    expected = np.linalg.solve(dense, rhs)
+    assert banded_solve(band, np.zeros(size), rhs, np.zeros(5))
+    np.testing.assert_allclose(rhs, expected, rtol=1e-11, atol=1e-12 * np.abs(expected).max())
+    for row in (4, size // 2 + 1, size - 1):  # a pivot that is not positive, anywhere, is reported
+        bad = np.zeros((size, 5))
+        bad[:, 0] = 1.0
         bad[row, 0] = -1.0
-        work = (np.ones(size + 4), np.zeros((size + 4, 5)), np.ones(size + 4), np.zeros(size + 4))
-        assert not solve_band_split(bad, *work, size, np.zeros(size + 4), np.zeros((4, 4)), np.zeros(8))
+        assert not banded_solve(bad, np.zeros(size), np.zeros(size), np.zeros(5))
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):

@@ -62,6 +62,7 @@ from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel
 from wormsim.params import Params
+from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
 
 STATUS_OK = 0
@@ -96,9 +97,16 @@ INTERNAL = {
 """Options of the kernel's own functions: called from compiled code only, so they get neither a Python nor a C
 wrapper (making those took 1.5 s of the 11 s first compile, measured in CPU time; tests call them through small
 compiled shims), and they allocate nothing, so they are compiled without reference counting (``_nrt=False``)."""
+PHASE = {**INTERNAL, "cache": False}
+"""Options of the planar step's phases and helpers (:func:`planar_step`): :data:`INTERNAL`, not cached on their own
+(the cached run carries their code; saving each took 0.2 s of the first compile)."""
+KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "no_cfunc_wrapper": True}
+"""Options of the test shims of the step, which Python calls."""
+RUN = {**KERNEL, "nogil": True, "_nrt": False}
+"""Options of the run (:func:`planar_run`): called from Python, releasing the GIL, allocating nothing."""
 
 
-@njit(**INTERNAL)
+@njit(**PHASE)
 def _lengths(
     t: float,
     base: np.ndarray,
@@ -117,170 +125,7 @@ def _lengths(
         inv_2l2[i] = 0.5 / (lengths[i] * lengths[i])
 
 
-@njit(**INTERNAL, inline="always")
-def _ldl_row(band: np.ndarray, inv_d: np.ndarray, rhs: np.ndarray, i: int) -> float:
-    """Row ``i`` of a banded ``L D L^T`` (unit ``L``, half-bandwidth 4; ``band[i, d] = A[i, i - d]`` on entry and
-    ``L[i, i - d]`` on exit, ``inv_d[i] = 1 / D[i]``) and of ``rhs <- L^-1 rhs``; returns ``D[i]``.
-
-    On a pivot that is not positive, returns it and writes nothing.
-    """
-    # t_m = L[i, m] D[m]; L[i, j] = (A[i, j] - sum_{m < j} t_m L[j, m]) / D[j]
-    t4 = band[i, 4]
-    l4 = t4 * inv_d[i - 4]
-    t3 = band[i, 3] - t4 * band[i - 3, 1]
-    l3 = t3 * inv_d[i - 3]
-    t2 = band[i, 2] - t4 * band[i - 2, 2] - t3 * band[i - 2, 1]
-    l2 = t2 * inv_d[i - 2]
-    t1 = band[i, 1] - t4 * band[i - 1, 3] - t3 * band[i - 1, 2] - t2 * band[i - 1, 1]
-    l1 = t1 * inv_d[i - 1]
-    d = band[i, 0] - (t4 * l4 + t3 * l3 + t2 * l2 + t1 * l1)
-    if not d > 0.0:
-        return d
-    inv_d[i] = 1.0 / d
-    band[i, 1] = l1
-    band[i, 2] = l2
-    band[i, 3] = l3
-    band[i, 4] = l4
-    # forward substitution L y = rhs, row by row as the factor is made
-    rhs[i] -= l1 * rhs[i - 1] + l2 * rhs[i - 2] + l3 * rhs[i - 3] + l4 * rhs[i - 4]
-    return d
-
-
-@njit(**INTERNAL)
-def _solve_band_split(
-    band: np.ndarray,
-    inv_d: np.ndarray,
-    ub: np.ndarray,
-    inv_d2: np.ndarray,
-    dd: np.ndarray,
-    size: int,
-    rhs: np.ndarray,
-    schur: np.ndarray,
-    tmp: np.ndarray,
-) -> bool:
-    """Solve ``A x = rhs`` in place for an SPD ``A`` of half-bandwidth 4 (``size`` even, at least 12).
-
-    ``band[i, d] = A[i, i - d]`` (``d = 0..4``); rows 0..3 must be identity rows (padding), so that every other
-    row has a full band.
-
-    Nested dissection: rows ``[0, m)`` are factorised top-down (``L D L^T``),
-    rows ``[m + 4, size)`` bottom-up (``U D U^T``, ``ub[i, e] = U[i, i + e]``),
-    both in the same loop, and the 4 rows ``[m, m + 4)`` (``m = size / 2``) last,
-    through their 4x4 Schur complement ``schur``.  Each factorisation is a chain
-    of dependent divisions, one per row; two chains of half the length run side
-    by side on the processor (20 % off the solve at N = 20, measured).  ``band``
-    and ``rhs`` need 4 zero rows past ``size``, ``inv_d2`` ones there; ``ub``,
-    ``dd`` (the pivots, shape (size + 4,)) and ``tmp`` (shape (8,)) are workspace.
-    Returns False if ``A`` is not positive definite.
-    """
-    m = size // 2
-    cnt = m - 4  # rows per chain (top: 4..m-1, bottom: size-1 .. m+4)
-    for i in range(4):
-        inv_d[i] = 1.0
-        dd[i] = 1.0
-    for tt in range(cnt):
-        # top row i
-        i = 4 + tt
-        d = _ldl_row(band, inv_d, rhs, i)
-        if not d > 0.0:
-            return False
-        dd[i] = d
-        # bottom row k: A[k, k+e] = band[k+e, e]
-        k = size - 1 - tt
-        s4 = band[k + 4, 4]
-        u4 = s4 * inv_d2[k + 4]
-        s3 = band[k + 3, 3] - s4 * ub[k + 3, 1]
-        u3 = s3 * inv_d2[k + 3]
-        s2 = band[k + 2, 2] - s4 * ub[k + 2, 2] - s3 * ub[k + 2, 1]
-        u2 = s2 * inv_d2[k + 2]
-        s1 = band[k + 1, 1] - s4 * ub[k + 1, 3] - s3 * ub[k + 1, 2] - s2 * ub[k + 1, 1]
-        u1 = s1 * inv_d2[k + 1]
-        e = band[k, 0] - (s4 * u4 + s3 * u3 + s2 * u2 + s1 * u1)
-        if not e > 0.0:
-            return False
-        inv_d2[k] = 1.0 / e
-        dd[k] = e
-        ub[k, 1] = u1
-        ub[k, 2] = u2
-        ub[k, 3] = u3
-        ub[k, 4] = u4
-        rhs[k] -= u1 * rhs[k + 1] + u2 * rhs[k + 2] + u3 * rhs[k + 3] + u4 * rhs[k + 4]
-    # separator rows m..m+3: their L entries in top columns, U entries in bottom columns (Crout)
-    for a in range(4):
-        i = m + a
-        for c in range(4 - a):  # top columns j = i-4+c < m, increasing
-            j = i - 4 + c
-            t = band[i, 4 - c]
-            for c2 in range(c):
-                t -= tmp[c2] * band[j, c - c2]
-            tmp[c] = t
-        for c in range(4 - a):
-            band[i, 4 - c] = tmp[c] * inv_d[i - 4 + c]
-        for c in range(a + 1):  # bottom columns j = i+4-c >= m+4, decreasing
-            j = i + 4 - c
-            t = band[j, 4 - c]
-            for c2 in range(c):
-                t -= tmp[4 + c2] * ub[j, c - c2]
-            tmp[4 + c] = t
-        for c in range(a + 1):
-            ub[i, 4 - c] = tmp[4 + c] * inv_d2[i + 4 - c]
-    # Schur block and reduced right-hand side
-    for a in range(4):
-        i = m + a
-        for b in range(a + 1):
-            ip = m + b
-            v = band[i, a - b]  # A[i, ip]
-            # top: sum_{q in T} L[i,q] D[q] L[ip,q], q from i-4.. m-1 and >= ip-4
-            for q in range(i - 4, m):  # top: L[i,q] D[q] L[ip,q] (q >= i - 4 >= ip - 4)
-                v -= band[i, i - q] * band[ip, ip - q] * dd[q]
-            for q in range(m + 4, ip + 5):  # bottom: U[i,q] D[q] U[ip,q] (q <= ip + 4 <= i + 4)
-                v -= ub[i, q - i] * ub[ip, q - ip] * dd[q]
-            schur[a, b] = v
-            schur[b, a] = v
-        r = rhs[i]
-        for q in range(i - 4, m):
-            r -= band[i, i - q] * rhs[q]
-        for q in range(m + 4, i + 5):
-            r -= ub[i, q - i] * rhs[q]
-        rhs[i] = r
-    # dense 4x4 solve (Cholesky-free Gaussian elimination, SPD)
-    for a in range(4):
-        piv = schur[a, a]
-        if not piv > 0.0:
-            return False
-        inv = 1.0 / piv
-        for b in range(a + 1, 4):
-            f = schur[b, a] * inv
-            for c in range(a, 4):
-                schur[b, c] -= f * schur[a, c]
-            rhs[m + b] -= f * rhs[m + a]
-    for a in range(3, -1, -1):
-        r = rhs[m + a]
-        for c in range(a + 1, 4):
-            r -= schur[a, c] * rhs[m + c]
-        rhs[m + a] = r / schur[a, a]
-    # back substitution, both chains
-    for tt in range(cnt):
-        i = m - 1 - tt
-        rhs[i] = rhs[i] * inv_d[i] - (
-            band[i + 1, 1] * rhs[i + 1]
-            + band[i + 2, 2] * rhs[i + 2]
-            + band[i + 3, 3] * rhs[i + 3]
-            + band[i + 4, 4] * rhs[i + 4]
-        )
-        k = m + 4 + tt
-        rhs[k] = rhs[k] * inv_d2[k] - (
-            ub[k - 1, 1] * rhs[k - 1]
-            + ub[k - 2, 2] * rhs[k - 2]
-            + ub[k - 3, 3] * rhs[k - 3]
-            + ub[k - 4, 4] * rhs[k - 4]
-        )
-    for i in range(4):
-        rhs[i] *= inv_d[i]  # identity rows (no coupling)
-    return True
-
-
-@njit(**INTERNAL)
+@njit(**PHASE)
 def _project_rods(
     x: np.ndarray,
     z: np.ndarray,
@@ -377,7 +222,7 @@ def _project_rods(
     return err, rate_err, min_cos
 
 
-@njit(**INTERNAL)
+@njit(**PHASE)
 def _initial_modes(
     z: np.ndarray, vz: np.ndarray, vx: np.ndarray, k_ground: float, b_ground: float, law: int, mode: np.ndarray
 ) -> None:
@@ -394,7 +239,7 @@ def _initial_modes(
             mode[p] = AIR
 
 
-@njit(**INTERNAL)
+@njit(**PHASE)
 def _write_state(
     row: np.ndarray, x: np.ndarray, z: np.ndarray, vx: np.ndarray, vz: np.ndarray, work: np.ndarray
 ) -> None:
@@ -427,7 +272,7 @@ def count_mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int
 
 
 class RunSummary(NamedTuple):
-    """What one fixed-step run (:func:`fast_run`) yields besides its samples."""
+    """What one fixed-step run (:func:`planar_run`) yields besides its samples."""
 
     status: int
     """:data:`STATUS_OK`, :data:`STATUS_DIVERGED` or :data:`STATUS_SINGULAR`."""
@@ -457,8 +302,683 @@ class RunSummary(NamedTuple):
     """Smallest cosine of a rod's angle from +x over the run."""
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", nogil=True, no_cfunc_wrapper=True)
-def fast_run(
+# ---- rows of the workspace's blocks (PlanarWorkspace); named so that the phases read as the formulas ----
+# state: the state and the state one step back, the works
+X, Z, VX, VZ, X_OLD, Z_OLD, VX_OLD, VZ_OLD, WORK = range(9)
+# nodes: the step's history part, the predicted velocity, m vh / c plus the explicit forces, the explicit forces,
+# each node's right-hand side b and diagonal W, the normal force, v+, the friction force, and the smooth law's
+# linearisation (about x_lin: tanh and its slope 1 - tanh^2), tanh at v+
+(XH, ZH, VHX, VHZ, VPX, VPZ, MVX, MVZ, FX, FZ, BX, BZ, WX, WZ, FN, VXN, VZN, FRICTION, X_LIN, TH_LIN, S2_LIN, TH_V) = (
+    range(22)
+)
+# rods: at qh, their midpoints over the predicted step, the joints' linearisation rods with their angle gradients
+# and their continuously followed angles (and those of the step before), lengths, rates, accelerations,
+# 1 / (2 L^2), the constraint targets, the projection's scratch
+(
+    RX,
+    RZ,
+    MX,
+    MZ,
+    TARGET,
+    INV_2L2,
+    GRX,
+    JX,
+    JZ,
+    LENGTH,
+    RATE,
+    PLAM,
+    PLAM_V,
+    PDIAG,
+    POFF,
+    GRZ,
+    ACCEL,
+    JX_LAST,
+    JZ_LAST,
+    ROD_ANGLE,
+) = range(20)
+# joints: the angles at the linearisation rods, the rest angles and rates at t and at t + h
+PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE = range(5)
+# modes (int): at t + h, at t, changes within the step
+MODE, MODE_START, CHANGES = range(3)
+# system: 1 / D of the factorisation, the right-hand side then the solution
+INV_PIVOT, SOLUTION = range(2)
+# coefficients per node: 1 / m, and m / c, c / m, 1 / (m / c + b_g + c k_g) of the Euler step, then of BDF2
+INV_M, M_C1, W_FREE1, W_GROUND1, M_C2, W_FREE2, W_GROUND2 = range(7)
+# small: the banded solve's scratch; the dampers', ground's and friction's powers at t
+BAND_TMP, LAST_POWERS = range(2)
+
+
+class PlanarWorkspace(NamedTuple):
+    """Every array the planar step works on, made once per run (:func:`make_workspace`): a few 2-D blocks with
+    one row per quantity, the rows named by the module's row constants (``ws.nodes[XH]``: ``xh``).  (Blocks, not
+    one array per quantity: each allocation of another kind, and each field of a record, is more to compile.)
+    Shapes for ``N`` nodes, ``S`` rows of the banded system."""
+
+    state: np.ndarray
+    """``X .. VZ_OLD`` (N,) in a row each, ``WORK`` the works of the balance and the positive actuator work
+    (9, max(N, 5))."""
+    nodes: np.ndarray
+    """``XH .. TH_V`` (22, N)."""
+    rods: np.ndarray
+    """``RX .. ROD_ANGLE`` (20, N-1)."""
+    joints: np.ndarray
+    """``PSI .. PSI0N_RATE`` (5, max(N-2, 1))."""
+    modes: np.ndarray
+    """``MODE, MODE_START, CHANGES`` (3, N) int."""
+    system: np.ndarray
+    """``INV_PIVOT, SOLUTION`` (2, S)."""
+    directions: np.ndarray
+    """Directions of node p's five unknowns in its equation: x in row p, z in row N + p (2N, 5)."""
+    band: np.ndarray
+    """The banded system ``band[i, d] = A[i, i - d]``, then its factor ``L`` (S, 5)."""
+    small: np.ndarray
+    """``BAND_TMP``, ``LAST_POWERS`` (2, 8)."""
+    identity: np.ndarray
+    """1 for the rows of the system that stand for no unknown (1, S) int."""
+    coefficients: np.ndarray
+    """``INV_M .. W_GROUND2`` (7, N)."""
+
+
+class StepFormula(NamedTuple):
+    """The formula of one step (implicit Euler or BDF2) of size ``h`` and its implicit coefficients."""
+
+    c: float
+    """Factor of ``v+`` in ``q+ = qh + c v+``, s."""
+    history: float
+    """Weight of ``q - q_old`` in ``qh`` (0 or 1/3)."""
+    extrapolation: float
+    """Weight of ``v - v_old`` in the predicted velocity (0 or 1)."""
+    predicted: float
+    """1 where the joints are linearised about the predicted ``q+`` (BDF2), 0 about ``q`` (Euler)."""
+    joint: float
+    """``b + c k``, N m s/rad."""
+    ground: float
+    """``b_g + c k_g``, N s/m."""
+    has_joints: bool
+    """Whether the joints have a spring or a damper (else their unknowns are identity rows)."""
+    bdf2: bool
+
+
+class StepReport(NamedTuple):
+    """What one step of a fast kernel yields besides the new state in its workspace (:func:`planar_step`,
+    :func:`wormsim.solvers.fast_spatial.spatial_step`)."""
+
+    status: int
+    """:data:`STATUS_OK`, :data:`STATUS_DIVERGED` (by the length error), :data:`STATUS_SINGULAR` (or the spatial
+    kernel's singular configuration)."""
+    solves: int
+    """Linear solves of its active-set loop."""
+    settled: bool
+    """Whether the active-set loop settled within its iteration limit."""
+    actuator_power: float
+    """Actuator power at the step's sample time (``t + h`` in BDF2 steps, ``t`` in Euler steps), W."""
+    positive_power: float
+    """Its positive part, summed over the joints, W."""
+    damping_power: float
+    """Power of the joint dampers at ``t + h``, W."""
+    ground_power: float
+    friction_power: float
+    length_error: float
+    """Largest relative rod-length error after the projection."""
+    rate_error: float
+    """Largest stretching-rate error after the projection, m/s."""
+    min_rod_cos: float
+    """Smallest cosine of a rod's angle from the body's start heading after the step (+x in the plane)."""
+
+
+def make_workspace(n: int) -> PlanarWorkspace:
+    """A zeroed workspace for ``n`` nodes (at least 2); :func:`fill_coefficients` and :func:`load_state` ready it.
+
+    Node p touches the five consecutive unknowns 2p+1 .. 2p+5 of the padded banded system: mu_{p-2}, lam_{p-1},
+    mu_{p-1}, lam_p, mu_p (lam_k at 2k+4, mu_j at 2j+5), so the system has ``S = 2N + 4`` rows; the others are
+    identity rows: 0..3 in front, 2N+1.. past the last node, and the mu rows without joint springs or dampers.
+    (Made in Python: the compiled run allocates nothing, so it is compiled without reference counting.)
+    """
+    size = 2 * n + 4
+    return PlanarWorkspace(
+        state=np.zeros((9, max(n, N_QUADRATURES))),
+        nodes=np.zeros((22, n)),
+        rods=np.zeros((20, n - 1)),
+        joints=np.zeros((5, max(n - 2, 1))),
+        modes=np.zeros((3, n), dtype=np.int64),
+        system=np.zeros((2, size)),
+        directions=np.zeros((2 * n, 5)),
+        band=np.zeros((size, BAND + 1)),
+        small=np.zeros((2, 8)),
+        identity=np.zeros((1, size), dtype=np.int64),
+        coefficients=np.zeros((7, n)),
+    )
+
+
+@njit(**PHASE, inline="always")
+def fill_coefficients(ws: PlanarWorkspace, dt: float, masses: np.ndarray, const: ModelConstants) -> None:
+    """The per-node coefficients of the Euler and the BDF2 step of size ``dt``, the identity rows of the system
+    (:func:`make_workspace`) and the factorisation's padding."""
+    n = masses.shape[0]
+    size = ws.identity.shape[1]
+    has_joints = const.damping + dt * const.stiffness > 0.0
+    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1
+        ws.identity[0, i] = 1 if i < 4 or i >= 2 * n + 1 or (i % 2 == 1 and not has_joints) else 0
+    c_euler, c_bdf2 = dt, 2.0 * dt / 3.0
+    ground_euler = const.b_ground + c_euler * const.k_ground
+    ground_bdf2 = const.b_ground + c_bdf2 * const.k_ground
+    co = ws.coefficients
+    for p in range(n):
+        co[INV_M, p] = 1.0 / masses[p]
+        co[M_C1, p] = masses[p] / c_euler
+        co[M_C2, p] = masses[p] / c_bdf2
+        co[W_FREE1, p] = 1.0 / co[M_C1, p]
+        co[W_FREE2, p] = 1.0 / co[M_C2, p]
+        co[W_GROUND1, p] = 1.0 / (co[M_C1, p] + ground_euler)
+        co[W_GROUND2, p] = 1.0 / (co[M_C2, p] + ground_bdf2)
+
+
+@njit(**PHASE, inline="always")
+def load_state(ws: PlanarWorkspace, y: np.ndarray) -> None:
+    """The state ``y`` (shape (4N+5,): x, z, x', z', the works) into ``ws``, as the state at ``t`` and one step
+    back; each rod's followed angle from its direction, and the rods' directions as the last linearisation's."""
+    s, rods = ws.state, ws.rods
+    n = ws.nodes.shape[1]
+    for p in range(n):
+        s[X, p], s[Z, p], s[VX, p], s[VZ, p] = y[p], y[n + p], y[2 * n + p], y[3 * n + p]
+        s[X_OLD, p], s[Z_OLD, p], s[VX_OLD, p], s[VZ_OLD, p] = s[X, p], s[Z, p], s[VX, p], s[VZ, p]
+    for w in range(N_QUADRATURES):
+        s[WORK, w] = y[4 * n + w]
+    for i in range(n - 1):
+        rods[JX_LAST, i] = y[i + 1] - y[i]
+        rods[JZ_LAST, i] = y[n + i + 1] - y[n + i]
+        rods[ROD_ANGLE, i] = math.atan2(rods[JZ_LAST, i], rods[JX_LAST, i])
+
+
+@njit(**PHASE, inline="always")
+def step_formula(h: float, bdf2: bool, const: ModelConstants) -> StepFormula:
+    """:class:`StepFormula` of an Euler (``bdf2`` False) or a BDF2 step of size ``h``."""
+    c = 2.0 * h / 3.0 if bdf2 else h
+    flag = 1.0 if bdf2 else 0.0
+    return StepFormula(
+        c,
+        1.0 / 3.0 if bdf2 else 0.0,
+        flag,
+        flag,
+        const.damping + c * const.stiffness,
+        const.b_ground + c * const.k_ground,
+        const.damping + h * const.stiffness > 0.0,
+        bdf2,
+    )
+
+
+@njit(**PHASE, forceinline=True)
+def predict(ws: PlanarWorkspace, history: float, extrapolation: float) -> None:
+    """``qh``, ``vh`` and the predicted velocity, branch-free (Euler: both weights 0); increments, so that
+    ``x == x_old`` gives ``xh == x`` exactly."""
+    s, nd = ws.state, ws.nodes
+    for p in range(nd.shape[1]):
+        nd[XH, p] = s[X, p] + history * (s[X, p] - s[X_OLD, p])
+        nd[ZH, p] = s[Z, p] + history * (s[Z, p] - s[Z_OLD, p])
+        nd[VHX, p] = s[VX, p] + history * (s[VX, p] - s[VX_OLD, p])
+        nd[VHZ, p] = s[VZ, p] + history * (s[VZ, p] - s[VZ_OLD, p])
+        nd[VPX, p] = s[VX, p] + extrapolation * (s[VX, p] - s[VX_OLD, p])
+        nd[VPZ, p] = s[VZ, p] + extrapolation * (s[VZ, p] - s[VZ_OLD, p])
+
+
+@njit(**PHASE)
+def linearise_rods(ws: PlanarWorkspace, c: float, predicted: float) -> None:
+    """Rods at ``qh``, their midpoints over the predicted step, the targets ``(L(t+h)^2 - |r_h|^2) / c`` of the
+    linearised constraints, and the joints' linearisation rods (about the predicted ``q+`` in BDF2 steps, then
+    second order; about ``q`` in Euler steps) with their angle gradients and angles, followed continuously."""
+    nd, r = ws.nodes, ws.rods
+    inv_c = 1.0 / c
+    for i in range(r.shape[1]):
+        r[RX, i] = nd[XH, i + 1] - nd[XH, i]
+        r[RZ, i] = nd[ZH, i + 1] - nd[ZH, i]
+        dpx = c * (nd[VPX, i + 1] - nd[VPX, i])
+        dpz = c * (nd[VPZ, i + 1] - nd[VPZ, i])
+        r[MX, i] = r[RX, i] + 0.5 * dpx
+        r[MZ, i] = r[RZ, i] + 0.5 * dpz
+        r[TARGET, i] = (r[LENGTH, i] * r[LENGTH, i] - (r[RX, i] * r[RX, i] + r[RZ, i] * r[RZ, i])) * inv_c
+        r[JX, i] = r[RX, i] + predicted * dpx
+        r[JZ, i] = r[RZ, i] + predicted * dpz
+        r[GRX, i], r[GRZ, i] = rod_angle_gradient(r[JX, i], r[JZ, i])
+        r[ROD_ANGLE, i] += rod_turn(r[JX_LAST, i], r[JZ_LAST, i], r[JX, i], r[JZ, i])
+        r[JX_LAST, i] = r[JX, i]
+        r[JZ_LAST, i] = r[JZ, i]
+
+
+@njit(**PHASE, forceinline=True)
+def joint_rate(grx: np.ndarray, grz: np.ndarray, vx: np.ndarray, vz: np.ndarray, j: int) -> float:
+    """``G v`` of joint ``j``: its angle's rate at the node velocities ``(vx, vz)`` (N,), from its rods' angle
+    gradients ``(grx, grz)`` (N-1,) (:func:`~wormsim.kinematics.rod_angle_gradient`): ``d psi / d P_j = g_j``,
+    ``d P_{j+1} = -(g_j + g_{j+1})``, ``d P_{j+2} = g_{j+1}``."""
+    return (
+        grx[j] * vx[j]
+        + grz[j] * vz[j]
+        - (grx[j] + grx[j + 1]) * vx[j + 1]
+        - (grz[j] + grz[j + 1]) * vz[j + 1]
+        + grx[j + 1] * vx[j + 2]
+        + grz[j + 1] * vz[j + 2]
+    )
+
+
+@njit(**PHASE)
+def joint_forces(
+    ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, c_gvp: float, rest_row: int
+) -> tuple[float, float]:
+    """Gravity and the joints' explicit spring torques into ``FX, FZ``: each joint's angle at the linearisation
+    rods, its torque ``k (psi - c_gvp G vp - psi0(t+h))`` (the ``G v+`` part and the damper are implicit, through
+    the joint's unknown); ``rest_row`` (``PSI0`` or ``PSI0N``) the rest angles the actuator power is sampled with.
+
+    Returns the actuator power and its positive part summed over the joints, W.
+    """
+    nd, r, jt = ws.nodes, ws.rods, ws.joints
+    k = const.stiffness
+    for p in range(nd.shape[1]):
+        nd[FX, p] = 0.0
+        nd[FZ, p] = -masses[p] * const.gravity
+    power = 0.0
+    positive = 0.0
+    grx, grz, vpx, vpz = r[GRX], r[GRZ], nd[VPX], nd[VPZ]
+    for j in range(nd.shape[1] - 2):
+        psi = wrap_angle(r[ROD_ANGLE, j + 1] - r[ROD_ANGLE, j])  # = rod_turn(r_j, r_j+1)
+        jt[PSI, j] = psi
+        joint_power = muscle_power(psi, jt[rest_row, j], jt[rest_row + 1, j], k)
+        power += joint_power
+        positive += max(joint_power, 0.0)
+        # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
+        gvp = joint_rate(grx, grz, vpx, vpz, j)
+        tau = joint_torque(psi - c_gvp * gvp, 0.0, jt[PSI0N, j], k, 0.0)  # the implicit rest: G v+, b
+        # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
+        nd[FX, j] -= tau * grx[j]
+        nd[FZ, j] -= tau * grz[j]
+        nd[FX, j + 1] += tau * (grx[j] + grx[j + 1])
+        nd[FZ, j + 1] += tau * (grz[j] + grz[j + 1])
+        nd[FX, j + 2] -= tau * grx[j + 1]
+        nd[FZ, j + 2] -= tau * grz[j + 1]
+    return power, positive
+
+
+@njit(**PHASE, forceinline=True)
+def unknown_directions(ws: PlanarWorkspace, has_joints: bool) -> None:
+    """Directions of each node's five unknowns in its equation (zero where an unknown does not exist)."""
+    r = ws.rods
+    n = ws.nodes.shape[1]
+    nr, nj = n - 1, n - 2
+    ux, uz = ws.directions[:n], ws.directions[n:]
+    for p in range(n):
+        if p >= 1:  # rod p-1 ends at p
+            ux[p, 1] = 2.0 * r[MX, p - 1]
+            uz[p, 1] = 2.0 * r[MZ, p - 1]
+        if p <= nr - 1:  # rod p starts at p
+            ux[p, 3] = -2.0 * r[MX, p]
+            uz[p, 3] = -2.0 * r[MZ, p]
+        if has_joints:
+            if 0 <= p - 2 < nj:
+                ux[p, 0] = r[GRX, p - 1]
+                uz[p, 0] = r[GRZ, p - 1]
+            if 0 <= p - 1 < nj:
+                ux[p, 2] = -(r[GRX, p - 1] + r[GRX, p])
+                uz[p, 2] = -(r[GRZ, p - 1] + r[GRZ, p])
+            if p < nj:
+                ux[p, 4] = r[GRX, p]
+                uz[p, 4] = r[GRZ, p]
+
+
+@njit(**PHASE, forceinline=True)
+def start_modes(ws: PlanarWorkspace, const: ModelConstants, m_c: np.ndarray, ground: float) -> None:
+    """Normal forces at the predicted velocity (the implicit formula), the modes at the step's start, the smooth
+    law's linearisation about the predicted velocity, and ``m vh / c`` plus the explicit forces."""
+    nd, md = ws.nodes, ws.modes
+    inv_veps = 1.0 / const.v_eps
+    smooth = const.law == SMOOTH
+    for p in range(nd.shape[1]):
+        nd[FN, p] = max(0.0, kelvin_voigt(nd[ZH, p], nd[VPZ, p], const.k_ground, ground)) if md[MODE, p] != AIR else 0.0
+    for p in range(nd.shape[1]):
+        md[MODE_START, p] = md[MODE, p]
+        md[CHANGES, p] = 0
+        nd[X_LIN, p] = nd[VPX, p]
+        if smooth:
+            nd[TH_LIN, p], nd[S2_LIN, p] = smooth_sign(nd[VPX, p] * inv_veps)
+        nd[MVX, p] = m_c[p] * nd[VHX, p] + nd[FX, p]
+        nd[MVZ, p] = m_c[p] * nd[VHZ, p] + nd[FZ, p]
+
+
+@njit(**PHASE, forceinline=True)
+def node_systems(
+    ws: PlanarWorkspace, const: ModelConstants, m_c: np.ndarray, w_free: np.ndarray, w_ground: np.ndarray
+) -> None:
+    """Each node's diagonal ``W`` (the inverse of mass / c plus the ground's and friction's damping) and its
+    right-hand side ``b``: the smooth law linearised about ``X_LIN`` (a Newton iterate), a stuck node's ``x'``
+    held (``W_x = 0``), a sliding one's Coulomb force explicit."""
+    nd, mode = ws.nodes, ws.modes[MODE]
+    mu = const.mu
+    inv_veps = 1.0 / const.v_eps
+    smooth = const.law == SMOOTH
+    for p in range(nd.shape[1]):
+        nd[BX, p] = nd[MVX, p]
+        if mode[p] == AIR:
+            nd[WX, p] = w_free[p]
+            nd[WZ, p] = w_free[p]
+            nd[BZ, p] = nd[MVZ, p]
+        else:
+            nd[WZ, p] = w_ground[p]
+            nd[BZ, p] = nd[MVZ, p] - const.k_ground * nd[ZH, p]
+            if smooth:  # tanh law linearised about x_lin (Newton iterate)
+                fn, s2 = nd[FN, p], nd[S2_LIN, p]
+                u = nd[X_LIN, p] * inv_veps
+                nd[WX, p] = 1.0 / (m_c[p] + mu * fn * s2 * inv_veps)
+                nd[BX, p] += -mu * fn * nd[TH_LIN, p] + mu * fn * s2 * u
+            elif mode[p] == STICK:
+                nd[WX, p] = 0.0
+            else:
+                nd[WX, p] = w_free[p]
+                nd[BX, p] += sliding_friction(0.0, nd[FN, p], mu, const.law, const.v_eps, mode[p])
+
+
+@njit(**PHASE)
+def assemble(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -> None:
+    """The banded SPD system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: node p adds a 5x5 block at
+    row 2p+1; the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the diagonal, identity rows."""
+    nd, r = ws.nodes, ws.rods
+    n = nd.shape[1]
+    size = ws.identity.shape[1]
+    band, sol = ws.band, ws.system[SOLUTION]
+    ux, uz = ws.directions[:n], ws.directions[n:]
+    wx, wz, bx, bz = nd[WX], nd[WZ], nd[BX], nd[BZ]
+    for i in range(size):
+        for d in range(BAND + 1):
+            band[i, d] = 0.0
+        sol[i] = 0.0
+    for p in range(n):
+        o = 2 * p + 1
+        for a in range(5):
+            wua_x = wx[p] * ux[p, a]
+            wua_z = wz[p] * uz[p, a]
+            sol[o + a] += wua_x * bx[p] + wua_z * bz[p]
+            for c2 in range(a + 1):
+                band[o + a, a - c2] += wua_x * ux[p, c2] + wua_z * uz[p, c2]
+    for i in range(n - 1):
+        band[2 * i + 4, 0] += const.compliance * 4.0 * r[LENGTH, i] ** 2 * (wz[i] + wz[i + 1])
+        sol[2 * i + 4] -= r[TARGET, i]
+    for i in range(size):
+        if ws.identity[0, i]:
+            band[i, 0] = 1.0
+            sol[i] = 0.0
+    if formula.has_joints:
+        inv_cj = 1.0 / formula.joint
+        for j in range(n - 2):
+            band[2 * j + 5, 0] += inv_cj
+
+
+ROW_REACH = (3, 4)
+"""How far left of the diagonal the rows of rod ``k``'s multiplier and of joint ``k``'s increment (rows ``2k + 4``,
+``2k + 5``) reach: the first column of any node's 5 rows that holds them (node ``k``'s first row ``2k + 1``).  The
+factor ``L`` stays within this profile (no fill outside it)."""
+
+
+@njit(**PHASE)
+def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray) -> bool:
+    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble`: half-bandwidth :data:`BAND`, given by
+    its lower band ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)), the first :data:`BAND` rows identity rows,
+    then pairs of rows (a rod's, a joint's), each within its :data:`ROW_REACH` profile.
+
+    ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the band,
+    ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
+    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (shape (BAND + 1,)) is scratch.  Returns False if a
+    pivot is not positive (the solution is then garbage).  (It replaced a solve in two chains from both ends, met
+    in the middle through a 4x4 Schur complement: as fast at N = 20, 10 % faster at N = 50, and a fifth of the
+    code and of the compile.)
+    """
+    size = band.shape[0]
+    for i in range(BAND):
+        inv_pivot[i] = 1.0 / band[i, 0]
+    positive = True
+    for pair in range((size - BAND) // 2):
+        i = BAND + 2 * pair
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i, ROW_REACH[0])
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i + 1, ROW_REACH[1])
+    if not positive:
+        return False
+    back_substitute(band, inv_pivot, rhs, size, BAND)
+    return True
+
+
+@njit(**PHASE, inline="always")
+def solve(ws: PlanarWorkspace) -> bool:
+    """The assembled system solved in place (:func:`banded_solve`); False if it is not positive definite."""
+    return banded_solve(ws.band, ws.system[INV_PIVOT], ws.system[SOLUTION], ws.small[BAND_TMP])
+
+
+@njit(**PHASE, forceinline=True)
+def new_velocities(ws: PlanarWorkspace, const: ModelConstants) -> None:
+    """``v+ = W (b - U s)`` per node, the holding force ``U s - b`` of the stuck nodes, and the smooth law at
+    ``v+``."""
+    nd, mode = ws.nodes, ws.modes[MODE]
+    n = nd.shape[1]
+    sol = ws.system[SOLUTION]
+    ux, uz = ws.directions[:n], ws.directions[n:]
+    inv_veps = 1.0 / const.v_eps
+    smooth = const.law == SMOOTH
+    for p in range(n):
+        o = 2 * p + 1
+        sx = 0.0
+        sz = 0.0
+        for a in range(5):
+            sx += ux[p, a] * sol[o + a]
+            sz += uz[p, a] * sol[o + a]
+        nd[VXN, p] = nd[WX, p] * (nd[BX, p] - sx)
+        nd[VZN, p] = nd[WZ, p] * (nd[BZ, p] - sz)
+        nd[FRICTION, p] = sx - nd[BX, p] if mode[p] == STICK else 0.0
+        if smooth:
+            nd[TH_V, p], _ = smooth_sign(nd[VXN, p] * inv_veps)
+
+
+@njit(**PHASE)
+def settle_modes(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -> bool:
+    """One pass of the active-set rules over the nodes at ``v+``; True if a mode (or the smooth law's
+    linearisation) changed, so that the step must solve again.
+
+    Contact while ``z+ < 0`` and ``F_n+ > 0``; a sliding node whose ``x'`` would change sign sticks (Coulomb); a
+    stuck node whose holding force exceeds ``mu0 F_n`` slides, the worst first and only when nothing else
+    changed; the smooth law gets a Newton step where its linearisation is off by more than :data:`NEWTON_TOL`.
+    A node that changed :data:`MAX_CHANGES` times keeps its last mode for this step.
+    """
+    nd, mode, changes = ws.nodes, ws.modes[MODE], ws.modes[CHANGES]
+    inv_veps = 1.0 / const.v_eps
+    smooth = const.law == SMOOTH
+    kg, c, ground = const.k_ground, formula.c, formula.ground
+    changed = False
+    worst = -1
+    worst_excess = 0.0
+    for p in range(nd.shape[1]):
+        zn = nd[ZH, p] + c * nd[VZN, p]
+        fnn = kelvin_voigt(nd[ZH, p], nd[VZN, p], kg, ground)
+        vxn = nd[VXN, p]
+        if changes[p] >= MAX_CHANGES:
+            continue  # a node that keeps flipping keeps its last mode for this step
+        if mode[p] == AIR:
+            if touches(zn, fnn):
+                changed = True
+                changes[p] += 1
+                nd[FN, p] = fnn
+                if smooth:
+                    mode[p] = 1
+                elif vxn == 0.0:
+                    mode[p] = STICK
+                else:
+                    mode[p] = 1 if vxn > 0.0 else -1
+        elif not touches(zn, fnn):
+            changed = True
+            changes[p] += 1
+            mode[p] = AIR
+        elif smooth:
+            # Newton on the tanh law where its linearisation was off by more than NEWTON_TOL
+            u_new = vxn * inv_veps
+            u_lin = nd[X_LIN, p] * inv_veps
+            if abs(nd[TH_V, p] - nd[TH_LIN, p] - nd[S2_LIN, p] * (u_new - u_lin)) > NEWTON_TOL:
+                changed = True
+                changes[p] += 1
+                # from the far side of zero, restart at the inflection point
+                if u_new * u_lin < 0.0 and abs(u_lin) > 1.0:
+                    nd[X_LIN, p], nd[TH_LIN, p], nd[S2_LIN, p] = 0.0, 0.0, 1.0
+                else:
+                    th = nd[TH_V, p]
+                    nd[X_LIN, p], nd[TH_LIN, p], nd[S2_LIN, p] = vxn, th, 1.0 - th * th
+        else:
+            if mode[p] == STICK:
+                excess = static_friction_excess(nd[FRICTION, p], nd[FN, p], const.mu0)
+                if excess > worst_excess:
+                    worst_excess = excess
+                    worst = p
+            elif slide_speed(mode[p], vxn) < 0.0:
+                changed = True
+                changes[p] += 1
+                mode[p] = STICK
+    if worst >= 0 and not changed:
+        changed = True
+        changes[worst] += 1
+        mode[worst] = -1 if nd[FRICTION, worst] > 0.0 else 1
+    return changed
+
+
+@njit(**PHASE)
+def advance(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -> tuple[float, float, float]:
+    """Move to ``t + h``: ``q+ = qh + c v+`` (stuck nodes' ``x'`` zero), the friction each node felt into
+    ``FRICTION``, the rest angles at ``t + h`` into those at ``t``; returns the dampers', ground's and friction's
+    powers at ``t + h``, W."""
+    s, nd, jt, mode = ws.state, ws.nodes, ws.joints, ws.modes[MODE]
+    grx, grz = ws.rods[GRX], ws.rods[GRZ]
+    mu, c = const.mu, formula.c
+    inv_veps = 1.0 / const.v_eps
+    smooth = const.law == SMOOTH
+    p_damp = 0.0
+    p_ground = 0.0
+    p_fric = 0.0
+    for p in range(nd.shape[1]):
+        if mode[p] == STICK:
+            nd[VXN, p] = 0.0
+        elif mode[p] != AIR:
+            if smooth:
+                # the linearised law the step applied (within NEWTON_TOL of tanh(x'+ / v_eps))
+                nd[FRICTION, p] = (
+                    -mu * nd[FN, p] * (nd[TH_LIN, p] + nd[S2_LIN, p] * (nd[VXN, p] - nd[X_LIN, p]) * inv_veps)
+                )
+            else:
+                nd[FRICTION, p] = sliding_friction(0.0, nd[FN, p], mu, const.law, const.v_eps, mode[p])
+        else:
+            nd[FRICTION, p] = 0.0
+        if mode[p] != AIR:
+            p_ground += kelvin_voigt(nd[ZH, p], nd[VZN, p], const.k_ground, formula.ground) * nd[VZN, p]
+        p_fric += nd[FRICTION, p] * nd[VXN, p]
+        s[X_OLD, p], s[Z_OLD, p], s[VX_OLD, p], s[VZ_OLD, p] = s[X, p], s[Z, p], s[VX, p], s[VZ, p]
+        s[X, p] = nd[XH, p] + c * nd[VXN, p]
+        s[Z, p] = nd[ZH, p] + c * nd[VZN, p]
+        s[VX, p] = nd[VXN, p]
+        s[VZ, p] = nd[VZN, p]
+    vx, vz = s[VX], s[VZ]
+    for j in range(nd.shape[1] - 2):
+        rate = joint_rate(grx, grz, vx, vz, j)
+        p_damp -= const.damping * rate * rate
+        jt[PSI0, j] = jt[PSI0N, j]
+        jt[PSI0_RATE, j] = jt[PSI0N_RATE, j]
+    return p_damp, p_ground, p_fric
+
+
+@njit(**PHASE, inline="always")
+def project(ws: PlanarWorkspace, const: ModelConstants) -> tuple[float, float, float]:
+    """Positions and velocities projected onto the rods (:func:`_project_rods`); returns its length error,
+    rate error and smallest rod cosine."""
+    s, r = ws.state, ws.rods
+    return _project_rods(
+        s[X],
+        s[Z],
+        s[VX],
+        s[VZ],
+        ws.coefficients[INV_M],
+        ws.modes[MODE],
+        r[LENGTH],
+        r[RATE],
+        r[INV_2L2],
+        const.compliance,
+        r[RX],
+        r[RZ],
+        r[PLAM],
+        r[PLAM_V],
+        r[PDIAG],
+        r[POFF],
+    )
+
+
+@njit(**PHASE, inline="always")
+def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, h: float, bdf2: bool) -> StepReport:
+    """One step of size ``h`` on the workspace: from the state at ``t`` in ``ws.state`` (and one step back) and
+    the modes at ``t`` in ``ws.modes[MODE]`` to the state and modes at ``t + h`` in the same rows.
+
+    The rod lengths at ``t + h`` (``ws.rods[LENGTH ..]``) and the rest angles at ``t`` and ``t + h``
+    (``ws.joints[PSI0 ..]``) must be filled in by the caller.  ``bdf2`` False makes it an implicit Euler step.
+    """
+    f = step_formula(h, bdf2, const)
+    co = ws.coefficients
+    m_c = co[M_C2] if bdf2 else co[M_C1]
+    w_free = co[W_FREE2] if bdf2 else co[W_FREE1]
+    w_ground = co[W_GROUND2] if bdf2 else co[W_GROUND1]
+    predict(ws, f.history, f.extrapolation)
+    linearise_rods(ws, f.c, f.predicted)
+    power, positive = joint_forces(ws, masses, const, f.c * f.predicted, PSI0N if bdf2 else PSI0)
+    unknown_directions(ws, f.has_joints)
+    start_modes(ws, const, m_c, f.ground)
+    settled = False
+    solves = 0
+    for _iteration in range(2 * masses.shape[0] + 4):
+        solves += 1
+        node_systems(ws, const, m_c, w_free, w_ground)
+        assemble(ws, const, f)
+        if not solve(ws):
+            return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        new_velocities(ws, const)
+        if not settle_modes(ws, const, f):
+            settled = True
+            break
+    p_damp, p_ground, p_fric = advance(ws, const, f)
+    err, rate_err, rod_cos = project(ws, const)
+    status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
+    return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)
+
+
+@njit(**PHASE, inline="always")
+def prescribe(ws: PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Prescribed, wave: tuple, row: int) -> None:
+    """Rod lengths and rates (eq. 10) at ``t`` into ``ws.rods`` (constant rods once, at ``t = 0``) and the muscles'
+    rest angles and rates (eqs. 12, 19) at ``t`` into ``ws.joints[row], [row + 1]`` (``PSI0`` or ``PSI0N``), by the
+    reference model's laws; ``wave`` carries the joint-to-joint rotation computed once per run."""
+    r, jt = ws.rods, ws.joints
+    _lengths(t, base_lengths, pres, r[LENGTH], r[RATE], r[ACCEL], r[INV_2L2])
+    travelling_wave_rotation_into(t, *wave, pres.soft_start, jt[row], jt[row + 1])
+
+
+@njit(**PHASE, inline="always")
+def centre_of_mass_x(ws: PlanarWorkspace, masses: np.ndarray, total_mass: float) -> float:
+    """Centre-of-mass ``x``, m."""
+    com = 0.0
+    for p in range(masses.shape[0]):
+        com += masses[p] * ws.state[X, p]
+    return com / total_mass
+
+
+@njit(**PHASE, inline="always")
+def write_state(ws: PlanarWorkspace, row: np.ndarray) -> None:
+    """The state ``[x, z, x', z', works]`` into ``row`` (shape (4N+5,))."""
+    s = ws.state
+    _write_state(
+        row,
+        s[X, : ws.nodes.shape[1]],
+        s[Z, : ws.nodes.shape[1]],
+        s[VX, : ws.nodes.shape[1]],
+        s[VZ, : ws.nodes.shape[1]],
+        s[WORK, :N_QUADRATURES],
+    )
+
+
+@njit(**RUN)
+def planar_run(
+    ws: PlanarWorkspace,
     y0: np.ndarray,
     masses: np.ndarray,
     base_lengths: np.ndarray,
@@ -480,174 +1000,35 @@ def fast_run(
     ``out_every = 0`` and empty arrays for metrics only.  The state where the
     run stopped is written into ``y_end`` (shape (4N+5,)).  Every figure of the
     returned :class:`RunSummary` is taken at every step, so none depends on the
-    output spacing.
+    output spacing.  ``order`` 2: BDF2 after steps without mode changes, else
+    implicit Euler; 1: Euler throughout.
+
+    ``ws`` is a fresh workspace (:func:`make_workspace`): the run allocates nothing, so it is compiled without
+    reference counting; the step (:func:`planar_step`) is apart from this loop.
     """
-    if order != 1 and order != 2:
-        raise ValueError("order must be 1 (implicit Euler) or 2 (BDF2)")
     n = masses.shape[0]
-    nr = n - 1
-    nj = n - 2
     h = dt
-    k, b = const.stiffness, const.damping
-    kg, bg = const.k_ground, const.b_ground
-    mu, mu0, veps = const.mu, const.mu0, const.v_eps
-    smooth = const.law == SMOOTH
-    grav = const.gravity
-    # c: the factor of v+ in q+ = qh + c v+ (h for Euler steps, 2h/3 for BDF2 steps)
-    c_euler, c_bdf2 = h, 2.0 * h / 3.0
-    cj1, cj2 = b + c_euler * k, b + c_bdf2 * k  # implicit joint coefficient
-    bgc1, bgc2 = bg + c_euler * kg, bg + c_bdf2 * kg  # implicit ground coefficient
+    s, md = ws.state, ws.modes
+    work = s[WORK]
+    fill_coefficients(ws, dt, masses, const)
+    load_state(ws, y0)
     total_mass = 0.0
     for p in range(n):
         total_mass += masses[p]
-
-    # the state and the state one step back; the four works of the balance and the positive actuator work
-    # (every array here is a 2-D np.zeros of floats or of ints: each other kind of allocation, a copy included,
-    # is one more function to compile)
-    state = np.zeros((9, max(n, N_QUADRATURES)))
-    x, z, vx, vz = state[0, :n], state[1, :n], state[2, :n], state[3, :n]
-    xo, zo, vxo, vzo = state[4, :n], state[5, :n], state[6, :n], state[7, :n]
-    work = state[8, :N_QUADRATURES]
-    for p in range(n):
-        x[p], z[p], vx[p], vz[p] = y0[p], y0[n + p], y0[2 * n + p], y0[3 * n + p]
-        xo[p], zo[p], vxo[p], vzo[p] = x[p], z[p], vx[p], vz[p]
-    for w in range(N_QUADRATURES):
-        work[w] = y0[4 * n + w]
-
-    # scratch arrays, made once per run: a few blocks, one row per quantity (allocating each, or building a
-    # 60-field workspace record, took 2 s of the first compile).  Node p touches the five consecutive unknowns
-    # 2p+1 .. 2p+5 of the padded banded system: mu_{p-2}, lam_{p-1}, mu_{p-1}, lam_p, mu_p (lam_k at 2k+4, mu_j at
-    # 2j+5); the others are identity rows: 0..3 in front, 2N+1.. past the last node (on to row 11 for N < 4, so
-    # that the two-chain solve has its 12 rows), 4 more at the end, and the mu rows without joint springs or dampers
-    size = max(2 * n + 4, 12)
-    rod_rows = np.zeros((17, nr))
-    rx = rod_rows[0]
-    rz = rod_rows[1]
-    mx = rod_rows[2]
-    mz = rod_rows[3]
-    econ = rod_rows[4]
-    inv_2l2 = rod_rows[5]
-    grx = rod_rows[6]  # the linearisation rods' angle gradients (kinematics.rod_angle_gradient)
-    grz = rod_rows[15]
-    accels = rod_rows[16]  # (the length law's accelerations: unused here)
-    jx = rod_rows[7]
-    jz = rod_rows[8]
-    lengths = rod_rows[9]
-    rates = rod_rows[10]
-    plam = rod_rows[11]
-    plam_v = rod_rows[12]
-    pdiag = rod_rows[13]
-    poff = rod_rows[14]
-    node_rows = np.zeros((22, n))
-    xh = node_rows[0]
-    zh = node_rows[1]
-    vhx = node_rows[2]
-    vhz = node_rows[3]
-    vpx = node_rows[4]
-    vpz = node_rows[5]
-    mvx = node_rows[6]
-    mvz = node_rows[7]
-    fx = node_rows[8]
-    fz = node_rows[9]
-    bx = node_rows[10]
-    bz = node_rows[11]
-    wx = node_rows[12]
-    wz = node_rows[13]
-    fn = node_rows[14]
-    vxn = node_rows[15]
-    vzn = node_rows[16]
-    friction = node_rows[17]
-    x_lin = node_rows[18]
-    th_lin = node_rows[19]
-    s2_lin = node_rows[20]
-    th_v = node_rows[21]
-    joint_rows = np.zeros((5, max(nj, 1)))
-    psi = joint_rows[0]
-    psi0 = joint_rows[1]
-    psi0_rate = joint_rows[2]
-    psi0n = joint_rows[3]
-    psi0n_rate = joint_rows[4]
-    int_rows = np.zeros((3, n), dtype=np.int64)
-    mode = int_rows[0]
-    mode_start = int_rows[1]
-    changes = int_rows[2]
-    system_rows = np.zeros((4, size + 4))
-    inv_diag = system_rows[0]
-    inv_diag2 = system_rows[1]
-    pivots = system_rows[2]
-    sol = system_rows[3]
-    inv_diag[:] = 1.0
-    inv_diag2[:] = 1.0
-    # every block two-dimensional: each other kind of np.zeros / np.empty (1-D, 3-D) is one more to compile
-    directions = np.zeros((2 * n, 5))
-    ux = directions[:n]
-    uz = directions[n:]
-    factors = np.zeros((2 * (size + 4), BAND + 1))
-    band = factors[: size + 4]
-    ub = factors[size + 4 :]
-    schur = np.zeros((4, 4))
-    small_rows = np.zeros((2, 8))
-    split_tmp = small_rows[0]
-    p_last = small_rows[1]  # dampers', ground's and friction's power at t (the first step, Euler, does not use it)
-    identity_rows = np.zeros((1, size), dtype=np.int64)
-    dummies = identity_rows[0]  # the identity rows, in order (np.flatnonzero took 0.25 s to compile)
-    n_dummies = 0
-    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1
-        if i < 4 or i >= 2 * n + 1 or (i % 2 == 1 and not cj1 > 0.0):
-            dummies[n_dummies] = i
-            n_dummies += 1
-    # loops, not array expressions: each of those is a loop nest of its own to compile
-    rod_last = np.zeros((3, nr))
-    jx_last = rod_last[0]  # the rods' jx, jz in the step before (at q0 to begin with)
-    jz_last = rod_last[1]
-    rod_angle = rod_last[2]  # their angles from +x, followed continuously
-    for i in range(nr):
-        jx_last[i] = y0[i + 1] - y0[i]
-        jz_last[i] = y0[n + i + 1] - y0[n + i]
-        rod_angle[i] = math.atan2(jz_last[i], jx_last[i])
-    coefficients = np.zeros((7, n))
-    inv_m = coefficients[0]
-    m_c1 = coefficients[1]  # m / c, c / m, 1 / (m / c + b_g + c k_g) of the Euler step, then of the BDF2 step
-    w_free1 = coefficients[2]
-    w_ground1 = coefficients[3]
-    m_c2 = coefficients[4]
-    w_free2 = coefficients[5]
-    w_ground2 = coefficients[6]
-    for p in range(n):
-        inv_m[p] = 1.0 / masses[p]
-        m_c1[p] = masses[p] / c_euler
-        m_c2[p] = masses[p] / c_bdf2
-        w_free1[p] = 1.0 / m_c1[p]
-        w_free2[p] = 1.0 / m_c2[p]
-        w_ground1[p] = 1.0 / (m_c1[p] + bgc1)
-        w_ground2[p] = 1.0 / (m_c2[p] + bgc2)
-
-    inv_veps = 1.0 / veps
-
-    _initial_modes(z, vz, vx, kg, bg, const.law, mode)
-
-    _lengths(0.0, base_lengths, pres, lengths, rates, accels, inv_2l2)
-    # the muscles' rest angles and rates (eqs. 12, 19) by the reference model's law, the rotation from joint to
-    # joint computed once
+    _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, md[MODE])
+    # the joint-to-joint rotation of the muscle wave, computed once
     wave = (pres.amplitude, pres.omega, pres.theta, math.sin(pres.theta), math.cos(pres.theta), 0.0, pres.offset)
-    travelling_wave_rotation_into(0.0, *wave, pres.soft_start, psi0, psi0_rate)
+    prescribe(ws, 0.0, base_lengths, pres, wave, PSI0)
     status = STATUS_OK
     t = 0.0
-    com_start = 0.0
-    for p in range(n):
-        com_start += masses[p] * x[p]
-    com_start /= total_mass
+    com_start = centre_of_mass_x(ws, masses, total_mass)
     com_prev = com_start
     com_ws = com_start if window_start <= 0.0 else math.nan
     max_err = 0.0
     min_cos = 1.0
-    for i in range(nr):
-        min_cos = min(min_cos, (x[i + 1] - x[i]) / lengths[i])
-    stick_events = 0
-    slip_events = 0
-    contact_switches = 0
-    unsettled = 0
-    solves = 0
+    for i in range(n - 1):
+        min_cos = min(min_cos, (s[X, i + 1] - s[X, i]) / ws.rods[LENGTH, i])
+    stick_events = slip_events = contact_switches = unsettled = solves = 0
     i_out = 0
     com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
@@ -655,303 +1036,54 @@ def fast_run(
     power_last = 0.0
     positive_last = 0.0  # sum over the joints of the positive part of the actuator power, at t_power
     max_rate_err = 0.0
-
+    p_last = ws.small[LAST_POWERS]  # dampers', ground's and friction's power at t (the first step does not use it)
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
-            _write_state(out_y[i_out], x, z, vx, vz, work)
+            write_state(ws, out_y[i_out])
             for p in range(n):  # a loop: the slice assignment compiles numba's shape-mismatch message (2.8 s)
-                out_mode[i_out, p] = mode[p]
+                out_mode[i_out, p] = md[MODE, p]
             out_y[i_out, 4 * n] += (t - t_power) * power_last  # actuator work up to t
             out_y[i_out, 4 * n + POSITIVE_WORK] += (t - t_power) * positive_last
             i_out += 1
         if step == n_steps:
             break
         t_next = (step + 1) * h
-        _lengths(t_next, base_lengths, pres, lengths, rates, accels, inv_2l2)
-        travelling_wave_rotation_into(t_next, *wave, pres.soft_start, psi0n, psi0n_rate)
-
-        # the step's formula: BDF2 (q+ = (4q - q_old)/3 + (2h/3) v+, likewise for v) after steps
-        # without mode changes, else implicit Euler (q+ = q + h v+); vp predicts v+
+        prescribe(ws, t_next, base_lengths, pres, wave, PSI0N)
+        # BDF2 (q+ = (4q - q_old)/3 + (2h/3) v+, likewise for v) after steps without mode changes, else Euler
         bdf2 = order == 2 and not restart
-        if bdf2:
-            cc, cj, bgc = c_bdf2, cj2, bgc2
-            m_c, w_free, w_ground = m_c2, w_free2, w_ground2
-            a_hist, e_old = 1.0 / 3.0, 1.0
-            ps0, ps0r, c_gvp, j_pred = psi0n, psi0n_rate, c_bdf2, 1.0
-        else:
-            cc, cj, bgc = c_euler, cj1, bgc1
-            m_c, w_free, w_ground = m_c1, w_free1, w_ground1
-            a_hist, e_old = 0.0, 0.0
-            ps0, ps0r, c_gvp, j_pred = psi0, psi0_rate, 0.0, 0.0
-        for p in range(n):  # branch-free (Euler: a_hist = e_old = 0); increments, so that x == xo gives xh == x exactly
-            xh[p] = x[p] + a_hist * (x[p] - xo[p])
-            zh[p] = z[p] + a_hist * (z[p] - zo[p])
-            vhx[p] = vx[p] + a_hist * (vx[p] - vxo[p])
-            vhz[p] = vz[p] + a_hist * (vz[p] - vzo[p])
-            vpx[p] = vx[p] + e_old * (vx[p] - vxo[p])
-            vpz[p] = vz[p] + e_old * (vz[p] - vzo[p])
-        inv_c = 1.0 / cc
-        # rods: at qh, midpoint between qh and the predicted q+, constraint targets; the joints are
-        # linearised about the predicted q+ in BDF2 steps (then second order), about q in Euler steps
-        for i in range(nr):
-            rx[i] = xh[i + 1] - xh[i]
-            rz[i] = zh[i + 1] - zh[i]
-            dpx = cc * (vpx[i + 1] - vpx[i])
-            dpz = cc * (vpz[i + 1] - vpz[i])
-            mx[i] = rx[i] + 0.5 * dpx
-            mz[i] = rz[i] + 0.5 * dpz
-            econ[i] = (lengths[i] * lengths[i] - (rx[i] * rx[i] + rz[i] * rz[i])) * inv_c
-            jx[i] = rx[i] + j_pred * dpx
-            jz[i] = rz[i] + j_pred * dpz
-            grx[i], grz[i] = rod_angle_gradient(jx[i], jz[i])
-            rod_angle[i] += rod_turn(jx_last[i], jz_last[i], jx[i], jz[i])
-            jx_last[i] = jx[i]
-            jz_last[i] = jz[i]
-        # joints: gradients d psi / d P, angles, explicit torques -> forces
-        for p in range(n):
-            fx[p] = 0.0
-            fz[p] = -masses[p] * grav
-        power_act = 0.0
-        power_positive = 0.0
-        for j in range(nj):
-            psi[j] = wrap_angle(rod_angle[j + 1] - rod_angle[j])  # = rod_turn(r_j, r_j+1)
-            joint_power = muscle_power(psi[j], ps0[j], ps0r[j], k)
-            power_act += joint_power
-            power_positive += max(joint_power, 0.0)
-            # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
-            gvp = (
-                grx[j] * vpx[j]
-                + grz[j] * vpz[j]
-                - (grx[j] + grx[j + 1]) * vpx[j + 1]
-                - (grz[j] + grz[j + 1]) * vpz[j + 1]
-                + grx[j + 1] * vpx[j + 2]
-                + grz[j + 1] * vpz[j + 2]
-            )
-            tau = joint_torque(psi[j] - c_gvp * gvp, 0.0, psi0n[j], k, 0.0)  # the implicit rest: G v+, b
-            # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
-            fx[j] -= tau * grx[j]
-            fz[j] -= tau * grz[j]
-            fx[j + 1] += tau * (grx[j] + grx[j + 1])
-            fz[j + 1] += tau * (grz[j] + grz[j + 1])
-            fx[j + 2] -= tau * grx[j + 1]
-            fz[j + 2] -= tau * grz[j + 1]
+        report = planar_step(ws, masses, const, h, bdf2)
+        solves += report.solves
         t_sample = t_next if bdf2 else t  # where the actuator power was sampled
-        work[0] += 0.5 * (t_sample - t_power) * (power_act + power_last)
-        work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (power_positive + positive_last)
-        t_power, power_last, positive_last = t_sample, power_act, power_positive
-        # directions of the unknowns at each node (zero where an unknown does not exist)
-        for p in range(n):
-            if p >= 1:  # rod p-1 ends at p
-                ux[p, 1] = 2.0 * mx[p - 1]
-                uz[p, 1] = 2.0 * mz[p - 1]
-            if p <= nr - 1:  # rod p starts at p
-                ux[p, 3] = -2.0 * mx[p]
-                uz[p, 3] = -2.0 * mz[p]
-            if cj1 > 0.0:
-                if 0 <= p - 2 < nj:
-                    ux[p, 0] = grx[p - 1]
-                    uz[p, 0] = grz[p - 1]
-                if 0 <= p - 1 < nj:
-                    ux[p, 2] = -(grx[p - 1] + grx[p])
-                    uz[p, 2] = -(grz[p - 1] + grz[p])
-                if p < nj:
-                    ux[p, 4] = grx[p]
-                    uz[p, 4] = grz[p]
-        # friction's normal force: the implicit formula at the predicted velocity
-        for p in range(n):
-            fn[p] = max(0.0, kelvin_voigt(zh[p], vpz[p], kg, bgc)) if mode[p] != AIR else 0.0
-
-        for p in range(n):
-            mode_start[p] = mode[p]
-            changes[p] = 0
-            x_lin[p] = vpx[p]
-            if smooth:
-                th_lin[p], s2_lin[p] = smooth_sign(vpx[p] * inv_veps)
-            mvx[p] = m_c[p] * vhx[p] + fx[p]
-            mvz[p] = m_c[p] * vhz[p] + fz[p]
-        settled = False
-        for _iteration in range(2 * n + 4):
-            solves += 1
-            # diagonal operator and right-hand side per node
-            for p in range(n):
-                bx[p] = mvx[p]
-                if mode[p] == AIR:
-                    wx[p] = w_free[p]
-                    wz[p] = w_free[p]
-                    bz[p] = mvz[p]
-                else:
-                    wz[p] = w_ground[p]
-                    bz[p] = mvz[p] - kg * zh[p]
-                    if smooth:  # tanh law linearised about x_lin (Newton iterate)
-                        u = x_lin[p] * inv_veps
-                        wx[p] = 1.0 / (m_c[p] + mu * fn[p] * s2_lin[p] * inv_veps)
-                        bx[p] += -mu * fn[p] * th_lin[p] + mu * fn[p] * s2_lin[p] * u
-                    elif mode[p] == STICK:
-                        wx[p] = 0.0
-                    else:
-                        wx[p] = w_free[p]
-                        bx[p] += sliding_friction(0.0, fn[p], mu, const.law, veps, mode[p])
-            # assemble the banded SPD system: node p adds a 5x5 block at 2p
-            for i in range(size):
-                for d in range(BAND + 1):
-                    band[i, d] = 0.0
-                sol[i] = 0.0
-            for p in range(n):
-                o = 2 * p + 1
-                for a in range(5):
-                    wua_x = wx[p] * ux[p, a]
-                    wua_z = wz[p] * uz[p, a]
-                    sol[o + a] += wua_x * bx[p] + wua_z * bz[p]
-                    for c2 in range(a + 1):
-                        band[o + a, a - c2] += wua_x * ux[p, c2] + wua_z * uz[p, c2]
-            for i in range(nr):
-                band[2 * i + 4, 0] += const.compliance * 4.0 * lengths[i] ** 2 * (wz[i] + wz[i + 1])
-                sol[2 * i + 4] -= econ[i]
-            for q in range(n_dummies):
-                i = dummies[q]
-                band[i, 0] = 1.0
-                sol[i] = 0.0
-            if cj1 > 0.0:
-                inv_cj = 1.0 / cj
-                for j in range(nj):
-                    band[2 * j + 5, 0] += inv_cj
-            if not _solve_band_split(band, inv_diag, ub, inv_diag2, pivots, size, sol, schur, split_tmp):
-                status = STATUS_SINGULAR
-                break
-            # new velocities
-            for p in range(n):
-                o = 2 * p + 1
-                sx = 0.0
-                sz = 0.0
-                for a in range(5):
-                    sx += ux[p, a] * sol[o + a]
-                    sz += uz[p, a] * sol[o + a]
-                vxn[p] = wx[p] * (bx[p] - sx)
-                vzn[p] = wz[p] * (bz[p] - sz)
-                friction[p] = sx - bx[p] if mode[p] == STICK else 0.0
-                if smooth:
-                    th_v[p], _ = smooth_sign(vxn[p] * inv_veps)
-            # settle the modes
-            changed = False
-            worst = -1
-            worst_excess = 0.0
-            for p in range(n):
-                zn = zh[p] + cc * vzn[p]
-                fnn = kelvin_voigt(zh[p], vzn[p], kg, bgc)
-                if changes[p] >= MAX_CHANGES:
-                    continue  # a node that keeps flipping keeps its last mode for this step
-                if mode[p] == AIR:
-                    if touches(zn, fnn):
-                        changed = True
-                        changes[p] += 1
-                        fn[p] = fnn
-                        if smooth:
-                            mode[p] = 1
-                        elif vxn[p] == 0.0:
-                            mode[p] = STICK
-                        else:
-                            mode[p] = 1 if vxn[p] > 0.0 else -1
-                elif not touches(zn, fnn):
-                    changed = True
-                    changes[p] += 1
-                    mode[p] = AIR
-                elif smooth:
-                    # Newton on the tanh law where its linearisation was off by more than NEWTON_TOL
-                    u_new = vxn[p] * inv_veps
-                    u_lin = x_lin[p] * inv_veps
-                    if abs(th_v[p] - th_lin[p] - s2_lin[p] * (u_new - u_lin)) > NEWTON_TOL:
-                        changed = True
-                        changes[p] += 1
-                        # from the far side of zero, restart at the inflection point
-                        if u_new * u_lin < 0.0 and abs(u_lin) > 1.0:
-                            x_lin[p], th_lin[p], s2_lin[p] = 0.0, 0.0, 1.0
-                        else:
-                            x_lin[p], th_lin[p], s2_lin[p] = vxn[p], th_v[p], 1.0 - th_v[p] * th_v[p]
-                else:
-                    if mode[p] == STICK:
-                        excess = static_friction_excess(friction[p], fn[p], mu0)
-                        if excess > worst_excess:
-                            worst_excess = excess
-                            worst = p
-                    elif slide_speed(mode[p], vxn[p]) < 0.0:
-                        changed = True
-                        changes[p] += 1
-                        mode[p] = STICK
-            if worst >= 0 and not changed:
-                changed = True
-                changes[worst] += 1
-                mode[worst] = -1 if friction[worst] > 0.0 else 1
-            if not changed:
-                settled = True
-                break
-        if status != STATUS_OK:
+        work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
+        work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+        t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
+        if report.status == STATUS_SINGULAR:
+            status = STATUS_SINGULAR
             t = t_next
             break
-        if not settled:
+        if not report.settled:
             unsettled += 1
-        restart, contacts, sticks, slips = count_mode_changes(mode_start, mode)
+        restart, contacts, sticks, slips = count_mode_changes(md[MODE_START], md[MODE])
         contact_switches += contacts
         stick_events += sticks
         slip_events += slips
-
-        # advance
-        p_damp = 0.0
-        p_ground = 0.0
-        p_fric = 0.0
-        for p in range(n):
-            if mode[p] == STICK:
-                vxn[p] = 0.0
-            elif mode[p] != AIR:
-                if smooth:
-                    # the linearised law the step applied (within NEWTON_TOL of tanh(x'+ / v_eps))
-                    friction[p] = -mu * fn[p] * (th_lin[p] + s2_lin[p] * (vxn[p] - x_lin[p]) * inv_veps)
-                else:
-                    friction[p] = sliding_friction(0.0, fn[p], mu, const.law, veps, mode[p])
-            else:
-                friction[p] = 0.0
-            if mode[p] != AIR:
-                p_ground += kelvin_voigt(zh[p], vzn[p], kg, bgc) * vzn[p]
-            p_fric += friction[p] * vxn[p]
-            xo[p], zo[p], vxo[p], vzo[p] = x[p], z[p], vx[p], vz[p]
-            x[p] = xh[p] + cc * vxn[p]
-            z[p] = zh[p] + cc * vzn[p]
-            vx[p] = vxn[p]
-            vz[p] = vzn[p]
-        for j in range(nj):
-            rate = (
-                grx[j] * vx[j]
-                + grz[j] * vz[j]
-                - (grx[j] + grx[j + 1]) * vx[j + 1]
-                - (grz[j] + grz[j + 1]) * vz[j + 1]
-                + grx[j + 1] * vx[j + 2]
-                + grz[j + 1] * vz[j + 2]
-            )
-            p_damp -= b * rate * rate
-            psi0[j] = psi0n[j]
-            psi0_rate[j] = psi0n_rate[j]
         # the dissipated powers at t + h: by the trapezoidal rule with those at t in BDF2 steps, times h in
         # Euler steps (the rule implicit Euler's dissipation follows; the balance closes best so)
         w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
-        work[1] += w_new * p_damp + w_old * p_last[0]
-        work[2] += w_new * p_ground + w_old * p_last[1]
-        work[3] += w_new * p_fric + w_old * p_last[2]
-        p_last[0], p_last[1], p_last[2] = p_damp, p_ground, p_fric
-        err, rate_err, rod_cos = _project_rods(
-            x, z, vx, vz, inv_m, mode, lengths, rates, inv_2l2, const.compliance, rx, rz, plam, plam_v, pdiag, poff
-        )
-        if rod_cos < min_cos:
-            min_cos = rod_cos
-        if rate_err > max_rate_err:
-            max_rate_err = rate_err
-        com = 0.0
-        for p in range(n):
-            com += masses[p] * x[p]
-        com /= total_mass
+        work[1] += w_new * report.damping_power + w_old * p_last[0]
+        work[2] += w_new * report.ground_power + w_old * p_last[1]
+        work[3] += w_new * report.friction_power + w_old * p_last[2]
+        p_last[0], p_last[1], p_last[2] = report.damping_power, report.ground_power, report.friction_power
+        if report.min_rod_cos < min_cos:
+            min_cos = report.min_rod_cos
+        if report.rate_error > max_rate_err:
+            max_rate_err = report.rate_error
+        com = centre_of_mass_x(ws, masses, total_mass)
         if t < window_start <= t_next:
             com_ws = com_prev + (com - com_prev) * (window_start - t) / h
         com_prev = com
         t = t_next
-        # divergence
+        err = report.length_error
         if not (err <= MAX_LENGTH_ERROR) or not math.isfinite(com):
             status = STATUS_DIVERGED
             max_err = max(max_err, err) if math.isfinite(err) else math.inf
@@ -960,7 +1092,7 @@ def fast_run(
             max_err = err
     work[0] += (t - t_power) * power_last  # the tail after the last power sample
     work[POSITIVE_WORK] += (t - t_power) * positive_last
-    _write_state(y_end, x, z, vx, vz, work)
+    write_state(ws, y_end)
     return RunSummary(
         status,
         t,
@@ -978,6 +1110,30 @@ def fast_run(
         solves,
         min_cos,
     )
+
+
+@njit(**KERNEL)
+def python_load(ws: PlanarWorkspace, y: np.ndarray, masses: np.ndarray, const: ModelConstants, dt: float) -> None:
+    """:func:`fill_coefficients` for the step ``dt``, the state ``y`` and its initial modes into ``ws``, callable
+    from Python (for the tests of the step on its own)."""
+    fill_coefficients(ws, dt, masses, const)
+    load_state(ws, y)
+    n = masses.shape[0]
+    s = ws.state
+    _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, ws.modes[MODE])
+
+
+@njit(**KERNEL)
+def python_prescribe(ws: PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Prescribed, row: int) -> None:
+    """:func:`prescribe` at ``t`` into ``row`` (``PSI0`` or ``PSI0N``), callable from Python."""
+    wave = (pres.amplitude, pres.omega, pres.theta, math.sin(pres.theta), math.cos(pres.theta), 0.0, pres.offset)
+    prescribe(ws, t, base_lengths, pres, wave, row)
+
+
+@njit(**KERNEL)
+def python_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, h: float, bdf2: bool) -> StepReport:
+    """:func:`planar_step`, callable from Python (in the run it is inlined into the loop)."""
+    return planar_step(ws, masses, const, h, bdf2)
 
 
 STATUS_INACCURATE = 3
@@ -1040,16 +1196,17 @@ def fast_simulation(
     out_mode: np.ndarray,
     y_end: np.ndarray,
 ) -> FastOutcome:
-    """:func:`fast_run` (``settings.order``), with the step-doubling check of the mean speed
+    """:func:`planar_run` (``settings.order``), with the step-doubling check of the mean speed
     (:func:`step_doubling`, if ``settings.check``).
 
-    Plain Python around the compiled :func:`fast_run` (which releases the GIL): the loop costs
+    Plain Python around the compiled :func:`planar_run` (which releases the GIL): the loop costs
     microseconds, and compiling it with the kernel inlined three times took 2.6 s of the first run.
     """
     span = n_steps * dt - window_start
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        return fast_run(
+        return planar_run(
+            make_workspace(masses.shape[0]),
             y0,
             masses,
             base_lengths,
@@ -1171,6 +1328,10 @@ class FastSettings:
     speed_atol: float = 1e-3
     """m/s; see :func:`speed_tolerance`."""
     max_refinements: int = 4
+
+    def __post_init__(self) -> None:
+        if self.order not in (1, 2):
+            raise ValueError(f"the fast integrator's order must be 1 (implicit Euler) or 2 (BDF2), not {self.order}")
 
     @classmethod
     def from_params(cls, params: Params) -> FastSettings:

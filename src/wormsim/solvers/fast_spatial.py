@@ -43,6 +43,7 @@ from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touc
 from wormsim.forces import travelling_wave_rotation_into
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
+from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
 from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.solvers.fast import (
@@ -55,6 +56,7 @@ from wormsim.solvers.fast import (
     STATUS_OK,
     STATUS_SINGULAR,
     FastSettings,
+    StepReport,
     count_mode_changes,
     output_plan,
     sample_times,
@@ -233,43 +235,6 @@ ROW_REACH = (5, 6, 7)
 row ``3k + NODE_ROW``).  The factor ``L`` stays within this profile (no fill outside it)."""
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
-def factor_row(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, i: int, reach: int) -> bool:
-    """Row ``i`` of the banded ``L D L^T`` of :func:`banded_solve` and of the forward substitution, for a row whose
-    entries reach ``reach`` columns left of the diagonal (a constant once inlined: loops of constant bounds run
-    in half the time of loops of run-time bounds); False if its pivot is not positive.
-
-    The row is bound by the latency of its chains of dependent multiply-adds, not by their number, so every sum
-    takes the term that was computed last at its end (the others are summed while that one is computed) and the
-    pivot's and the right-hand side's sums run in two halves: a row then waits for the row before it by about one
-    multiply-add per entry, not by all of them (half the time of the sums in index order).
-    """
-    # t_e = L[i, i-e] D[i-e] = A[i, i-e] - sum_{f > e} t_f L[i-e, i-f], for e = reach .. 1, t_{e+1} last
-    for e in range(reach, 0, -1):
-        t = band[i, e]
-        for f in range(reach, e, -1):
-            t -= tmp[f] * band[i - e, f - e]
-        tmp[e] = t
-    d_odd = 0.0  # D[i] = A[i, i] - sum_e t_e L[i, i-e], in the halves of odd and even e
-    d_even = band[i, 0]
-    r_odd = 0.0
-    r_even = rhs[i]
-    for e in range(reach, 0, -2):
-        ell = tmp[e] * inv_pivot[i - e]
-        band[i, e] = ell
-        d_odd += tmp[e] * ell
-        r_odd += ell * rhs[i - e]
-    for e in range(reach - 1, 0, -2):
-        ell = tmp[e] * inv_pivot[i - e]
-        band[i, e] = ell
-        d_even -= tmp[e] * ell
-        r_even -= ell * rhs[i - e]
-    d = d_even - d_odd
-    inv_pivot[i] = 1.0 / d
-    rhs[i] = r_even - r_odd
-    return d > 0.0
-
-
 @njit(**INTERNAL_KERNEL)
 def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray) -> bool:
     """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble`: half-bandwidth :data:`BAND`, given by
@@ -277,9 +242,10 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: 
     (the padding of :func:`mark_identity_rows`), then ``N`` triples of rows (a rod's, a joint's two), each
     within its :data:`ROW_REACH` profile.
 
-    ``L D L^T`` row by row (:func:`factor_row`: unit ``L`` overwrites the band, ``inv_pivot = 1 / D``) with the
-    forward substitution alongside, then the back substitution (``rhs[i + 1]``'s term last); ``tmp`` (shape
-    (BAND + 1,)) is scratch.  Returns False if a pivot is not positive (the solution is then garbage).
+    ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the band,
+    ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
+    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (shape (BAND + 1,)) is scratch.  Returns False if a
+    pivot is not positive (the solution is then garbage).
     """
     size = band.shape[0]
     for i in range(BAND):
@@ -292,17 +258,7 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: 
         positive &= factor_row(band, inv_pivot, rhs, tmp, i + 2, ROW_REACH[2])
     if not positive:
         return False
-    for i in range(size - 1, size - 1 - BAND, -1):
-        r = rhs[i] * inv_pivot[i]
-        for e in range(BAND, 0, -1):
-            if i + e < size:
-                r -= band[i + e, e] * rhs[i + e]
-        rhs[i] = r
-    for i in range(size - 1 - BAND, -1, -1):
-        r = rhs[i] * inv_pivot[i]
-        for e in range(BAND, 0, -1):  # rhs[i + 1] last
-            r -= band[i + e, e] * rhs[i + e]
-        rhs[i] = r
+    back_substitute(band, inv_pivot, rhs, size, BAND)
     return True
 
 
@@ -860,28 +816,6 @@ def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
     return cx / total, cy / total
 
 
-class StepReport(NamedTuple):
-    """What one step (:func:`spatial_step`) yields besides the new state in its workspace."""
-
-    status: int
-    solves: int
-    """Linear solves of its active-set loop."""
-    settled: bool
-    """Whether the active-set loop settled within its iteration limit."""
-    actuator_power: float
-    """Actuator power at the step's sample time (``t + h`` in BDF2 steps, ``t`` in Euler steps), W."""
-    positive_power: float
-    """Its positive part, summed over the joints' angles, W."""
-    damping_power: float
-    """Power of the joint dampers at ``t + h``, W."""
-    ground_power: float
-    friction_power: float
-    length_error: float
-    """Largest relative rod-length error after the projection."""
-    rate_error: float
-    """Largest stretching-rate error after the projection, m/s."""
-
-
 @njit(**INTERNAL_KERNEL)
 def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoefficients:
     """:class:`StepCoefficients` of an Euler (``bdf2`` False) or a BDF2 step of size ``h``."""
@@ -901,7 +835,14 @@ def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoef
 
 @njit(**INTERNAL_KERNEL)
 def spatial_step(
-    ws: SpatialWorkspace, masses: np.ndarray, inv_mass: np.ndarray, const: SpatialConstants, h: float, bdf2: bool
+    ws: SpatialWorkspace,
+    masses: np.ndarray,
+    inv_mass: np.ndarray,
+    const: SpatialConstants,
+    h: float,
+    bdf2: bool,
+    cos_heading: float,
+    sin_heading: float,
 ) -> StepReport:
     """One step of size ``h`` on the workspace: from the state at ``t`` in ``ws.pos, ws.vel, ws.modes[0]`` (and
     one step back in ``ws.pos_old, ws.vel_old``) to the state at ``t + h`` in the same arrays.
@@ -916,7 +857,7 @@ def spatial_step(
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
-        return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     unknown_directions(ws, coef.joint > 0.0, coef.joint_lateral > 0.0)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
@@ -932,7 +873,7 @@ def spatial_step(
         node_systems(ws, masses, const, coef.c, coef.ground)
         assemble(ws, const, coef)
         if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch):
-            return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0)
+            return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         new_velocities(ws)
         if not settle_modes(ws, const, coef):
             settled = True
@@ -941,16 +882,24 @@ def spatial_step(
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
     update_directors(ws)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
-    return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err)
+    rod_cos = heading_cosine(ws.pos, cos_heading, sin_heading)
+    return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)
 
 
 @njit(**KERNEL)
 def python_step(
-    ws: SpatialWorkspace, masses: np.ndarray, inv_mass: np.ndarray, const: SpatialConstants, h: float, bdf2: bool
+    ws: SpatialWorkspace,
+    masses: np.ndarray,
+    inv_mass: np.ndarray,
+    const: SpatialConstants,
+    h: float,
+    bdf2: bool,
+    cos_heading: float = 1.0,
+    sin_heading: float = 0.0,
 ) -> StepReport:
     """:func:`spatial_step`, callable from Python (the step itself is compiled without Python wrapper and without
     reference counting, which took a third of its time)."""
-    return spatial_step(ws, masses, inv_mass, const, h, bdf2)
+    return spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_heading, sin_heading)
 
 
 class SpatialRunSummary(NamedTuple):
@@ -1215,7 +1164,7 @@ def run_steps(
         t_next = (step + 1) * h
         prescribe(ws, t_next, base_lengths, vertical, lateral, stretch, 4)
         bdf2 = order == 2 and not restart
-        report = spatial_step(ws, masses, inv_mass, const, h, bdf2)
+        report = spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_h, sin_h)
         solves += report.solves
         if report.status == STATUS_SINGULAR or report.status == STATUS_SINGULAR_CONFIGURATION:
             status = report.status
@@ -1240,7 +1189,7 @@ def run_steps(
             for j in range(ws.rest.shape[1]):
                 ws.rest[row, j] = ws.rest[row + 4, j]
         max_rate_err = max(max_rate_err, report.rate_error)
-        min_cos = min(min_cos, heading_cosine(ws.pos, cos_h, sin_h))
+        min_cos = min(min_cos, report.min_rod_cos)
         com = centre_of_mass(ws.pos, masses)
         if t < window_start <= t_next:
             f = (window_start - t) / h
