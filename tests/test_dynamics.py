@@ -13,7 +13,7 @@ from wormsim.dynamics import (
     equations_of_motion,
     solve_tridiagonal,
 )
-from wormsim.forces import joint_forces, joint_torques
+from wormsim.forces import ANGLE, joint_forces, joint_torques
 from wormsim.kinematics import (
     constraint_bias,
     constraint_jacobian,
@@ -107,7 +107,7 @@ def test_static_friction_of_stuck_nodes_is_the_multiplier_of_the_hold(rng):
     z, zd = q[n:], v[n:]
     normal = np.where(mode != AIR, -CONST.k_ground * z - CONST.b_ground * zd, 0.0)
     sliding = np.where((mode == SLIP_FORWARD) | (mode == SLIP_BACKWARD), -CONST.mu * normal * mode, 0.0)
-    tau = joint_torques(joint_angles(q), joint_angle_rates(q, v), psi0, CONST.stiffness, CONST.damping)
+    tau = joint_torques(joint_angles(q), joint_angle_rates(q, v), psi0, CONST.stiffness, CONST.damping, ANGLE)
     force = joint_forces(q, tau) + np.concatenate([sliding, normal - masses * CONST.gravity])
     inv_mass = np.concatenate([1 / masses, 1 / masses])
     acc_ref, mult = _dense_kkt(q, v, force, inv_mass, lengths, zeros, zeros, CONST.alpha, CONST.beta, stuck)

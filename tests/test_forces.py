@@ -6,6 +6,7 @@ import numpy as np
 from conftest import random_chain
 
 from wormsim.forces import (
+    ANGLE,
     actuator_power,
     drive_angles,
     joint_forces,
@@ -22,9 +23,9 @@ def test_spring_forces_are_minus_gradient_of_potential(rng):
     psi0 = rng.uniform(-1, 1, n - 2)
 
     def potential(qq: np.ndarray) -> float:
-        return spring_energy(joint_angles(qq), psi0, k)
+        return spring_energy(joint_angles(qq), psi0, k, ANGLE)
 
-    forces = joint_forces(q, joint_torques(joint_angles(q), np.zeros(n - 2), psi0, k, 0.0))
+    forces = joint_forces(q, joint_torques(joint_angles(q), np.zeros(n - 2), psi0, k, 0.0, ANGLE))
     h = 1e-7
     grad = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(2 * n)])
     np.testing.assert_allclose(forces, -grad, rtol=1e-6, atol=1e-6)
@@ -39,7 +40,7 @@ def test_damping_forces_are_minus_velocity_gradient_of_dissipation(rng):
     def dissipation(vv: np.ndarray) -> float:
         return 0.5 * b * np.sum(joint_angle_rates(q, vv) ** 2)
 
-    forces = joint_forces(q, joint_torques(np.zeros(n - 2), joint_angle_rates(q, v), np.zeros(n - 2), 0.0, b))
+    forces = joint_forces(q, joint_torques(np.zeros(n - 2), joint_angle_rates(q, v), np.zeros(n - 2), 0.0, b, ANGLE))
     h = 1e-6
     grad = np.array([(dissipation(v + h * e) - dissipation(v - h * e)) / (2 * h) for e in np.eye(2 * n)])
     np.testing.assert_allclose(forces, -grad, rtol=1e-6, atol=1e-6)
@@ -89,5 +90,8 @@ def test_actuator_power_is_explicit_time_derivative_of_spring_energy(rng):
     args = (n, 1.3, 2.0, 5.25, 0.0, 1.0)
     psi0, rate = drive_angles(t, *args)
     h = 1e-6
-    dv_dt = spring_energy(psi, drive_angles(t + h, *args)[0], k) - spring_energy(psi, drive_angles(t - h, *args)[0], k)
-    np.testing.assert_allclose(np.sum(actuator_power(psi, psi0, rate, k)), dv_dt / (2 * h), rtol=1e-6)
+    dv_dt = spring_energy(psi, drive_angles(t + h, *args)[0], k, ANGLE) - spring_energy(
+        psi, drive_angles(t - h, *args)[0], k, ANGLE
+    )
+    psi_rate = rng.normal(size=n - 2)  # the angle law's power does not depend on the joint's rate
+    np.testing.assert_allclose(np.sum(actuator_power(psi, psi_rate, psi0, rate, k, ANGLE)), dv_dt / (2 * h), rtol=1e-6)

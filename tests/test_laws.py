@@ -19,7 +19,7 @@ from wormsim.contact import (
     static_friction_excess,
     touches,
 )
-from wormsim.forces import joint_torque, muscle_power
+from wormsim.forces import ANGLE, TORQUE, joint_torque, muscle_power, spring_rest
 from wormsim.kinematics import rod_angle_gradient, rod_turn, wrap_angle
 
 
@@ -86,8 +86,23 @@ def test_joint_torque_and_muscle_power():
     """tau = k (psi - psi0) + b psi' (eqs. 5, 11); the muscle's power is the spring energy's explicit time
     derivative, d/dt [k/2 (psi - psi0(t))^2] at fixed psi."""
     k, b = 500.0, 50.0
-    assert joint_torque(0.3, -0.2, 0.1, k, b) == pytest.approx(k * 0.2 - b * 0.2)
+    assert joint_torque(0.3, -0.2, 0.1, k, b, ANGLE) == pytest.approx(k * 0.2 - b * 0.2)
     psi, psi0, rate, dt = 0.3, 0.1, 0.7, 1e-7
     energy = lambda p0: 0.5 * k * (psi - p0) ** 2  # noqa: E731
     explicit = (energy(psi0 + rate * dt) - energy(psi0 - rate * dt)) / (2 * dt)
-    assert muscle_power(psi, psi0, rate, k) == pytest.approx(explicit, rel=1e-7)
+    assert muscle_power(psi, -0.4, psi0, rate, k, ANGLE) == pytest.approx(explicit, rel=1e-7)
+
+
+def test_the_torque_law_is_a_passive_joint_plus_the_actuator_torque():
+    """Under the torque law the command is an actuator torque on a passive spring-damper: tau = k psi + b psi' -
+    tau_act (k may be 0), its power tau_act psi' (the torque times the joint's rate), its spring at rest at 0; with
+    tau_act = k psi0 the torque is the angle law's."""
+    k, b, psi, psi_rate, tau_act = 500.0, 50.0, 0.3, -0.2, 40.0
+    assert joint_torque(psi, psi_rate, tau_act, k, b, TORQUE) == pytest.approx(k * psi + b * psi_rate - tau_act)
+    assert joint_torque(psi, psi_rate, tau_act, 0.0, b, TORQUE) == pytest.approx(b * psi_rate - tau_act)
+    psi0 = 0.1
+    assert joint_torque(psi, psi_rate, k * psi0, k, b, TORQUE) == pytest.approx(
+        joint_torque(psi, psi_rate, psi0, k, b, ANGLE), rel=1e-14
+    )
+    assert muscle_power(psi, psi_rate, tau_act, 123.0, k, TORQUE) == tau_act * psi_rate
+    assert spring_rest(tau_act, TORQUE) == 0.0 and spring_rest(psi0, ANGLE) == psi0

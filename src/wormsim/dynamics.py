@@ -28,7 +28,7 @@ from wormsim.contact import (
     slide_speed,
     static_friction_excess,
 )
-from wormsim.forces import actuator_power, joint_forces, joint_torques
+from wormsim.forces import ANGLE, actuator_power, joint_forces, joint_torques
 from wormsim.kinematics import (
     constraint_bias,
     constraint_rates,
@@ -56,6 +56,9 @@ class ModelConstants(NamedTuple):
     """Friction law: :data:`~wormsim.contact.COULOMB` or :data:`~wormsim.contact.SMOOTH`."""
     compliance: float
     """Relative Tikhonov regularisation of the Schur complement (rod compliance)."""
+    drive_law: int = ANGLE
+    """Drive law: :data:`~wormsim.forces.ANGLE` (the prescribed ``psi0`` are rest angles) or
+    :data:`~wormsim.forces.TORQUE` (they are actuator torques, N m)."""
 
 
 class Motion(NamedTuple):
@@ -237,7 +240,7 @@ def equations_of_motion(
     z_rate = v[n:]
     psi = joint_angles(q)
     psi_rate = joint_angle_rates(q, v)
-    tau = joint_torques(psi, psi_rate, psi0, const.stiffness, const.damping)
+    tau = joint_torques(psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law)
     force = joint_forces(q, tau)
     normal = normal_forces(z, z_rate, mode, const.k_ground, const.b_ground)
     friction = ground_forces(x_rate, normal, mode, const.mu, const.v_eps, const.law)
@@ -256,7 +259,7 @@ def equations_of_motion(
         if mode[i] == STICK:
             friction[i] = reaction[i] - force[i]
     power = np.zeros(5)
-    joint_power = actuator_power(psi, psi0, psi0_rate, const.stiffness)
+    joint_power = actuator_power(psi, psi_rate, psi0, psi0_rate, const.stiffness, const.drive_law)
     power[0] = np.sum(joint_power)
     power[4] = np.sum(np.maximum(joint_power, 0.0))
     power[1] = -const.damping * np.sum(psi_rate**2)

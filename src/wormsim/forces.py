@@ -106,24 +106,48 @@ def drive_angles(
     return travelling_wave(t, n_nodes, amplitude, omega, theta, 0.0, offset, rate)
 
 
-@njit(**LAW_OPTIONS)
-def joint_torque(psi: float, psi_rate: float, psi0: float, stiffness: float, damping: float) -> float:
-    """A joint's torque ``tau = k (psi - psi0) + b psi'`` (eqs. 5, 11), N m.  The fast planar step takes its
-    explicit part at the linearisation angle with ``psi' = 0`` (the damper and ``G v+`` are implicit)."""
-    return stiffness * (psi - psi0) + damping * psi_rate
+ANGLE = 0
+"""Drive law ``angle`` (``drive.law``): the wave is the spring's rest angle, ``tau = k (psi - psi0) + b psi'`` (eqs.
+11-12, the paper's law: a muscle that moves the rest of its spring)."""
+TORQUE = 1
+"""Drive law ``torque``: the wave is an actuator torque on a passive spring-damper, ``tau = k psi + b psi' - tau_act``
+(``k`` may be 0).  With ``tau_act = k psi0`` it is the angle law."""
+DRIVE_LAWS = {"angle": ANGLE, "torque": TORQUE}
+"""The drive laws by their config names."""
 
 
 @njit(**LAW_OPTIONS)
-def muscle_power(psi: float, psi0: float, psi0_rate: float, stiffness: float) -> float:
-    """Power a muscle feeds into the body, ``-k (psi - psi0) psi0'`` (W): see :func:`actuator_power`."""
-    return -stiffness * (psi - psi0) * psi0_rate
+def joint_torque(psi: float, psi_rate: float, command: float, stiffness: float, damping: float, law: int) -> float:
+    """A joint's torque (eqs. 5, 11), N m: ``k (psi - psi0) + b psi'`` under the angle law (``command = psi0``),
+    ``k psi + b psi' - tau_act`` under the torque law (``command = tau_act``).  The fast steps take its explicit part
+    at the linearisation angle with ``psi' = 0`` (the damper and ``G v+`` are implicit)."""
+    if law == TORQUE:
+        return stiffness * psi - command + damping * psi_rate
+    return stiffness * (psi - command) + damping * psi_rate
+
+
+@njit(**LAW_OPTIONS)
+def muscle_power(psi: float, psi_rate: float, command: float, command_rate: float, stiffness: float, law: int) -> float:
+    """Power a joint's drive feeds into the body, W: ``-k (psi - psi0) psi0'`` under the angle law (the work of
+    moving the spring's rest, :func:`actuator_power`), ``tau_act psi'`` under the torque law (the actuator's torque
+    times the joint's rate).  Each closes the energy balance with its own spring energy (:func:`spring_energy`)."""
+    if law == TORQUE:
+        return command * psi_rate
+    return -stiffness * (psi - command) * command_rate
+
+
+@njit(**LAW_OPTIONS)
+def spring_rest(command: float, law: int) -> float:
+    """The rest angle of a joint's spring: the command under the angle law, 0 under the torque law (rad)."""
+    return 0.0 if law == TORQUE else command
 
 
 @njit(cache=True)
 def joint_torques(
-    psi: np.ndarray, psi_rate: np.ndarray, psi0: np.ndarray, stiffness: float, damping: float
+    psi: np.ndarray, psi_rate: np.ndarray, command: np.ndarray, stiffness: float, damping: float, law: int
 ) -> np.ndarray:
-    """Joint torques ``tau_i = k (psi_i - psi0_i) + b psi_i'`` (eqs. 5, 11).
+    """Joint torques (eqs. 5, 11; :func:`joint_torque`): ``tau_i = k (psi_i - psi0_i) + b psi_i'`` under the angle
+    law, ``k psi_i + b psi_i' - tau_act,i`` under the torque law (``command`` the rest angles or the torques).
 
     Returns
     -------
@@ -131,7 +155,7 @@ def joint_torques(
     """
     out = np.empty(psi.shape[0])
     for j in range(psi.shape[0]):
-        out[j] = joint_torque(psi[j], psi_rate[j], psi0[j], stiffness, damping)
+        out[j] = joint_torque(psi[j], psi_rate[j], command[j], stiffness, damping, law)
     return out
 
 
@@ -173,18 +197,25 @@ def joint_forces(q: np.ndarray, torques: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def spring_energy(psi: np.ndarray, psi0: np.ndarray, stiffness: float) -> float:
-    """Elastic energy ``V = k/2 sum (psi_i - psi0_i)^2`` of the torsional springs."""
-    return 0.5 * stiffness * np.sum((psi - psi0) ** 2)
+def spring_energy(psi: np.ndarray, command: np.ndarray, stiffness: float, law: int) -> float:
+    """Elastic energy ``V = k/2 sum (psi_i - psi0_i)^2`` of the torsional springs (``psi0 = 0`` under the torque
+    law: the springs are passive, :func:`spring_rest`)."""
+    total = 0.0
+    for j in range(psi.shape[0]):
+        total += (psi[j] - spring_rest(command[j], law)) ** 2
+    return 0.5 * stiffness * total
 
 
 @njit(cache=True)
-def actuator_power(psi: np.ndarray, psi0: np.ndarray, psi0_rate: np.ndarray, stiffness: float) -> np.ndarray:
-    """Power each muscle feeds into the body, ``-k (psi - psi0) psi0'``.
+def actuator_power(
+    psi: np.ndarray, psi_rate: np.ndarray, command: np.ndarray, command_rate: np.ndarray, stiffness: float, law: int
+) -> np.ndarray:
+    """Power each joint's drive feeds into the body (:func:`muscle_power`): ``-k (psi - psi0) psi0'`` under the
+    angle law, ``tau_act psi'`` under the torque law.
 
-    It is the explicit time derivative ``dV/dt`` of the spring energy at fixed
-    ``q``, so ``d/dt (T + V_gravity + V_spring) = actuator power + power of the
-    non-conservative forces``.
+    Either way ``d/dt (T + V_gravity + V_spring) = actuator power + power of the non-conservative forces``, with
+    the spring energy of :func:`spring_energy` (under the angle law the power is the explicit time derivative of
+    ``V`` at fixed ``q``).
 
     Returns
     -------
@@ -192,5 +223,5 @@ def actuator_power(psi: np.ndarray, psi0: np.ndarray, psi0_rate: np.ndarray, sti
     """
     out = np.empty(psi.shape[0])
     for j in range(psi.shape[0]):
-        out[j] = muscle_power(psi[j], psi0[j], psi0_rate[j], stiffness)
+        out[j] = muscle_power(psi[j], psi_rate[j], command[j], command_rate[j], stiffness, law)
     return out

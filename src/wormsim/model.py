@@ -19,7 +19,7 @@ from numba import njit
 
 from wormsim.contact import FRICTION_LAWS, STICK
 from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
-from wormsim.forces import drive_angles
+from wormsim.forces import DRIVE_LAWS, drive_angles, spring_energy
 from wormsim.jit import interpreted
 from wormsim.kinematics import constraint_jacobian, rod_length_wave, rod_length_wave_into
 from wormsim.params import Params
@@ -184,12 +184,13 @@ class WormModel:
             beta=s.beta,
             law=FRICTION_LAWS[g.friction],
             compliance=DEFAULT_COMPLIANCE if compliance is None else compliance,
+            drive_law=DRIVE_LAWS[d.law],
         )
         pres = Prescribed(
-            amplitude=d.A,
+            amplitude=d.wave_amplitude,
             omega=d.omega,
             theta=d.theta,
-            offset=d.c,
+            offset=d.wave_offset,
             soft_start=d.soft_start,
             stretch=b.peristalsis_amplitude,
             stretch_omega=b.peristalsis_omega,
@@ -420,5 +421,5 @@ def sample_series(
             psi[s, j] = motion.psi[j]
         for a in range(n - 1):
             lam[s, a] = motion.multipliers[a]
-        spring[s] = 0.5 * const.stiffness * np.sum((motion.psi - psi0[s]) ** 2)
+        spring[s] = spring_energy(motion.psi, psi0[s], const.stiffness, const.drive_law)
     return normal, friction, psi, lam, spring

@@ -16,6 +16,8 @@ from typing import Any
 from wormsim.errors import ConfigError
 
 FRICTION_MODELS = ("stickslip", "smooth")
+DRIVE_LAWS = ("angle", "torque")
+"""``drive.law``: the muscles set the springs' rest angles (eq. 12), or actuators add a torque to passive joints."""
 INTEGRATORS = ("reference", "fast")
 METHODS = ("Radau", "BDF", "LSODA")
 
@@ -129,6 +131,24 @@ class Drive(_Section):
     c: float = _spec(0.0, "must be a finite number", _any, unit="rad")
     soft_start: float = _spec(1.0, "must be >= 0 (0 switches the soft start off)", _nonnegative, unit="1/s")
     """Rate ``a`` of the soft start ``1 - exp(-a t)``, 1/s."""
+    law: str = _spec("angle", "must be one of " + ", ".join(DRIVE_LAWS), _any, kind="str", choices=DRIVE_LAWS, unit="-")
+    """``angle``: the wave is the springs' rest angle, ``tau = k (psi - psi0) + b psi'`` (eq. 12, the paper's);
+    ``torque``: the wave is an actuator torque on a passive joint, ``tau = k psi + b psi' - tau_act``."""
+    torque: float = _spec(0.0, "must be a finite number", _any, unit="N m")
+    """Amplitude ``T`` of the actuator torque ``tau_act = (T sin(omega t + theta i) + T_c)(1 - e^{-a t})`` (torque
+    law only; the angle law reads ``A`` and ``c``)."""
+    torque_offset: float = _spec(0.0, "must be a finite number", _any, unit="N m")
+    """Offset ``T_c`` of the actuator torque (torque law only)."""
+
+    @property
+    def wave_amplitude(self) -> float:
+        """The wave's amplitude under its law: ``A`` (rad) or ``torque`` (N m)."""
+        return self.torque if self.law == "torque" else self.A
+
+    @property
+    def wave_offset(self) -> float:
+        """The wave's offset under its law: ``c`` (rad) or ``torque_offset`` (N m)."""
+        return self.torque_offset if self.law == "torque" else self.c
 
 
 @dataclass(frozen=True)
@@ -145,6 +165,20 @@ class DriveLateral(_Section):
     theta: float = _spec(0.0, "must be a finite number", _any, unit="rad")
     c: float = _spec(0.0, "must be a finite number", _any, unit="rad")
     phase: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    law: str | None = _spec(
+        None,
+        "must be one of " + ", ".join(DRIVE_LAWS),
+        _any,
+        kind="str",
+        choices=DRIVE_LAWS,
+        unit="-",
+        follows="equal to drive.law",
+    )
+    """The lateral wave's law (as ``drive.law``); unset: that of ``[drive]``."""
+    torque: float = _spec(0.0, "must be a finite number", _any, unit="N m")
+    """Amplitude of the lateral actuator torque (torque law only)."""
+    torque_offset: float = _spec(0.0, "must be a finite number", _any, unit="N m")
+    """Offset of the lateral actuator torque (torque law only)."""
 
 
 @dataclass(frozen=True)
@@ -333,13 +367,35 @@ class Params:
             raise ConfigError(f"run.t_settle = {self.run.t_settle!r}: must be < run.t_end = {self.run.t_end!r}")
         if isinstance(self.body.m, tuple) and len(self.body.m) != self.body.N:
             raise ConfigError(f"body.m: a list of masses must have N = {self.body.N} entries, got {len(self.body.m)}")
+        for table, section, law in (
+            ("drive", self.drive, self.drive.law),
+            ("drive_lateral", self.drive_lateral, self.lateral_law),
+        ):
+            if law == "angle" and (section.torque != 0.0 or section.torque_offset != 0.0):
+                key = "torque" if section.torque != 0.0 else "torque_offset"
+                raise ConfigError(
+                    f"{table}.{key} = {getattr(section, key)!r}: an actuator torque needs {table}.law = 'torque' "
+                    f"(under the angle law the wave is {table}.A, {table}.c)"
+                )
+
+    @property
+    def lateral_law(self) -> str:
+        """The lateral wave's law: ``drive_lateral.law``, unset following ``drive.law``."""
+        return self.drive.law if self.drive_lateral.law is None else self.drive_lateral.law
+
+    @property
+    def lateral_wave(self) -> tuple[float, float]:
+        """The lateral wave's amplitude and offset under its law: ``(A, c)`` (rad) or ``(torque, torque_offset)``
+        (N m)."""
+        lat = self.drive_lateral
+        return (lat.torque, lat.torque_offset) if self.lateral_law == "torque" else (lat.A, lat.c)
 
     @property
     def is_spatial(self) -> bool:
         """Whether the run needs the spatial model: a lateral drive, a start heading off +x, or friction that
         depends on direction.  Otherwise the worm stays in the x-z plane and the planar model is exact."""
-        lat = self.drive_lateral
-        return lat.A != 0.0 or lat.c != 0.0 or self.body.heading != 0.0 or not self.ground.isotropic
+        lateral = self.lateral_wave
+        return lateral != (0.0, 0.0) or self.body.heading != 0.0 or not self.ground.isotropic
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Params:

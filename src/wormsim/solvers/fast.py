@@ -564,8 +564,10 @@ def joint_forces(
     ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, c_gvp: float, rest_row: int
 ) -> tuple[float, float]:
     """Gravity and the joints' explicit spring torques into ``FX, FZ``: each joint's angle at the linearisation
-    rods, its torque ``k (psi - c_gvp G vp - psi0(t+h))`` (the ``G v+`` part and the damper are implicit, through
-    the joint's unknown); ``rest_row`` (``PSI0`` or ``PSI0N``) the rest angles the actuator power is sampled with.
+    rods, its torque ``k (psi - c_gvp G vp - psi0(t+h))`` under the angle law, ``k (psi - c_gvp G vp) -
+    tau_act(t+h)`` under the torque law (:func:`~wormsim.forces.joint_torque`; the ``G v+`` part and the damper are
+    implicit, through the joint's unknown); ``rest_row`` (``PSI0`` or ``PSI0N``: the rest angles, or the actuator
+    torques) the commands the actuator power is sampled with.
 
     Returns the actuator power and its positive part summed over the joints, W.
     """
@@ -580,12 +582,13 @@ def joint_forces(
     for j in range(nd.shape[1] - 2):
         psi = wrap_angle(r[ROD_ANGLE, j + 1] - r[ROD_ANGLE, j])  # = rod_turn(r_j, r_j+1)
         jt[PSI, j] = psi
-        joint_power = muscle_power(psi, jt[rest_row, j], jt[rest_row + 1, j], k)
+        # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit; G vp is
+        # also the joint's rate the torque law's power is sampled with (at t + h predicted, or at t in Euler steps)
+        gvp = joint_rate(grx, grz, vpx, vpz, j)
+        joint_power = muscle_power(psi, gvp, jt[rest_row, j], jt[rest_row + 1, j], k, const.drive_law)
         power += joint_power
         positive += max(joint_power, 0.0)
-        # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
-        gvp = joint_rate(grx, grz, vpx, vpz, j)
-        tau = joint_torque(psi - c_gvp * gvp, 0.0, jt[PSI0N, j], k, 0.0)  # the implicit rest: G v+, b
+        tau = joint_torque(psi - c_gvp * gvp, 0.0, jt[PSI0N, j], k, 0.0, const.drive_law)  # implicit: G v+, b
         # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
         nd[FX, j] -= tau * grx[j]
         nd[FZ, j] -= tau * grz[j]
@@ -882,6 +885,24 @@ def advance(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) ->
     return p_damp, p_ground, p_fric
 
 
+@njit(**PHASE)
+def end_power(ws: PlanarWorkspace, const: ModelConstants) -> tuple[float, float]:
+    """The actuator power at ``t + h`` and its positive part, W, after :func:`advance`: each joint's drive law at
+    its linearisation angle and at the rate ``G v+`` of the new velocities (BDF2 steps sample the power at
+    ``t + h``; the angle law's power does not depend on the rate, the torque law's ``tau_act psi'`` does, and the
+    predicted rate misses what an event within the step does to it)."""
+    jt, s = ws.joints, ws.state
+    grx, grz = ws.rods[GRX], ws.rods[GRZ]
+    power = 0.0
+    positive = 0.0
+    for j in range(ws.nodes.shape[1] - 2):
+        rate = joint_rate(grx, grz, s[VX], s[VZ], j)
+        joint_power = muscle_power(jt[PSI, j], rate, jt[PSI0N, j], jt[PSI0N_RATE, j], const.stiffness, const.drive_law)
+        power += joint_power
+        positive += max(joint_power, 0.0)
+    return power, positive
+
+
 @njit(**PHASE, inline="always")
 def project(ws: PlanarWorkspace, const: ModelConstants) -> tuple[float, float, float]:
     """Positions and velocities projected onto the rods (:func:`_project_rods`); returns its length error,
@@ -938,6 +959,8 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
             settled = True
             break
     p_damp, p_ground, p_fric = advance(ws, const, f)
+    if bdf2:
+        power, positive = end_power(ws, const)
     err, rate_err, rod_cos = project(ws, const)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
     return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)

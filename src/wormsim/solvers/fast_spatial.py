@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
-from wormsim.forces import travelling_wave_rotation_into
+from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
@@ -328,16 +328,21 @@ def joint_forces(
             dvb = ws.vel_p[d, j + 2] - ws.vel_p[d, j + 1]
             rate_v += g[0, d] * dva + g[1, d] * dvb
             rate_l += g[2, d] * dva + g[3, d] * dvb
-        tau_v = const.stiffness * (psi - ws.rest[4, j] - c_gvp * rate_v)
-        tau_l = const.stiffness_lateral * (lat - ws.rest[6, j] - c_gvp * rate_l)
+        tau_v = joint_torque(psi - c_gvp * rate_v, 0.0, ws.rest[4, j], const.stiffness, 0.0, const.drive_law)
+        tau_l = joint_torque(
+            lat - c_gvp * rate_l, 0.0, ws.rest[6, j], const.stiffness_lateral, 0.0, const.drive_law_lateral
+        )
         for d in range(3):
             ga = tau_v * g[0, d] + tau_l * g[2, d]
             gb = tau_v * g[1, d] + tau_l * g[3, d]
             force[d, j] += ga
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
-        power_v = -const.stiffness * (psi - ws.rest[rest_row, j]) * ws.rest[rest_row + 1, j]
-        power_l = -const.stiffness_lateral * (lat - ws.rest[rest_row + 2, j]) * ws.rest[rest_row + 3, j]
+        rest = ws.rest
+        power_v = muscle_power(psi, rate_v, rest[rest_row, j], rest[rest_row + 1, j], const.stiffness, const.drive_law)
+        power_l = muscle_power(
+            lat, rate_l, rest[rest_row + 2, j], rest[rest_row + 3, j], const.stiffness_lateral, const.drive_law_lateral
+        )
         power += power_v + power_l
         positive += max(power_v, 0.0) + max(power_l, 0.0)
     return power, positive, largest

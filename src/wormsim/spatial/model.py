@@ -20,7 +20,7 @@ from numba import njit
 
 from wormsim.contact import AIR, COULOMB, STICK
 from wormsim.dynamics import solve_tridiagonal
-from wormsim.forces import travelling_wave
+from wormsim.forces import ANGLE, joint_torque, muscle_power, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
 from wormsim.spatial.geometry import bending_gradients, memory_rate
@@ -62,6 +62,11 @@ class SpatialConstants(NamedTuple):
     """A uniform horizontal force on every node along x, N (0 in the model; for tests of sliding)."""
     push_y: float = 0.0
     """The same along y, N."""
+    drive_law: int = ANGLE
+    """Law of the vertical wave: :data:`~wormsim.forces.ANGLE` (rest angles) or :data:`~wormsim.forces.TORQUE`
+    (actuator torques, N m)."""
+    drive_law_lateral: int = ANGLE
+    """Law of the lateral wave."""
 
 
 class SpatialMotion(NamedTuple):
@@ -251,16 +256,18 @@ def spatial_motion(
         pl_rate = np.sum(dla * va) + np.sum(dlb * vb)
         psi[j] = pv
         lat[j] = pl
-        tau = const.stiffness * (pv - psi0[j]) + const.damping * pv_rate
-        tau_l = const.stiffness_lateral * (pl - lat0[j]) + const.damping_lateral * pl_rate
+        tau = joint_torque(pv, pv_rate, psi0[j], const.stiffness, const.damping, const.drive_law)
+        tau_l = joint_torque(
+            pl, pl_rate, lat0[j], const.stiffness_lateral, const.damping_lateral, const.drive_law_lateral
+        )
         # generalized force -tau d psi / dq; d/dP_j = -d/dra, d/dP_{j+1} = d/dra - d/drb, d/dP_{j+2} = d/drb
         ga = tau * dva + tau_l * dla
         gb = tau * dvb + tau_l * dlb
         force[:, j] += ga
         force[:, j + 1] -= ga - gb
         force[:, j + 2] -= gb
-        power_v = -const.stiffness * (pv - psi0[j]) * psi0_rate[j]
-        power_l = -const.stiffness_lateral * (pl - lat0[j]) * lat0_rate[j]
+        power_v = muscle_power(pv, pv_rate, psi0[j], psi0_rate[j], const.stiffness, const.drive_law)
+        power_l = muscle_power(pl, pl_rate, lat0[j], lat0_rate[j], const.stiffness_lateral, const.drive_law_lateral)
         p_act += power_v + power_l
         p_pos += max(power_v, 0.0) + max(power_l, 0.0)
         p_damp -= const.damping * pv_rate * pv_rate + const.damping_lateral * pl_rate * pl_rate
@@ -475,7 +482,7 @@ def spatial_sample_series(
         psi0[s] = p0
         lat0[s] = l0
         lam[s] = motion.multipliers
-        spring[s] = 0.5 * const.stiffness * np.sum((motion.psi - p0) ** 2) + 0.5 * const.stiffness_lateral * np.sum(
-            (motion.psi_lateral - l0) ** 2
+        spring[s] = spring_energy(motion.psi, p0, const.stiffness, const.drive_law) + spring_energy(
+            motion.psi_lateral, l0, const.stiffness_lateral, const.drive_law_lateral
         )
     return normal, friction, psi, lat, psi0, lat0, lam, spring

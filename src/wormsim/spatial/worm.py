@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, FRICTION_LAWS, SLIP_FORWARD, SMOOTH, STICK
-from wormsim.forces import travelling_wave
+from wormsim.forces import DRIVE_LAWS, travelling_wave
 from wormsim.jit import interpreted
 from wormsim.kinematics import rod_length_wave
 from wormsim.model import DEFAULT_COMPLIANCE
@@ -129,12 +129,15 @@ class SpatialWorm:
             compliance=DEFAULT_COMPLIANCE if compliance is None else compliance,
             push_x=float(push[0]),
             push_y=float(push[1]),
+            drive_law=DRIVE_LAWS[d.law],
+            drive_law_lateral=DRIVE_LAWS[params.lateral_law],
         )
+        lateral_amplitude, lateral_offset = params.lateral_wave
         return cls(
             masses=np.asarray(b.masses(), dtype=float),
             base_lengths=np.full(b.N - 1, b.L),
-            vertical=np.array([d.A, d.omega, d.theta, 0.0, d.c, d.soft_start]),
-            lateral=np.array([lat.A, d.omega, lat.theta, lat.phase, lat.c, d.soft_start]),
+            vertical=np.array([d.wave_amplitude, d.omega, d.theta, 0.0, d.wave_offset, d.soft_start]),
+            lateral=np.array([lateral_amplitude, d.omega, lat.theta, lat.phase, lateral_offset, d.soft_start]),
             stretch=np.array([b.peristalsis_amplitude, b.peristalsis_omega, b.peristalsis_phase]),
             const=const,
             heading=b.heading,
