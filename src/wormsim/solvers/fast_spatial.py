@@ -291,6 +291,20 @@ def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
 
 
 @njit(**INTERNAL_KERNEL)
+def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float]:
+    """``G v`` of joint ``j``: the rates of its vertical and lateral angles at the node velocities ``vel`` (3, N),
+    from its gradients ``grad`` (4, 3) in its two rods (:func:`~wormsim.spatial.geometry.joint_bending`)."""
+    rate_v = 0.0
+    rate_l = 0.0
+    for d in range(3):
+        dva = vel[d, j + 1] - vel[d, j]
+        dvb = vel[d, j + 2] - vel[d, j + 1]
+        rate_v += grad[0, d] * dva + grad[1, d] * dvb
+        rate_l += grad[2, d] * dva + grad[3, d] * dvb
+    return rate_v, rate_l
+
+
+@njit(**INTERNAL_KERNEL)
 def joint_forces(
     ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, rest_row: int
 ) -> tuple[float, float, float]:
@@ -321,13 +335,7 @@ def joint_forces(
         ws.angles[0, j] = psi
         ws.angles[1, j] = lat
         largest = max(largest, abs(lat))
-        rate_v = 0.0
-        rate_l = 0.0
-        for d in range(3):
-            dva = ws.vel_p[d, j + 1] - ws.vel_p[d, j]
-            dvb = ws.vel_p[d, j + 2] - ws.vel_p[d, j + 1]
-            rate_v += g[0, d] * dva + g[1, d] * dvb
-            rate_l += g[2, d] * dva + g[3, d] * dvb
+        rate_v, rate_l = joint_rates(g, ws.vel_p, j)
         tau_v = joint_torque(psi - c_gvp * rate_v, 0.0, ws.rest[4, j], const.stiffness, 0.0, const.drive_law)
         tau_l = joint_torque(
             lat - c_gvp * rate_l, 0.0, ws.rest[6, j], const.stiffness_lateral, 0.0, const.drive_law_lateral
@@ -703,16 +711,29 @@ def advance(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficient
             ws.vel[d, p] = ws.vel_new[d, p]
     p_damp = 0.0
     for j in range(ws.grad.shape[0]):
-        g = ws.grad[j]
-        rate_v = 0.0
-        rate_l = 0.0
-        for d in range(3):
-            dva = ws.vel[d, j + 1] - ws.vel[d, j]
-            dvb = ws.vel[d, j + 2] - ws.vel[d, j + 1]
-            rate_v += g[0, d] * dva + g[1, d] * dvb
-            rate_l += g[2, d] * dva + g[3, d] * dvb
+        rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
         p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
     return p_damp, p_ground, p_fric
+
+
+@njit(**INTERNAL_KERNEL)
+def end_power(ws: SpatialWorkspace, const: SpatialConstants) -> tuple[float, float]:
+    """The actuator power at ``t + h`` and its positive part, W, after :func:`advance`: each joint's drive laws at
+    its linearisation angles and at the rates ``G v+`` of the new velocities (BDF2 steps sample the power at
+    ``t + h``; the angle law's power does not depend on the rates, the torque law's ``tau_act psi'`` does, and the
+    predicted rates miss what an event within the step does to them)."""
+    rest = ws.rest
+    power = 0.0
+    positive = 0.0
+    for j in range(ws.grad.shape[0]):
+        rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
+        power_v = muscle_power(ws.angles[0, j], rate_v, rest[4, j], rest[5, j], const.stiffness, const.drive_law)
+        power_l = muscle_power(
+            ws.angles[1, j], rate_l, rest[6, j], rest[7, j], const.stiffness_lateral, const.drive_law_lateral
+        )
+        power += power_v + power_l
+        positive += max(power_v, 0.0) + max(power_l, 0.0)
+    return power, positive
 
 
 @njit(**INTERNAL_KERNEL)
@@ -884,6 +905,8 @@ def spatial_step(
             settled = True
             break
     p_damp, p_ground, p_fric = advance(ws, const, coef)
+    if bdf2:
+        power, positive = end_power(ws, const)
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
     update_directors(ws)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
