@@ -58,7 +58,7 @@ from wormsim.contact import (
 )
 from wormsim.dynamics import ModelConstants
 from wormsim.errors import InaccurateError, SimulationError
-from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
+from wormsim.forces import TORQUE, joint_torque, muscle_power, travelling_wave_rotation_into
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel
 from wormsim.params import Params
@@ -959,8 +959,8 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
             settled = True
             break
     p_damp, p_ground, p_fric = advance(ws, const, f)
-    if bdf2:
-        power, positive = end_power(ws, const)
+    if bdf2 and const.drive_law == TORQUE:  # (the angle law's power does not depend on the rate: joint_forces
+        power, positive = end_power(ws, const)  # sampled it as it is)
     err, rate_err, rod_cos = project(ws, const)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
     return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)

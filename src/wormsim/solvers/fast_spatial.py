@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
-from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
+from wormsim.forces import TORQUE, joint_torque, muscle_power, travelling_wave_rotation_into
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
@@ -905,8 +905,8 @@ def spatial_step(
             settled = True
             break
     p_damp, p_ground, p_fric = advance(ws, const, coef)
-    if bdf2:
-        power, positive = end_power(ws, const)
+    if bdf2 and (const.drive_law == TORQUE or const.drive_law_lateral == TORQUE):  # (the angle law's power does
+        power, positive = end_power(ws, const)  # not depend on the rates: joint_forces sampled it as it is)
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
     update_directors(ws)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
