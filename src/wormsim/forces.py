@@ -86,6 +86,11 @@ def travelling_wave_rotation_into(
 ) -> None:
     """:func:`travelling_wave_into` with the rotation from joint to joint, ``sin(theta)`` and ``cos(theta)``,
     given: a fixed-step kernel computes them once per run instead of once per step."""
+    if amplitude == 0.0 and offset == 0.0:  # no wave (the snake's vertical one, a planar worm's lateral one)
+        for j in range(psi0.shape[0]):
+            psi0[j] = 0.0
+            psi0_rate[j] = 0.0
+        return
     f, fd = soft_start_factor(t, rate)
     arg = omega * t + theta * 2.0 + phase
     s, c = math.sin(arg), math.cos(arg)  # math, not np: the same libm calls, less to compile

@@ -368,24 +368,20 @@ def unknown_directions(ws: SpatialWorkspace, vertical: bool, lateral: bool) -> N
     mid = ws.rods[1]
     v = 1.0 if vertical else 0.0
     w = 1.0 if lateral else 0.0
-    for p in range(n):
-        for a in range(8):
-            for d in range(3):
-                ws.directions[p, a, d] = 0.0
+    u, g = ws.directions, ws.grad
+    for p in range(n):  # every entry written (a zero where its unknown does not exist): no pass to clear them
         for d in range(3):
-            if p >= 2:  # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
-                ws.directions[p, 0, d] = ws.grad[p - 2, 1, d] * v
-                ws.directions[p, 1, d] = ws.grad[p - 2, 3, d] * w
-            if p >= 1:
-                ws.directions[p, 2, d] = 2.0 * mid[d, p - 1]
-                if p - 1 < nj:  # P_{j+1}: d/dr_a - d/dr_b
-                    ws.directions[p, 3, d] = (ws.grad[p - 1, 0, d] - ws.grad[p - 1, 1, d]) * v
-                    ws.directions[p, 4, d] = (ws.grad[p - 1, 2, d] - ws.grad[p - 1, 3, d]) * w
-            if p < nr:
-                ws.directions[p, 5, d] = -2.0 * mid[d, p]
-            if p < nj:  # P_j: -d/dr_a
-                ws.directions[p, 6, d] = -ws.grad[p, 0, d] * v
-                ws.directions[p, 7, d] = -ws.grad[p, 2, d] * w
+            # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
+            u[p, 0, d] = g[p - 2, 1, d] * v if p >= 2 else 0.0
+            u[p, 1, d] = g[p - 2, 3, d] * w if p >= 2 else 0.0
+            u[p, 2, d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
+            # P_{j+1} of joint j = p - 1: d/dr_a - d/dr_b
+            u[p, 3, d] = (g[p - 1, 0, d] - g[p - 1, 1, d]) * v if 1 <= p <= nj else 0.0
+            u[p, 4, d] = (g[p - 1, 2, d] - g[p - 1, 3, d]) * w if 1 <= p <= nj else 0.0
+            u[p, 5, d] = -2.0 * mid[d, p] if p < nr else 0.0
+            # P_j of joint j = p: -d/dr_a
+            u[p, 6, d] = -g[p, 0, d] * v if p < nj else 0.0
+            u[p, 7, d] = -g[p, 2, d] * w if p < nj else 0.0
 
 
 @njit(**INTERNAL_KERNEL)
