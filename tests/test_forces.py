@@ -7,12 +7,16 @@ from conftest import random_chain
 
 from wormsim.forces import (
     ANGLE,
+    HARMONIC_KEYS,
+    HARMONICS,
+    NO_HARMONICS,
     actuator_power,
     drive_angles,
     joint_forces,
     joint_torques,
     soft_start_factor,
     spring_energy,
+    travelling_wave,
 )
 from wormsim.kinematics import joint_angle_rates, joint_angles
 
@@ -71,23 +75,50 @@ def test_pure_torque_pair_magnitudes_match_fig3():
 
 def test_drive_angles_follow_eq12_with_one_based_node_index_and_soft_start():
     n, A, om, th, c, a, t = 20, 1.3, 2.0, 5.25, 0.1, 1.0, 0.8
-    psi0, rate = drive_angles(t, n, A, om, th, c, a)
+    psi0, rate = drive_angles(t, n, A, om, th, c, a, NO_HARMONICS)
     i = np.arange(2, n)
     expected = (A * np.sin(om * t + th * i) + c) * (1 - np.exp(-a * t))
     # the joints' phases follow by a rotation recurrence, whose rounding grows as the node index times 1 ulp
     np.testing.assert_allclose(psi0, expected, rtol=1e-14, atol=n * A * 2.3e-16)
     h = 1e-6
-    fd = (drive_angles(t + h, n, A, om, th, c, a)[0] - drive_angles(t - h, n, A, om, th, c, a)[0]) / (2 * h)
+    args = (n, A, om, th, c, a, NO_HARMONICS)
+    fd = (drive_angles(t + h, *args)[0] - drive_angles(t - h, *args)[0]) / (2 * h)
     np.testing.assert_allclose(rate, fd, rtol=1e-7, atol=1e-9)
     assert soft_start_factor(0.0, 1.0) == (0.0, 1.0)
     assert soft_start_factor(5.0, 0.0) == (1.0, 0.0)  # 0 switches the soft start off
+
+
+def test_a_wave_with_harmonics_is_its_fourier_series_and_its_rate_the_series_derivative(rng):
+    """w(phi) = A sin phi + sum_h (s_h sin h phi + c_h cos h phi) with phi = omega t + theta i + phase, summed
+    directly; its rate against a central difference.  A second harmonic alone is the fundamental of twice the
+    frequency and twice the phase step."""
+    n, A, om, th, ph, c, a, t = 15, 0.9, 2.0, 0.7, 0.3, 0.05, 1.0, 1.7
+    harmonics = rng.normal(0, 0.2, len(HARMONIC_KEYS))
+    psi0, rate = travelling_wave(t, n, A, om, th, ph, c, a, harmonics)
+    phi = om * t + th * np.arange(2, n) + ph
+    shape = A * np.sin(phi) + harmonics[0] * np.cos(phi)
+    for h in range(2, HARMONICS + 1):
+        shape += harmonics[2 * h - 3] * np.sin(h * phi) + harmonics[2 * h - 2] * np.cos(h * phi)
+    np.testing.assert_allclose(psi0, (shape + c) * (1 - np.exp(-a * t)), rtol=1e-13, atol=1e-14)
+    h = 1e-6
+    fd = (
+        travelling_wave(t + h, n, A, om, th, ph, c, a, harmonics)[0]
+        - travelling_wave(t - h, n, A, om, th, ph, c, a, harmonics)[0]
+    ) / (2 * h)
+    np.testing.assert_allclose(rate, fd, rtol=1e-7, atol=1e-8)
+    second = np.zeros(len(HARMONIC_KEYS))
+    second[HARMONIC_KEYS.index("sin2")] = A
+    a2, r2 = travelling_wave(t, n, 0.0, om, th, ph, 0.0, a, second)
+    b2, q2 = travelling_wave(t, n, A, 2 * om, 2 * th, 2 * ph, 0.0, a, NO_HARMONICS)
+    np.testing.assert_allclose(a2, b2, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(r2, q2, rtol=1e-12, atol=1e-13)
 
 
 def test_actuator_power_is_explicit_time_derivative_of_spring_energy(rng):
     n, k, t = 12, 500.0, 1.1
     q = random_chain(rng, n)
     psi = joint_angles(q)
-    args = (n, 1.3, 2.0, 5.25, 0.0, 1.0)
+    args = (n, 1.3, 2.0, 5.25, 0.0, 1.0, NO_HARMONICS)
     psi0, rate = drive_angles(t, *args)
     h = 1e-6
     dv_dt = spring_energy(psi, drive_angles(t + h, *args)[0], k, ANGLE) - spring_energy(

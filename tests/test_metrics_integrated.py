@@ -13,7 +13,7 @@ import pytest
 
 from wormsim import ConfigError, Params, SimulationError, simulate
 from wormsim.batch import simulate_batch
-from wormsim.forces import drive_angles
+from wormsim.forces import NO_HARMONICS, drive_angles
 from wormsim.simulate import check_series_memory, series_samples, simulate_metrics
 from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast, sample_steps, speed_tolerance
@@ -52,7 +52,9 @@ def test_positive_actuator_work_matches_a_fine_quadrature_of_the_sampled_powers(
     p = Params().updated({**SHORT, "solver.integrator": "reference", "body.N": 6, "run.output_dt": 1e-3})
     r = simulate(p)
     d = p.drive
-    rates = np.array([drive_angles(t, p.body.N, d.A, d.omega, d.theta, d.c, d.soft_start)[1] for t in r.t])
+    rates = np.array(
+        [drive_angles(t, p.body.N, d.A, d.omega, d.theta, d.c, d.soft_start, NO_HARMONICS)[1] for t in r.t]
+    )
     power = -p.joints.k * (r.psi - r.psi0) * rates
     positive = np.trapezoid(np.maximum(power, 0.0).sum(axis=1), r.t)
     net = np.trapezoid(power.sum(axis=1), r.t)

@@ -27,14 +27,35 @@ def soft_start_factor(t: float, rate: float) -> tuple[float, float]:
     return 1.0 - e, rate * e
 
 
+HARMONICS = 4
+"""Highest harmonic a travelling wave may have (:func:`travelling_wave`)."""
+HARMONIC_KEYS = ("cos1", "sin2", "cos2", "sin3", "cos3", "sin4", "cos4")
+"""The config keys of a wave's Fourier coefficients beyond its amplitude ``A`` (the fundamental's sine), in the
+order of the ``harmonics`` arrays the wave laws take."""
+NO_HARMONICS = np.zeros(len(HARMONIC_KEYS))
+"""The coefficients of the paper's pure sine wave."""
+
+
 @njit(cache=True)
 def travelling_wave(
-    t: float, n_nodes: int, amplitude: float, omega: float, theta: float, phase: float, offset: float, rate: float
+    t: float,
+    n_nodes: int,
+    amplitude: float,
+    omega: float,
+    theta: float,
+    phase: float,
+    offset: float,
+    rate: float,
+    harmonics: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Rest angles ``psi0_i = (A sin(omega t + theta i + phase) + c)(1 - e^{-a t})`` (eqs. 12, 19).
+    """Rest angles ``psi0_i = (w(omega t + theta i + phase) + c)(1 - e^{-a t})`` (eqs. 12, 19), with the periodic
+    shape ``w(phi) = A sin phi + sum_h (s_h sin h phi + c_h cos h phi)`` (``h = 1..HARMONICS``, ``s_1 = 0``: the
+    fundamental's sine is ``A``); the paper's wave is ``A sin phi`` (all harmonics zero).
 
     ``i`` is the paper's 1-based node index of the joint, ``i = 2..N-1``; the vertical wave has ``phase = 0``,
-    the lateral wave ``[drive_lateral]`` its own phase.
+    the lateral wave ``[drive_lateral]`` its own phase.  ``harmonics`` (shape (7,)) holds ``c_1, s_2, c_2, s_3,
+    c_3, s_4, c_4`` (:data:`HARMONIC_KEYS`), in the unit of ``A``.  Under the torque law the same wave is the
+    actuator torque (N m).
 
     Returns
     -------
@@ -43,7 +64,7 @@ def travelling_wave(
     """
     psi0 = np.empty(n_nodes - 2)
     psi0_rate = np.empty(n_nodes - 2)
-    travelling_wave_into(t, amplitude, omega, theta, phase, offset, rate, psi0, psi0_rate)
+    travelling_wave_into(t, amplitude, omega, theta, phase, offset, rate, harmonics, psi0, psi0_rate)
     return psi0, psi0_rate
 
 
@@ -56,6 +77,7 @@ def travelling_wave_into(
     phase: float,
     offset: float,
     rate: float,
+    harmonics: np.ndarray,
     psi0: np.ndarray,
     psi0_rate: np.ndarray,
 ) -> None:
@@ -63,10 +85,11 @@ def travelling_wave_into(
 
     The phases ``omega t + theta i + phase`` of successive joints differ by ``theta``: their sines and cosines
     follow by a rotation recurrence from the first joint's (two sines and two cosines per call instead of two
-    per joint; the recurrence's rounding grows as ``i`` times the double precision).
+    per joint; the recurrence's rounding grows as ``i`` times the double precision), and those of the harmonics
+    from the fundamental's by the angle-addition formulas.
     """
     travelling_wave_rotation_into(
-        t, amplitude, omega, theta, math.sin(theta), math.cos(theta), phase, offset, rate, psi0, psi0_rate
+        t, amplitude, omega, theta, math.sin(theta), math.cos(theta), phase, offset, rate, harmonics, psi0, psi0_rate
     )
 
 
@@ -81,12 +104,17 @@ def travelling_wave_rotation_into(
     phase: float,
     offset: float,
     rate: float,
+    harmonics: np.ndarray,
     psi0: np.ndarray,
     psi0_rate: np.ndarray,
 ) -> None:
     """:func:`travelling_wave_into` with the rotation from joint to joint, ``sin(theta)`` and ``cos(theta)``,
     given: a fixed-step kernel computes them once per run instead of once per step."""
-    if amplitude == 0.0 and offset == 0.0:  # no wave (the snake's vertical one, a planar worm's lateral one)
+    pure = True
+    for k in range(harmonics.shape[0]):
+        if harmonics[k] != 0.0:
+            pure = False
+    if pure and amplitude == 0.0 and offset == 0.0:  # no wave (the snake's vertical one, a planar worm's lateral)
         for j in range(psi0.shape[0]):
             psi0[j] = 0.0
             psi0_rate[j] = 0.0
@@ -96,19 +124,38 @@ def travelling_wave_rotation_into(
     s, c = math.sin(arg), math.cos(arg)  # math, not np: the same libm calls, less to compile
     ds, dc = sin_theta, cos_theta
     for j in range(psi0.shape[0]):
-        wave = amplitude * s + offset
-        psi0[j] = wave * f
-        psi0_rate[j] = amplitude * omega * c * f + wave * fd
+        if pure:  # the paper's sine, in the order of operations it always had
+            wave = amplitude * s + offset
+            psi0[j] = wave * f
+            psi0_rate[j] = amplitude * omega * c * f + wave * fd
+        else:
+            wave = amplitude * s + harmonics[0] * c + offset
+            slope = amplitude * c - harmonics[0] * s  # d w / d phi
+            sk, ck = s, c
+            for h in range(2, HARMONICS + 1):  # sin(h phi), cos(h phi) from those of (h - 1) phi
+                sk, ck = sk * c + ck * s, ck * c - sk * s
+                a_sin, a_cos = harmonics[2 * h - 3], harmonics[2 * h - 2]
+                wave += a_sin * sk + a_cos * ck
+                slope += h * (a_sin * ck - a_cos * sk)
+            psi0[j] = wave * f
+            psi0_rate[j] = omega * slope * f + wave * fd
         s, c = s * dc + c * ds, c * dc - s * ds
 
 
 @njit(cache=True)
 def drive_angles(
-    t: float, n_nodes: int, amplitude: float, omega: float, theta: float, offset: float, rate: float
+    t: float,
+    n_nodes: int,
+    amplitude: float,
+    omega: float,
+    theta: float,
+    offset: float,
+    rate: float,
+    harmonics: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's muscle wave ``psi0_i = (A sin(omega t + theta i) + c)(1 - e^{-a t})`` (eqs. 12, 19):
-    :func:`travelling_wave` with no phase.  Returns ``psi0, psi0_rate``, shape (N-2,)."""
-    return travelling_wave(t, n_nodes, amplitude, omega, theta, 0.0, offset, rate)
+    """The paper's muscle wave ``psi0_i = (A sin(omega t + theta i) + c)(1 - e^{-a t})`` (eqs. 12, 19), with the
+    wave's harmonics (:func:`travelling_wave`, no phase).  Returns ``psi0, psi0_rate``, shape (N-2,)."""
+    return travelling_wave(t, n_nodes, amplitude, omega, theta, 0.0, offset, rate, harmonics)
 
 
 ANGLE = 0

@@ -52,6 +52,8 @@ class Prescribed(NamedTuple):
     stretch: float
     stretch_omega: float
     stretch_phase: float
+    harmonics: np.ndarray
+    """The muscle wave's Fourier coefficients beyond ``amplitude`` (:data:`wormsim.forces.HARMONIC_KEYS`), (7,)."""
 
 
 @njit(cache=True)
@@ -67,7 +69,14 @@ def prescribed_motion(
     """
     lengths, rates, accels = rod_length_wave(t, base_lengths, pres.stretch, pres.stretch_omega, pres.stretch_phase)
     psi0, psi0_rate = drive_angles(
-        t, base_lengths.shape[0] + 1, pres.amplitude, pres.omega, pres.theta, pres.offset, pres.soft_start
+        t,
+        base_lengths.shape[0] + 1,
+        pres.amplitude,
+        pres.omega,
+        pres.theta,
+        pres.offset,
+        pres.soft_start,
+        pres.harmonics,
     )
     return lengths, rates, accels, psi0, psi0_rate
 
@@ -195,6 +204,7 @@ class WormModel:
             stretch=b.peristalsis_amplitude,
             stretch_omega=b.peristalsis_omega,
             stretch_phase=b.peristalsis_phase,
+            harmonics=np.array(d.harmonics, dtype=float),
         )
         masses = np.asarray(b.masses(), dtype=float)
         return cls(masses, np.full(b.N - 1, b.L), pres, const, control, rod_lengths)

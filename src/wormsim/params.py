@@ -139,6 +139,23 @@ class Drive(_Section):
     law only; the angle law reads ``A`` and ``c``)."""
     torque_offset: float = _spec(0.0, "must be a finite number", _any, unit="N m")
     """Offset ``T_c`` of the actuator torque (torque law only)."""
+    cos1: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Fourier coefficient of ``cos(phi)`` in the wave's shape ``w(phi) = A sin phi + sum_h (sin<h> sin h phi +
+    cos<h> cos h phi)``, ``phi = omega t + theta i (+ phase)``; in the wave's unit (rad, or N m under the torque
+    law).  All harmonics 0: the paper's sine."""
+    sin2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Coefficient of ``sin(2 phi)`` (the wave's unit)."""
+    cos2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Coefficient of ``cos(2 phi)``."""
+    sin3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    cos3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    sin4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    cos4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+
+    @property
+    def harmonics(self) -> tuple[float, ...]:
+        """The Fourier coefficients beyond ``A``, in the order of :data:`wormsim.forces.HARMONIC_KEYS`."""
+        return (self.cos1, self.sin2, self.cos2, self.sin3, self.cos3, self.sin4, self.cos4)
 
     @property
     def wave_amplitude(self) -> float:
@@ -179,6 +196,23 @@ class DriveLateral(_Section):
     """Amplitude of the lateral actuator torque (torque law only)."""
     torque_offset: float = _spec(0.0, "must be a finite number", _any, unit="N m")
     """Offset of the lateral actuator torque (torque law only)."""
+    cos1: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Fourier coefficient of ``cos(phi)`` in the wave's shape ``w(phi) = A sin phi + sum_h (sin<h> sin h phi +
+    cos<h> cos h phi)``, ``phi = omega t + theta i (+ phase)``; in the wave's unit (rad, or N m under the torque
+    law).  All harmonics 0: the paper's sine."""
+    sin2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Coefficient of ``sin(2 phi)`` (the wave's unit)."""
+    cos2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Coefficient of ``cos(2 phi)``."""
+    sin3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    cos3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    sin4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    cos4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+
+    @property
+    def harmonics(self) -> tuple[float, ...]:
+        """The Fourier coefficients beyond ``A``, in the order of :data:`wormsim.forces.HARMONIC_KEYS`."""
+        return (self.cos1, self.sin2, self.cos2, self.sin3, self.cos3, self.sin4, self.cos4)
 
 
 @dataclass(frozen=True)
@@ -395,7 +429,8 @@ class Params:
         """Whether the run needs the spatial model: a lateral drive, a start heading off +x, or friction that
         depends on direction.  Otherwise the worm stays in the x-z plane and the planar model is exact."""
         lateral = self.lateral_wave
-        return lateral != (0.0, 0.0) or self.body.heading != 0.0 or not self.ground.isotropic
+        lateral_on = lateral != (0.0, 0.0) or any(h != 0.0 for h in self.drive_lateral.harmonics)
+        return lateral_on or self.body.heading != 0.0 or not self.ground.isotropic
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Params:

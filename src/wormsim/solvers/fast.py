@@ -885,7 +885,7 @@ def advance(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) ->
     return p_damp, p_ground, p_fric
 
 
-@njit(**PHASE)
+@njit(**PHASE, inline="always")
 def end_power(ws: PlanarWorkspace, const: ModelConstants) -> tuple[float, float]:
     """The actuator power at ``t + h`` and its positive part, W, after :func:`advance`: each joint's drive law at
     its linearisation angle and at the rate ``G v+`` of the new velocities (BDF2 steps sample the power at
@@ -973,7 +973,7 @@ def prescribe(ws: PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Pre
     reference model's laws; ``wave`` carries the joint-to-joint rotation computed once per run."""
     r, jt = ws.rods, ws.joints
     _lengths(t, base_lengths, pres, r[LENGTH], r[RATE], r[ACCEL], r[INV_2L2])
-    travelling_wave_rotation_into(t, *wave, pres.soft_start, jt[row], jt[row + 1])
+    travelling_wave_rotation_into(t, *wave, pres.soft_start, pres.harmonics, jt[row], jt[row + 1])
 
 
 @njit(**PHASE, inline="always")

@@ -1051,6 +1051,7 @@ def prescribe(
         vertical[3],
         vertical[4],
         vertical[5],
+        vertical[6:],
         r[row],
         r[row + 1],
     )
@@ -1064,6 +1065,7 @@ def prescribe(
         lateral[3],
         lateral[4],
         lateral[5],
+        lateral[6:],
         r[row + 2],
         r[row + 3],
     )

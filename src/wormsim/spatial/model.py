@@ -420,9 +420,11 @@ def motion_at(
     pos, vel, directors = unpack_state(y, n)
     lengths, rates, accels = rod_length_wave(t, base_lengths, stretch[0], stretch[1], stretch[2])
     psi0, psi0_rate = travelling_wave(
-        t, n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5]
+        t, n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], vertical[6:]
     )
-    lat0, lat0_rate = travelling_wave(t, n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5])
+    lat0, lat0_rate = travelling_wave(
+        t, n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], lateral[6:]
+    )
     return spatial_motion(
         np.ascontiguousarray(pos),
         np.ascontiguousarray(vel),
@@ -473,8 +475,12 @@ def spatial_sample_series(
         motion = motion_at(
             t[s], y[s], masses, base_lengths, vertical, lateral, stretch, mode[s].astype(np.int64), const
         )
-        p0, _ = travelling_wave(t[s], n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5])
-        l0, _ = travelling_wave(t[s], n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5])
+        p0, _ = travelling_wave(
+            t[s], n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], vertical[6:]
+        )
+        l0, _ = travelling_wave(
+            t[s], n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], lateral[6:]
+        )
         normal[s] = motion.normal
         friction[s] = motion.friction
         psi[s] = motion.psi

@@ -77,9 +77,10 @@ class SpatialWorm:
     masses: np.ndarray
     base_lengths: np.ndarray
     vertical: np.ndarray
-    """The vertical wave ``[A, omega, theta, phase = 0, c, soft_start]``."""
+    """The vertical wave ``[A, omega, theta, phase = 0, c, soft_start]`` and its harmonics
+    (:data:`wormsim.forces.HARMONIC_KEYS`), shape (13,): the arguments of :func:`wormsim.forces.travelling_wave`."""
     lateral: np.ndarray
-    """The lateral wave ``[A, omega, theta, phase, c, soft_start]``."""
+    """The lateral wave ``[A, omega, theta, phase, c, soft_start]`` and its harmonics, shape (13,)."""
     stretch: np.ndarray
     """The rod-length wave ``[eps, Omega, kappa]``."""
     const: SpatialConstants
@@ -136,8 +137,10 @@ class SpatialWorm:
         return cls(
             masses=np.asarray(b.masses(), dtype=float),
             base_lengths=np.full(b.N - 1, b.L),
-            vertical=np.array([d.wave_amplitude, d.omega, d.theta, 0.0, d.wave_offset, d.soft_start]),
-            lateral=np.array([lateral_amplitude, d.omega, lat.theta, lat.phase, lateral_offset, d.soft_start]),
+            vertical=np.array([d.wave_amplitude, d.omega, d.theta, 0.0, d.wave_offset, d.soft_start, *d.harmonics]),
+            lateral=np.array(
+                [lateral_amplitude, d.omega, lat.theta, lat.phase, lateral_offset, d.soft_start, *lat.harmonics]
+            ),
             stretch=np.array([b.peristalsis_amplitude, b.peristalsis_omega, b.peristalsis_phase]),
             const=const,
             heading=b.heading,
@@ -164,8 +167,8 @@ class SpatialWorm:
         """``(L, L', L'', psi0, psi0', lat0, lat0')`` at time ``t``."""
         n = self.n_nodes
         lengths, rates, accels = rod_length_wave(t, self.base_lengths, *self.stretch)
-        psi0, psi0_rate = travelling_wave(t, n, *self.vertical)
-        lat0, lat0_rate = travelling_wave(t, n, *self.lateral)
+        psi0, psi0_rate = travelling_wave(t, n, *self.vertical[:6], self.vertical[6:])
+        lat0, lat0_rate = travelling_wave(t, n, *self.lateral[:6], self.lateral[6:])
         return lengths, rates, accels, psi0, psi0_rate, lat0, lat0_rate
 
     def initial_state(self) -> np.ndarray:
