@@ -21,6 +21,8 @@ def _as_torque(params: Params) -> Params:
             "drive.torque_offset": k * d.c,
             "drive_lateral.torque": k_lat * lat.A,
             "drive_lateral.torque_offset": k_lat * lat.c,
+            "drive_lateral.A": 0.0,
+            "drive_lateral.c": 0.0,
         }
     )
 
@@ -113,6 +115,63 @@ def test_fast_against_reference_under_a_pure_torque_drive():
     assert abs(fast.mean_speed - reference.mean_speed) <= max(0.01 * abs(reference.mean_speed), 1e-3)
 
 
+def test_the_torque_laws_passive_springs_hold_the_spring_energy_in_the_balance():
+    """k > 0 under the torque law: the springs are passive (at rest at psi = 0), their energy k/2 psi^2; with it the
+    reference integrator's balance closes (change of T + V_gravity + V_springs = the works), and the actuator power
+    tau_act psi' differs from the angle law's on the same motion by exactly the change of the two spring energies."""
+    angle = Params().updated(
+        {
+            "solver.integrator": "reference",
+            "body.N": 8,
+            "run.t_end": 4.0,
+            "run.t_settle": 0.0,
+            "solver.rtol": 1e-9,
+            "solver.atol": 1e-12,
+        }
+    )
+    torque = _as_torque(angle)
+    a, r = simulate(angle), simulate(torque)
+    psi = np.asarray(r.psi)
+    np.testing.assert_allclose(r.spring_energy, 0.5 * angle.joints.k * np.sum(psi**2, axis=1), rtol=1e-12)
+    mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
+    residual = (mech - mech[0]) - r.work.sum(axis=1)
+    assert np.abs(residual).max() < 1e-6 * np.abs(r.work[:, 0]).max()
+    # the same motion, another split of it: W_torque - W_angle = dV_torque - dV_angle
+    np.testing.assert_allclose(r.kinetic_energy, a.kinetic_energy, rtol=1e-6, atol=1e-6)
+    extra_work = r.work[:, 0] - a.work[:, 0]
+    extra_spring = (r.spring_energy - r.spring_energy[0]) - (a.spring_energy - a.spring_energy[0])
+    np.testing.assert_allclose(extra_work, extra_spring, atol=1e-5 * np.abs(r.work[:, 0]).max())
+
+
+def test_mixed_laws_drive_each_wave_by_its_own():
+    """The vertical wave as rest angles and the lateral as torques (and the reverse): the all-angle motion."""
+    angle = load_config("examples/snake.toml").updated({**SNAKE, "run.t_end": 6.0, "run.t_settle": 2.0})
+    k, k_lat = angle.joints.k, angle.joints.stiffness_lateral
+    lat = angle.drive_lateral
+    lateral_torque = angle.updated(
+        {
+            "drive_lateral.law": "torque",
+            "drive_lateral.torque": k_lat * lat.A,
+            "drive_lateral.torque_offset": k_lat * lat.c,
+            "drive_lateral.A": 0.0,
+            "drive_lateral.c": 0.0,
+        }
+    )
+    vertical_torque = angle.updated(
+        {
+            "drive.law": "torque",
+            "drive.torque": k * angle.drive.A,
+            "drive.torque_offset": k * angle.drive.c,
+            "drive_lateral.law": "angle",
+        }
+    )
+    base = simulate_metrics(angle)
+    for p in (lateral_torque, vertical_torque):
+        m = simulate_metrics(p)
+        assert m.mean_ground_speed == pytest.approx(base.mean_ground_speed, rel=1e-9)
+        assert m.mean_lateral_speed == pytest.approx(base.mean_lateral_speed, rel=1e-9, abs=1e-12)
+
+
 def test_an_actuator_torque_under_the_angle_law_is_refused():
     for key in ("drive.torque", "drive.torque_offset", "drive_lateral.torque"):
         with pytest.raises(ConfigError, match=key.replace(".", r"\.") + ".*law = 'torque'"):
@@ -123,3 +182,7 @@ def test_an_actuator_torque_under_the_angle_law_is_refused():
     p = Params().updated({"drive.law": "torque", "drive_lateral.torque": 5.0})
     assert p.lateral_law == "torque" and p.is_spatial
     assert Params().updated({"drive.law": "torque", "drive_lateral.law": "angle"}).lateral_law == "angle"
+    # a lateral rest-angle wave under a lateral torque law (following drive.law) would be dropped: refused
+    snake = {"drive_lateral.A": 0.3, "drive.law": "torque"}
+    with pytest.raises(ConfigError, match=r"drive_lateral\.A = 0\.3: a rest angle is not read under the torque law"):
+        Params().updated(snake)

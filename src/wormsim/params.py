@@ -16,7 +16,7 @@ from typing import Any
 from wormsim.errors import ConfigError
 
 FRICTION_MODELS = ("stickslip", "smooth")
-DRIVE_LAWS = ("angle", "torque")
+DRIVE_LAW_NAMES = ("angle", "torque")
 """``drive.law``: the muscles set the springs' rest angles (eq. 12), or actuators add a torque to passive joints."""
 INTEGRATORS = ("reference", "fast")
 METHODS = ("Radau", "BDF", "LSODA")
@@ -131,7 +131,9 @@ class Drive(_Section):
     c: float = _spec(0.0, "must be a finite number", _any, unit="rad")
     soft_start: float = _spec(1.0, "must be >= 0 (0 switches the soft start off)", _nonnegative, unit="1/s")
     """Rate ``a`` of the soft start ``1 - exp(-a t)``, 1/s."""
-    law: str = _spec("angle", "must be one of " + ", ".join(DRIVE_LAWS), _any, kind="str", choices=DRIVE_LAWS, unit="-")
+    law: str = _spec(
+        "angle", "must be one of " + ", ".join(DRIVE_LAW_NAMES), _any, kind="str", choices=DRIVE_LAW_NAMES, unit="-"
+    )
     """``angle``: the wave is the springs' rest angle, ``tau = k (psi - psi0) + b psi'`` (eq. 12, the paper's);
     ``torque``: the wave is an actuator torque on a passive joint, ``tau = k psi + b psi' - tau_act``."""
     torque: float = _spec(0.0, "must be a finite number", _any, unit="N m")
@@ -184,10 +186,10 @@ class DriveLateral(_Section):
     phase: float = _spec(0.0, "must be a finite number", _any, unit="rad")
     law: str | None = _spec(
         None,
-        "must be one of " + ", ".join(DRIVE_LAWS),
+        "must be one of " + ", ".join(DRIVE_LAW_NAMES),
         _any,
         kind="str",
-        choices=DRIVE_LAWS,
+        choices=DRIVE_LAW_NAMES,
         unit="-",
         follows="equal to drive.law",
     )
@@ -411,6 +413,15 @@ class Params:
                     f"{table}.{key} = {getattr(section, key)!r}: an actuator torque needs {table}.law = 'torque' "
                     f"(under the angle law the wave is {table}.A, {table}.c)"
                 )
+
+        lat = self.drive_lateral
+        if self.lateral_law == "torque" and (lat.A != 0.0 or lat.c != 0.0):
+            key = "A" if lat.A != 0.0 else "c"
+            follows = " (it follows drive.law)" if lat.law is None else ""
+            raise ConfigError(
+                f"drive_lateral.{key} = {getattr(lat, key)!r}: a rest angle is not read under the torque law"
+                f"{follows}; give the wave as drive_lateral.torque, torque_offset, or set drive_lateral.law = 'angle'"
+            )
 
     @property
     def lateral_law(self) -> str:

@@ -25,6 +25,14 @@ RESULT_FILE = "result.nc"
 CONFIG_FILE = "config.toml"
 
 
+def command_attrs(law: str, angle_name: str) -> dict[str, str]:
+    """NetCDF attributes of a wave's commands: rest angles (rad) under the angle law, actuator torques (N m) under
+    the torque law."""
+    if law == "torque":
+        return {"units": "N m", "long_name": angle_name.replace("rest angle", "actuator torque").replace("muscle ", "")}
+    return {"units": "rad", "long_name": angle_name}
+
+
 @dataclass(frozen=True)
 class Metrics:
     """Scalar figures of one run."""
@@ -90,7 +98,7 @@ class LateralSeries:
     psi_lateral: np.ndarray
     """shape (T, N-2), lateral bending angles, rad"""
     psi0_lateral: np.ndarray
-    """shape (T, N-2), lateral rest angles, rad"""
+    """shape (T, N-2), lateral rest angles, rad (under the torque law: the lateral actuator torques, N m)"""
 
 
 @dataclass(frozen=True)
@@ -119,7 +127,7 @@ class Result:
     psi: np.ndarray
     """shape (T, N-2) joint angles, rad"""
     psi0: np.ndarray
-    """shape (T, N-2) muscle rest angles, rad"""
+    """shape (T, N-2) muscle rest angles, rad (under ``drive.law = "torque"``: the actuator torques, N m)"""
     multipliers: np.ndarray
     """shape (T, N-1) rod multipliers lambda, N/m"""
     kinetic_energy: np.ndarray
@@ -177,7 +185,7 @@ class Result:
                 "normal_force": (("time", "node"), self.normal_force, {"units": "N"}),
                 "friction_force": (("time", "node"), self.friction_force, {"units": "N"}),
                 "psi": (("time", "joint"), self.psi, {"units": "rad", "long_name": "joint angle"}),
-                "psi0": (("time", "joint"), self.psi0, {"units": "rad", "long_name": "muscle rest angle"}),
+                "psi0": (("time", "joint"), self.psi0, command_attrs(self.params.drive.law, "muscle rest angle")),
                 "multiplier": (
                     ("time", "rod"),
                     self.multipliers,
@@ -215,7 +223,7 @@ class Result:
             ds["psi0_lateral"] = (
                 ("time", "joint"),
                 lat.psi0_lateral,
-                {"units": "rad", "long_name": "lateral rest angle"},
+                command_attrs(self.params.lateral_law, "lateral rest angle"),
             )
             ds["com_y"] = ("time", lat.y @ m / m.sum(), {"units": "m", "long_name": "centre of mass y"})
         return ds

@@ -7,7 +7,8 @@ changed its contact or friction mode, implicit Euler (``qh = q``, ``vh = v``,
 ``c = h``) otherwise and in the first step (``solver.order = 1``: Euler
 throughout), with
 
-* the joint springs and dampers implicit: ``tau+ = k (psi(qp) + G (q+ - qp) - psi0(t+h)) + b G v+``,
+* the joint springs and dampers implicit: ``tau+ = k (psi(qp) + G (q+ - qp) - psi0(t+h)) + b G v+``
+  (under ``drive.law = "torque"``: ``k (psi(qp) + G (q+ - qp)) + b G v+ - tau_act(t+h)``),
   linearised about the predicted ``qp = qh + c (2 v - v_old)`` (about ``q`` in Euler
   steps), the change of ``G = d psi / d q`` over the step explicit;
 * the ground's Kelvin-Voigt force implicit: ``F_n+ = -k_g (zh + c z'+) - b_g z'+``;
@@ -58,7 +59,7 @@ from wormsim.contact import (
 )
 from wormsim.dynamics import ModelConstants
 from wormsim.errors import InaccurateError, SimulationError
-from wormsim.forces import TORQUE, joint_torque, muscle_power, travelling_wave_rotation_into
+from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel
 from wormsim.params import Params
@@ -560,34 +561,22 @@ def joint_rate(grx: np.ndarray, grz: np.ndarray, vx: np.ndarray, vz: np.ndarray,
 
 
 @njit(**PHASE)
-def joint_forces(
-    ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, c_gvp: float, rest_row: int
-) -> tuple[float, float]:
+def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, c_gvp: float) -> None:
     """Gravity and the joints' explicit spring torques into ``FX, FZ``: each joint's angle at the linearisation
-    rods, its torque ``k (psi - c_gvp G vp - psi0(t+h))`` under the angle law, ``k (psi - c_gvp G vp) -
-    tau_act(t+h)`` under the torque law (:func:`~wormsim.forces.joint_torque`; the ``G v+`` part and the damper are
-    implicit, through the joint's unknown); ``rest_row`` (``PSI0`` or ``PSI0N``: the rest angles, or the actuator
-    torques) the commands the actuator power is sampled with.
-
-    Returns the actuator power and its positive part summed over the joints, W.
-    """
+    rods (into ``PSI``), its torque ``k (psi - c_gvp G vp - psi0(t+h))`` under the angle law, ``k (psi - c_gvp
+    G vp) - tau_act(t+h)`` under the torque law (:func:`~wormsim.forces.joint_torque`; the ``G v+`` part and the
+    damper are implicit, through the joint's unknown)."""
     nd, r, jt = ws.nodes, ws.rods, ws.joints
     k = const.stiffness
     for p in range(nd.shape[1]):
         nd[FX, p] = 0.0
         nd[FZ, p] = -masses[p] * const.gravity
-    power = 0.0
-    positive = 0.0
     grx, grz, vpx, vpz = r[GRX], r[GRZ], nd[VPX], nd[VPZ]
     for j in range(nd.shape[1] - 2):
         psi = wrap_angle(r[ROD_ANGLE, j + 1] - r[ROD_ANGLE, j])  # = rod_turn(r_j, r_j+1)
         jt[PSI, j] = psi
-        # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit; G vp is
-        # also the joint's rate the torque law's power is sampled with (at t + h predicted, or at t in Euler steps)
+        # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
         gvp = joint_rate(grx, grz, vpx, vpz, j)
-        joint_power = muscle_power(psi, gvp, jt[rest_row, j], jt[rest_row + 1, j], k, const.drive_law)
-        power += joint_power
-        positive += max(joint_power, 0.0)
         tau = joint_torque(psi - c_gvp * gvp, 0.0, jt[PSI0N, j], k, 0.0, const.drive_law)  # implicit: G v+, b
         # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
         nd[FX, j] -= tau * grx[j]
@@ -596,7 +585,6 @@ def joint_forces(
         nd[FZ, j + 1] += tau * (grz[j] + grz[j + 1])
         nd[FX, j + 2] -= tau * grx[j + 1]
         nd[FZ, j + 2] -= tau * grz[j + 1]
-    return power, positive
 
 
 @njit(**PHASE, forceinline=True)
@@ -727,7 +715,7 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: 
     ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
     (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (shape (BAND + 1,)) is scratch.  Returns False if a
     pivot is not positive (the solution is then garbage).  (It replaced a solve in two chains from both ends, met
-    in the middle through a 4x4 Schur complement: as fast at N = 20, 10 % faster at N = 50, and a fifth of the
+    in the middle through a 4x4 Schur complement: as fast at N = 20, 10 % slower at N = 50, and a fifth of the
     code and of the compile.)
     """
     size = band.shape[0]
@@ -843,10 +831,18 @@ def settle_modes(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormul
 
 
 @njit(**PHASE)
-def advance(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -> tuple[float, float, float]:
+def advance(
+    ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula
+) -> tuple[float, float, float, float, float]:
     """Move to ``t + h``: ``q+ = qh + c v+`` (stuck nodes' ``x'`` zero), the friction each node felt into
-    ``FRICTION``, the rest angles at ``t + h`` into those at ``t``; returns the dampers', ground's and friction's
-    powers at ``t + h``, W."""
+    ``FRICTION``, the commands at ``t + h`` into those at ``t``.
+
+    Returns the dampers', ground's and friction's powers at ``t + h`` and the actuators' power and its positive
+    part at the step's sample time (W): each joint's drive law (:func:`~wormsim.forces.muscle_power`) at its
+    linearisation angle, at ``t + h`` with the solved rate ``G v+`` in BDF2 steps, at ``t`` with the rate ``G v``
+    there in Euler steps (the angle law's power does not depend on the rate; the torque law's ``tau_act psi'``
+    does, and a rate predicted for ``t + h`` misses what an event within the step does to it).
+    """
     s, nd, jt, mode = ws.state, ws.nodes, ws.joints, ws.modes[MODE]
     grx, grz = ws.rods[GRX], ws.rods[GRZ]
     mu, c = const.mu, formula.c
@@ -877,30 +873,23 @@ def advance(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) ->
         s[VX, p] = nd[VXN, p]
         s[VZ, p] = nd[VZN, p]
     vx, vz = s[VX], s[VZ]
+    # the rate the actuator power is sampled with: v+ at t + h (BDF2), v at t (Euler, where vp = v)
+    sample_vx, sample_vz = (vx, vz) if formula.bdf2 else (nd[VPX], nd[VPZ])
+    rest = PSI0N if formula.bdf2 else PSI0
+    power = 0.0
+    positive = 0.0
     for j in range(nd.shape[1] - 2):
         rate = joint_rate(grx, grz, vx, vz, j)
         p_damp -= const.damping * rate * rate
-        jt[PSI0, j] = jt[PSI0N, j]
-        jt[PSI0_RATE, j] = jt[PSI0N_RATE, j]
-    return p_damp, p_ground, p_fric
-
-
-@njit(**PHASE, inline="always")
-def end_power(ws: PlanarWorkspace, const: ModelConstants) -> tuple[float, float]:
-    """The actuator power at ``t + h`` and its positive part, W, after :func:`advance`: each joint's drive law at
-    its linearisation angle and at the rate ``G v+`` of the new velocities (BDF2 steps sample the power at
-    ``t + h``; the angle law's power does not depend on the rate, the torque law's ``tau_act psi'`` does, and the
-    predicted rate misses what an event within the step does to it)."""
-    jt, s = ws.joints, ws.state
-    grx, grz = ws.rods[GRX], ws.rods[GRZ]
-    power = 0.0
-    positive = 0.0
-    for j in range(ws.nodes.shape[1] - 2):
-        rate = joint_rate(grx, grz, s[VX], s[VZ], j)
-        joint_power = muscle_power(jt[PSI, j], rate, jt[PSI0N, j], jt[PSI0N_RATE, j], const.stiffness, const.drive_law)
+        rate_sample = rate if formula.bdf2 else joint_rate(grx, grz, sample_vx, sample_vz, j)
+        joint_power = muscle_power(
+            jt[PSI, j], rate_sample, jt[rest, j], jt[rest + 1, j], const.stiffness, const.drive_law
+        )
         power += joint_power
         positive += max(joint_power, 0.0)
-    return power, positive
+        jt[PSI0, j] = jt[PSI0N, j]
+        jt[PSI0_RATE, j] = jt[PSI0N_RATE, j]
+    return p_damp, p_ground, p_fric, power, positive
 
 
 @njit(**PHASE, inline="always")
@@ -943,7 +932,7 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
     w_ground = co[W_GROUND2] if bdf2 else co[W_GROUND1]
     predict(ws, f.history, f.extrapolation)
     linearise_rods(ws, f.c, f.predicted)
-    power, positive = joint_forces(ws, masses, const, f.c * f.predicted, PSI0N if bdf2 else PSI0)
+    joint_forces(ws, masses, const, f.c * f.predicted)
     unknown_directions(ws, f.has_joints)
     start_modes(ws, const, m_c, f.ground)
     settled = False
@@ -953,14 +942,12 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
         node_systems(ws, const, m_c, w_free, w_ground)
         assemble(ws, const, f)
         if not solve(ws):
-            return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+            return StepReport(STATUS_SINGULAR, solves, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         new_velocities(ws, const)
         if not settle_modes(ws, const, f):
             settled = True
             break
-    p_damp, p_ground, p_fric = advance(ws, const, f)
-    if bdf2 and const.drive_law == TORQUE:  # (the angle law's power does not depend on the rate: joint_forces
-        power, positive = end_power(ws, const)  # sampled it as it is)
+    p_damp, p_ground, p_fric, power, positive = advance(ws, const, f)
     err, rate_err, rod_cos = project(ws, const)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
     return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)

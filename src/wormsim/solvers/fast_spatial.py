@@ -5,7 +5,8 @@ One step from ``t`` to ``t + h`` solves for the new node velocities ``v+`` (shap
 after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) otherwise, with
 
 * both bending angles of every joint implicit: ``tau+ = k (psi(Pp) + G (P+ - Pp) - psi0(t+h)) + b G v+``
-  for the vertical angle and likewise for the lateral one, linearised about the predicted ``Pp``
+  for the vertical angle and likewise for the lateral one (under the torque law ``k (psi(Pp) + G (P+ - Pp)) +
+  b G v+ - tau_act(t+h)``, :func:`wormsim.forces.joint_torque`), linearised about the predicted ``Pp``
   (:func:`wormsim.spatial.geometry.joint_bending`);
 * the Kelvin-Voigt ground implicit in ``z``;
 * friction implicit: a stuck node holds its ground-plane velocity at zero (the friction force is the
@@ -17,8 +18,8 @@ after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) oth
 
 Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a 2x2 block in
 the ground plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the two joint torque
-increments of every joint.  Interleaved along the body (rod ``k`` at row ``3k + 5``, joint ``j``'s
-vertical and lateral increments at ``3j + 6``, ``3j + 7``) node ``p`` touches the 8 rows ``3p .. 3p + 7``,
+increments of every joint.  Interleaved along the body (rod ``k`` at row ``3k + 7``, joint ``j``'s
+vertical and lateral increments at ``3j + 8``, ``3j + 9``) node ``p`` touches the 8 rows ``3p + 2 .. 3p + 9``,
 so the system is banded with half-bandwidth 7 and a banded ``L D L^T`` solves it in O(N).  Contact and
 stick/slip modes are settled per step by an active-set loop, as in the planar step: contact while
 ``z+ < 0`` and ``F_n+ > 0``; a sliding node whose velocity turns against its linearisation direction sticks
@@ -311,7 +312,8 @@ def joint_forces(
     """Gravity, the pushes and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
-    ``k (psi - psi0(t+h) - c_gvp G vp)`` (its ``G v+`` part is implicit, through the joint's unknown).
+    ``k (psi - psi0(t+h) - c_gvp G vp)`` under the angle law, ``k (psi - c_gvp G vp) - tau_act(t+h)`` under the
+    torque law (:func:`~wormsim.forces.joint_torque`; its ``G v+`` part is implicit, through the joint's unknown).
     ``rest_row`` (0 or 4) selects the rest angles the actuator power is sampled with.
 
     Returns

@@ -382,8 +382,9 @@ def spatial_derivative(
     y : ndarray, shape (6N + 3(N-1) + 5,)
     masses : ndarray, shape (N,)
     base_lengths : ndarray, shape (N-1,)
-    vertical, lateral : ndarray, shape (6,)
-        The two travelling waves ``[A, omega, theta, phase, c, soft_start]`` (:func:`wormsim.forces.travelling_wave`).
+    vertical, lateral : ndarray, shape (13,)
+        The two travelling waves ``[A, omega, theta, phase, c, soft_start]`` and their harmonics
+        (:func:`wormsim.forces.travelling_wave`).
     stretch : ndarray, shape (3,)
         The rod-length wave ``[eps, Omega, kappa]`` (:func:`wormsim.kinematics.rod_length_wave`).
     mode : ndarray of int, shape (N,)

@@ -182,20 +182,33 @@ def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -
             lw=1.1,
             label="ψ (vertical joint angle)" if spatial else "ψ (joint angle)",
         )
-        ax.plot(
-            t,
-            ds["psi0"].sel(joint=j).values,
-            color=OKABE_ITO["orange"],
-            lw=1.1,
-            ls="--",
-            label="ψ⁰ (muscle rest angle)",
-        )
+        if ds["psi0"].attrs.get("units") == "N m":  # the torque law: the commands are torques, on an axis of their own
+            torque_axis = ax.twinx()
+            torque_axis.plot(
+                t, ds["psi0"].sel(joint=j).values, color=OKABE_ITO["orange"], lw=1.1, ls="--", label="τ_act (actuator)"
+            )
+            torque_axis.set_ylabel("τ_act (N m)")
+        else:
+            ax.plot(
+                t,
+                ds["psi0"].sel(joint=j).values,
+                color=OKABE_ITO["orange"],
+                lw=1.1,
+                ls="--",
+                label="ψ⁰ (muscle rest angle)",
+            )
         if spatial:
             c = column[int(j)]
             ax.plot(t, lateral[:, c], color=OKABE_ITO["bluish_green"], lw=1.1, label="ψ_lat (lateral angle)")
-            ax.plot(
-                t, lateral_drive[:, c], color=OKABE_ITO["vermillion"], lw=1.1, ls="--", label="ψ⁰_lat (its rest angle)"
-            )
+            if ds["psi0_lateral"].attrs.get("units") != "N m":  # (lateral torques are not angles: not drawn here)
+                ax.plot(
+                    t,
+                    lateral_drive[:, c],
+                    color=OKABE_ITO["vermillion"],
+                    lw=1.1,
+                    ls="--",
+                    label="ψ⁰_lat (its rest angle)",
+                )
         ax.set_ylabel(f"joint {j}\nangle (rad)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", ncol=4 if spatial else 2, fontsize=8)
