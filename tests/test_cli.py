@@ -153,6 +153,14 @@ def test_an_unchecked_run_says_not_checked_and_the_reference_line_says_nothing_o
         (["optimize", "--vary", "body.N", "--out", "{}"], "--vary: body.N takes an integer value;"),
         (["optimize", "--vary", "solver.check", "--out", "{}"], "--vary: solver.check takes a true/false value;"),
         (["scan", "--grid", "ground.friction=1", "--out", "{}"], "ground.friction takes a string value;"),
+        (
+            ["optimize", "--set", "drive.law=torque", "--out", "{}"],  # the default --vary has drive.A
+            "--vary: drive.A is not read under drive.law = 'torque'; its wave is drive.torque",
+        ),
+        (
+            ["scan", "--set", "drive.law=torque", "--grid", "drive.c=0:0.2:3", "--out", "{}"],
+            "--grid: drive.c is not read under drive.law = 'torque'; its wave is drive.torque_offset",
+        ),
     ],
 )
 def test_kinds_of_values_are_named_in_words(argv, message, tmp_path, capsys):

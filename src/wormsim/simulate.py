@@ -149,11 +149,11 @@ def check_supported(params: Params, integrator: str | None = None) -> None:
     able = SPATIAL_INTEGRATORS.get(params.ground.friction, ())
     if not params.is_spatial or integrator in able:
         return
-    lat = params.drive_lateral
+    lateral_drive = params.lateral_wave != (0.0, 0.0) or any(h != 0.0 for h in params.drive_lateral.harmonics)
     what = [
         text
         for text, present in (
-            ("a lateral drive", lat.A != 0.0 or lat.c != 0.0),
+            ("a lateral drive", lateral_drive),
             ("body.heading != 0", params.body.heading != 0.0),
             ("direction-dependent friction", not params.ground.isotropic),
         )

@@ -7,10 +7,14 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from wormsim.cli._common import add_config_options, check_output, config_overrides, path_exists
 from wormsim.config import load_config
 from wormsim.errors import ConfigError
+
+if TYPE_CHECKING:
+    from wormsim.params import Params
 
 
 def _add_executor_options(parser: argparse.ArgumentParser) -> None:
@@ -127,6 +131,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
     base = load_config(args.config, config_overrides(args))
     grid = Grid([parse_axis(spec) for spec in args.grid], base)
+    _check_read_keys(base, list(grid.keys), "--grid")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ConfigError(f"--chunk-size {args.chunk_size}: must be >= 1")
     check_output("--out", args.out, directory=True, what="cannot create the store there")
@@ -217,6 +222,16 @@ def _check_real_keys(keys: list[str]) -> None:
             raise ConfigError(f"--vary: {key} takes {kind_words(kind)} value; only real-valued keys can be optimised")
 
 
+def _check_read_keys(params: Params, keys: list[str], flag: str) -> None:
+    """Every key searched over must be one the run reads: under the torque law a wave's ``A`` and ``c`` are not."""
+    for key in keys:
+        table, _, name = key.partition(".")
+        law = {"drive": params.drive.law, "drive_lateral": params.lateral_law}.get(table)
+        if law == "torque" and name in ("A", "c"):
+            wave = f"{table}.torque" if name == "A" else f"{table}.torque_offset"
+            raise ConfigError(f"{flag}: {key} is not read under {table}.law = 'torque'; its wave is {wave}")
+
+
 def _optimisation_files(out: Path) -> list[Path]:
     """The files of an optimisation in ``out`` that ``--force`` deletes; refuses a directory with others too."""
     from wormsim.search._optimize import BEST_NAME, LOG_NAME, SPEC_NAME, SUMMARY_NAME
@@ -243,6 +258,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-evals {args.max_evals}: must be >= 1")
     keys = [k.strip() for k in args.vary.split(",")]
     _check_real_keys(keys)
+    _check_read_keys(base, keys, "--vary")
     if not args.resume and not args.force and path_exists("--out", args.out / "optimize.json", file=True):
         raise ConfigError(
             f"--out {str(args.out)!r} already holds an optimisation; add --resume to continue it, "
