@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
-from wormsim.forces import TORQUE, joint_torque, muscle_power, travelling_wave_rotation_into
+from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
@@ -306,20 +306,13 @@ def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float
 
 
 @njit(**INTERNAL_KERNEL)
-def joint_forces(
-    ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, rest_row: int
-) -> tuple[float, float, float]:
+def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float) -> float:
     """Gravity, the pushes and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
     ``k (psi - psi0(t+h) - c_gvp G vp)`` under the angle law, ``k (psi - c_gvp G vp) - tau_act(t+h)`` under the
     torque law (:func:`~wormsim.forces.joint_torque`; its ``G v+`` part is implicit, through the joint's unknown).
-    ``rest_row`` (0 or 4) selects the rest angles the actuator power is sampled with.
-
-    Returns
-    -------
-    power, positive_power, largest_lateral_bend : float
-        Actuator power (W), its positive part summed over the joints' angles, and ``max |psi_lat|`` (rad).
+    The angles go to ``ws.angles``.  Returns ``max |psi_lat|`` (rad).
     """
     n = masses.shape[0]
     force = ws.momentum
@@ -328,8 +321,6 @@ def joint_forces(
         force[1, p] = const.push_y
         force[2, p] = -masses[p] * const.gravity
     lin_rods = ws.rods[2]
-    power = 0.0
-    positive = 0.0
     largest = 0.0
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
@@ -348,14 +339,7 @@ def joint_forces(
             force[d, j] += ga
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
-        rest = ws.rest
-        power_v = muscle_power(psi, rate_v, rest[rest_row, j], rest[rest_row + 1, j], const.stiffness, const.drive_law)
-        power_l = muscle_power(
-            lat, rate_l, rest[rest_row + 2, j], rest[rest_row + 3, j], const.stiffness_lateral, const.drive_law_lateral
-        )
-        power += power_v + power_l
-        positive += max(power_v, 0.0) + max(power_l, 0.0)
-    return power, positive, largest
+    return largest
 
 
 @njit(**INTERNAL_KERNEL)
@@ -680,9 +664,12 @@ def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
 
 
 @njit(**INTERNAL_KERNEL)
-def advance(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> tuple[float, float, float]:
+def advance(
+    ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients, bdf2: bool
+) -> tuple[float, float, float, float, float]:
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
-    node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h``, W."""
+    node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
+    actuators' power and its positive part (summed over the joints' angles) at the step's sample time, W."""
     n = ws.pos.shape[1]
     p_ground = 0.0
     p_fric = 0.0
@@ -708,30 +695,32 @@ def advance(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficient
             ws.pos[d, p] = ws.pos_h[d, p] + coef.c * ws.vel_new[d, p]
             ws.vel[d, p] = ws.vel_new[d, p]
     p_damp = 0.0
-    for j in range(ws.grad.shape[0]):
-        rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
-        p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
-    return p_damp, p_ground, p_fric
-
-
-@njit(**INTERNAL_KERNEL)
-def end_power(ws: SpatialWorkspace, const: SpatialConstants) -> tuple[float, float]:
-    """The actuator power at ``t + h`` and its positive part, W, after :func:`advance`: each joint's drive laws at
-    its linearisation angles and at the rates ``G v+`` of the new velocities (BDF2 steps sample the power at
-    ``t + h``; the angle law's power does not depend on the rates, the torque law's ``tau_act psi'`` does, and the
-    predicted rates miss what an event within the step does to them)."""
+    # the actuators' power at the step's sample time: at t + h with the solved rates G v+ (BDF2), at t with the
+    # rates G v there (Euler, where the predicted velocity is v); the angle law's does not depend on the rates, the
+    # torque law's tau_act psi' does, and rates predicted for t + h miss what an event within the step does to them
     rest = ws.rest
+    row = 4 if bdf2 else 0
     power = 0.0
     positive = 0.0
     for j in range(ws.grad.shape[0]):
         rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
-        power_v = muscle_power(ws.angles[0, j], rate_v, rest[4, j], rest[5, j], const.stiffness, const.drive_law)
+        p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
+        if not bdf2:
+            rate_v, rate_l = joint_rates(ws.grad[j], ws.vel_p, j)
+        power_v = muscle_power(
+            ws.angles[0, j], rate_v, rest[row, j], rest[row + 1, j], const.stiffness, const.drive_law
+        )
         power_l = muscle_power(
-            ws.angles[1, j], rate_l, rest[6, j], rest[7, j], const.stiffness_lateral, const.drive_law_lateral
+            ws.angles[1, j],
+            rate_l,
+            rest[row + 2, j],
+            rest[row + 3, j],
+            const.stiffness_lateral,
+            const.drive_law_lateral,
         )
         power += power_v + power_l
         positive += max(power_v, 0.0) + max(power_l, 0.0)
-    return power, positive
+    return p_damp, p_ground, p_fric, power, positive
 
 
 @njit(**INTERNAL_KERNEL)
@@ -877,11 +866,11 @@ def spatial_step(
     coef = step_coefficients(h, bdf2, const)
     predict(ws, coef.history, coef.extrapolation)
     linearise_rods(ws, coef.c, coef.predicted)
-    power, positive, largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted, 4 if bdf2 else 0)
+    largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted)
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
-        return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     unknown_directions(ws, coef.joint > 0.0, coef.joint_lateral > 0.0)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
@@ -897,14 +886,12 @@ def spatial_step(
         node_systems(ws, masses, const, coef.c, coef.ground)
         assemble(ws, const, coef)
         if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch):
-            return StepReport(STATUS_SINGULAR, solves, False, power, positive, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+            return StepReport(STATUS_SINGULAR, solves, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         new_velocities(ws)
         if not settle_modes(ws, const, coef):
             settled = True
             break
-    p_damp, p_ground, p_fric = advance(ws, const, coef)
-    if bdf2 and (const.drive_law == TORQUE or const.drive_law_lateral == TORQUE):  # (the angle law's power does
-        power, positive = end_power(ws, const)  # not depend on the rates: joint_forces sampled it as it is)
+    p_damp, p_ground, p_fric, power, positive = advance(ws, const, coef, bdf2)
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
     update_directors(ws)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
