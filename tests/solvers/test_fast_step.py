@@ -73,11 +73,13 @@ def test_the_euler_steps_explicit_forces_are_the_reference_models_at_the_same_st
     np.testing.assert_allclose(ws.joints[fast.PSI, : n - 2], joint_angles(q), rtol=0.0, atol=1e-14)
 
 
+@pytest.mark.parametrize("order", [1, 2])
 @pytest.mark.parametrize("friction", ["stickslip", "smooth"])
-def test_the_run_is_its_steps(friction):
+def test_the_run_is_its_steps(friction, order):
     """The run (:func:`fast.planar_run`) is its loop around the step and bookkeeping only: stepping the workspace
-    by hand through the shims, Euler throughout (``solver.order = 1``), gives the run's states and modes (to
-    rounding: the shim is compiled apart from the run, so LLVM may fuse other multiply-adds)."""
+    by hand through the shims gives the run's states and modes (to rounding: the shim is compiled apart from the
+    run, so LLVM may fuse other multiply-adds), Euler throughout (``solver.order = 1``) or BDF2 after every step
+    without a mode change and Euler after one (the run's rule, replayed here from the modes)."""
     model = _model(**{"ground.friction": friction})
     n = model.n_nodes
     y0 = model.initial_state()
@@ -93,7 +95,7 @@ def test_the_run_is_its_steps(friction):
         model.const,
         h,
         steps,
-        1,
+        order,
         0.0,
         50,
         out_y,
@@ -103,13 +105,19 @@ def test_the_run_is_its_steps(friction):
     assert summary.status == fast.STATUS_OK
     ws = _loaded(model, y0, h)
     solves = 0
+    restart = True
+    bdf2_steps = 0
     for step in range(steps):
         t = step * h
         fast.python_prescribe(ws, t + h, model.base_lengths, model.prescribed, fast.PSI0N)
-        report = fast.python_step(ws, model.masses, model.const, h, False)
+        bdf2 = order == 2 and not restart
+        bdf2_steps += bdf2
+        report = fast.python_step(ws, model.masses, model.const, h, bdf2)
+        restart = bool(np.any(ws.modes[fast.MODE_START] != ws.modes[fast.MODE]))
         solves += report.solves
         if (step + 1) % 50 == 0:
             k = (step + 1) // 50
             np.testing.assert_allclose(_state(ws, n), out_y[k, : 4 * n], rtol=1e-10, atol=1e-13)
             np.testing.assert_array_equal(ws.modes[fast.MODE], out_mode[k])
     assert solves == summary.linear_solves
+    assert (bdf2_steps > steps // 2) == (order == 2)  # most steps are BDF2 steps when the order allows them
