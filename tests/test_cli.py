@@ -154,8 +154,12 @@ def test_an_unchecked_run_says_not_checked_and_the_reference_line_says_nothing_o
         (["optimize", "--vary", "solver.check", "--out", "{}"], "--vary: solver.check takes a true/false value;"),
         (["scan", "--grid", "ground.friction=1", "--out", "{}"], "ground.friction takes a string value;"),
         (
-            ["optimize", "--set", "drive.law=torque", "--out", "{}"],  # the default --vary has drive.A
+            ["optimize", "--set", "drive.law=torque", "--vary", "drive.A,drive.omega", "--out", "{}"],
             "--vary: drive.A is not read under drive.law = 'torque'; its wave is drive.torque",
+        ),
+        (
+            ["optimize", "--set", "drive.law=torque", "--out", "{}"],  # the default: drive.torque in place of A
+            "--bounds: drive.torque has no default range; give --bounds drive.torque=LO:HI",
         ),
         (
             ["scan", "--set", "drive.law=torque", "--grid", "drive.c=0:0.2:3", "--out", "{}"],

@@ -72,8 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     opt.add_argument(
         "--vary",
         metavar="KEY,KEY,...",
-        default="joints.k,joints.b,drive.A,drive.omega,drive.theta",
-        help="the config keys to optimise (default: the paper's five, k, b, A, omega, theta)",
+        default=None,
+        help="the config keys to optimise (default: the paper's five, k, b, A, omega, theta; under "
+        "drive.law = 'torque' drive.torque in place of drive.A, which then needs --bounds)",
     )
     opt.add_argument(
         "--bounds",
@@ -222,6 +223,10 @@ def _check_real_keys(keys: list[str]) -> None:
             raise ConfigError(f"--vary: {key} takes {kind_words(kind)} value; only real-valued keys can be optimised")
 
 
+PAPER_KEYS = ("joints.k", "joints.b", "drive.A", "drive.omega", "drive.theta")
+"""The paper's five gait parameters: what ``optimize`` varies by default."""
+
+
 def _check_read_keys(params: Params, keys: list[str], flag: str) -> None:
     """Every key searched over must be one the run reads: under the torque law a wave's ``A`` and ``c`` are not."""
     for key in keys:
@@ -256,7 +261,10 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     check_output("--out", args.out, directory=True)
     if args.max_evals < 1:
         raise ConfigError(f"--max-evals {args.max_evals}: must be >= 1")
-    keys = [k.strip() for k in args.vary.split(",")]
+    vary = args.vary or ",".join(PAPER_KEYS).replace(
+        "drive.A", "drive.torque" if base.drive.law == "torque" else "drive.A"
+    )
+    keys = [k.strip() for k in vary.split(",")]
     _check_real_keys(keys)
     _check_read_keys(base, keys, "--vary")
     if not args.resume and not args.force and path_exists("--out", args.out / "optimize.json", file=True):
