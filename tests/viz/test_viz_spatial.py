@@ -393,6 +393,25 @@ def test_planar_runs_get_the_figures_they_got_before(planar):
     assert all(len(ax.lines) == 2 for ax in joint_angles_figure(planar).axes)  # psi and psi0 only
 
 
+def test_a_torque_drives_commands_are_saved_and_drawn_as_torques():
+    """Under the torque law the saved commands are actuator torques (N m), drawn on an axis of their own, not as
+    rest angles on the joint-angle axis."""
+    from wormsim.viz.run_figures import joint_angles_figure
+
+    params = wormsim.Params().updated(
+        {"run.t_end": 3.0, "run.t_settle": 1.0, "drive.law": "torque", "drive.torque": 650.0}
+    )
+    ds = wormsim.simulate(params).to_xarray()
+    assert ds["psi0"].attrs == {"units": "N m", "long_name": "actuator torque"}
+    assert np.abs(ds["psi0"].values).max() > 100.0  # torques, not angles
+    fig = joint_angles_figure(ds)
+    angle_axes = [ax for ax in fig.axes if ax.get_ylabel().endswith("angle (rad)")]
+    torque_axes = [ax for ax in fig.axes if ax.get_ylabel() == "τ_act (N m)"]
+    assert len(angle_axes) == len(torque_axes) == 3
+    assert all(len(ax.lines) == 1 for ax in angle_axes + torque_axes)
+    assert "τ_act (actuator)" in [t.get_text() for t in angle_axes[0].get_legend().get_texts()]
+
+
 def test_plot_of_a_spatial_run_adds_the_top_view_and_the_ground_tracks(spatial_dir, tmp_path, capsys):
     from wormsim.viz.style import DPI
 

@@ -174,6 +174,7 @@ def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -
     column = {int(j): c for c, j in enumerate(available)}
     fig = new_figure(7.5, 1.2 + 1.7 * len(joints))
     axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
+    torque_axes = []  # the twin axes of the torque law's commands, if any
     for ax, j in zip(axes, joints, strict=True):
         ax.plot(
             t,
@@ -188,6 +189,7 @@ def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -
                 t, ds["psi0"].sel(joint=j).values, color=OKABE_ITO["orange"], lw=1.1, ls="--", label="τ_act (actuator)"
             )
             torque_axis.set_ylabel("τ_act (N m)")
+            torque_axes.append(torque_axis)
         else:
             ax.plot(
                 t,
@@ -211,7 +213,11 @@ def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -
                 )
         ax.set_ylabel(f"joint {j}\nangle (rad)")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", ncol=4 if spatial else 2, fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    if torque_axes:
+        more = torque_axes[0].get_legend_handles_labels()
+        handles, labels = handles + more[0], labels + more[1]
+    axes[0].legend(handles, labels, loc="upper right", ncol=4 if spatial else 2, fontsize=8)
     axes[-1].set_xlabel("time t (s)")
     axes[-1].set_xlim(t[0], t[-1])
     axes[0].set_title("Joint angles and their drive (joints named by node index)", fontsize=10)
