@@ -66,6 +66,30 @@ class _Section:
             object.__setattr__(self, f.name, value)
 
 
+def _harmonic() -> Any:
+    """A Fourier coefficient of a wave's shape (:class:`_Waveform`), 0 by default."""
+    return _spec(0.0, "must be a finite number", _any, unit="rad")
+
+
+class _Waveform:
+    """The periodic shape of a travelling wave: ``w(phi) = A sin phi + sum_h (sin<h> sin h phi + cos<h> cos h phi)``
+    for ``h = 1..4`` (``sin1`` is ``A``), ``phi = omega t + theta i (+ phase)``, the coefficients ``cos1``, ``sin2``,
+    ``cos2`` .. ``cos4`` in the wave's unit (rad, or N m under the torque law); all 0: the paper's sine."""
+
+    cos1: float
+    sin2: float
+    cos2: float
+    sin3: float
+    cos3: float
+    sin4: float
+    cos4: float
+
+    @property
+    def harmonics(self) -> tuple[float, ...]:
+        """The Fourier coefficients beyond ``A``, in the order of :data:`wormsim.forces.HARMONIC_KEYS`."""
+        return (self.cos1, self.sin2, self.cos2, self.sin3, self.cos3, self.sin4, self.cos4)
+
+
 @dataclass(frozen=True)
 class Body(_Section):
     """``[body]``: the chain of point masses and rods."""
@@ -120,7 +144,7 @@ class Joints(_Section):
 
 
 @dataclass(frozen=True)
-class Drive(_Section):
+class Drive(_Section, _Waveform):
     """``[drive]``: the travelling-wave rest angles of the muscles (eqs. 12, 19)."""
 
     TABLE = "drive"
@@ -141,23 +165,13 @@ class Drive(_Section):
     law only; the angle law reads ``A`` and ``c``)."""
     torque_offset: float = _spec(0.0, "must be a finite number", _any, unit="N m")
     """Offset ``T_c`` of the actuator torque (torque law only)."""
-    cos1: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    """Fourier coefficient of ``cos(phi)`` in the wave's shape ``w(phi) = A sin phi + sum_h (sin<h> sin h phi +
-    cos<h> cos h phi)``, ``phi = omega t + theta i (+ phase)``; in the wave's unit (rad, or N m under the torque
-    law).  All harmonics 0: the paper's sine."""
-    sin2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    """Coefficient of ``sin(2 phi)`` (the wave's unit)."""
-    cos2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    """Coefficient of ``cos(2 phi)``."""
-    sin3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    cos3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    sin4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    cos4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-
-    @property
-    def harmonics(self) -> tuple[float, ...]:
-        """The Fourier coefficients beyond ``A``, in the order of :data:`wormsim.forces.HARMONIC_KEYS`."""
-        return (self.cos1, self.sin2, self.cos2, self.sin3, self.cos3, self.sin4, self.cos4)
+    cos1: float = _harmonic()
+    sin2: float = _harmonic()
+    cos2: float = _harmonic()
+    sin3: float = _harmonic()
+    cos3: float = _harmonic()
+    sin4: float = _harmonic()
+    cos4: float = _harmonic()
 
     @property
     def wave_amplitude(self) -> float:
@@ -171,7 +185,7 @@ class Drive(_Section):
 
 
 @dataclass(frozen=True)
-class DriveLateral(_Section):
+class DriveLateral(_Section, _Waveform):
     """``[drive_lateral]``: the lateral travelling wave, ``(A sin(omega t + theta i + phase) + c)(1 - e^{-a t})``.
 
     It shares ``omega`` and the soft start ``a`` with ``[drive]``; ``i`` is the 1-based node index of the joint.
@@ -198,23 +212,13 @@ class DriveLateral(_Section):
     """Amplitude of the lateral actuator torque (torque law only)."""
     torque_offset: float = _spec(0.0, "must be a finite number", _any, unit="N m")
     """Offset of the lateral actuator torque (torque law only)."""
-    cos1: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    """Fourier coefficient of ``cos(phi)`` in the wave's shape ``w(phi) = A sin phi + sum_h (sin<h> sin h phi +
-    cos<h> cos h phi)``, ``phi = omega t + theta i (+ phase)``; in the wave's unit (rad, or N m under the torque
-    law).  All harmonics 0: the paper's sine."""
-    sin2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    """Coefficient of ``sin(2 phi)`` (the wave's unit)."""
-    cos2: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    """Coefficient of ``cos(2 phi)``."""
-    sin3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    cos3: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    sin4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-    cos4: float = _spec(0.0, "must be a finite number", _any, unit="rad")
-
-    @property
-    def harmonics(self) -> tuple[float, ...]:
-        """The Fourier coefficients beyond ``A``, in the order of :data:`wormsim.forces.HARMONIC_KEYS`."""
-        return (self.cos1, self.sin2, self.cos2, self.sin3, self.cos3, self.sin4, self.cos4)
+    cos1: float = _harmonic()
+    sin2: float = _harmonic()
+    cos2: float = _harmonic()
+    sin3: float = _harmonic()
+    cos3: float = _harmonic()
+    sin4: float = _harmonic()
+    cos4: float = _harmonic()
 
 
 @dataclass(frozen=True)

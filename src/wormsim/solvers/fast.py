@@ -954,6 +954,13 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
 
 
 @njit(**PHASE, inline="always")
+def wave_arguments(pres: Prescribed) -> tuple[float, float, float, float, float, float, float]:
+    """The muscle wave's arguments of :func:`~wormsim.forces.travelling_wave_rotation_into` up to the soft start:
+    the joint-to-joint rotation (sin, cos of ``theta``) computed once per run, no phase."""
+    return (pres.amplitude, pres.omega, pres.theta, math.sin(pres.theta), math.cos(pres.theta), 0.0, pres.offset)
+
+
+@njit(**PHASE, inline="always")
 def prescribe(ws: PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Prescribed, wave: tuple, row: int) -> None:
     """Rod lengths and rates (eq. 10) at ``t`` into ``ws.rods`` (constant rods once, at ``t = 0``) and the muscles'
     rest angles and rates (eqs. 12, 19) at ``t`` into ``ws.joints[row], [row + 1]`` (``PSI0`` or ``PSI0N``), by the
@@ -1027,7 +1034,7 @@ def planar_run(
         total_mass += masses[p]
     _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, md[MODE])
     # the joint-to-joint rotation of the muscle wave, computed once
-    wave = (pres.amplitude, pres.omega, pres.theta, math.sin(pres.theta), math.cos(pres.theta), 0.0, pres.offset)
+    wave = wave_arguments(pres)
     prescribe(ws, 0.0, base_lengths, pres, wave, PSI0)
     status = STATUS_OK
     t = 0.0
@@ -1136,7 +1143,7 @@ def python_load(ws: PlanarWorkspace, y: np.ndarray, masses: np.ndarray, const: M
 @njit(**KERNEL)
 def python_prescribe(ws: PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Prescribed, row: int) -> None:
     """:func:`prescribe` at ``t`` into ``row`` (``PSI0`` or ``PSI0N``), callable from Python."""
-    wave = (pres.amplitude, pres.omega, pres.theta, math.sin(pres.theta), math.cos(pres.theta), 0.0, pres.offset)
+    wave = wave_arguments(pres)
     prescribe(ws, t, base_lengths, pres, wave, row)
 
 
