@@ -11,6 +11,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any
 
 from wormsim.errors import ConfigError
@@ -438,6 +439,31 @@ class Params:
         (N m)."""
         lat = self.drive_lateral
         return (lat.torque, lat.torque_offset) if self.lateral_law == "torque" else (lat.A, lat.c)
+
+    @property
+    def bending_driven(self) -> bool:
+        """Whether a wave drives the joints' bending: a vertical or lateral amplitude, offset or harmonic."""
+        waves = ((self.drive.wave_amplitude, self.drive.wave_offset), self.lateral_wave)
+        harmonics = (*self.drive.harmonics, *self.drive_lateral.harmonics)
+        return any(v != 0.0 for wave in waves for v in wave) or any(h != 0.0 for h in harmonics)
+
+    @property
+    def motion_omega(self) -> float:
+        """Angular frequency of the body's periodic motion, rad/s, whose whole periods the mean-speed window spans.
+
+        ``drive.omega`` while only the joints are driven; ``|body.peristalsis_omega|`` while only the rods'
+        lengths are (an earthworm's peristalsis).  With both, their common frequency where the two are
+        commensurate (``omega / Omega = p / q`` with ``q <= 12``: ``omega / p``), else ``drive.omega``.
+        """
+        rods = abs(self.body.peristalsis_omega) if self.body.peristalsis_amplitude > 0.0 else 0.0
+        if rods == 0.0:
+            return self.drive.omega
+        if not self.bending_driven:
+            return rods
+        ratio = Fraction(self.drive.omega / rods).limit_denominator(12)
+        if ratio > 0 and math.isclose(float(ratio), self.drive.omega / rods, rel_tol=1e-12):
+            return self.drive.omega / ratio.numerator
+        return self.drive.omega
 
     @property
     def is_spatial(self) -> bool:

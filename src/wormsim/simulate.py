@@ -268,7 +268,7 @@ def simulate(
     check_run_memory(params)
     check_series_memory(params)
     model = build_model(params, control, rod_lengths)
-    ws = window_start(params.run.t_end, params.run.t_settle, params.drive.omega)
+    ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
     traj, wall = _integrate(params, model, _initial_state(model, y0), ws, True, progress)
     if params.is_spatial:
         return assemble_spatial_result(params, model, traj, ws, wall)
@@ -297,7 +297,7 @@ def simulate_metrics(
     check_supported(params)
     check_run_memory(params)
     model = build_model(params, control, rod_lengths)
-    ws = window_start(params.run.t_end, params.run.t_settle, params.drive.omega)
+    ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
     traj, wall = _integrate(params, model, _initial_state(model, y0), ws, False, progress)
     return run_summary_metrics(params, model, traj, ws, wall)
 

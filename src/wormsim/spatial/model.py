@@ -12,7 +12,6 @@ whose multipliers solve the tridiagonal Schur complement in O(N) as in the plana
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -28,7 +27,8 @@ from wormsim.spatial.geometry import bending_gradients, memory_rate
 N_QUADRATURES = 5
 """Works after the directors: actuator, joint damping, ground normal, friction; actuators' positive work."""
 STOP_SPEED = 1e-7
-"""m/s: under Coulomb friction a sliding node whose ground-plane speed falls to half this is tried as stuck,
+"""m/s: under Coulomb friction a sliding node whose velocity along its slide's direction falls to half this
+(:func:`slide_events`) is tried as stuck,
 and a released node starts with this speed in its slip direction (the direction of Coulomb friction is that of
 the velocity, undefined at rest; its kinetic energy, ~1e-14 J, is far below the integrator's tolerance).  The
 friction's stiffness across the slide is mu F_n / |v|: at 1e-9 m/s the reference integrator's Newton
@@ -336,9 +336,7 @@ def spatial_motion(
         spring = -const.k_ground * pos[2, i]
         indicator = min(spring, spring - const.b_ground * vel[2, i])
         events[i] = -indicator if mode[i] == AIR else indicator
-        events[n + i] = 1.0
-        if mode[i] != AIR and mode[i] != STICK and const.law == COULOMB:
-            events[n + i] = math.sqrt(vel[0, i] ** 2 + vel[1, i] ** 2) - 0.5 * STOP_SPEED  # the slide runs out
+        events[n + i] = 1.0  # a slide's end needs the slide's start direction: see slide_events
         if mode[i] == STICK:
             events[n + i] = -static_excess(
                 friction[0, i],
@@ -351,6 +349,36 @@ def spatial_motion(
                 const.mu0_lateral,
             )
     return SpatialMotion(acc, rates, lam, normal, friction, psi, lat, power, events)
+
+
+@njit(cache=True)
+def slide_events(vel: np.ndarray, slide_axes: np.ndarray, mode: np.ndarray, law: int, events: np.ndarray) -> None:
+    """The friction events of the sliding nodes under Coulomb friction, into ``events[N:]`` (shape (2N,)).
+
+    A node slides on from the last mode switch along ``u = slide_axes[:, i]``, its unit ground-plane velocity
+    there; the slide runs out when ``v . u`` falls to ``STOP_SPEED / 2``.  The function is signed: a velocity
+    that passes through zero within one step (as it does where the friction holding a node at rest switches
+    sides, a sliding mode in Filippov's sense, or where the rods drive a node to reverse) changes its sign,
+    where the speed ``|v|`` would dip and rise again between two step ends unseen.  A slide that turns by
+    more than a right angle ends too, with its speed: :meth:`~wormsim.spatial.worm.SpatialWorm.settle` keeps
+    it sliding, along its new direction.
+
+    Parameters
+    ----------
+    vel : ndarray, shape (3, N)
+    slide_axes : ndarray, shape (2, N)
+    mode : ndarray of int, shape (N,)
+    law : int
+        :data:`~wormsim.contact.COULOMB` or :data:`~wormsim.contact.SMOOTH` (no friction events).
+    events : ndarray, shape (2N,)
+        As :func:`spatial_motion` leaves them; the sliding nodes' entries are overwritten.
+    """
+    n = mode.shape[0]
+    if law != COULOMB:
+        return
+    for i in range(n):
+        if mode[i] != AIR and mode[i] != STICK:
+            events[n + i] = vel[0, i] * slide_axes[0, i] + vel[1, i] * slide_axes[1, i] - 0.5 * STOP_SPEED
 
 
 @njit(cache=True)

@@ -30,6 +30,7 @@ from wormsim.spatial.model import (
     SpatialMotion,
     motion_at,
     node_tangents,
+    slide_events,
     spatial_derivative,
     unpack_state,
 )
@@ -85,6 +86,10 @@ class SpatialWorm:
     """The rod-length wave ``[eps, Omega, kappa]``."""
     const: SpatialConstants
     heading: float
+    slide_axes: np.ndarray
+    """Each node's unit ground-plane velocity at the last :meth:`settle`, shape (2, N), along which
+    :meth:`motion` watches its slide run out (:func:`~wormsim.spatial.model.slide_events`).  The one thing the
+    worm keeps between calls: the reference integrator settles the modes before every piece it integrates."""
 
     structured_jacobian: ClassVar[bool] = True
     """:meth:`jacobian_blocks` exists: the reference integrator solves its Newton systems in O(N), through
@@ -144,6 +149,7 @@ class SpatialWorm:
             stretch=np.array([b.peristalsis_amplitude, b.peristalsis_omega, b.peristalsis_phase]),
             const=const,
             heading=b.heading,
+            slide_axes=np.zeros((2, b.N)),
         )
 
     @property
@@ -195,7 +201,12 @@ class SpatialWorm:
         return y
 
     def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> SpatialMotion:
-        return motion_at(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
+        """:func:`~wormsim.spatial.model.motion_at`, with the sliding nodes' events along :attr:`slide_axes`."""
+        y = np.ascontiguousarray(y)
+        motion = motion_at(t, y, *self._args(), mode, self.const)
+        n = self.n_nodes
+        slide_events(y[3 * n : 6 * n].reshape(3, n), self.slide_axes, mode, self.const.law, motion.events)
+        return motion
 
     def derivative(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
         return spatial_derivative(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
@@ -220,7 +231,8 @@ class SpatialWorm:
         one whose slide ran out (speed at most :data:`~wormsim.spatial.model.STOP_SPEED`) are tried as stuck;
         then, while any stuck node's holding force lies outside its static ellipse, the worst one is released
         in its slip direction (:func:`~wormsim.spatial.friction.slip_direction`) with the speed ``STOP_SPEED``,
-        and the others are checked again.
+        and the others are checked again.  Each node's ground-plane direction of motion is kept in
+        :attr:`slide_axes`.
 
         Returns
         -------
@@ -274,6 +286,11 @@ class SpatialWorm:
             new[j] = SLIP_FORWARD
             vel[0, j] = STOP_SPEED * ux
             vel[1, j] = STOP_SPEED * uy
+        speed = np.hypot(vel[0], vel[1])
+        moving = speed > 0.0
+        self.slide_axes[:] = 0.0
+        self.slide_axes[0, moving] = vel[0, moving] / speed[moving]
+        self.slide_axes[1, moving] = vel[1, moving] / speed[moving]
         return new, y
 
     def constraint_errors(self, t: float, y: np.ndarray) -> tuple[float, float]:

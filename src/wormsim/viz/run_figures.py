@@ -36,8 +36,9 @@ if TYPE_CHECKING:
 
 
 def drive_period(ds: xr.Dataset) -> float:
-    """The drive period ``2 pi / omega`` of a run, s (the whole run if ``omega = 0``)."""
-    omega = run_params(ds).drive.omega
+    """The period ``2 pi / omega`` of a run's motion (:attr:`~wormsim.params.Params.motion_omega`), s (the whole
+    run if ``omega = 0``)."""
+    omega = run_params(ds).motion_omega
     span = float(ds["time"][-1] - ds["time"][0])
     return 2 * math.pi / omega if omega > 0 else span
 
