@@ -21,3 +21,8 @@ wormsim plot "$work/scan.zarr" --max-rod-angle 90 --out docs/figures/unfolded   
 # Nelder-Mead over the same five keys from Table 1
 wormsim optimize --max-evals 60 --out "$work/opt"
 wormsim plot "$work/opt" --out docs/figures                 # optimisation.png
+
+# the earthworm: peristalsis alone on directional friction, event-driven (~3 s)
+wormsim simulate --config examples/earthworm.toml --set solver.integrator=reference --out "$work/earthworm"
+wormsim plot "$work/earthworm" --out "$work/earthworm_figures"
+cp "$work/earthworm_figures/node_tracks.png" docs/figures/earthworm_tracks.png

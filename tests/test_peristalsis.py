@@ -147,3 +147,32 @@ def test_the_window_spans_whole_periods_of_the_motion():
     assert Params().motion_omega == Params().drive.omega
     odd = EARTHWORM.updated({"drive.A": 0.1, "drive.omega": math.e})
     assert odd.motion_omega == math.e
+
+
+def test_the_node_tracks_figure_draws_each_node_in_its_state_and_the_limit():
+    """A crawler's run gets node_tracks after com_x: one line collection per node whose segments are thick
+    exactly where the saved state is stuck, and a dashed line of the quasi-static limit's slope; a worm whose
+    rods keep their length gets no such figure."""
+    pytest.importorskip("matplotlib")
+    from matplotlib.collections import LineCollection
+
+    from wormsim import simulate
+    from wormsim.viz.run_figures import node_tracks_figure, run_figures
+
+    params = EARTHWORM.updated({"run.t_end": 4.0, "run.t_settle": 2.0})
+    ds = simulate(params).to_xarray()
+    stems = list(run_figures(ds))
+    assert stems[stems.index("com_x") + 1] == "node_tracks"
+    assert "node_tracks" not in run_figures(
+        simulate(Params().updated({"run.t_end": 2.0, "run.t_settle": 1.0})).to_xarray()
+    )
+    ax = node_tracks_figure(ds).axes[0]
+    tracks = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(tracks) == params.body.N
+    t = ds["time"].values
+    shown = t >= t[-1] - 2.0 - 1e-12
+    stuck = ds["contact_state"].values[shown][:-1, 0] == 2
+    assert np.array_equal(np.asarray(tracks[0].get_linewidths()) > 2.0, stuck) and stuck.any()
+    (dashed,) = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
+    (t0, t1), (x0, x1) = dashed.get_xdata(), dashed.get_ydata()
+    assert (x1 - x0) / (t1 - t0) == pytest.approx(quasi_static_crawl(params).mean_speed, rel=1e-12)

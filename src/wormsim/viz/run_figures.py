@@ -530,6 +530,71 @@ def ground_tracks_figure(ds: xr.Dataset) -> Figure:
     return fig
 
 
+def node_tracks_figure(ds: xr.Dataset) -> Figure:
+    """Each node's position along the start heading against time over the last two periods, drawn in its
+    contact state (thin orange sliding, thick blue stuck): a crawler's nodes step forward in turn.  Where the
+    quasi-static limit applies (:func:`wormsim.quasistatic.quasi_static_crawl`), its mean speed is drawn as a
+    line from the centre of mass and given in the title beside the run's."""
+    from matplotlib.collections import LineCollection
+
+    from wormsim.errors import ConfigError
+    from wormsim.quasistatic import quasi_static_crawl
+
+    params = run_params(ds)
+    t = ds["time"].values
+    x, y, _ = node_positions(ds)
+    heading = params.body.heading
+    along = x * math.cos(heading) + y * math.sin(heading)
+    com_x, com_y = com_positions(ds)
+    com = com_x * math.cos(heading) + com_y * math.sin(heading)
+    state = ds["contact_state"].values
+    start = max(float(t[0]), float(t[-1]) - 2 * drive_period(ds))
+    sel = t >= start - 1e-12
+    fig = new_figure(7.5, 5.0)
+    ax = fig.add_subplot()
+    ts, states = t[sel], state[sel]
+    for i in range(along.shape[1]):
+        points = np.column_stack([ts, along[sel, i]])
+        segments = np.stack([points[:-1], points[1:]], axis=1)
+        code = states[:-1, i].astype(int)
+        widths = np.where(code == 2, 2.6, 0.9)
+        colours = [STATE_COLOURS[c] for c in code]
+        ax.add_collection(LineCollection(segments, colors=colours, linewidths=widths, capstyle="butt"))
+    ax.plot(ts, com[sel], color="black", lw=1.0, ls=":", label="centre of mass")
+    motion = ground_motion(ds)
+    title = f"Node positions along the heading; mean speed {motion.forward:.4g} m/s"
+    try:
+        limit = quasi_static_crawl(params).mean_speed
+    except ConfigError:
+        limit = None
+    if limit is not None:
+        c0 = float(com[sel][0])
+        ax.plot(
+            [ts[0], ts[-1]],
+            [c0, c0 + limit * (ts[-1] - ts[0])],
+            color=OKABE_ITO["vermillion"],
+            lw=1.2,
+            ls="--",
+            label=f"quasi-static limit {limit:.4g} m/s",
+        )
+        title += f" (quasi-static limit {limit:.4g} m/s)"
+    ax.autoscale_view()
+    ax.set_xlim(ts[0], ts[-1])
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("position along the heading (m)")
+    ax.grid(alpha=0.3)
+    from matplotlib.lines import Line2D
+
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [
+        Line2D([], [], color=STATE_COLOURS[1], lw=0.9, label="node sliding"),
+        Line2D([], [], color=STATE_COLOURS[2], lw=2.6, label="node stuck"),
+    ]
+    ax.legend(handles=handles, loc="upper left", fontsize=8)
+    ax.set_title(title, fontsize=10)
+    return fig
+
+
 RUN_FIGURES: dict[str, Callable[[xr.Dataset], Figure]] = {
     "snapshots": snapshots_figure,
     "com_x": com_figure,
@@ -546,17 +611,24 @@ SPATIAL_FIGURES: dict[str, Callable[[xr.Dataset], Figure]] = {
 }
 """File stem -> figure function of :func:`save_run_figures`, spatial runs only (written after ``snapshots``)."""
 
+PERISTALSIS_FIGURES: dict[str, Callable[[xr.Dataset], Figure]] = {"node_tracks": node_tracks_figure}
+"""File stem -> figure function of :func:`save_run_figures`, runs whose rods change length (written after
+``com_x``)."""
+
 
 def run_figures(ds: xr.Dataset) -> dict[str, Callable[[xr.Dataset], Figure]]:
     """The figures of a run, in the order written: :data:`RUN_FIGURES`, with :data:`SPATIAL_FIGURES` after
-    ``snapshots`` when the run is spatial."""
-    if not is_spatial(ds):
-        return dict(RUN_FIGURES)
+    ``snapshots`` when the run is spatial and :data:`PERISTALSIS_FIGURES` after ``com_x`` when its rods change
+    length."""
+    spatial = is_spatial(ds)
+    peristaltic = run_params(ds).body.peristalsis_amplitude > 0.0
     figures: dict[str, Callable[[xr.Dataset], Figure]] = {}
     for stem, make in RUN_FIGURES.items():
         figures[stem] = make
-        if stem == "snapshots":
+        if stem == "snapshots" and spatial:
             figures.update(SPATIAL_FIGURES)
+        if stem == "com_x" and peristaltic:
+            figures.update(PERISTALSIS_FIGURES)
     return figures
 
 
