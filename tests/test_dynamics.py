@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from conftest import random_chain
 
@@ -107,7 +109,9 @@ def test_static_friction_of_stuck_nodes_is_the_multiplier_of_the_hold(rng):
     z, zd = q[n:], v[n:]
     normal = np.where(mode != AIR, -CONST.k_ground * z - CONST.b_ground * zd, 0.0)
     sliding = np.where((mode == SLIP_FORWARD) | (mode == SLIP_BACKWARD), -CONST.mu * normal * mode, 0.0)
-    tau = joint_torques(joint_angles(q), joint_angle_rates(q, v), psi0, CONST.stiffness, CONST.damping, ANGLE)
+    tau = joint_torques(
+        joint_angles(q), joint_angle_rates(q, v), psi0, CONST.stiffness, CONST.damping, ANGLE, math.inf, 0.0
+    )
     force = joint_forces(q, tau) + np.concatenate([sliding, normal - masses * CONST.gravity])
     inv_mass = np.concatenate([1 / masses, 1 / masses])
     acc_ref, mult = _dense_kkt(q, v, force, inv_mass, lengths, zeros, zeros, CONST.alpha, CONST.beta, stuck)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from conftest import random_chain
 
@@ -29,7 +31,7 @@ def test_spring_forces_are_minus_gradient_of_potential(rng):
     def potential(qq: np.ndarray) -> float:
         return spring_energy(joint_angles(qq), psi0, k, ANGLE)
 
-    forces = joint_forces(q, joint_torques(joint_angles(q), np.zeros(n - 2), psi0, k, 0.0, ANGLE))
+    forces = joint_forces(q, joint_torques(joint_angles(q), np.zeros(n - 2), psi0, k, 0.0, ANGLE, math.inf, 0.0))
     h = 1e-7
     grad = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(2 * n)])
     np.testing.assert_allclose(forces, -grad, rtol=1e-6, atol=1e-6)
@@ -44,7 +46,9 @@ def test_damping_forces_are_minus_velocity_gradient_of_dissipation(rng):
     def dissipation(vv: np.ndarray) -> float:
         return 0.5 * b * np.sum(joint_angle_rates(q, vv) ** 2)
 
-    forces = joint_forces(q, joint_torques(np.zeros(n - 2), joint_angle_rates(q, v), np.zeros(n - 2), 0.0, b, ANGLE))
+    forces = joint_forces(
+        q, joint_torques(np.zeros(n - 2), joint_angle_rates(q, v), np.zeros(n - 2), 0.0, b, ANGLE, math.inf, 0.0)
+    )
     h = 1e-6
     grad = np.array([(dissipation(v + h * e) - dissipation(v - h * e)) / (2 * h) for e in np.eye(2 * n)])
     np.testing.assert_allclose(forces, -grad, rtol=1e-6, atol=1e-6)
@@ -125,4 +129,6 @@ def test_actuator_power_is_explicit_time_derivative_of_spring_energy(rng):
         psi, drive_angles(t - h, *args)[0], k, ANGLE
     )
     psi_rate = rng.normal(size=n - 2)  # the angle law's power does not depend on the joint's rate
-    np.testing.assert_allclose(np.sum(actuator_power(psi, psi_rate, psi0, rate, k, ANGLE)), dv_dt / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(
+        np.sum(actuator_power(psi, psi_rate, psi0, rate, k, 0.0, ANGLE, math.inf, 0.0)), dv_dt / (2 * h), rtol=1e-6
+    )

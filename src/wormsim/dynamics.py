@@ -13,6 +13,7 @@ force is the multiplier of that hold.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -59,6 +60,10 @@ class ModelConstants(NamedTuple):
     drive_law: int = ANGLE
     """Drive law: :data:`~wormsim.forces.ANGLE` (the prescribed ``psi0`` are rest angles) or
     :data:`~wormsim.forces.TORQUE` (they are actuator torques, N m)."""
+    torque_limit: float = math.inf
+    """The servos' stall torque, N m (:func:`~wormsim.forces.servo_torque`; inf: no limit)."""
+    inv_speed_limit: float = 0.0
+    """``1 / omega_0`` of the servos' no-load speed, s/rad (0: none)."""
 
 
 class Motion(NamedTuple):
@@ -240,7 +245,9 @@ def equations_of_motion(
     z_rate = v[n:]
     psi = joint_angles(q)
     psi_rate = joint_angle_rates(q, v)
-    tau = joint_torques(psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law)
+    tau = joint_torques(
+        psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
+    )
     force = joint_forces(q, tau)
     normal = normal_forces(z, z_rate, mode, const.k_ground, const.b_ground)
     friction = ground_forces(x_rate, normal, mode, const.mu, const.v_eps, const.law)
@@ -259,7 +266,17 @@ def equations_of_motion(
         if mode[i] == STICK:
             friction[i] = reaction[i] - force[i]
     power = np.zeros(5)
-    joint_power = actuator_power(psi, psi_rate, psi0, psi0_rate, const.stiffness, const.drive_law)
+    joint_power = actuator_power(
+        psi,
+        psi_rate,
+        psi0,
+        psi0_rate,
+        const.stiffness,
+        const.damping,
+        const.drive_law,
+        const.torque_limit,
+        const.inv_speed_limit,
+    )
     power[0] = np.sum(joint_power)
     power[4] = np.sum(np.maximum(joint_power, 0.0))
     power[1] = -const.damping * np.sum(psi_rate**2)

@@ -179,6 +179,90 @@ def joint_torque(psi: float, psi_rate: float, command: float, stiffness: float, 
 
 
 @njit(**LAW_OPTIONS)
+def servo_torque(demand: float, rate: float, stall: float, inv_no_load: float) -> float:
+    """The torque a servo delivers along ``+psi`` when ``demand`` is asked of it at the joint rate ``rate``, N m.
+
+    ``demand`` clipped to ``[lo, hi]``, ``hi = T_s min(1, 1 - psi' / omega_0)``, ``lo = -T_s min(1, 1 + psi' /
+    omega_0)``: a DC motor under its supply voltage (the line from the stall torque ``T_s`` at rest down to 0 at the
+    no-load speed ``omega_0``, for a torque along the motion) and its current limit (``T_s``, for a torque against
+    the motion).  Past twice the no-load speed the two lines cross and the current limit holds (``lo``).
+    ``stall = inf`` and ``inv_no_load = 1 / omega_0 = 0``: no limits, ``demand`` itself.
+    """
+    return servo_branch(demand, 0.0, rate, stall, inv_no_load)[0]
+
+
+@njit(**LAW_OPTIONS)
+def servo_branch(
+    demand: float, demand_slope: float, rate: float, stall: float, inv_no_load: float
+) -> tuple[float, float]:
+    """:func:`servo_torque` and its derivative in the rate on the branch active at ``rate``: ``demand_slope``
+    (the demand's own) within the limits, ``-T_s / omega_0`` on the motor's line, 0 on the current limit."""
+    hi = stall * min(1.0, 1.0 - rate * inv_no_load)
+    hi_slope = -stall * inv_no_load if rate > 0.0 else 0.0
+    if hi < -stall:  # past twice the no-load speed: the current limit
+        hi, hi_slope = -stall, 0.0
+    lo = -stall * min(1.0, 1.0 + rate * inv_no_load)
+    lo_slope = -stall * inv_no_load if rate < 0.0 else 0.0
+    if lo > stall:
+        lo, lo_slope = stall, 0.0
+    if demand > hi:
+        return hi, hi_slope
+    if demand < lo:
+        return lo, lo_slope
+    return demand, demand_slope
+
+
+@njit(**LAW_OPTIONS)
+def servo_linearisation(
+    explicit: float, coefficient: float, rate: float, command: float, law: int, stall: float, inv_no_load: float
+) -> tuple[float, float, float, float]:
+    """A fixed step's joint torque ``tau(psi') = explicit + coefficient psi'`` (the unlimited law linearised in the
+    joint's rate, as the fast steps take it) with the servo's limits, linearised on the branch active at the
+    predicted rate ``rate`` (:func:`servo_branch`): its new ``explicit`` and ``coefficient``, and the excess
+    ``E(psi') = excess + excess_slope psi'`` that the limits add (:func:`servo_excess`).  Exact on the branch, so
+    a step whose rate stays on it applies the limited law itself.
+
+    The servo is asked for ``-tau(psi')`` under the angle law and for ``command = tau_act`` under the torque law.
+
+    Returns
+    -------
+    explicit, coefficient, excess, excess_slope : float
+    """
+    if law == TORQUE:
+        demand, demand_slope = command, 0.0
+    else:
+        demand, demand_slope = -(explicit + coefficient * rate), -coefficient
+    delivered, slope = servo_branch(demand, demand_slope, rate, stall, inv_no_load)
+    excess_slope = demand_slope - slope
+    excess = demand - delivered - excess_slope * rate
+    return explicit + excess, coefficient + excess_slope, excess, excess_slope
+
+
+@njit(**LAW_OPTIONS)
+def servo_excess(
+    psi: float,
+    psi_rate: float,
+    command: float,
+    stiffness: float,
+    damping: float,
+    law: int,
+    stall: float,
+    inv_no_load: float,
+) -> float:
+    """What a servo's limits add to a joint's torque (:func:`joint_torque`), N m; exactly 0 within them.
+
+    The servo is asked for ``-(k (psi - psi0) + b psi')`` under the angle law (the whole spring-damper is the
+    servo, as in a position-controlled hobby servo) and for ``tau_act`` under the torque law (the spring-damper
+    stays passive); it delivers :func:`servo_torque` of that, and the joint's torque grows by the shortfall.
+    """
+    if law == TORQUE:
+        demand = command
+    else:
+        demand = -(stiffness * (psi - command) + damping * psi_rate)
+    return demand - servo_torque(demand, psi_rate, stall, inv_no_load)
+
+
+@njit(**LAW_OPTIONS)
 def muscle_power(psi: float, psi_rate: float, command: float, command_rate: float, stiffness: float, law: int) -> float:
     """Power a joint's drive feeds into the body, W: ``-k (psi - psi0) psi0'`` under the angle law (the work of
     moving the spring's rest, :func:`actuator_power`), ``tau_act psi'`` under the torque law (the actuator's torque
@@ -189,6 +273,27 @@ def muscle_power(psi: float, psi_rate: float, command: float, command_rate: floa
 
 
 @njit(**LAW_OPTIONS)
+def servo_joint(
+    psi: float,
+    psi_rate: float,
+    command: float,
+    command_rate: float,
+    stiffness: float,
+    damping: float,
+    law: int,
+    stall: float,
+    inv_no_load: float,
+) -> tuple[float, float]:
+    """A joint's torque (N m) and its drive's power (W) with its servo's limits: :func:`joint_torque` plus the
+    :func:`servo_excess`, and :func:`muscle_power` less the excess times the rate (the servo's torque falls short of
+    the law's by the excess, and so does its power).  Without limits, the two laws exactly."""
+    excess = servo_excess(psi, psi_rate, command, stiffness, damping, law, stall, inv_no_load)
+    torque = joint_torque(psi, psi_rate, command, stiffness, damping, law) + excess
+    power = muscle_power(psi, psi_rate, command, command_rate, stiffness, law) - excess * psi_rate
+    return torque, power
+
+
+@njit(**LAW_OPTIONS)
 def spring_rest(command: float, law: int) -> float:
     """The rest angle of a joint's spring: the command under the angle law, 0 under the torque law (rad)."""
     return 0.0 if law == TORQUE else command
@@ -196,10 +301,18 @@ def spring_rest(command: float, law: int) -> float:
 
 @njit(cache=True)
 def joint_torques(
-    psi: np.ndarray, psi_rate: np.ndarray, command: np.ndarray, stiffness: float, damping: float, law: int
+    psi: np.ndarray,
+    psi_rate: np.ndarray,
+    command: np.ndarray,
+    stiffness: float,
+    damping: float,
+    law: int,
+    stall: float,
+    inv_no_load: float,
 ) -> np.ndarray:
     """Joint torques (eqs. 5, 11; :func:`joint_torque`): ``tau_i = k (psi_i - psi0_i) + b psi_i'`` under the angle
-    law, ``k psi_i + b psi_i' - tau_act,i`` under the torque law (``command`` the rest angles or the torques).
+    law, ``k psi_i + b psi_i' - tau_act,i`` under the torque law (``command`` the rest angles or the torques), with
+    what the servos' limits add (:func:`servo_excess`; ``stall = inf``, ``inv_no_load = 0``: none).
 
     Returns
     -------
@@ -207,7 +320,7 @@ def joint_torques(
     """
     out = np.empty(psi.shape[0])
     for j in range(psi.shape[0]):
-        out[j] = joint_torque(psi[j], psi_rate[j], command[j], stiffness, damping, law)
+        out[j] = servo_joint(psi[j], psi_rate[j], command[j], 0.0, stiffness, damping, law, stall, inv_no_load)[0]
     return out
 
 
@@ -260,10 +373,19 @@ def spring_energy(psi: np.ndarray, command: np.ndarray, stiffness: float, law: i
 
 @njit(cache=True)
 def actuator_power(
-    psi: np.ndarray, psi_rate: np.ndarray, command: np.ndarray, command_rate: np.ndarray, stiffness: float, law: int
+    psi: np.ndarray,
+    psi_rate: np.ndarray,
+    command: np.ndarray,
+    command_rate: np.ndarray,
+    stiffness: float,
+    damping: float,
+    law: int,
+    stall: float,
+    inv_no_load: float,
 ) -> np.ndarray:
     """Power each joint's drive feeds into the body (:func:`muscle_power`): ``-k (psi - psi0) psi0'`` under the
-    angle law, ``tau_act psi'`` under the torque law.
+    angle law, ``tau_act psi'`` under the torque law; a servo held to its limits feeds ``-excess psi'`` more
+    (:func:`servo_excess`: its torque falls short of the law's by the excess).
 
     Either way ``d/dt (T + V_gravity + V_spring) = actuator power + power of the non-conservative forces``, with
     the spring energy of :func:`spring_energy` (under the angle law the power is the explicit time derivative of
@@ -275,5 +397,7 @@ def actuator_power(
     """
     out = np.empty(psi.shape[0])
     for j in range(psi.shape[0]):
-        out[j] = muscle_power(psi[j], psi_rate[j], command[j], command_rate[j], stiffness, law)
+        out[j] = servo_joint(
+            psi[j], psi_rate[j], command[j], command_rate[j], stiffness, damping, law, stall, inv_no_load
+        )[1]
     return out

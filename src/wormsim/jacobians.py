@@ -104,7 +104,16 @@ def applied_forces(
 ) -> np.ndarray:
     """Applied generalized forces ``F`` (joints, gravity, ground, kinetic friction), shape (2N,)."""
     n = masses.shape[0]
-    tau = joint_torques(joint_angles(q), joint_angle_rates(q, v), psi0, const.stiffness, const.damping, const.drive_law)
+    tau = joint_torques(
+        joint_angles(q),
+        joint_angle_rates(q, v),
+        psi0,
+        const.stiffness,
+        const.damping,
+        const.drive_law,
+        const.torque_limit,
+        const.inv_speed_limit,
+    )
     force = joint_forces(q, tau)
     normal = normal_forces(q[n:], v[n:], mode, const.k_ground, const.b_ground)
     friction = ground_forces(v[:n], normal, mode, const.mu, const.v_eps, const.law)

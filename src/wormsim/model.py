@@ -194,6 +194,8 @@ class WormModel:
             law=FRICTION_LAWS[g.friction],
             compliance=DEFAULT_COMPLIANCE if compliance is None else compliance,
             drive_law=DRIVE_LAWS[d.law],
+            torque_limit=j.servo[0],
+            inv_speed_limit=j.servo[1],
         )
         pres = Prescribed(
             amplitude=d.wave_amplitude,

@@ -135,6 +135,34 @@ class Joints(_Section):
     b_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="N m s/rad", follows="equal to joints.b")
     """Damping of the lateral bending; unset: equal to ``b``."""
 
+    torque_limit: float | None = _spec(None, "must be > 0", _positive, unit="N m", follows="no limit")
+    """Stall torque ``T_s`` of the joints' servos (vertical bending); unset: no limit.  The torque a servo can
+    deliver falls linearly with the joint's rate along its direction (a DC motor's line, down to 0 at the
+    no-load speed) and is ``T_s`` against it (:func:`wormsim.forces.servo_torque`)."""
+    speed_limit: float | None = _spec(None, "must be > 0", _positive, unit="rad/s", follows="no limit")
+    """No-load speed ``omega_0`` of the servos; unset: the servo delivers ``T_s`` at any speed."""
+    torque_limit_lateral: float | None = _spec(
+        None, "must be > 0", _positive, unit="N m", follows="equal to joints.torque_limit"
+    )
+    """Stall torque of the lateral bending's servos; unset: that of the vertical ones."""
+    speed_limit_lateral: float | None = _spec(
+        None, "must be > 0", _positive, unit="rad/s", follows="equal to joints.speed_limit"
+    )
+    """No-load speed of the lateral bending's servos; unset: that of the vertical ones."""
+
+    @property
+    def servo(self) -> tuple[float, float]:
+        """The vertical servos' ``(stall torque, 1 / no-load speed)`` as the kernels take them: ``(inf, 0)``
+        without limits."""
+        return _servo(self.torque_limit, self.speed_limit)
+
+    @property
+    def servo_lateral(self) -> tuple[float, float]:
+        """The lateral servos' ``(stall torque, 1 / no-load speed)``."""
+        stall = self.torque_limit if self.torque_limit_lateral is None else self.torque_limit_lateral
+        speed = self.speed_limit if self.speed_limit_lateral is None else self.speed_limit_lateral
+        return _servo(stall, speed)
+
     @property
     def stiffness_lateral(self) -> float:
         return self.k if self.k_lateral is None else self.k_lateral
@@ -142,6 +170,10 @@ class Joints(_Section):
     @property
     def damping_lateral(self) -> float:
         return self.b if self.b_lateral is None else self.b_lateral
+
+
+def _servo(stall: float | None, speed: float | None) -> tuple[float, float]:
+    return (math.inf if stall is None else stall), (0.0 if speed is None else 1.0 / speed)
 
 
 @dataclass(frozen=True)
@@ -404,6 +436,16 @@ class Params:
                     f"ground.mu0_{name} = {static!r}: must be >= ground.mu_{name} = {kinetic!r} "
                     "(static friction cannot be below kinetic)"
                 )
+        j = self.joints
+        if j.speed_limit is not None and j.torque_limit is None:
+            raise ConfigError(
+                f"joints.speed_limit = {j.speed_limit!r}: a no-load speed needs a stall torque, joints.torque_limit"
+            )
+        if j.speed_limit_lateral is not None and math.isinf(j.servo_lateral[0]):
+            raise ConfigError(
+                f"joints.speed_limit_lateral = {j.speed_limit_lateral!r}: a no-load speed needs a stall torque, "
+                "joints.torque_limit_lateral (or joints.torque_limit)"
+            )
         if self.run.t_settle >= self.run.t_end:
             raise ConfigError(f"run.t_settle = {self.run.t_settle!r}: must be < run.t_end = {self.run.t_end!r}")
         if isinstance(self.body.m, tuple) and len(self.body.m) != self.body.N:

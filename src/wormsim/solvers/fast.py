@@ -59,7 +59,7 @@ from wormsim.contact import (
 )
 from wormsim.dynamics import ModelConstants
 from wormsim.errors import InaccurateError, SimulationError
-from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
+from wormsim.forces import joint_torque, muscle_power, servo_linearisation, travelling_wave_rotation_into
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel
 from wormsim.params import Params
@@ -338,7 +338,7 @@ X, Z, VX, VZ, X_OLD, Z_OLD, VX_OLD, VZ_OLD, WORK = range(9)
     ROD_ANGLE,
 ) = range(20)
 # joints: the angles at the linearisation rods, the rest angles and rates at t and at t + h
-PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE = range(5)
+PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE, EXCESS, EXCESS_SLOPE, JOINT_C = range(8)
 # modes (int): at t + h, at t, changes within the step
 MODE, MODE_START, CHANGES = range(3)
 # system: 1 / D of the factorisation, the right-hand side then the solution
@@ -363,7 +363,9 @@ class PlanarWorkspace(NamedTuple):
     rods: np.ndarray
     """``RX .. ROD_ANGLE`` (20, N-1)."""
     joints: np.ndarray
-    """``PSI .. PSI0N_RATE`` (5, max(N-2, 1))."""
+    """``PSI .. PSI0N_RATE``; what the servo's limits add to the joint's torque this step, ``EXCESS + EXCESS_SLOPE
+    psi'`` (:func:`~wormsim.forces.servo_linearisation`); and ``JOINT_C``, the torque's implicit coefficient in
+    the joint's rate (``b + c k`` without limits; 0: the joint's unknown is an identity row) (8, max(N-2, 1))."""
     modes: np.ndarray
     """``MODE, MODE_START, CHANGES`` (3, N) int."""
     system: np.ndarray
@@ -440,7 +442,7 @@ def make_workspace(n: int) -> PlanarWorkspace:
         state=np.zeros((9, max(n, N_QUADRATURES))),
         nodes=np.zeros((22, n)),
         rods=np.zeros((20, n - 1)),
-        joints=np.zeros((5, max(n - 2, 1))),
+        joints=np.zeros((8, max(n - 2, 1))),
         modes=np.zeros((3, n), dtype=np.int64),
         system=np.zeros((2, size)),
         directions=np.zeros((2 * n, 5)),
@@ -457,9 +459,8 @@ def fill_coefficients(ws: PlanarWorkspace, dt: float, masses: np.ndarray, const:
     (:func:`make_workspace`) and the factorisation's padding."""
     n = masses.shape[0]
     size = ws.identity.shape[1]
-    has_joints = const.damping + dt * const.stiffness > 0.0
-    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1
-        ws.identity[0, i] = 1 if i < 4 or i >= 2 * n + 1 or (i % 2 == 1 and not has_joints) else 0
+    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1; the joints' follow JOINT_C
+        ws.identity[0, i] = 1 if i < 4 or i >= 2 * n + 1 else 0
     c_euler, c_bdf2 = dt, 2.0 * dt / 3.0
     ground_euler = const.b_ground + c_euler * const.k_ground
     ground_bdf2 = const.b_ground + c_bdf2 * const.k_ground
@@ -561,13 +562,19 @@ def joint_rate(grx: np.ndarray, grz: np.ndarray, vx: np.ndarray, vz: np.ndarray,
 
 
 @njit(**PHASE)
-def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, c_gvp: float) -> None:
+def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, c_gvp: float, joint_c: float) -> None:
     """Gravity and the joints' explicit spring torques into ``FX, FZ``: each joint's angle at the linearisation
     rods (into ``PSI``), its torque ``k (psi - c_gvp G vp - psi0(t+h))`` under the angle law, ``k (psi - c_gvp
     G vp) - tau_act(t+h)`` under the torque law (:func:`~wormsim.forces.joint_torque`; the ``G v+`` part and the
-    damper are implicit, through the joint's unknown)."""
+    damper are implicit, through the joint's unknown).
+
+    ``joint_c`` is the unlimited law's implicit coefficient ``b + c k``.  A servo with limits takes the law on the
+    branch of its line active at the predicted rate ``G vp`` (:func:`~wormsim.forces.servo_linearisation`), exact
+    on that branch: the explicit torque and ``JOINT_C`` change (0 on a current limit under the angle law: the
+    joint's torque is then explicit, its unknown an identity row), and the excess goes to ``EXCESS``."""
     nd, r, jt = ws.nodes, ws.rods, ws.joints
     k = const.stiffness
+    limited = const.torque_limit < math.inf
     for p in range(nd.shape[1]):
         nd[FX, p] = 0.0
         nd[FZ, p] = -masses[p] * const.gravity
@@ -578,6 +585,11 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
         # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
         gvp = joint_rate(grx, grz, vpx, vpz, j)
         tau = joint_torque(psi - c_gvp * gvp, 0.0, jt[PSI0N, j], k, 0.0, const.drive_law)  # implicit: G v+, b
+        jt[JOINT_C, j] = joint_c
+        if limited:  # on the servo's branch at the predicted rate
+            tau, jt[JOINT_C, j], jt[EXCESS, j], jt[EXCESS_SLOPE, j] = servo_linearisation(
+                tau, joint_c, gvp, jt[PSI0N, j], const.drive_law, const.torque_limit, const.inv_speed_limit
+            )
         # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
         nd[FX, j] -= tau * grx[j]
         nd[FZ, j] -= tau * grz[j]
@@ -588,12 +600,14 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
 
 
 @njit(**PHASE, forceinline=True)
-def unknown_directions(ws: PlanarWorkspace, has_joints: bool) -> None:
-    """Directions of each node's five unknowns in its equation (zero where an unknown does not exist)."""
+def unknown_directions(ws: PlanarWorkspace) -> None:
+    """Directions of each node's five unknowns in its equation (zero where an unknown does not exist: a joint's
+    where its torque has no implicit part, ``JOINT_C`` 0)."""
     r = ws.rods
     n = ws.nodes.shape[1]
     nr, nj = n - 1, n - 2
     ux, uz = ws.directions[:n], ws.directions[n:]
+    joint_c = ws.joints[JOINT_C]
     for p in range(n):
         if p >= 1:  # rod p-1 ends at p
             ux[p, 1] = 2.0 * r[MX, p - 1]
@@ -601,16 +615,18 @@ def unknown_directions(ws: PlanarWorkspace, has_joints: bool) -> None:
         if p <= nr - 1:  # rod p starts at p
             ux[p, 3] = -2.0 * r[MX, p]
             uz[p, 3] = -2.0 * r[MZ, p]
-        if has_joints:
-            if 0 <= p - 2 < nj:
-                ux[p, 0] = r[GRX, p - 1]
-                uz[p, 0] = r[GRZ, p - 1]
-            if 0 <= p - 1 < nj:
-                ux[p, 2] = -(r[GRX, p - 1] + r[GRX, p])
-                uz[p, 2] = -(r[GRZ, p - 1] + r[GRZ, p])
-            if p < nj:
-                ux[p, 4] = r[GRX, p]
-                uz[p, 4] = r[GRZ, p]
+        if 0 <= p - 2 < nj:
+            on = 1.0 if joint_c[p - 2] > 0.0 else 0.0
+            ux[p, 0] = on * r[GRX, p - 1]
+            uz[p, 0] = on * r[GRZ, p - 1]
+        if 0 <= p - 1 < nj:
+            on = 1.0 if joint_c[p - 1] > 0.0 else 0.0
+            ux[p, 2] = -on * (r[GRX, p - 1] + r[GRX, p])
+            uz[p, 2] = -on * (r[GRZ, p - 1] + r[GRZ, p])
+        if p < nj:
+            on = 1.0 if joint_c[p] > 0.0 else 0.0
+            ux[p, 4] = on * r[GRX, p]
+            uz[p, 4] = on * r[GRZ, p]
 
 
 @njit(**PHASE, forceinline=True)
@@ -693,10 +709,13 @@ def assemble(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -
         if ws.identity[0, i]:
             band[i, 0] = 1.0
             sol[i] = 0.0
-    if formula.has_joints:
-        inv_cj = 1.0 / formula.joint
-        for j in range(n - 2):
-            band[2 * j + 5, 0] += inv_cj
+    joint_c = ws.joints[JOINT_C]
+    for j in range(n - 2):
+        if joint_c[j] > 0.0:
+            band[2 * j + 5, 0] += 1.0 / joint_c[j]
+        else:  # no implicit part: no unknown
+            band[2 * j + 5, 0] = 1.0
+            sol[2 * j + 5] = 0.0
 
 
 ROW_REACH = (3, 4)
@@ -841,9 +860,11 @@ def advance(
     part at the step's sample time (W): each joint's drive law (:func:`~wormsim.forces.muscle_power`) at its
     linearisation angle, at ``t + h`` with the solved rate ``G v+`` in BDF2 steps, at ``t`` with the rate ``G v``
     there in Euler steps (the angle law's power does not depend on the rate; the torque law's ``tau_act psi'``
-    does, and a rate predicted for ``t + h`` misses what an event within the step does to it).
+    does, and a rate predicted for ``t + h`` misses what an event within the step does to it), less what the
+    servo's limits took off the torque (``EXCESS``) times the same rate.
     """
     s, nd, jt, mode = ws.state, ws.nodes, ws.joints, ws.modes[MODE]
+    limited = const.torque_limit < math.inf
     grx, grz = ws.rods[GRX], ws.rods[GRZ]
     mu, c = const.mu, formula.c
     inv_veps = 1.0 / const.v_eps
@@ -885,6 +906,8 @@ def advance(
         joint_power = muscle_power(
             jt[PSI, j], rate_sample, jt[rest, j], jt[rest + 1, j], const.stiffness, const.drive_law
         )
+        if limited:  # the servo's torque fell short of the law's by the excess
+            joint_power -= (jt[EXCESS, j] + jt[EXCESS_SLOPE, j] * rate_sample) * rate_sample
         power += joint_power
         positive += max(joint_power, 0.0)
         jt[PSI0, j] = jt[PSI0N, j]
@@ -932,8 +955,8 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
     w_ground = co[W_GROUND2] if bdf2 else co[W_GROUND1]
     predict(ws, f.history, f.extrapolation)
     linearise_rods(ws, f.c, f.predicted)
-    joint_forces(ws, masses, const, f.c * f.predicted)
-    unknown_directions(ws, f.has_joints)
+    joint_forces(ws, masses, const, f.c * f.predicted, f.joint if f.has_joints else 0.0)
+    unknown_directions(ws)
     start_modes(ws, const, m_c, f.ground)
     settled = False
     solves = 0

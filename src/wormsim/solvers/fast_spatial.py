@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
-from wormsim.forces import joint_torque, muscle_power, travelling_wave_rotation_into
+from wormsim.forces import joint_torque, muscle_power, servo_linearisation, travelling_wave_rotation_into
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
@@ -146,7 +146,10 @@ class SpatialWorkspace(NamedTuple):
     grad: np.ndarray
     """Gradients of each joint's angles in its two rods (:func:`joint_bending`) (N-2, 4, 3)."""
     angles: np.ndarray
-    """Vertical and lateral angles at the linearisation point (2, N-2)."""
+    """Per joint, vertical then lateral: the angles at the linearisation point (rows 0, 1); what the servos' limits
+    add to the torques this step, ``excess + excess_slope psi'`` (rows 2, 3 and 4, 5;
+    :func:`~wormsim.forces.servo_linearisation`); the torques' implicit coefficients in the angles' rates
+    (rows 6, 7: ``b + c k`` without limits; 0: that unknown is an identity row) (8, N-2)."""
     rest: np.ndarray
     """Rest angles and rates at ``t``: ``psi0, psi0', lat0, lat0'`` (4, N-2); rows 4..7 the same at ``t + h``."""
     directions: np.ndarray
@@ -196,7 +199,7 @@ def make_workspace(n: int) -> SpatialWorkspace:
         rod_scalars=np.zeros((5, nr)),
         directors=np.zeros((3, nr)),
         grad=np.zeros((nj, 4, 3)),
-        angles=np.zeros((2, nj)),
+        angles=np.zeros((8, nj)),
         rest=np.zeros((8, nj)),
         directions=np.zeros((n, 8, 3)),
         band=np.zeros((size, BAND + 1)),
@@ -306,13 +309,17 @@ def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float
 
 
 @njit(**INTERNAL_KERNEL)
-def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float) -> float:
+def joint_forces(
+    ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, joint_v: float, joint_l: float
+) -> float:
     """Gravity, the pushes and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
     ``k (psi - psi0(t+h) - c_gvp G vp)`` under the angle law, ``k (psi - c_gvp G vp) - tau_act(t+h)`` under the
     torque law (:func:`~wormsim.forces.joint_torque`; its ``G v+`` part is implicit, through the joint's unknown).
-    The angles go to ``ws.angles``.  Returns ``max |psi_lat|`` (rad).
+    The angles go to ``ws.angles``, with the implicit coefficients ``joint_v``, ``joint_l`` (``b + c k`` of each
+    angle), which a servo with limits changes: it takes the law on the branch of its line active at the predicted
+    rate (:func:`~wormsim.forces.servo_linearisation`).  Returns ``max |psi_lat|`` (rad).
     """
     n = masses.shape[0]
     force = ws.momentum
@@ -322,6 +329,7 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
         force[2, p] = -masses[p] * const.gravity
     lin_rods = ws.rods[2]
     largest = 0.0
+    limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
         psi, lat = joint_bending(lin_rods, ws.directors, j, g)
@@ -333,6 +341,21 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
         tau_l = joint_torque(
             lat - c_gvp * rate_l, 0.0, ws.rest[6, j], const.stiffness_lateral, 0.0, const.drive_law_lateral
         )
+        ws.angles[6, j] = joint_v
+        ws.angles[7, j] = joint_l
+        if limited:  # on the servos' branches at the predicted rates
+            tau_v, ws.angles[6, j], ws.angles[2, j], ws.angles[4, j] = servo_linearisation(
+                tau_v, joint_v, rate_v, ws.rest[4, j], const.drive_law, const.torque_limit, const.inv_speed_limit
+            )
+            tau_l, ws.angles[7, j], ws.angles[3, j], ws.angles[5, j] = servo_linearisation(
+                tau_l,
+                joint_l,
+                rate_l,
+                ws.rest[6, j],
+                const.drive_law_lateral,
+                const.torque_limit_lateral,
+                const.inv_speed_limit_lateral,
+            )
         for d in range(3):
             ga = tau_v * g[0, d] + tau_l * g[2, d]
             gb = tau_v * g[1, d] + tau_l * g[3, d]
@@ -343,31 +366,34 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
 
 
 @njit(**INTERNAL_KERNEL)
-def unknown_directions(ws: SpatialWorkspace, vertical: bool, lateral: bool) -> None:
+def unknown_directions(ws: SpatialWorkspace) -> None:
     """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
-    increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for the
-    vertical or lateral increments where those angles have neither spring nor damper: ``vertical``, ``lateral``
-    False)."""
+    increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for a
+    vertical or lateral increment whose torque has no implicit part this step: ``ws.angles[6:]`` 0)."""
     n = ws.directions.shape[0]
     nr = n - 1
     nj = ws.grad.shape[0]
     mid = ws.rods[1]
-    v = 1.0 if vertical else 0.0
-    w = 1.0 if lateral else 0.0
-    u, g = ws.directions, ws.grad
+    u, g, on = ws.directions, ws.grad, ws.angles
     for p in range(n):  # every entry written (a zero where its unknown does not exist): no pass to clear them
+        v2 = (1.0 if on[6, p - 2] > 0.0 else 0.0) if p >= 2 else 0.0
+        w2 = (1.0 if on[7, p - 2] > 0.0 else 0.0) if p >= 2 else 0.0
+        v1 = (1.0 if on[6, p - 1] > 0.0 else 0.0) if 1 <= p <= nj else 0.0
+        w1 = (1.0 if on[7, p - 1] > 0.0 else 0.0) if 1 <= p <= nj else 0.0
+        v0 = (1.0 if on[6, p] > 0.0 else 0.0) if p < nj else 0.0
+        w0 = (1.0 if on[7, p] > 0.0 else 0.0) if p < nj else 0.0
         for d in range(3):
             # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
-            u[p, 0, d] = g[p - 2, 1, d] * v if p >= 2 else 0.0
-            u[p, 1, d] = g[p - 2, 3, d] * w if p >= 2 else 0.0
+            u[p, 0, d] = g[p - 2, 1, d] * v2 if p >= 2 else 0.0
+            u[p, 1, d] = g[p - 2, 3, d] * w2 if p >= 2 else 0.0
             u[p, 2, d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
             # P_{j+1} of joint j = p - 1: d/dr_a - d/dr_b
-            u[p, 3, d] = (g[p - 1, 0, d] - g[p - 1, 1, d]) * v if 1 <= p <= nj else 0.0
-            u[p, 4, d] = (g[p - 1, 2, d] - g[p - 1, 3, d]) * w if 1 <= p <= nj else 0.0
+            u[p, 3, d] = (g[p - 1, 0, d] - g[p - 1, 1, d]) * v1 if 1 <= p <= nj else 0.0
+            u[p, 4, d] = (g[p - 1, 2, d] - g[p - 1, 3, d]) * w1 if 1 <= p <= nj else 0.0
             u[p, 5, d] = -2.0 * mid[d, p] if p < nr else 0.0
             # P_j of joint j = p: -d/dr_a
-            u[p, 6, d] = -g[p, 0, d] * v if p < nj else 0.0
-            u[p, 7, d] = -g[p, 2, d] * w if p < nj else 0.0
+            u[p, 6, d] = -g[p, 0, d] * v0 if p < nj else 0.0
+            u[p, 7, d] = -g[p, 2, d] * w0 if p < nj else 0.0
 
 
 @njit(**INTERNAL_KERNEL)
@@ -513,10 +539,16 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
         band[row, 0] += const.compliance * 4.0 * lengths[a] ** 2 * (w[3, a] + w[3, a + 1])
         sol[row] -= ws.rod_scalars[4, a]
     for j in range(ws.grad.shape[0]):
-        if coef.joint > 0.0:
-            band[3 * j + OFFSET + 1, 0] += 1.0 / coef.joint
-        if coef.joint_lateral > 0.0:
-            band[3 * j + OFFSET + 2, 0] += 1.0 / coef.joint_lateral
+        for k in range(2):
+            row = 3 * j + OFFSET + 1 + k
+            implicit = ws.angles[6 + k, j]
+            if implicit > 0.0:
+                band[row, 0] += 1.0 / implicit
+            else:  # no implicit part this step: no unknown
+                for d in range(BAND + 1):
+                    band[row, d] = 0.0
+                band[row, 0] = 1.0
+                sol[row] = 0.0
     for i in range(sol.shape[0]):
         if ws.identity_rows[i]:
             for d in range(BAND + 1):
@@ -669,7 +701,8 @@ def advance(
 ) -> tuple[float, float, float, float, float]:
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
-    actuators' power and its positive part (summed over the joints' angles) at the step's sample time, W."""
+    actuators' power and its positive part (summed over the joints' angles) at the step's sample time, W, less
+    what the servos' limits took off the torques (``ws.angles[2:]``) times the same rates."""
     n = ws.pos.shape[1]
     p_ground = 0.0
     p_fric = 0.0
@@ -702,6 +735,7 @@ def advance(
     row = 4 if bdf2 else 0
     power = 0.0
     positive = 0.0
+    limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
     for j in range(ws.grad.shape[0]):
         rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
         p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
@@ -718,6 +752,9 @@ def advance(
             const.stiffness_lateral,
             const.drive_law_lateral,
         )
+        if limited:  # the servos' torques fell short of the laws' by the excesses
+            power_v -= (ws.angles[2, j] + ws.angles[4, j] * rate_v) * rate_v
+            power_l -= (ws.angles[3, j] + ws.angles[5, j] * rate_l) * rate_l
         power += power_v + power_l
         positive += max(power_v, 0.0) + max(power_l, 0.0)
     return p_damp, p_ground, p_fric, power, positive
@@ -866,12 +903,12 @@ def spatial_step(
     coef = step_coefficients(h, bdf2, const)
     predict(ws, coef.history, coef.extrapolation)
     linearise_rods(ws, coef.c, coef.predicted)
-    largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted)
+    largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted, coef.joint, coef.joint_lateral)
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
         return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-    unknown_directions(ws, coef.joint > 0.0, coef.joint_lateral > 0.0)
+    unknown_directions(ws)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
         for d in range(3):
@@ -993,15 +1030,15 @@ def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
 
 @njit(**KERNEL)
 def mark_identity_rows(ws: SpatialWorkspace, const: SpatialConstants) -> None:
-    """Rows standing for no unknown: the missing neighbours of the end nodes, and the increments of angles
-    without a spring or damper."""
+    """Rows standing for no unknown: the missing neighbours of the end nodes (the joints' rows follow their
+    implicit coefficients step by step, in :func:`assemble`)."""
     n = ws.pos.shape[1]
     ws.identity_rows[:] = True
     for a in range(n - 1):
         ws.identity_rows[3 * a + OFFSET] = False
-    for j in range(n - 2):
-        ws.identity_rows[3 * j + OFFSET + 1] = not (const.damping > 0.0 or const.stiffness > 0.0)
-        ws.identity_rows[3 * j + OFFSET + 2] = not (const.damping_lateral > 0.0 or const.stiffness_lateral > 0.0)
+    for j in range(n - 2):  # the joints' rows follow their implicit coefficients, step by step (assemble)
+        ws.identity_rows[3 * j + OFFSET + 1] = False
+        ws.identity_rows[3 * j + OFFSET + 2] = False
 
 
 @njit(**INTERNAL_KERNEL)

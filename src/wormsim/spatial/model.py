@@ -12,6 +12,7 @@ whose multipliers solve the tridiagonal Schur complement in O(N) as in the plana
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -19,7 +20,7 @@ from numba import njit
 
 from wormsim.contact import AIR, COULOMB, STICK
 from wormsim.dynamics import solve_tridiagonal
-from wormsim.forces import ANGLE, joint_torque, muscle_power, spring_energy, travelling_wave
+from wormsim.forces import ANGLE, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
 from wormsim.spatial.geometry import bending_gradients, memory_rate
@@ -67,6 +68,14 @@ class SpatialConstants(NamedTuple):
     (actuator torques, N m)."""
     drive_law_lateral: int = ANGLE
     """Law of the lateral wave."""
+    torque_limit: float = math.inf
+    """The vertical bending servos' stall torque, N m (:func:`~wormsim.forces.servo_torque`; inf: no limit)."""
+    inv_speed_limit: float = 0.0
+    """``1 / omega_0`` of their no-load speed, s/rad (0: none)."""
+    torque_limit_lateral: float = math.inf
+    """The lateral bending servos' stall torque, N m."""
+    inv_speed_limit_lateral: float = 0.0
+    """``1 / omega_0`` of theirs, s/rad."""
 
 
 class SpatialMotion(NamedTuple):
@@ -256,9 +265,27 @@ def spatial_motion(
         pl_rate = np.sum(dla * va) + np.sum(dlb * vb)
         psi[j] = pv
         lat[j] = pl
-        tau = joint_torque(pv, pv_rate, psi0[j], const.stiffness, const.damping, const.drive_law)
-        tau_l = joint_torque(
-            pl, pl_rate, lat0[j], const.stiffness_lateral, const.damping_lateral, const.drive_law_lateral
+        tau, power_v = servo_joint(
+            pv,
+            pv_rate,
+            psi0[j],
+            psi0_rate[j],
+            const.stiffness,
+            const.damping,
+            const.drive_law,
+            const.torque_limit,
+            const.inv_speed_limit,
+        )
+        tau_l, power_l = servo_joint(
+            pl,
+            pl_rate,
+            lat0[j],
+            lat0_rate[j],
+            const.stiffness_lateral,
+            const.damping_lateral,
+            const.drive_law_lateral,
+            const.torque_limit_lateral,
+            const.inv_speed_limit_lateral,
         )
         # generalized force -tau d psi / dq; d/dP_j = -d/dra, d/dP_{j+1} = d/dra - d/drb, d/dP_{j+2} = d/drb
         ga = tau * dva + tau_l * dla
@@ -266,8 +293,6 @@ def spatial_motion(
         force[:, j] += ga
         force[:, j + 1] -= ga - gb
         force[:, j + 2] -= gb
-        power_v = muscle_power(pv, pv_rate, psi0[j], psi0_rate[j], const.stiffness, const.drive_law)
-        power_l = muscle_power(pl, pl_rate, lat0[j], lat0_rate[j], const.stiffness_lateral, const.drive_law_lateral)
         p_act += power_v + power_l
         p_pos += max(power_v, 0.0) + max(power_l, 0.0)
         p_damp -= const.damping * pv_rate * pv_rate + const.damping_lateral * pl_rate * pl_rate

@@ -137,6 +137,10 @@ class SpatialWorm:
             push_y=float(push[1]),
             drive_law=DRIVE_LAWS[d.law],
             drive_law_lateral=DRIVE_LAWS[params.lateral_law],
+            torque_limit=j.servo[0],
+            inv_speed_limit=j.servo[1],
+            torque_limit_lateral=j.servo_lateral[0],
+            inv_speed_limit_lateral=j.servo_lateral[1],
         )
         lateral_amplitude, lateral_offset = params.lateral_wave
         return cls(
