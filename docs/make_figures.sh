@@ -26,3 +26,8 @@ wormsim plot "$work/opt" --out docs/figures                 # optimisation.png
 wormsim simulate --config examples/earthworm.toml --set solver.integrator=reference --out "$work/earthworm"
 wormsim plot "$work/earthworm" --out "$work/earthworm_figures"
 cp "$work/earthworm_figures/node_tracks.png" docs/figures/earthworm_tracks.png
+
+# the reference worm held to servos of 15 N m stall torque and 2 rad/s no-load speed
+wormsim simulate --set joints.torque_limit=15 --set joints.speed_limit=2 --out "$work/servo"
+wormsim plot "$work/servo" --out "$work/servo_figures"
+cp "$work/servo_figures/actuator_torques.png" docs/figures/servo_torques.png

@@ -218,3 +218,56 @@ def test_the_reference_energy_balance_closes_with_clipped_servos():
 def test_bad_servo_limits_are_refused(updates, words):
     with pytest.raises(ConfigError, match=words):
         Params().updated(updates)
+
+
+def test_the_saved_actuator_torques_and_rates_are_the_joints():
+    """The series a run saves: planar joint rates equal the kinematic G v of the saved state, and without limits
+    the actuator torque is -(k (psi - psi0) + b psi'); in the spatial spin-up the lateral rates are the
+    derivative of the lateral angle and the torque sits on the servo's line while it accelerates."""
+    from wormsim.kinematics import joint_angle_rates
+
+    params = Params().updated({"body.N": 6, "run.t_end": 2.0, "run.t_settle": 1.0})
+    r = simulate(params)
+    rates = np.array([joint_angle_rates(q, v) for q, v in zip(r.q, r.qd, strict=True)])
+    np.testing.assert_allclose(r.psi_rate, rates, rtol=1e-12, atol=1e-12)
+    k, b = params.joints.k, params.joints.b
+    np.testing.assert_allclose(r.actuator_torque, -(k * (r.psi - r.psi0) + b * rates), rtol=1e-12, atol=1e-9)
+
+    spin = _spin_params("lateral", "torque", "reference").updated({"run.output_dt": 0.001})
+    s = simulate(spin, y0=_lifted_start(spin))
+    lat = s.lateral
+    inner = slice(5, -5)
+    derivative = np.gradient(lat.psi_lateral[:, 0], s.t)
+    np.testing.assert_allclose(lat.psi_rate_lateral[inner, 0], derivative[inner], rtol=1e-3, atol=1e-6)
+    line = STALL * (1.0 - lat.psi_rate_lateral[:, 0] / NO_LOAD)
+    np.testing.assert_allclose(lat.actuator_torque_lateral[:, 0], line, rtol=1e-12)
+    ds = s.to_xarray()
+    assert ds["actuator_torque_lateral"].attrs["units"] == "N m" and ds["psi_rate"].attrs["units"] == "rad/s"
+
+
+def test_the_actuator_figure_draws_the_servo_s_line():
+    """The run figure of the actuators: one row per working bending plane; with limits, the servo's region in the
+    torque-rate panel runs from the stall torque at rest to zero torque at the no-load speed."""
+    pytest.importorskip("matplotlib")
+    from wormsim.viz.run_figures import actuator_torques_figure, run_figures
+
+    params = Params().updated(
+        {
+            "body.N": 6,
+            "run.t_end": 2.0,
+            "run.t_settle": 1.0,
+            "joints.torque_limit": 8.0,
+            "joints.speed_limit": 3.0,
+        }
+    )
+    ds = simulate(params).to_xarray()
+    assert "actuator_torques" in run_figures(ds)
+    fig = actuator_torques_figure(ds)
+    over_rate = fig.axes[1]
+    (hi, lo) = [line for line in over_rate.get_lines() if line.get_color() == over_rate.get_lines()[-1].get_color()][
+        -2:
+    ]
+    rates, upper = hi.get_xdata(), hi.get_ydata()
+    assert np.interp(0.0, rates, upper) == pytest.approx(8.0)
+    assert np.interp(3.0, rates, upper) == pytest.approx(0.0, abs=0.1)
+    assert np.interp(-3.0, lo.get_xdata(), lo.get_ydata()) == pytest.approx(0.0, abs=0.1)

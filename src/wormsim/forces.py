@@ -255,11 +255,33 @@ def servo_excess(
     servo, as in a position-controlled hobby servo) and for ``tau_act`` under the torque law (the spring-damper
     stays passive); it delivers :func:`servo_torque` of that, and the joint's torque grows by the shortfall.
     """
-    if law == TORQUE:
-        demand = command
-    else:
-        demand = -(stiffness * (psi - command) + damping * psi_rate)
+    demand = servo_demand(psi, psi_rate, command, stiffness, damping, law)
     return demand - servo_torque(demand, psi_rate, stall, inv_no_load)
+
+
+@njit(**LAW_OPTIONS)
+def servo_demand(psi: float, psi_rate: float, command: float, stiffness: float, damping: float, law: int) -> float:
+    """The torque a joint's actuator is asked for along ``+psi``, N m: ``-(k (psi - psi0) + b psi')`` under the angle
+    law (the whole spring-damper is the servo), ``tau_act`` under the torque law (the spring-damper is passive)."""
+    if law == TORQUE:
+        return command
+    return -(stiffness * (psi - command) + damping * psi_rate)
+
+
+@njit(**LAW_OPTIONS)
+def actuator_torque(
+    psi: float,
+    psi_rate: float,
+    command: float,
+    stiffness: float,
+    damping: float,
+    law: int,
+    stall: float,
+    inv_no_load: float,
+) -> float:
+    """The torque a joint's actuator delivers along ``+psi``, N m: its servo's (:func:`servo_torque`) of its demand
+    (:func:`servo_demand`); the demand itself without limits."""
+    return servo_torque(servo_demand(psi, psi_rate, command, stiffness, damping, law), psi_rate, stall, inv_no_load)
 
 
 @njit(**LAW_OPTIONS)

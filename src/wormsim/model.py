@@ -19,7 +19,7 @@ from numba import njit
 
 from wormsim.contact import FRICTION_LAWS, STICK
 from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
-from wormsim.forces import DRIVE_LAWS, drive_angles, spring_energy
+from wormsim.forces import DRIVE_LAWS, actuator_torque, drive_angles, spring_energy
 from wormsim.jit import interpreted
 from wormsim.kinematics import constraint_jacobian, rod_length_wave, rod_length_wave_into
 from wormsim.params import Params
@@ -379,6 +379,26 @@ def prescribed_series(
     return out
 
 
+class SampleSeries(NamedTuple):
+    """What :func:`sample_series` derives at every saved sample (``T`` samples)."""
+
+    normal: np.ndarray
+    """Normal ground forces, shape (T, N), N."""
+    friction: np.ndarray
+    """Friction forces (kinetic or static), shape (T, N), N."""
+    psi: np.ndarray
+    """Joint angles, shape (T, N-2), rad."""
+    multipliers: np.ndarray
+    """Rod multipliers, shape (T, N-1), N/m."""
+    spring_energy: np.ndarray
+    """Energy of the torsional springs, shape (T,), J."""
+    actuator_torque: np.ndarray
+    """The torque each joint's actuator delivers along ``+psi`` (:func:`~wormsim.forces.actuator_torque`), shape
+    (T, N-2), N m."""
+    psi_rate: np.ndarray
+    """Joint angle rates, shape (T, N-2), rad/s."""
+
+
 @njit(cache=True)
 def sample_series(
     y: np.ndarray,
@@ -390,8 +410,8 @@ def sample_series(
     psi0: np.ndarray,
     psi0_rate: np.ndarray,
     const: ModelConstants,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Forces, angles and spring energy at every saved sample, in one compiled pass.
+) -> SampleSeries:
+    """Forces, angles, spring energy and actuator torques at every saved sample, in one compiled pass.
 
     Parameters
     ----------
@@ -404,13 +424,15 @@ def sample_series(
 
     Returns
     -------
-    normal, friction : (T, N); psi : (T, N-2); multipliers : (T, N-1); spring_energy : (T,)
+    SampleSeries
     """
     samples = y.shape[0]
     n = masses.shape[0]
     normal = np.empty((samples, n))
     friction = np.empty((samples, n))
     psi = np.empty((samples, n - 2))
+    actuator = np.empty((samples, n - 2))
+    psi_rate = np.empty((samples, n - 2))
     lam = np.empty((samples, n - 1))
     spring = np.empty(samples)
     for s in range(samples):
@@ -431,7 +453,18 @@ def sample_series(
             friction[s, p] = motion.friction[p]
         for j in range(n - 2):
             psi[s, j] = motion.psi[j]
+            psi_rate[s, j] = motion.psi_rate[j]
+            actuator[s, j] = actuator_torque(
+                motion.psi[j],
+                motion.psi_rate[j],
+                psi0[s, j],
+                const.stiffness,
+                const.damping,
+                const.drive_law,
+                const.torque_limit,
+                const.inv_speed_limit,
+            )
         for a in range(n - 1):
             lam[s, a] = motion.multipliers[a]
         spring[s] = spring_energy(motion.psi, psi0[s], const.stiffness, const.drive_law)
-    return normal, friction, psi, lam, spring
+    return SampleSeries(normal, friction, psi, lam, spring, actuator, psi_rate)

@@ -99,6 +99,10 @@ class LateralSeries:
     """shape (T, N-2), lateral bending angles, rad"""
     psi0_lateral: np.ndarray
     """shape (T, N-2), lateral rest angles, rad (under the torque law: the lateral actuator torques, N m)"""
+    actuator_torque_lateral: np.ndarray
+    """shape (T, N-2), the torques the lateral bending's actuators deliver, N m"""
+    psi_rate_lateral: np.ndarray
+    """shape (T, N-2), lateral angle rates, rad/s"""
 
 
 @dataclass(frozen=True)
@@ -126,10 +130,16 @@ class Result:
     """shape (T, N), N"""
     psi: np.ndarray
     """shape (T, N-2) joint angles, rad"""
+    psi_rate: np.ndarray
+    """shape (T, N-2) joint angle rates, rad/s"""
     psi0: np.ndarray
     """shape (T, N-2) muscle rest angles, rad (under ``drive.law = "torque"``: the actuator torques, N m)"""
     multipliers: np.ndarray
     """shape (T, N-1) rod multipliers lambda, N/m"""
+    actuator_torque: np.ndarray
+    """shape (T, N-2): the torque each joint's actuator delivers along ``+psi`` (its servo's, with the limits
+    ``joints.torque_limit``, ``speed_limit``): ``-(k (psi - psi0) + b psi')`` under the angle law (the whole
+    spring-damper is the servo), ``tau_act`` under the torque law; N m"""
     kinetic_energy: np.ndarray
     gravitational_energy: np.ndarray
     spring_energy: np.ndarray
@@ -185,7 +195,13 @@ class Result:
                 "normal_force": (("time", "node"), self.normal_force, {"units": "N"}),
                 "friction_force": (("time", "node"), self.friction_force, {"units": "N"}),
                 "psi": (("time", "joint"), self.psi, {"units": "rad", "long_name": "joint angle"}),
+                "psi_rate": (("time", "joint"), self.psi_rate, {"units": "rad/s", "long_name": "joint angle rate"}),
                 "psi0": (("time", "joint"), self.psi0, command_attrs(self.params.drive.law, "muscle rest angle")),
+                "actuator_torque": (
+                    ("time", "joint"),
+                    self.actuator_torque,
+                    {"units": "N m", "long_name": "torque the joint's actuator delivers"},
+                ),
                 "multiplier": (
                     ("time", "rod"),
                     self.multipliers,
@@ -224,6 +240,16 @@ class Result:
                 ("time", "joint"),
                 lat.psi0_lateral,
                 command_attrs(self.params.lateral_law, "lateral rest angle"),
+            )
+            ds["psi_rate_lateral"] = (
+                ("time", "joint"),
+                lat.psi_rate_lateral,
+                {"units": "rad/s", "long_name": "lateral angle rate"},
+            )
+            ds["actuator_torque_lateral"] = (
+                ("time", "joint"),
+                lat.actuator_torque_lateral,
+                {"units": "N m", "long_name": "torque the lateral actuator delivers"},
             )
             ds["com_y"] = ("time", lat.y @ m / m.sum(), {"units": "m", "long_name": "centre of mass y"})
         return ds

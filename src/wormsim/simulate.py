@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
 MEMORY_FRACTION = 0.5
 """Share of the available memory that the time series of one run may take (see :func:`memory_budget`)."""
-BYTES_PER_NODE_SAMPLE = 160
+BYTES_PER_NODE_SAMPLE = 200
 """Bytes the series of one run take per node and sample, about: the state and modes the integrator saves,
 the forces, angles, multipliers and prescribed motion derived from them, and a copy when saving."""
 SPATIAL_INTEGRATORS: dict[str, tuple[str, ...]] = {"smooth": ("fast", "reference"), "stickslip": ("fast", "reference")}
@@ -346,9 +346,7 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     """Derive forces and energies from a trajectory's samples, and the metrics from its summaries."""
     n = model.n_nodes
     lengths, rates, accels, psi0, psi0_rate = model.prescribed_series(traj.t)
-    normal, friction, psi, lam, spring = sample_series(
-        traj.y, traj.mode, model.masses, lengths, rates, accels, psi0, psi0_rate, model.const
-    )
+    series = sample_series(traj.y, traj.mode, model.masses, lengths, rates, accels, psi0, psi0_rate, model.const)
     q = traj.y[:, : 2 * n]
     qd = traj.y[:, 2 * n : 4 * n]
     m = model.masses
@@ -364,14 +362,16 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
         q=q,
         qd=qd,
         state=contact_state(traj.mode),
-        normal_force=normal,
-        friction_force=friction,
-        psi=psi,
+        normal_force=series.normal,
+        friction_force=series.friction,
+        psi=series.psi,
+        psi_rate=series.psi_rate,
         psi0=psi0,
-        multipliers=lam,
+        multipliers=series.multipliers,
+        actuator_torque=series.actuator_torque,
         kinetic_energy=kinetic,
         gravitational_energy=gravitational,
-        spring_energy=spring,
+        spring_energy=series.spring_energy,
         ground_energy=ground,
         work=work,
         metrics=run_summary_metrics(params, model, traj, ws, wall_time),
@@ -385,7 +385,7 @@ def assemble_spatial_result(
     from wormsim.spatial.model import spatial_sample_series
 
     n = model.n_nodes
-    normal, friction, psi, lat, psi0, lat0, lam, spring = spatial_sample_series(
+    series = spatial_sample_series(
         traj.y,
         traj.mode,
         traj.t,
@@ -408,16 +408,26 @@ def assemble_spatial_result(
         q=np.concatenate([pos[:, 0], pos[:, 2]], axis=1),
         qd=np.concatenate([vel[:, 0], vel[:, 2]], axis=1),
         state=contact_state(traj.mode),
-        normal_force=normal,
-        friction_force=friction[:, 0],
-        psi=psi,
-        psi0=psi0,
-        multipliers=lam,
+        normal_force=series.normal,
+        friction_force=series.friction[:, 0],
+        psi=series.psi,
+        psi_rate=series.psi_rate,
+        psi0=series.psi0,
+        multipliers=series.multipliers,
+        actuator_torque=series.actuator_torque,
         kinetic_energy=0.5 * np.sum(vel**2, axis=1) @ m,
         gravitational_energy=g * pos[:, 2] @ m,
-        spring_energy=spring,
+        spring_energy=series.spring_energy,
         ground_energy=ground,
         work=traj.y[:, q0 : q0 + N_WORK],
         metrics=run_summary_metrics(params, model, traj, ws, wall_time),
-        lateral=LateralSeries(pos[:, 1], vel[:, 1], friction[:, 1], lat, lat0),
+        lateral=LateralSeries(
+            pos[:, 1],
+            vel[:, 1],
+            series.friction[:, 1],
+            series.psi_lateral,
+            series.psi0_lateral,
+            series.actuator_torque_lateral,
+            series.psi_rate_lateral,
+        ),
     )

@@ -20,7 +20,9 @@ from wormsim.search._store import done_mask
 
 distributed = pytest.importorskip("distributed", reason="the dask extra (dask.distributed) is not installed")
 
-SETS = {"run.t_end": 30.0, "run.t_settle": 10.0, "solver.check": False}
+SETS = {"run.t_end": 120.0, "run.t_settle": 10.0, "solver.check": False}
+"""Runs of about 0.1 s each: long enough that the kill lands mid-scan (with 30 s runs a loaded machine let the
+scan of 24 finish first)."""
 GRID = ["drive.A=0.6:1.4:6", "drive.omega=1,2,3,4"]
 
 

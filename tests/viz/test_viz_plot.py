@@ -24,6 +24,7 @@ RUN_FIGURES = {  # file stem -> figure size in inches (the figures use no tight 
     "snapshots": None,
     "com_x": (7.5, 3.6),
     "joint_angles": (7.5, 1.2 + 3 * 1.7),
+    "actuator_torques": (9.0, 0.8 + 3.2),
     "contact_timeline": (8.0, 6.0),
     "constraint_error": (7.5, 3.6),
     "energy": (7.5, 7.2),

@@ -418,7 +418,7 @@ def test_plot_of_a_spatial_run_adds_the_top_view_and_the_ground_tracks(spatial_d
     out = tmp_path / "figures"
     status, stdout, err = run_cli(["plot", str(spatial_dir), "--out", str(out)], capsys)
     assert status == 0, err
-    stems = ["snapshots", "top_view", "ground_tracks", "com_x", "joint_angles", "contact_timeline"]
+    stems = ["snapshots", "top_view", "ground_tracks", "com_x", "joint_angles", "actuator_torques", "contact_timeline"]
     stems += ["constraint_error", "energy"]
     assert stdout.split() == [str(out / f"{stem}.png") for stem in stems]
     with Image.open(out / "top_view.png") as image:

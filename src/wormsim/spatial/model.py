@@ -20,7 +20,7 @@ from numba import njit
 
 from wormsim.contact import AIR, COULOMB, STICK
 from wormsim.dynamics import solve_tridiagonal
-from wormsim.forces import ANGLE, servo_joint, spring_energy, travelling_wave
+from wormsim.forces import ANGLE, actuator_torque, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
 from wormsim.spatial.geometry import bending_gradients, memory_rate
@@ -99,6 +99,40 @@ class SpatialMotion(NamedTuple):
     """``[actuator, joint damping, ground normal, friction, actuators' positive power]``, shape (5,)."""
     events: np.ndarray
     """Mode-validity functions, shape (2N,): contact, then friction; a mode holds while its entry is >= 0."""
+    actuator: np.ndarray
+    """The torques the joints' actuators deliver along their vertical and lateral angles
+    (:func:`~wormsim.forces.actuator_torque`), shape (2, N-2), N m."""
+    angle_rates: np.ndarray
+    """Rates of the vertical and lateral angles, shape (2, N-2), rad/s."""
+
+
+class SpatialSampleSeries(NamedTuple):
+    """What :func:`spatial_sample_series` derives at every saved sample (``T`` samples)."""
+
+    normal: np.ndarray
+    """shape (T, N), N"""
+    friction: np.ndarray
+    """Ground-plane friction forces, shape (T, 2, N), N."""
+    psi: np.ndarray
+    """Vertical bending angles, shape (T, N-2), rad."""
+    psi_lateral: np.ndarray
+    """Lateral bending angles, shape (T, N-2), rad."""
+    psi0: np.ndarray
+    """The vertical wave's commands (rest angles, rad, or torques, N m), shape (T, N-2)."""
+    psi0_lateral: np.ndarray
+    """The lateral wave's commands, shape (T, N-2)."""
+    multipliers: np.ndarray
+    """shape (T, N-1), N/m"""
+    spring_energy: np.ndarray
+    """Both bending planes' springs, shape (T,), J."""
+    actuator_torque: np.ndarray
+    """The actuators' torques along the vertical angles, shape (T, N-2), N m."""
+    actuator_torque_lateral: np.ndarray
+    """Along the lateral angles, shape (T, N-2), N m."""
+    psi_rate: np.ndarray
+    """Rates of the vertical angles, shape (T, N-2), rad/s."""
+    psi_rate_lateral: np.ndarray
+    """Rates of the lateral angles, shape (T, N-2), rad/s."""
 
 
 @njit(cache=True)
@@ -255,6 +289,8 @@ def spatial_motion(
     p_act = 0.0
     p_pos = 0.0
     p_damp = 0.0
+    actuator = np.empty((2, max(nj, 0)))
+    angle_rates = np.empty((2, max(nj, 0)))
     for j in range(nj):
         ra = pos[:, j + 1] - pos[:, j]
         rb = pos[:, j + 2] - pos[:, j + 1]
@@ -265,6 +301,8 @@ def spatial_motion(
         pl_rate = np.sum(dla * va) + np.sum(dlb * vb)
         psi[j] = pv
         lat[j] = pl
+        angle_rates[0, j] = pv_rate
+        angle_rates[1, j] = pl_rate
         tau, power_v = servo_joint(
             pv,
             pv_rate,
@@ -281,6 +319,26 @@ def spatial_motion(
             pl_rate,
             lat0[j],
             lat0_rate[j],
+            const.stiffness_lateral,
+            const.damping_lateral,
+            const.drive_law_lateral,
+            const.torque_limit_lateral,
+            const.inv_speed_limit_lateral,
+        )
+        actuator[0, j] = actuator_torque(
+            pv,
+            pv_rate,
+            psi0[j],
+            const.stiffness,
+            const.damping,
+            const.drive_law,
+            const.torque_limit,
+            const.inv_speed_limit,
+        )
+        actuator[1, j] = actuator_torque(
+            pl,
+            pl_rate,
+            lat0[j],
             const.stiffness_lateral,
             const.damping_lateral,
             const.drive_law_lateral,
@@ -373,7 +431,7 @@ def spatial_motion(
                 const.mu0_backward,
                 const.mu0_lateral,
             )
-    return SpatialMotion(acc, rates, lam, normal, friction, psi, lat, power, events)
+    return SpatialMotion(acc, rates, lam, normal, friction, psi, lat, power, events, actuator, angle_rates)
 
 
 @njit(cache=True)
@@ -507,14 +565,9 @@ def spatial_sample_series(
     lateral: np.ndarray,
     stretch: np.ndarray,
     const: SpatialConstants,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Forces, angles and the springs' energy at every saved sample of a spatial run, in one compiled pass.
-
-    Returns
-    -------
-    normal : (T, N); friction : (T, 2, N); psi, psi_lateral, psi0, psi0_lateral : (T, N-2);
-    multipliers : (T, N-1); spring_energy : (T,)
-    """
+) -> SpatialSampleSeries:
+    """Forces, angles, the springs' energy and the actuators' torques at every saved sample of a spatial run, in
+    one compiled pass."""
     samples = y.shape[0]
     n = masses.shape[0]
     normal = np.empty((samples, n))
@@ -525,6 +578,10 @@ def spatial_sample_series(
     lat0 = np.empty((samples, n - 2))
     lam = np.empty((samples, n - 1))
     spring = np.empty(samples)
+    act = np.empty((samples, n - 2))
+    act_lat = np.empty((samples, n - 2))
+    rate = np.empty((samples, n - 2))
+    rate_lat = np.empty((samples, n - 2))
     for s in range(samples):
         motion = motion_at(
             t[s], y[s], masses, base_lengths, vertical, lateral, stretch, mode[s].astype(np.int64), const
@@ -542,7 +599,11 @@ def spatial_sample_series(
         psi0[s] = p0
         lat0[s] = l0
         lam[s] = motion.multipliers
+        act[s] = motion.actuator[0]
+        act_lat[s] = motion.actuator[1]
+        rate[s] = motion.angle_rates[0]
+        rate_lat[s] = motion.angle_rates[1]
         spring[s] = spring_energy(motion.psi, p0, const.stiffness, const.drive_law) + spring_energy(
             motion.psi_lateral, l0, const.stiffness_lateral, const.drive_law_lateral
         )
-    return normal, friction, psi, lat, psi0, lat0, lam, spring
+    return SpatialSampleSeries(normal, friction, psi, lat, psi0, lat0, lam, spring, act, act_lat, rate, rate_lat)

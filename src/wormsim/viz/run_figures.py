@@ -225,6 +225,86 @@ def joint_angles_figure(ds: xr.Dataset, joints: tuple[int, ...] | None = None) -
     return fig
 
 
+def _servo_limits(rates: np.ndarray, stall: float, inv_no_load: float) -> tuple[np.ndarray, np.ndarray]:
+    """The servo's torque limits ``(lo, hi)`` at each rate (:func:`wormsim.forces.servo_torque`)."""
+    from wormsim.forces import servo_torque
+
+    hi = np.array([servo_torque(math.inf, w, stall, inv_no_load) for w in rates])
+    lo = np.array([servo_torque(-math.inf, w, stall, inv_no_load) for w in rates])
+    return lo, hi
+
+
+def actuator_torques_figure(ds: xr.Dataset) -> Figure:
+    """What the joints' actuators deliver: the torque of the first, middle and last joint against time over the
+    last two periods, with the servo's stall torque; and every joint's torque against its rate over the same
+    time, with the servo's line (torque along the motion falling to 0 at the no-load speed) where the run has
+    limits (``joints.torque_limit``, ``speed_limit``).  A spatial run gets a row for each bending plane whose
+    actuators work."""
+    params = run_params(ds)
+    t = ds["time"].values
+    start = max(float(t[0]), float(t[-1]) - 2 * drive_period(ds))
+    sel = t >= start - 1e-12
+    planes = [("vertical" if is_spatial(ds) else "", "actuator_torque", "psi_rate", params.joints.servo)]
+    if "actuator_torque_lateral" in ds and np.abs(ds["actuator_torque_lateral"].values).max() > 0.0:
+        planes.append(("lateral", "actuator_torque_lateral", "psi_rate_lateral", params.joints.servo_lateral))
+    if len(planes) == 2 and np.abs(ds["actuator_torque"].values).max() == 0.0:
+        planes = planes[1:]
+    joints = ds["joint"].values
+    fig = new_figure(9.0, 0.8 + 3.2 * len(planes))
+    axes = fig.subplots(len(planes), 2, squeeze=False, gridspec_kw={"width_ratios": [1.6, 1.0]})
+    if joints.size == 0:
+        for ax in axes.ravel():
+            ax.set_axis_off()
+        axes[0, 0].text(0.5, 0.5, "this body has no joints (N = 2)", ha="center", va="center")
+        return fig
+    shown = sorted({0, joints.size // 2, joints.size - 1})
+    colours = (OKABE_ITO["blue"], OKABE_ITO["orange"], OKABE_ITO["bluish_green"])
+    for row, (name, torque_key, rate_key, (stall, inv)) in zip(axes, planes, strict=True):
+        torque = ds[torque_key].values[sel]
+        rate = ds[rate_key].values[sel]
+        over_time, over_rate = row
+        for colour, c in zip(colours, shown, strict=False):
+            over_time.plot(t[sel], torque[:, c], color=colour, lw=1.1, label=f"joint {joints[c]}")
+            over_rate.plot(rate[:, c], torque[:, c], color=colour, lw=0.0, marker=".", ms=1.5, alpha=0.5)
+        others = [c for c in range(joints.size) if c not in shown]
+        if others:
+            over_rate.plot(
+                rate[:, others].ravel(),
+                torque[:, others].ravel(),
+                color="#999999",
+                lw=0.0,
+                marker=".",
+                ms=1.0,
+                alpha=0.3,
+                zorder=0,
+            )
+        limited = math.isfinite(stall)
+        if limited:
+            for level in (stall, -stall):
+                over_time.axhline(level, color=OKABE_ITO["vermillion"], lw=1.0, ls="--")
+            span = max(float(np.abs(rate).max()), 2.0 / inv if inv > 0 else 0.0, 1e-9) * 1.05
+            rates = np.linspace(-span, span, 401)
+            lo, hi = _servo_limits(rates, stall, inv)
+            over_rate.plot(rates, hi, color=OKABE_ITO["vermillion"], lw=1.2, label="servo's limits")
+            over_rate.plot(rates, lo, color=OKABE_ITO["vermillion"], lw=1.2)
+            over_rate.legend(loc="upper right", fontsize=8)
+        plane = f" ({name} bending)" if name else ""
+        peak = float(np.abs(ds[torque_key].values).max())
+        limit = f"; stall torque {stall:.3g} N m" if limited else "; no servo limits"
+        if limited and inv > 0:
+            limit += f", no-load speed {1.0 / inv:.3g} rad/s"
+        over_time.set_title(f"Actuator torque{plane}: peak {peak:.3g} N m{limit}", fontsize=9)
+        over_time.set_xlabel("time t (s)")
+        over_time.set_ylabel("torque along +ψ (N m)")
+        over_time.set_xlim(t[sel][0], t[sel][-1])
+        over_time.legend(loc="upper right", fontsize=8, ncol=3)
+        over_time.grid(alpha=0.3)
+        over_rate.set_title("against the joint's rate (all joints)", fontsize=9)
+        over_rate.set_xlabel("joint rate ψ' (rad/s)")
+        over_rate.grid(alpha=0.3)
+    return fig
+
+
 def _contact_raster(ax: Axes, ds: xr.Dataset, t0: float, t1: float):
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
@@ -599,6 +679,7 @@ RUN_FIGURES: dict[str, Callable[[xr.Dataset], Figure]] = {
     "snapshots": snapshots_figure,
     "com_x": com_figure,
     "joint_angles": joint_angles_figure,
+    "actuator_torques": actuator_torques_figure,
     "contact_timeline": contact_timeline_figure,
     "constraint_error": constraint_error_figure,
     "energy": energy_figure,
