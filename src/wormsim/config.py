@@ -46,6 +46,10 @@ def load_config(path: str | PathLike[str] | None = None, overrides: Iterable[str
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"config file {str(p)!r} is not valid TOML: {exc}") from None
+        for table in ("drive", "drive_lateral"):  # a command table's CSV file, relative to the config's folder
+            section = data.get(table)
+            if isinstance(section, dict) and isinstance(section.get("table"), str):
+                section["table"] = str(p.parent / section["table"])
     params = Params.from_dict(data)
     updates = dict(parse_override(item) for item in overrides)
     return params.updated(updates) if updates else params

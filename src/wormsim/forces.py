@@ -32,7 +32,9 @@ HARMONICS = 4
 HARMONIC_KEYS = ("cos1", "sin2", "cos2", "sin3", "cos3", "sin4", "cos4")
 """The config keys of a wave's Fourier coefficients beyond its amplitude ``A`` (the fundamental's sine), in the
 order of the ``harmonics`` arrays the wave laws take."""
-NO_HARMONICS = np.zeros(len(HARMONIC_KEYS))
+HARMONIC_TERMS = 7
+"""How many coefficients the harmonics of a wave's shape array hold (``len(HARMONIC_KEYS)``)."""
+NO_HARMONICS = np.zeros(HARMONIC_TERMS)
 """The coefficients of the paper's pure sine wave."""
 
 
@@ -109,7 +111,13 @@ def travelling_wave_rotation_into(
     psi0_rate: np.ndarray,
 ) -> None:
     """:func:`travelling_wave_into` with the rotation from joint to joint, ``sin(theta)`` and ``cos(theta)``,
-    given: a fixed-step kernel computes them once per run instead of once per step."""
+    given: a fixed-step kernel computes them once per run instead of once per step.
+
+    ``harmonics`` longer than :data:`HARMONIC_KEYS` carries a per-joint table after them (:mod:`wormsim.tables`),
+    which then gives the commands in place of the wave (:func:`table_wave_into`)."""
+    if harmonics.shape[0] > HARMONIC_TERMS:
+        table_wave_into(t, omega, rate, harmonics[HARMONIC_TERMS:], psi0, psi0_rate)
+        return
     pure = True
     for k in range(harmonics.shape[0]):
         if harmonics[k] != 0.0:
@@ -140,6 +148,39 @@ def travelling_wave_rotation_into(
             psi0[j] = wave * f
             psi0_rate[j] = omega * slope * f + wave * fd
         s, c = s * dc + c * ds, c * dc - s * ds
+
+
+@njit(**LAW_OPTIONS)
+def table_wave_into(
+    t: float, omega: float, rate: float, table: np.ndarray, psi0: np.ndarray, psi0_rate: np.ndarray
+) -> None:
+    """Each joint's command from its periodic spline table (:mod:`wormsim.tables`; ``table`` the flat layout
+    ``[K, J, breaks (K+1), coefficients (4 K J)]``) at the phase ``frac(omega t / 2 pi)``, times the soft start
+    ``1 - e^{-a t}`` (``rate = a``), into ``psi0`` and its time derivative into ``psi0_rate`` (shape (J,))."""
+    k = int(table[0])
+    joints = int(table[1])
+    f, fd = soft_start_factor(t, rate)
+    cycles = omega * t / (2.0 * math.pi)
+    phase = cycles - math.floor(cycles)
+    lo, hi = 0, k - 1  # the last break at or below the phase
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if table[2 + mid] <= phase:
+            lo = mid
+        else:
+            hi = mid - 1
+    x = phase - table[2 + lo]
+    base = 3 + k + lo * joints
+    stride = k * joints
+    for j in range(psi0.shape[0]):
+        c0 = table[base + j]
+        c1 = table[base + stride + j]
+        c2 = table[base + 2 * stride + j]
+        c3 = table[base + 3 * stride + j]
+        value = ((c0 * x + c1) * x + c2) * x + c3
+        slope = (3.0 * c0 * x + 2.0 * c1) * x + c2  # d value / d phase
+        psi0[j] = value * f
+        psi0_rate[j] = slope * omega / (2.0 * math.pi) * f + value * fd
 
 
 @njit(cache=True)

@@ -53,7 +53,8 @@ class Prescribed(NamedTuple):
     stretch_omega: float
     stretch_phase: float
     harmonics: np.ndarray
-    """The muscle wave's Fourier coefficients beyond ``amplitude`` (:data:`wormsim.forces.HARMONIC_KEYS`), (7,)."""
+    """The muscle wave's shape: its Fourier coefficients beyond ``amplitude`` (:data:`wormsim.forces.HARMONIC_KEYS`),
+    (7,), then a per-joint command table if any (:mod:`wormsim.tables`)."""
 
 
 @njit(cache=True)
@@ -206,7 +207,7 @@ class WormModel:
             stretch=b.peristalsis_amplitude,
             stretch_omega=b.peristalsis_omega,
             stretch_phase=b.peristalsis_phase,
-            harmonics=np.array(d.harmonics, dtype=float),
+            harmonics=d.shape_array(),
         )
         masses = np.asarray(b.masses(), dtype=float)
         return cls(masses, np.full(b.N - 1, b.L), pres, const, control, rod_lengths)

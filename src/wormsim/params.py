@@ -14,7 +14,10 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
+import numpy as np
+
 from wormsim.errors import ConfigError
+from wormsim.tables import Table, check_table, read_table, spline_tail, table_joints
 
 FRICTION_MODELS = ("stickslip", "smooth")
 DRIVE_LAW_NAMES = ("angle", "torque")
@@ -72,6 +75,18 @@ def _harmonic() -> Any:
     return _spec(0.0, "must be a finite number", _any, unit="rad")
 
 
+def _table() -> Any:
+    """A per-joint command table of one period (:mod:`wormsim.tables`), unset by default (the wave)."""
+    return _spec(
+        None,
+        "must be a CSV file or a list of rows [phase, command per joint]",
+        _any,
+        kind="table",
+        unit="-",
+        follows="no table: the travelling wave",
+    )
+
+
 class _Waveform:
     """The periodic shape of a travelling wave: ``w(phi) = A sin phi + sum_h (sin<h> sin h phi + cos<h> cos h phi)``
     for ``h = 1..4`` (``sin1`` is ``A``), ``phi = omega t + theta i (+ phase)``, the coefficients ``cos1``, ``sin2``,
@@ -85,10 +100,22 @@ class _Waveform:
     sin4: float
     cos4: float
 
+    table: Table | None
+
     @property
     def harmonics(self) -> tuple[float, ...]:
         """The Fourier coefficients beyond ``A``, in the order of :data:`wormsim.forces.HARMONIC_KEYS`."""
         return (self.cos1, self.sin2, self.cos2, self.sin3, self.cos3, self.sin4, self.cos4)
+
+    @property
+    def shaped(self) -> bool:
+        """Whether the wave has a shape beyond its sine: a harmonic, or a table in its place."""
+        return bool(self.table) or any(h != 0.0 for h in self.harmonics)
+
+    def shape_array(self) -> np.ndarray:
+        """The wave's shape as the compiled laws take it: the harmonics, then the table's splines if any
+        (:func:`wormsim.tables.spline_tail`)."""
+        return np.concatenate([np.array(self.harmonics, dtype=float), spline_tail(self.table)])
 
 
 @dataclass(frozen=True)
@@ -205,6 +232,10 @@ class Drive(_Section, _Waveform):
     cos3: float = _harmonic()
     sin4: float = _harmonic()
     cos4: float = _harmonic()
+    table: Table | None = _table()
+    """One period of each joint's command (rest angle, or torque under the torque law) from a CSV file, in place of
+    the wave (:mod:`wormsim.tables`): rows ``phase, command_2 .. command_{N-1}``, the phase from 0 to 1 over
+    ``2 pi / omega``."""
 
     @property
     def wave_amplitude(self) -> float:
@@ -252,6 +283,10 @@ class DriveLateral(_Section, _Waveform):
     cos3: float = _harmonic()
     sin4: float = _harmonic()
     cos4: float = _harmonic()
+    table: Table | None = _table()
+    """One period of each joint's command (rest angle, or torque under the torque law) from a CSV file, in place of
+    the wave (:mod:`wormsim.tables`): rows ``phase, command_2 .. command_{N-1}``, the phase from 0 to 1 over
+    ``2 pi / omega``."""
 
 
 @dataclass(frozen=True)
@@ -373,6 +408,14 @@ def _coerce(table: str, key: str, value: Any, meta: Mapping[str, Any]) -> Any:
         if value not in meta["choices"]:
             raise bad(meta["rule"])
         return value
+    if kind == "table":
+        if isinstance(value, str):
+            return read_table(value, name)
+        if isinstance(value, (list, tuple)) and all(isinstance(row, (list, tuple)) for row in value):
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for row in value for v in row):
+                raise ConfigError(f"{name}: a table's cells must be numbers")
+            return check_table(value, name)
+        raise ConfigError(f"{name} = {str(value)[:60]!r}: {meta['rule']}")
     if kind == "bool":
         if not isinstance(value, bool):
             raise bad(f"wrong type {type(value).__name__}, expected true or false")
@@ -386,6 +429,13 @@ def _coerce(table: str, key: str, value: Any, meta: Mapping[str, Any]) -> Any:
     if kind == "mass" and isinstance(value, (list, tuple)):
         return tuple(_number(name, v, meta) for v in value)
     return _number(name, value, meta)
+
+
+def _plain(value: Any) -> Any:
+    """A config value as TOML writes it: tuples (a list of masses, a table's rows) as lists."""
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _number(name: str, value: Any, meta: Mapping[str, Any]) -> float:
@@ -435,6 +485,22 @@ class Params:
                 raise ConfigError(
                     f"ground.mu0_{name} = {static!r}: must be >= ground.mu_{name} = {kinetic!r} "
                     "(static friction cannot be below kinetic)"
+                )
+        for table, section, (amplitude, offset) in (
+            ("drive", self.drive, (self.drive.wave_amplitude, self.drive.wave_offset)),
+            ("drive_lateral", self.drive_lateral, self.lateral_wave),
+        ):
+            if not section.table:
+                continue
+            joints = table_joints(section.table)
+            if joints != self.body.N - 2:
+                raise ConfigError(
+                    f"{table}.table: {joints} command columns for {self.body.N - 2} joints (body.N = {self.body.N})"
+                )
+            if amplitude != 0.0 or offset != 0.0 or any(h != 0.0 for h in section.harmonics):
+                raise ConfigError(
+                    f"{table}.table replaces the wave: its amplitude, offset and harmonics must be 0 "
+                    f"(got {amplitude!r}, {offset!r})"
                 )
         j = self.joints
         if j.speed_limit is not None and j.torque_limit is None:
@@ -486,8 +552,7 @@ class Params:
     def bending_driven(self) -> bool:
         """Whether a wave drives the joints' bending: a vertical or lateral amplitude, offset or harmonic."""
         waves = ((self.drive.wave_amplitude, self.drive.wave_offset), self.lateral_wave)
-        harmonics = (*self.drive.harmonics, *self.drive_lateral.harmonics)
-        return any(v != 0.0 for wave in waves for v in wave) or any(h != 0.0 for h in harmonics)
+        return any(v != 0.0 for wave in waves for v in wave) or self.drive.shaped or self.drive_lateral.shaped
 
     @property
     def motion_omega(self) -> float:
@@ -512,7 +577,7 @@ class Params:
         """Whether the run needs the spatial model: a lateral drive, a start heading off +x, or friction that
         depends on direction.  Otherwise the worm stays in the x-z plane and the planar model is exact."""
         lateral = self.lateral_wave
-        lateral_on = lateral != (0.0, 0.0) or any(h != 0.0 for h in self.drive_lateral.harmonics)
+        lateral_on = lateral != (0.0, 0.0) or self.drive_lateral.shaped
         return lateral_on or self.body.heading != 0.0 or not self.ground.isotropic
 
     @classmethod
@@ -532,7 +597,7 @@ class Params:
         out: dict[str, dict[str, Any]] = {}
         for table in SECTIONS:
             section = dataclasses.asdict(getattr(self, table))
-            out[table] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in section.items() if v is not None}
+            out[table] = {k: _plain(v) for k, v in section.items() if v is not None}
         return out
 
     def updated(self, updates: Mapping[str, Any]) -> Params:

@@ -78,10 +78,11 @@ class SpatialWorm:
     masses: np.ndarray
     base_lengths: np.ndarray
     vertical: np.ndarray
-    """The vertical wave ``[A, omega, theta, phase = 0, c, soft_start]`` and its harmonics
-    (:data:`wormsim.forces.HARMONIC_KEYS`), shape (13,): the arguments of :func:`wormsim.forces.travelling_wave`."""
+    """The vertical wave ``[A, omega, theta, phase = 0, c, soft_start]`` and its shape (the harmonics,
+    :data:`wormsim.forces.HARMONIC_KEYS`, then a command table if any, :mod:`wormsim.tables`), shape (13,) or more:
+    the arguments of :func:`wormsim.forces.travelling_wave`."""
     lateral: np.ndarray
-    """The lateral wave ``[A, omega, theta, phase, c, soft_start]`` and its harmonics, shape (13,)."""
+    """The lateral wave ``[A, omega, theta, phase, c, soft_start]`` and its shape, shape (13,) or more."""
     stretch: np.ndarray
     """The rod-length wave ``[eps, Omega, kappa]``."""
     const: SpatialConstants
@@ -146,9 +147,11 @@ class SpatialWorm:
         return cls(
             masses=np.asarray(b.masses(), dtype=float),
             base_lengths=np.full(b.N - 1, b.L),
-            vertical=np.array([d.wave_amplitude, d.omega, d.theta, 0.0, d.wave_offset, d.soft_start, *d.harmonics]),
-            lateral=np.array(
-                [lateral_amplitude, d.omega, lat.theta, lat.phase, lateral_offset, d.soft_start, *lat.harmonics]
+            vertical=np.concatenate(
+                [[d.wave_amplitude, d.omega, d.theta, 0.0, d.wave_offset, d.soft_start], d.shape_array()]
+            ),
+            lateral=np.concatenate(
+                [[lateral_amplitude, d.omega, lat.theta, lat.phase, lateral_offset, d.soft_start], lat.shape_array()]
             ),
             stretch=np.array([b.peristalsis_amplitude, b.peristalsis_omega, b.peristalsis_phase]),
             const=const,
