@@ -338,7 +338,7 @@ X, Z, VX, VZ, X_OLD, Z_OLD, VX_OLD, VZ_OLD, WORK = range(9)
     ROD_ANGLE,
 ) = range(20)
 # joints: the angles at the linearisation rods, the rest angles and rates at t and at t + h
-PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE, EXCESS, EXCESS_SLOPE, JOINT_C = range(8)
+PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE, EXCESS, EXCESS_SLOPE, INV_JOINT_C, JOINT_ON = range(9)
 # modes (int): at t + h, at t, changes within the step
 MODE, MODE_START, CHANGES = range(3)
 # system: 1 / D of the factorisation, the right-hand side then the solution
@@ -364,8 +364,9 @@ class PlanarWorkspace(NamedTuple):
     """``RX .. ROD_ANGLE`` (20, N-1)."""
     joints: np.ndarray
     """``PSI .. PSI0N_RATE``; what the servo's limits add to the joint's torque this step, ``EXCESS + EXCESS_SLOPE
-    psi'`` (:func:`~wormsim.forces.servo_linearisation`); and ``JOINT_C``, the torque's implicit coefficient in
-    the joint's rate (``b + c k`` without limits; 0: the joint's unknown is an identity row) (8, max(N-2, 1))."""
+    psi'`` (:func:`~wormsim.forces.servo_linearisation`); and ``INV_JOINT_C``, the inverse of the torque's
+    implicit coefficient in the joint's rate (``1 / (b + c k)`` without limits; 0 where there is none: the joint's
+    unknown is an identity row), and ``JOINT_ON``, 1 where it has one and 0 where not (9, max(N-2, 1))."""
     modes: np.ndarray
     """``MODE, MODE_START, CHANGES`` (3, N) int."""
     system: np.ndarray
@@ -442,7 +443,7 @@ def make_workspace(n: int) -> PlanarWorkspace:
         state=np.zeros((9, max(n, N_QUADRATURES))),
         nodes=np.zeros((22, n)),
         rods=np.zeros((20, n - 1)),
-        joints=np.zeros((8, max(n - 2, 1))),
+        joints=np.zeros((9, max(n - 2, 1))),
         modes=np.zeros((3, n), dtype=np.int64),
         system=np.zeros((2, size)),
         directions=np.zeros((2 * n, 5)),
@@ -459,7 +460,7 @@ def fill_coefficients(ws: PlanarWorkspace, dt: float, masses: np.ndarray, const:
     (:func:`make_workspace`) and the factorisation's padding."""
     n = masses.shape[0]
     size = ws.identity.shape[1]
-    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1; the joints' follow JOINT_C
+    for i in range(size):  # the mu rows are odd: mu_j at 2j + 5, j = -2 .. n - 1; the joints' follow INV_JOINT_C
         ws.identity[0, i] = 1 if i < 4 or i >= 2 * n + 1 else 0
     c_euler, c_bdf2 = dt, 2.0 * dt / 3.0
     ground_euler = const.b_ground + c_euler * const.k_ground
@@ -570,11 +571,13 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
 
     ``joint_c`` is the unlimited law's implicit coefficient ``b + c k``.  A servo with limits takes the law on the
     branch of its line active at the predicted rate ``G vp`` (:func:`~wormsim.forces.servo_linearisation`), exact
-    on that branch: the explicit torque and ``JOINT_C`` change (0 on a current limit under the angle law: the
+    on that branch: the explicit torque and ``INV_JOINT_C`` change (0 on a current limit under the angle law: the
     joint's torque is then explicit, its unknown an identity row), and the excess goes to ``EXCESS``."""
     nd, r, jt = ws.nodes, ws.rods, ws.joints
     k = const.stiffness
     limited = const.torque_limit < math.inf
+    inv_joint_c = 1.0 / joint_c if joint_c > 0.0 else 0.0
+    on = 1.0 if joint_c > 0.0 else 0.0
     for p in range(nd.shape[1]):
         nd[FX, p] = 0.0
         nd[FZ, p] = -masses[p] * const.gravity
@@ -585,11 +588,14 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
         # BDF2: psi(q+) = psi(qp) + G (q+ - qp), q+ - qp = c (v+ - vp), and the G vp part is explicit
         gvp = joint_rate(grx, grz, vpx, vpz, j)
         tau = joint_torque(psi - c_gvp * gvp, 0.0, jt[PSI0N, j], k, 0.0, const.drive_law)  # implicit: G v+, b
-        jt[JOINT_C, j] = joint_c
+        jt[INV_JOINT_C, j] = inv_joint_c
+        jt[JOINT_ON, j] = on
         if limited:  # on the servo's branch at the predicted rate
-            tau, jt[JOINT_C, j], jt[EXCESS, j], jt[EXCESS_SLOPE, j] = servo_linearisation(
+            tau, implicit, jt[EXCESS, j], jt[EXCESS_SLOPE, j] = servo_linearisation(
                 tau, joint_c, gvp, jt[PSI0N, j], const.drive_law, const.torque_limit, const.inv_speed_limit
             )
+            jt[INV_JOINT_C, j] = 1.0 / implicit if implicit > 0.0 else 0.0
+            jt[JOINT_ON, j] = 1.0 if implicit > 0.0 else 0.0
         # force = -tau d psi / d q ; d psi/dP_j = ga, dP_{j+1} = -(ga + gb), dP_{j+2} = gb
         nd[FX, j] -= tau * grx[j]
         nd[FZ, j] -= tau * grz[j]
@@ -600,14 +606,14 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
 
 
 @njit(**PHASE, forceinline=True)
-def unknown_directions(ws: PlanarWorkspace) -> None:
+def unknown_directions(ws: PlanarWorkspace, uniform: float, per_joint: bool) -> None:
     """Directions of each node's five unknowns in its equation (zero where an unknown does not exist: a joint's
-    where its torque has no implicit part, ``JOINT_C`` 0)."""
+    where its torque has no implicit part: ``JOINT_ON`` 0 where ``per_joint``, else ``uniform`` 0 for every joint)."""
     r = ws.rods
     n = ws.nodes.shape[1]
     nr, nj = n - 1, n - 2
     ux, uz = ws.directions[:n], ws.directions[n:]
-    joint_c = ws.joints[JOINT_C]
+    on = ws.joints[JOINT_ON]
     for p in range(n):
         if p >= 1:  # rod p-1 ends at p
             ux[p, 1] = 2.0 * r[MX, p - 1]
@@ -616,17 +622,17 @@ def unknown_directions(ws: PlanarWorkspace) -> None:
             ux[p, 3] = -2.0 * r[MX, p]
             uz[p, 3] = -2.0 * r[MZ, p]
         if 0 <= p - 2 < nj:
-            on = 1.0 if joint_c[p - 2] > 0.0 else 0.0
-            ux[p, 0] = on * r[GRX, p - 1]
-            uz[p, 0] = on * r[GRZ, p - 1]
+            f = on[p - 2] if per_joint else uniform
+            ux[p, 0] = f * r[GRX, p - 1]
+            uz[p, 0] = f * r[GRZ, p - 1]
         if 0 <= p - 1 < nj:
-            on = 1.0 if joint_c[p - 1] > 0.0 else 0.0
-            ux[p, 2] = -on * (r[GRX, p - 1] + r[GRX, p])
-            uz[p, 2] = -on * (r[GRZ, p - 1] + r[GRZ, p])
+            f = on[p - 1] if per_joint else uniform
+            ux[p, 2] = -f * (r[GRX, p - 1] + r[GRX, p])
+            uz[p, 2] = -f * (r[GRZ, p - 1] + r[GRZ, p])
         if p < nj:
-            on = 1.0 if joint_c[p] > 0.0 else 0.0
-            ux[p, 4] = on * r[GRX, p]
-            uz[p, 4] = on * r[GRZ, p]
+            f = on[p] if per_joint else uniform
+            ux[p, 4] = f * r[GRX, p]
+            uz[p, 4] = f * r[GRZ, p]
 
 
 @njit(**PHASE, forceinline=True)
@@ -709,10 +715,10 @@ def assemble(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -
         if ws.identity[0, i]:
             band[i, 0] = 1.0
             sol[i] = 0.0
-    joint_c = ws.joints[JOINT_C]
+    inv_joint_c = ws.joints[INV_JOINT_C]
     for j in range(n - 2):
-        if joint_c[j] > 0.0:
-            band[2 * j + 5, 0] += 1.0 / joint_c[j]
+        if inv_joint_c[j] > 0.0:
+            band[2 * j + 5, 0] += inv_joint_c[j]
         else:  # no implicit part: no unknown
             band[2 * j + 5, 0] = 1.0
             sol[2 * j + 5] = 0.0
@@ -956,7 +962,7 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
     predict(ws, f.history, f.extrapolation)
     linearise_rods(ws, f.c, f.predicted)
     joint_forces(ws, masses, const, f.c * f.predicted, f.joint if f.has_joints else 0.0)
-    unknown_directions(ws)
+    unknown_directions(ws, 1.0 if f.has_joints else 0.0, const.torque_limit < math.inf)
     start_modes(ws, const, m_c, f.ground)
     settled = False
     solves = 0

@@ -148,8 +148,9 @@ class SpatialWorkspace(NamedTuple):
     angles: np.ndarray
     """Per joint, vertical then lateral: the angles at the linearisation point (rows 0, 1); what the servos' limits
     add to the torques this step, ``excess + excess_slope psi'`` (rows 2, 3 and 4, 5;
-    :func:`~wormsim.forces.servo_linearisation`); the torques' implicit coefficients in the angles' rates
-    (rows 6, 7: ``b + c k`` without limits; 0: that unknown is an identity row) (8, N-2)."""
+    :func:`~wormsim.forces.servo_linearisation`); the inverses of the torques' implicit coefficients in the angles'
+    rates (rows 6, 7: ``1 / (b + c k)`` without limits; 0 where there is none: that unknown is an identity row);
+    and 1 where there is one, 0 where not (rows 8, 9) (10, N-2)."""
     rest: np.ndarray
     """Rest angles and rates at ``t``: ``psi0, psi0', lat0, lat0'`` (4, N-2); rows 4..7 the same at ``t + h``."""
     directions: np.ndarray
@@ -199,7 +200,7 @@ def make_workspace(n: int) -> SpatialWorkspace:
         rod_scalars=np.zeros((5, nr)),
         directors=np.zeros((3, nr)),
         grad=np.zeros((nj, 4, 3)),
-        angles=np.zeros((8, nj)),
+        angles=np.zeros((10, nj)),
         rest=np.zeros((8, nj)),
         directions=np.zeros((n, 8, 3)),
         band=np.zeros((size, BAND + 1)),
@@ -330,6 +331,10 @@ def joint_forces(
     lin_rods = ws.rods[2]
     largest = 0.0
     limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
+    inv_v = 1.0 / joint_v if joint_v > 0.0 else 0.0
+    inv_l = 1.0 / joint_l if joint_l > 0.0 else 0.0
+    on_v = 1.0 if joint_v > 0.0 else 0.0
+    on_l = 1.0 if joint_l > 0.0 else 0.0
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
         psi, lat = joint_bending(lin_rods, ws.directors, j, g)
@@ -341,13 +346,15 @@ def joint_forces(
         tau_l = joint_torque(
             lat - c_gvp * rate_l, 0.0, ws.rest[6, j], const.stiffness_lateral, 0.0, const.drive_law_lateral
         )
-        ws.angles[6, j] = joint_v
-        ws.angles[7, j] = joint_l
+        ws.angles[6, j] = inv_v
+        ws.angles[7, j] = inv_l
+        ws.angles[8, j] = on_v
+        ws.angles[9, j] = on_l
         if limited:  # on the servos' branches at the predicted rates
-            tau_v, ws.angles[6, j], ws.angles[2, j], ws.angles[4, j] = servo_linearisation(
+            tau_v, implicit_v, ws.angles[2, j], ws.angles[4, j] = servo_linearisation(
                 tau_v, joint_v, rate_v, ws.rest[4, j], const.drive_law, const.torque_limit, const.inv_speed_limit
             )
-            tau_l, ws.angles[7, j], ws.angles[3, j], ws.angles[5, j] = servo_linearisation(
+            tau_l, implicit_l, ws.angles[3, j], ws.angles[5, j] = servo_linearisation(
                 tau_l,
                 joint_l,
                 rate_l,
@@ -356,6 +363,10 @@ def joint_forces(
                 const.torque_limit_lateral,
                 const.inv_speed_limit_lateral,
             )
+            ws.angles[6, j] = 1.0 / implicit_v if implicit_v > 0.0 else 0.0
+            ws.angles[7, j] = 1.0 / implicit_l if implicit_l > 0.0 else 0.0
+            ws.angles[8, j] = 1.0 if implicit_v > 0.0 else 0.0
+            ws.angles[9, j] = 1.0 if implicit_l > 0.0 else 0.0
         for d in range(3):
             ga = tau_v * g[0, d] + tau_l * g[2, d]
             gb = tau_v * g[1, d] + tau_l * g[3, d]
@@ -369,19 +380,19 @@ def joint_forces(
 def unknown_directions(ws: SpatialWorkspace) -> None:
     """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
     increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for a
-    vertical or lateral increment whose torque has no implicit part this step: ``ws.angles[6:]`` 0)."""
+    vertical or lateral increment whose torque has no implicit part this step: ``ws.angles[8:]`` 0)."""
     n = ws.directions.shape[0]
     nr = n - 1
     nj = ws.grad.shape[0]
     mid = ws.rods[1]
     u, g, on = ws.directions, ws.grad, ws.angles
     for p in range(n):  # every entry written (a zero where its unknown does not exist): no pass to clear them
-        v2 = (1.0 if on[6, p - 2] > 0.0 else 0.0) if p >= 2 else 0.0
-        w2 = (1.0 if on[7, p - 2] > 0.0 else 0.0) if p >= 2 else 0.0
-        v1 = (1.0 if on[6, p - 1] > 0.0 else 0.0) if 1 <= p <= nj else 0.0
-        w1 = (1.0 if on[7, p - 1] > 0.0 else 0.0) if 1 <= p <= nj else 0.0
-        v0 = (1.0 if on[6, p] > 0.0 else 0.0) if p < nj else 0.0
-        w0 = (1.0 if on[7, p] > 0.0 else 0.0) if p < nj else 0.0
+        v2 = on[8, p - 2] if p >= 2 else 0.0
+        w2 = on[9, p - 2] if p >= 2 else 0.0
+        v1 = on[8, p - 1] if 1 <= p <= nj else 0.0
+        w1 = on[9, p - 1] if 1 <= p <= nj else 0.0
+        v0 = on[8, p] if p < nj else 0.0
+        w0 = on[9, p] if p < nj else 0.0
         for d in range(3):
             # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
             u[p, 0, d] = g[p - 2, 1, d] * v2 if p >= 2 else 0.0
@@ -541,9 +552,9 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
     for j in range(ws.grad.shape[0]):
         for k in range(2):
             row = 3 * j + OFFSET + 1 + k
-            implicit = ws.angles[6 + k, j]
-            if implicit > 0.0:
-                band[row, 0] += 1.0 / implicit
+            inverse = ws.angles[6 + k, j]
+            if inverse > 0.0:
+                band[row, 0] += inverse
             else:  # no implicit part this step: no unknown
                 for d in range(BAND + 1):
                     band[row, d] = 0.0
