@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wormsim.contact import AIR, contact_state
+from wormsim.control import Controller, check_control, run_controlled
 from wormsim.errors import ConfigError
 from wormsim.model import N_WORK, POSITIVE_WORK, ControlFunction, RodLengthFunction, WormModel, sample_series
 from wormsim.params import Params
@@ -189,13 +190,27 @@ def _initial_state(model: WormModel | SpatialWorm, y0: np.ndarray | None) -> np.
 
 
 def _integrate(
-    params: Params, model: WormModel | SpatialWorm, y_start: np.ndarray, ws: float, series: bool, progress: bool
+    params: Params,
+    model: WormModel | SpatialWorm,
+    y_start: np.ndarray,
+    ws: float,
+    series: bool,
+    progress: bool,
+    controller: Controller | None = None,
+    control_dt: float = 0.0,
 ) -> tuple[Trajectory, float]:
-    """Run the integrator ``params`` choose; returns the trajectory and the wall time of the integration."""
+    """Run the integrator ``params`` choose (with ``controller`` every ``control_dt``, if given); returns the
+    trajectory and the wall time of the integration."""
     run = params.run
     solver = params.solver
     wall = time.perf_counter()
-    if solver.integrator == "fast":
+    if controller is not None:
+        output_dt = run.output_dt if series else None
+        settings = FastSettings.from_params(params)
+        traj, _ = run_controlled(
+            model, params.is_spatial, y_start, run.t_end, ws, settings, controller, control_dt, output_dt
+        )
+    elif solver.integrator == "fast":
         output_dt = run.output_dt if series else None
         settings = FastSettings.from_params(params)
         if params.is_spatial:
@@ -234,6 +249,8 @@ def simulate(
     rod_lengths: RodLengthFunction | None = None,
     y0: np.ndarray | None = None,
     progress: bool = False,
+    controller: Controller | None = None,
+    control_dt: float = 0.05,
 ) -> Result:
     """Simulate one worm, with its time series.
 
@@ -251,6 +268,11 @@ def simulate(
         static sinkage (:meth:`WormModel.initial_state`).
     progress : bool
         Report the reference integrator's progress on stderr (the fast one takes well under a second).
+    controller : callable, optional
+        ``commands = controller(state)`` every ``control_dt`` seconds, the commands held in between, in place of
+        the waves (:mod:`wormsim.control`; the fast integrator).
+    control_dt : float
+        Seconds between the controller's calls.
 
     Returns
     -------
@@ -267,9 +289,11 @@ def simulate(
     check_supported(params)
     check_run_memory(params)
     check_series_memory(params)
+    if controller is not None:
+        check_control(params, control_dt)
     model = build_model(params, control, rod_lengths)
     ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
-    traj, wall = _integrate(params, model, _initial_state(model, y0), ws, True, progress)
+    traj, wall = _integrate(params, model, _initial_state(model, y0), ws, True, progress, controller, control_dt)
     if params.is_spatial:
         return assemble_spatial_result(params, model, traj, ws, wall)
     return assemble_result(params, model, traj, ws, wall)
@@ -282,6 +306,8 @@ def simulate_metrics(
     rod_lengths: RodLengthFunction | None = None,
     y0: np.ndarray | None = None,
     progress: bool = False,
+    controller: Controller | None = None,
+    control_dt: float = 0.05,
 ) -> Metrics:
     """Simulate one worm for its metrics only: no time series is saved or allocated.
 
@@ -296,9 +322,11 @@ def simulate_metrics(
     params = params or Params()
     check_supported(params)
     check_run_memory(params)
+    if controller is not None:
+        check_control(params, control_dt)
     model = build_model(params, control, rod_lengths)
     ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
-    traj, wall = _integrate(params, model, _initial_state(model, y0), ws, False, progress)
+    traj, wall = _integrate(params, model, _initial_state(model, y0), ws, False, progress, controller, control_dt)
     return run_summary_metrics(params, model, traj, ws, wall)
 
 
@@ -346,6 +374,8 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     """Derive forces and energies from a trajectory's samples, and the metrics from its summaries."""
     n = model.n_nodes
     lengths, rates, accels, psi0, psi0_rate = model.prescribed_series(traj.t)
+    if traj.commands is not None:  # a controller's held commands in place of the wave
+        psi0, psi0_rate = np.ascontiguousarray(traj.commands), np.zeros_like(traj.commands)
     series = sample_series(traj.y, traj.mode, model.masses, lengths, rates, accels, psi0, psi0_rate, model.const)
     q = traj.y[:, : 2 * n]
     qd = traj.y[:, 2 * n : 4 * n]
@@ -385,17 +415,22 @@ def assemble_spatial_result(
     from wormsim.spatial.model import spatial_sample_series
 
     n = model.n_nodes
-    series = spatial_sample_series(
-        traj.y,
-        traj.mode,
-        traj.t,
-        model.masses,
-        model.base_lengths,
-        model.vertical,
-        model.lateral,
-        model.stretch,
-        model.const,
-    )
+    if traj.commands is not None:
+        from wormsim.control import controlled_spatial_series
+
+        series = controlled_spatial_series(model, traj)
+    else:
+        series = spatial_sample_series(
+            traj.y,
+            traj.mode,
+            traj.t,
+            model.masses,
+            model.base_lengths,
+            model.vertical,
+            model.lateral,
+            model.stretch,
+            model.const,
+        )
     pos = traj.y[:, : 3 * n].reshape(-1, 3, n)
     vel = traj.y[:, 3 * n : 6 * n].reshape(-1, 3, n)
     m = model.masses

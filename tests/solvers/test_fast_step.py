@@ -101,6 +101,8 @@ def test_the_run_is_its_steps(friction, order):
         out_y,
         out_mode,
         np.zeros(y0.size),
+        0.0,
+        False,
     )
     assert summary.status == fast.STATUS_OK
     ws = _loaded(model, y0, h)

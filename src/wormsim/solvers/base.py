@@ -60,6 +60,9 @@ class Trajectory:
     n_rhs: int = 0
     """Right-hand-side evaluations (reference) or linear solves (fast)."""
     switches: list[Switch] = field(default_factory=list)
+    commands: np.ndarray | None = None
+    """The commands a controller held at each sample (:mod:`wormsim.control`), shape (T, N-2) in the planar model,
+    (T, 2, N-2) in the spatial one; None without a controller (the waves give them)."""
     dt: float = math.nan
     """Fixed step used (fast integrator)."""
     speed_error_estimate: float = math.nan

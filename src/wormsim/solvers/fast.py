@@ -1038,8 +1038,10 @@ def planar_run(
     out_y: np.ndarray,
     out_mode: np.ndarray,
     y_end: np.ndarray,
+    t0: float,
+    resume: bool,
 ) -> RunSummary:
-    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (4N+5,)).
+    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (4N+5,)) at ``t0``.
 
     Every ``out_every``-th state (from step 0) is written into ``out_y``
     (shape (S, 4N+5)) and its modes into ``out_mode`` (shape (S, N)); pass
@@ -1050,7 +1052,9 @@ def planar_run(
     implicit Euler; 1: Euler throughout.
 
     ``ws`` is a fresh workspace (:func:`make_workspace`): the run allocates nothing, so it is compiled without
-    reference counting; the step (:func:`planar_step`) is apart from this loop.
+    reference counting; the step (:func:`planar_step`) is apart from this loop.  ``resume``: ``ws`` holds the
+    contact modes at ``y0`` from the run before (a segment of a controlled run, :mod:`wormsim.control`); the first
+    step is an Euler step either way (the commands may have jumped).
     """
     n = masses.shape[0]
     h = dt
@@ -1061,15 +1065,16 @@ def planar_run(
     total_mass = 0.0
     for p in range(n):
         total_mass += masses[p]
-    _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, md[MODE])
+    if not resume:
+        _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, md[MODE])
     # the joint-to-joint rotation of the muscle wave, computed once
     wave = wave_arguments(pres)
-    prescribe(ws, 0.0, base_lengths, pres, wave, PSI0)
+    prescribe(ws, t0, base_lengths, pres, wave, PSI0)
     status = STATUS_OK
-    t = 0.0
+    t = t0
     com_start = centre_of_mass_x(ws, masses, total_mass)
     com_prev = com_start
-    com_ws = com_start if window_start <= 0.0 else math.nan
+    com_ws = com_start if window_start <= t0 else math.nan
     max_err = 0.0
     min_cos = 1.0
     for i in range(n - 1):
@@ -1078,7 +1083,7 @@ def planar_run(
     i_out = 0
     com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
-    t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
+    t_power = t0  # actuator power: trapezoidal rule over the times it is sampled at
     power_last = 0.0
     positive_last = 0.0  # sum over the joints of the positive part of the actuator power, at t_power
     max_rate_err = 0.0
@@ -1093,7 +1098,7 @@ def planar_run(
             i_out += 1
         if step == n_steps:
             break
-        t_next = (step + 1) * h
+        t_next = t0 + (step + 1) * h
         prescribe(ws, t_next, base_lengths, pres, wave, PSI0N)
         # BDF2 (q+ = (4q - q_old)/3 + (2h/3) v+, likewise for v) after steps without mode changes, else Euler
         bdf2 = order == 2 and not restart
@@ -1266,6 +1271,8 @@ def fast_simulation(
             into_y,
             into_mode,
             end,
+            0.0,
+            False,
         )
 
     def velocity(res: RunSummary) -> tuple[float, ...]:

@@ -1140,8 +1140,11 @@ def spatial_run(
     out_every: int,
     out_y: np.ndarray,
     out_mode: np.ndarray,
+    t0: float,
+    resume: bool,
 ) -> SpatialRunSummary:
-    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state loaded into ``ws`` (:func:`load_state`).
+    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state loaded into ``ws`` (:func:`load_state`) at
+    ``t0`` (``resume``: with the contact modes ``ws`` holds from the run before, a segment of a controlled run).
 
     Every ``out_every``-th state (from step 0, and the last) is written into ``out_y`` (shape
     (S, 9N + 2)) and its modes into ``out_mode`` (S, N); ``out_every = 0`` and empty arrays for metrics
@@ -1166,6 +1169,8 @@ def spatial_run(
         out_every,
         out_y,
         out_mode,
+        t0,
+        resume,
     )
 
 
@@ -1187,6 +1192,8 @@ def run_steps(
     out_every: int,
     out_y: np.ndarray,
     out_mode: np.ndarray,
+    t0: float,
+    resume: bool,
 ) -> SpatialRunSummary:
     """The loop of :func:`spatial_run` (compiled without reference counting; ``inv_mass = 1 / masses``)."""
 
@@ -1195,13 +1202,14 @@ def run_steps(
     h = dt
     cos_h, sin_h = math.cos(heading), math.sin(heading)
     mark_identity_rows(ws, const)
-    initial_modes(ws, const)
+    if not resume:
+        initial_modes(ws, const)
     set_wave_rotation(ws, vertical, lateral)
-    prescribe(ws, 0.0, base_lengths, vertical, lateral, stretch, 0)
-    t = 0.0
+    prescribe(ws, t0, base_lengths, vertical, lateral, stretch, 0)
+    t = t0
     com_start = centre_of_mass(ws.pos, masses)
     com_prev = com_start
-    com_ws = com_start if window_start <= 0.0 else (math.nan, math.nan)
+    com_ws = com_start if window_start <= t0 else (math.nan, math.nan)
     min_cos = heading_cosine(ws.pos, cos_h, sin_h)
     status = STATUS_OK
     max_err = 0.0
@@ -1209,7 +1217,7 @@ def run_steps(
     sticks = slips = contacts = unsettled = solves = 0
     i_out = 0
     restart = True
-    t_power = 0.0  # actuator power: trapezoidal rule over the times it is sampled at
+    t_power = t0  # actuator power: trapezoidal rule over the times it is sampled at
     power_last = 0.0
     positive_last = 0.0
     dissipated_last = (0.0, 0.0, 0.0)
@@ -1224,7 +1232,7 @@ def run_steps(
             i_out += 1
         if step == n_steps:
             break
-        t_next = (step + 1) * h
+        t_next = t0 + (step + 1) * h
         prescribe(ws, t_next, base_lengths, vertical, lateral, stretch, 4)
         bdf2 = order == 2 and not restart
         report = spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_h, sin_h)
@@ -1338,7 +1346,7 @@ def run_fast_spatial(
         load_state(ws, y0)
         args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
         summary = spatial_run(
-            ws, *args, step, steps, settings.order, window_start, model.heading, every, into_y, into_mode
+            ws, *args, step, steps, settings.order, window_start, model.heading, every, into_y, into_mode, 0.0, False
         )
         store_state(ws, end)
         return summary

@@ -435,6 +435,26 @@ def spatial_motion(
 
 
 @njit(cache=True)
+def joint_state(y: np.ndarray, n: int) -> np.ndarray:
+    """The vertical and lateral angles of every joint and their rates at the state ``y`` (the layout of
+    :func:`unpack_state`), shape (4, N-2): ``psi, psi_lateral, psi', psi_lateral'`` (for a controller,
+    :mod:`wormsim.control`; the angles of :func:`spatial_motion`, without its forces)."""
+    pos, vel, directors = unpack_state(y, n)
+    out = np.empty((4, max(n - 2, 0)))
+    for j in range(n - 2):
+        ra = pos[:, j + 1] - pos[:, j]
+        rb = pos[:, j + 2] - pos[:, j + 1]
+        va = vel[:, j + 1] - vel[:, j]
+        vb = vel[:, j + 2] - vel[:, j + 1]
+        pv, pl, dva, dvb, dla, dlb = bending_gradients(ra, rb, directors[:, j])
+        out[0, j] = pv
+        out[1, j] = pl
+        out[2, j] = np.sum(dva * va) + np.sum(dvb * vb)
+        out[3, j] = np.sum(dla * va) + np.sum(dlb * vb)
+    return out
+
+
+@njit(cache=True)
 def slide_events(vel: np.ndarray, slide_axes: np.ndarray, mode: np.ndarray, law: int, events: np.ndarray) -> None:
     """The friction events of the sliding nodes under Coulomb friction, into ``events[N:]`` (shape (2N,)).
 

@@ -1,0 +1,149 @@
+"""Closed-loop control from Python at a control rate (issue 12 item 4), in the fast integrator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wormsim import ConfigError, Params, SimulationError, simulate
+from wormsim.config import load_config
+from wormsim.forces import NO_HARMONICS, travelling_wave
+from wormsim.simulate import simulate_metrics
+
+SHORT = {"body.N": 10, "run.t_end": 8.0, "run.t_settle": 3.0}
+
+
+def test_one_call_of_constant_commands_is_the_open_loop_run_exactly():
+    """A controller called once (control_dt = t_end) that holds c on every joint: the same run as the open-loop
+    wave with A = 0 and offset c, no soft start (the held table is the constant c, its rate 0)."""
+    base = Params().updated({**SHORT, "drive.A": 0.0, "drive.c": 0.2, "drive.soft_start": 0.0})
+    open_loop = simulate_metrics(base)
+    calls = []
+
+    def hold(state):
+        calls.append(state.t)
+        return np.full(base.body.N - 2, 0.2)
+
+    closed = simulate_metrics(base, controller=hold, control_dt=base.run.t_end)
+    assert calls == [0.0]
+    assert closed.mean_speed == pytest.approx(open_loop.mean_speed, rel=1e-12, abs=1e-15)
+    assert closed.distance == pytest.approx(open_loop.distance, rel=1e-12, abs=1e-15)
+    assert (closed.stick_events, closed.slip_events) == (open_loop.stick_events, open_loop.slip_events)
+    assert closed.actuator_work == pytest.approx(open_loop.actuator_work, rel=1e-12, abs=1e-9)
+
+
+def _wave(params: Params):
+    d = params.drive
+
+    def controller(state):
+        return travelling_wave(state.t, params.body.N, d.A, d.omega, d.theta, 0.0, d.c, d.soft_start, NO_HARMONICS)[0]
+
+    return controller
+
+
+def test_the_wave_held_over_each_step_is_the_open_loop_gait_of_the_same_steps():
+    """Implicit Euler steps (solver.order = 1, the step every call restarts with): a controller called at every
+    step with Table 1's wave at the step's end gives the commands the open-loop step takes, and the same run to
+    rounding (mean speed to 1e-11, the same events); held for 0.05 s the gait lags visibly (sampled at the call)."""
+    base = Params().updated({**SHORT, "solver.order": 1, "solver.check": False})
+    h = base.solver.dt
+    d = base.drive
+
+    def ahead(state):
+        return travelling_wave(state.t + h, 10, d.A, d.omega, d.theta, 0.0, d.c, d.soft_start, NO_HARMONICS)[0]
+
+    open_loop = simulate_metrics(base)
+    closed = simulate_metrics(base, controller=ahead, control_dt=h)
+    assert closed.mean_speed == pytest.approx(open_loop.mean_speed, rel=1e-11)
+    assert (closed.stick_events, closed.slip_events) == (open_loop.stick_events, open_loop.slip_events)
+    coarse = simulate_metrics(Params().updated(SHORT), controller=_wave(base), control_dt=0.05)
+    assert abs(coarse.mean_speed / open_loop.mean_speed - 1) > 1e-3
+
+
+def test_the_controller_sees_the_saved_state_and_the_energy_balance_closes_across_its_jumps():
+    """With output at the control instants, each ControlState equals the saved sample at its time (positions,
+    velocities, angles, rates, contact); the rest angles' jumps do work on the springs, counted as the actuator's,
+    so the balance closes (to 0.5 % of the actuator work: each jump rings the stiff joints, whose vibration the
+    step damps numerically; without jumps, pieces close as an open-loop run does)."""
+    base = Params().updated({**SHORT, "run.output_dt": 0.05, "solver.check": False})
+    seen = []
+    wave = _wave(base)
+
+    def controller(state):
+        seen.append(state)
+        return wave(state)
+
+    r = simulate(base, controller=controller, control_dt=0.05)
+    for state in seen[1::10]:
+        k = int(np.argmin(np.abs(r.t - state.t)))
+        assert r.t[k] == pytest.approx(state.t, abs=1e-12)
+        np.testing.assert_allclose(state.positions[0], r.x[k], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(state.positions[2], r.z[k], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(state.velocities[0], r.qd[k, : base.body.N], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(state.psi, r.psi[k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(state.psi_rate, r.psi_rate[k], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(state.contact, r.state[k])
+        assert np.all(state.positions[1] == 0.0) and np.all(state.psi_lateral == 0.0)
+    mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
+    residual = np.abs((mech - mech[0]) - r.work.sum(axis=1)).max()
+    k = base.joints.k
+    jumps = sum(
+        abs(np.sum(0.5 * k * ((a.psi - wave(b)) ** 2 - (a.psi - wave(a)) ** 2)))
+        for a, b in zip(seen[:-1], seen[1:], strict=True)
+    )
+    assert residual < 1e-2 * np.abs(r.work[:, 0]).max()  # each jump rings the joints, which the step damps
+    assert jumps > 100 * residual
+
+
+def test_a_snake_takes_vertical_and_lateral_commands():
+    """The snake (N = 8) with its lateral wave sampled and held at each 4 ms step: ground speed within 1 % of the
+    open-loop one; the commands are (2, J): vertical, then lateral."""
+    snake = load_config("examples/snake.toml").updated({"body.N": 8, "run.t_end": 6.0, "run.t_settle": 2.0})
+    lat, d = snake.drive_lateral, snake.drive
+    n = snake.body.N
+
+    def controller(state):
+        assert state.positions.shape == (3, n) and state.psi_lateral.shape == (n - 2,)
+        lateral = travelling_wave(state.t, n, lat.A, d.omega, lat.theta, lat.phase, lat.c, d.soft_start, NO_HARMONICS)
+        return np.stack([np.zeros(n - 2), lateral[0]])
+
+    open_loop = simulate_metrics(snake)
+    closed = simulate_metrics(snake, controller=controller, control_dt=0.004)
+    assert closed.mean_ground_speed == pytest.approx(open_loop.mean_ground_speed, rel=1e-2)
+    assert closed.mean_ground_speed > 0.005
+
+
+@pytest.mark.parametrize(
+    "returned, words",
+    [
+        (np.zeros(3), r"shape \(3,\), expected \(8,\)"),
+        (np.full(8, np.nan), "not finite"),
+        ("left", "not numbers"),
+    ],
+)
+def test_a_controller_s_bad_commands_stop_the_run_at_their_time(returned, words):
+    params = Params().updated(SHORT)
+    calls = []
+
+    def controller(state):
+        calls.append(state.t)
+        return np.zeros(8) if len(calls) < 4 else returned
+
+    with pytest.raises(SimulationError, match=words) as caught:
+        simulate_metrics(params, controller=controller, control_dt=0.1)
+    assert caught.value.time == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    "updates, control_dt, words",
+    [
+        ({}, 0.0, "control_dt = 0.0: must be a number of seconds > 0"),
+        ({}, 1e-4, "must be at least one step"),
+        ({"solver.integrator": "reference"}, 0.05, "a controller takes the fast integrator only"),
+    ],
+)
+def test_bad_control_settings_are_refused_before_the_run(updates, control_dt, words):
+    with pytest.raises(ConfigError, match=words):
+        simulate_metrics(
+            Params().updated({**SHORT, **updates}), controller=lambda s: np.zeros(8), control_dt=control_dt
+        )
