@@ -14,6 +14,7 @@ is added to the actuator's, so the energy balance closes across the calls.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -105,6 +106,162 @@ def check_control(params: object, control_dt: float) -> None:
         raise ConfigError(f"control_dt = {control_dt!r}: must be at least one step, solver.dt = {solver.dt!r}")
 
 
+class Piece(NamedTuple):
+    """What one :meth:`ControlSession.advance` yields."""
+
+    summary: object
+    """The compiled loop's run summary of the piece (:class:`~wormsim.solvers.fast.RunSummary` or the spatial one)."""
+    times: np.ndarray
+    """The times of its saved samples, shape (S,) (its first sample, the piece's start, is left out after the
+    first piece: it is the end of the piece before)."""
+    states: np.ndarray
+    """Its saved states, shape (S, state size)."""
+    modes: np.ndarray
+    """Their contact modes, shape (S, N)."""
+
+
+class ControlSession:
+    """One controlled run, piece by piece: :meth:`state` for the controller, :meth:`advance` with its commands.
+
+    The step is ``control_dt`` divided into whole steps no longer than ``settings.dt``.  Samples are saved every
+    ``output_dt`` (rounded to whole steps) within each piece and at its end; ``None`` saves none.
+    """
+
+    def __init__(
+        self,
+        model: WormModel | SpatialWorm,
+        spatial: bool,
+        y0: np.ndarray,
+        settings: fast.FastSettings,
+        control_dt: float,
+        window_start: float = math.inf,
+        output_dt: float | None = None,
+    ) -> None:
+        self.model, self.spatial, self.settings = model, spatial, settings
+        n = model.n_nodes
+        self.per_call = max(1, math.ceil(control_dt / settings.dt - 1e-9))
+        self.dt = control_dt / self.per_call
+        self.every = 0 if output_dt is None else max(1, round(output_dt / self.dt))
+        self.window_start = window_start
+        self.y = np.asarray(y0, dtype=float).copy()
+        self.work_row = model.quadrature_start
+        self.shape: tuple[int, ...] = (2, max(n - 2, 0)) if spatial else (max(n - 2, 0),)
+        self.held: np.ndarray | None = None
+        self.t = 0.0
+        self.pieces = 0
+        self.compiled_seconds = 0.0
+        """Wall time spent in the compiled loop so far, s."""
+        if spatial:
+            from wormsim.solvers import fast_spatial
+
+            self.ws = fast_spatial.make_workspace(n)
+            fast_spatial.load_state(self.ws, self.y)
+            fast_spatial.initial_modes(self.ws, model.const)
+            self.modes = self.ws.modes[0]
+        else:
+            self.ws = fast.make_workspace(n)
+            fast.python_load(self.ws, self.y, model.masses, model.const, self.dt)
+            self.modes = self.ws.modes[fast.MODE]
+        self._y_end = np.empty_like(self.y)
+        self._no_samples = (np.empty((0, self.y.size)), np.empty((0, n), dtype=np.int64))
+        # the held commands' waves, made once and refilled in place for each piece
+        joints = self.shape[-1]
+        header = 6 if spatial else 0  # the spatial waves' arrays start with their amplitude .. soft start
+        self._constant = slice(header + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constant terms
+        if spatial:
+            self._waves = held_waves(model, np.zeros(self.shape))
+        else:
+            self._wave = _held(np.zeros(joints))
+            self._prescribed = model.prescribed._replace(
+                amplitude=0.0, offset=0.0, soft_start=0.0, harmonics=self._wave
+            )
+
+    def state(self) -> ControlState:
+        """The :class:`ControlState` now."""
+        return _state(self.model, self.spatial, self.t, self.y, self.modes)
+
+    def advance(self, raw_commands: object, steps: int | None = None, state: ControlState | None = None) -> Piece:
+        """Hold ``raw_commands`` (checked: shape :attr:`shape`, finite) over the next piece of ``steps`` steps
+        (default: ``control_dt``); ``state``, if given, is :meth:`state` now (saves computing it again for the
+        spring's jump).
+
+        Raises
+        ------
+        SimulationError
+            The commands are of the wrong shape or not finite (at the piece's start).
+        """
+        model, n = self.model, self.model.n_nodes
+        steps = self.per_call if steps is None else steps
+        commands = _commands(raw_commands, self.shape, self.t).copy()
+        if self.held is not None and np.any(commands != self.held):
+            _spring_jump(model, self.spatial, state or self.state(), self.held, commands, self.y[self.work_row :])
+        self.held = commands
+        every = self.every
+        if every:
+            out_y = np.empty((steps // every + 2, self.y.size))
+            out_mode = np.empty((out_y.shape[0], n), dtype=np.int64)
+        else:
+            out_y, out_mode = self._no_samples
+        resume = self.pieces > 0
+        order, t0 = self.settings.order, self.t
+        entered = time.perf_counter()
+        if self.spatial:
+            from wormsim.solvers import fast_spatial
+
+            fast_spatial.load_state(self.ws, self.y)
+            vertical, lateral = self._waves
+            vertical[self._constant] = commands[0]
+            lateral[self._constant] = commands[1]
+            args = (model.masses, model.base_lengths, vertical, lateral, model.stretch, model.const)
+            summary = fast_spatial.spatial_run(
+                self.ws,
+                *args,
+                self.dt,
+                steps,
+                order,
+                self.window_start,
+                model.heading,
+                every,
+                out_y,
+                out_mode,
+                t0,
+                resume,
+            )
+            fast_spatial.store_state(self.ws, self.y)
+        else:
+            self._wave[self._constant] = commands
+            summary = fast.planar_run(
+                self.ws,
+                self.y,
+                model.masses,
+                model.base_lengths,
+                self._prescribed,
+                model.const,
+                self.dt,
+                steps,
+                order,
+                self.window_start,
+                every,
+                out_y,
+                out_mode,
+                self._y_end,
+                t0,
+                resume,
+            )
+            self.y, self._y_end = self._y_end, self.y
+        self.compiled_seconds += time.perf_counter() - entered
+        times = np.zeros(0)
+        if every:
+            filled = min(out_y.shape[0], steps // every + (1 if steps % every == 0 else 2))
+            first = 0 if self.pieces == 0 else 1
+            times = t0 + np.minimum(np.arange(filled) * every * self.dt, steps * self.dt)
+            times[filled - 1] = t0 + steps * self.dt
+            times, out_y, out_mode = times[first:filled], out_y[first:filled], out_mode[first:filled]
+        self.t = t0 + steps * self.dt
+        self.pieces += 1
+        return Piece(summary, times, out_y, out_mode)
+
+
 def run_controlled(
     model: WormModel | SpatialWorm,
     spatial: bool,
@@ -116,133 +273,64 @@ def run_controlled(
     control_dt: float,
     output_dt: float | None,
 ) -> tuple[Trajectory, ControlledRun]:
-    """Integrate with ``controller`` called every ``control_dt`` (see the module's text).
-
-    The step is ``control_dt`` divided into whole steps no longer than ``settings.dt``; samples are saved every
-    ``output_dt`` (rounded to whole steps) within each piece, and at each call.  No step-doubling check (the
-    controller would see other states at the half step).
+    """Integrate with ``controller`` called every ``control_dt`` (see the module's text and
+    :class:`ControlSession`).  No step-doubling check (the controller would see other states at the half step).
 
     Raises
     ------
     SimulationError
         The run diverged, or the controller returned commands of the wrong shape or not finite (at that time).
     """
-    import time
-
-    n = model.n_nodes
-    joints = max(n - 2, 0)
-    per_call = max(1, math.ceil(control_dt / settings.dt - 1e-9))
-    dt = control_dt / per_call
+    session = ControlSession(model, spatial, y0, settings, control_dt, window_start, output_dt)
     calls = max(1, math.ceil(t_end / control_dt - 1e-9))
-    every = 0 if output_dt is None else max(1, round(output_dt / dt))
-    y = np.asarray(y0, dtype=float).copy()
-    work_row = model.quadrature_start
-    shape = (2, joints) if spatial else (joints,)
-    held: np.ndarray | None = None
-    samples_t: list[np.ndarray] = []
-    samples_commands: list[np.ndarray] = []
-    samples_y: list[np.ndarray] = []
-    samples_mode: list[np.ndarray] = []
-    if spatial:
-        from wormsim.solvers import fast_spatial as kernel
-
-        ws = kernel.make_workspace(n)
-        kernel.load_state(ws, y)
-        kernel.initial_modes(ws, model.const)
-        modes = ws.modes[0]
-    else:
-        kernel = fast
-        ws = fast.make_workspace(n)
-        fast.python_load(ws, y, model.masses, model.const, dt)
-        modes = ws.modes[fast.MODE]
-    summaries = []
+    pieces: list[Piece] = []
+    commands: list[np.ndarray] = []
     in_controller = in_compiled = overhead = 0.0
-    t0 = 0.0
     for call in range(calls):
         tick = time.perf_counter()
-        steps = per_call if call < calls - 1 else max(1, round((t_end - t0) / dt))
-        state = _state(model, spatial, t0, y, modes)
+        steps = session.per_call if call < calls - 1 else max(1, round((t_end - session.t) / session.dt))
+        state = session.state()
         before = time.perf_counter()
-        commands = _commands(controller(state), shape, t0)
+        raw = controller(state)
         after = time.perf_counter()
+        piece = session.advance(raw, steps, state)
+        done = time.perf_counter()
         in_controller += after - before
-        if held is not None:
-            _spring_jump(model, spatial, state, held, commands, y[work_row:])
-        held = commands
-        out_y = np.empty((0 if every == 0 else steps // every + 2, y.size))
-        out_mode = np.empty((out_y.shape[0], n), dtype=np.int64)
-        resume = call > 0
-        compiled = time.perf_counter()
-        if spatial:
-            kernel.load_state(ws, y)
-            vertical, lateral = held_waves(model, commands)
-            args = (model.masses, model.base_lengths, vertical, lateral, model.stretch, model.const)
-            summary = kernel.spatial_run(
-                ws, *args, dt, steps, settings.order, window_start, model.heading, every, out_y, out_mode, t0, resume
-            )
-            kernel.store_state(ws, y)
-        else:
-            pres = model.prescribed._replace(amplitude=0.0, offset=0.0, soft_start=0.0, harmonics=_held(commands))
-            y_end = np.empty_like(y)
-            summary = fast.planar_run(
-                ws,
-                y,
-                model.masses,
-                model.base_lengths,
-                pres,
-                model.const,
-                dt,
-                steps,
-                settings.order,
-                window_start,
-                every,
-                out_y,
-                out_mode,
-                y_end,
-                t0,
-                resume,
-            )
-            y = y_end
-        compiled = time.perf_counter() - compiled
-        in_compiled += compiled
-        summaries.append(summary)
-        if every:
-            filled = min(out_y.shape[0], steps // every + (1 if steps % every == 0 else 2))
-            first = 0 if call == 0 else 1  # a piece's first sample is the last one's end
-            times = t0 + np.minimum(np.arange(filled) * every * dt, steps * dt)
-            times[filled - 1] = t0 + steps * dt
-            samples_t.append(times[first:filled])
-            samples_y.append(out_y[first:filled].copy())
-            samples_mode.append(out_mode[first:filled].copy())
-            samples_commands.append(np.repeat(commands[None], filled - first, axis=0))
-        t0 += steps * dt
-        overhead += time.perf_counter() - tick - (after - before) - compiled
-        if summary.status != fast.STATUS_OK:
+        pieces.append(piece)
+        commands.append(np.repeat(session.held[None], piece.times.size, axis=0))
+        overhead += done - tick - (after - before)
+        if piece.summary.status != fast.STATUS_OK:
             break
-    run = _combined(summaries, spatial, y[work_row:])
+    summaries = [p.summary for p in pieces]
+    in_compiled = session.compiled_seconds
+    overhead -= in_compiled
+    y = session.y
+    run = _combined(summaries, spatial, y[session.work_row :])
     outcome = fast.FastOutcome(
         run.status,
         run,
         run.linear_solves,
-        int(round(t0 / dt)),
-        dt,
+        int(round(session.t / session.dt)),
+        session.dt,
         math.nan,
         math.acos(max(-1.0, min(1.0, run.min_heading_cos if spatial else run.min_rod_cos))),
     )
-    if every:
-        t = np.concatenate(samples_t)
-        out = (t, np.concatenate(samples_y), np.concatenate(samples_mode))
+    n = model.n_nodes
+    if session.every:
+        out = tuple(np.concatenate([getattr(p, name) for p in pieces]) for name in ("times", "states", "modes"))
     else:
         out = (np.zeros(0), np.zeros((0, y.size)), np.zeros((0, n), dtype=np.int64))
     if spatial:
+        from wormsim.solvers import fast_spatial
+
         coms = (run.com_start, run.com_window_start, run.com_end)
-        causes = kernel.CAUSES
+        causes = fast_spatial.CAUSES
     else:
         coms = ((run.com_start, 0.0), (run.com_window_start, 0.0), (run.com_end, 0.0))
         causes = fast.CAUSES
-    traj = fast.fast_trajectory(outcome, *out, y, work_row, coms, causes)
-    traj.commands = np.concatenate(samples_commands) if every else np.zeros((0, *shape))
-    return traj, ControlledRun(len(summaries), in_controller, in_compiled, overhead)
+    traj = fast.fast_trajectory(outcome, *out, y, session.work_row, coms, causes)
+    traj.commands = np.concatenate(commands) if session.every else np.zeros((0, *session.shape))
+    return traj, ControlledRun(len(pieces), in_controller, in_compiled, overhead)
 
 
 def held_waves(model: SpatialWorm, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
