@@ -139,7 +139,6 @@ def test_a_controller_s_bad_commands_stop_the_run_at_their_time(returned, words)
     [
         ({}, 0.0, "control_dt = 0.0: must be a number of seconds > 0"),
         ({}, 1e-4, "must be at least one step"),
-        ({"solver.integrator": "reference"}, 0.05, "a controller takes the fast integrator only"),
     ],
 )
 def test_bad_control_settings_are_refused_before_the_run(updates, control_dt, words):
@@ -147,3 +146,57 @@ def test_bad_control_settings_are_refused_before_the_run(updates, control_dt, wo
         simulate_metrics(
             Params().updated({**SHORT, **updates}), controller=lambda s: np.zeros(8), control_dt=control_dt
         )
+
+
+def test_the_reference_integrator_takes_a_controller_and_closes_its_energy_balance_exactly():
+    """Table 1's wave held for 0.05 s (N = 8, 4 s) in the reference integrator: the mean speed within 0.5 % of the
+    fast integrator's at a 0.25 ms step with the same controller (at 4 ms, 1.9 % off: each jump starts a transient
+    the fast step resolves least), and the energy balance, the springs' jumps counted, closed to 1e-6 of the
+    actuator work (the reference resolves the ringing each jump starts, which the fast step damps)."""
+    base = Params().updated({"body.N": 8, "run.t_end": 4.0, "run.t_settle": 2.0, "run.output_dt": 0.05})
+    d = base.drive
+
+    def wave(state):
+        return travelling_wave(state.t, 8, d.A, d.omega, d.theta, 0.0, d.c, d.soft_start, NO_HARMONICS)[0]
+
+    ref = simulate(base.updated({"solver.integrator": "reference"}), controller=wave, control_dt=0.05)
+    fast = simulate_metrics(base.updated({"solver.dt": 2.5e-4}), controller=wave, control_dt=0.05)
+    assert ref.metrics.mean_speed == pytest.approx(fast.mean_speed, rel=5e-3)
+    mech = ref.kinetic_energy + ref.gravitational_energy + ref.spring_energy
+    residual = np.abs((mech - mech[0]) - ref.work.sum(axis=1)).max()
+    assert residual < 1e-6 * np.abs(ref.work[:, 0]).max()
+    np.testing.assert_array_equal(ref.psi0[1:], [wave(_call_before(t)) for t in ref.t[1:]])
+
+
+def _call_before(t: float):
+    """A stand-in state at the call whose commands a sample at ``t`` (> 0) holds: the last call before ``t``,
+    or at ``t`` itself only at 0 (a piece's end sample holds its own commands)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(t=0.05 * (np.ceil(t / 0.05 - 1e-9) - 1))
+
+
+def test_a_controlled_snake_agrees_between_the_integrators_as_the_fast_step_shrinks():
+    """A damped snake (N = 6) with its lateral wave held for 0.05 s: the commands jump, and the stiff lateral
+    joints' response to each jump is what the fast step resolves least; at a 0.25 ms step its ground speed is
+    within 1 % of the reference integrator's (at 4 ms it is 19 % off)."""
+    snake = load_config("examples/snake.toml").updated(
+        {
+            "body.N": 6,
+            "run.t_end": 3.0,
+            "run.t_settle": 1.0,
+            "joints.k_lateral": 1000.0,
+            "joints.b_lateral": 50.0,
+            "drive_lateral.theta": 1.0,
+        }
+    )
+    lat, d = snake.drive_lateral, snake.drive
+
+    def controller(state):
+        lateral = travelling_wave(state.t, 6, lat.A, d.omega, lat.theta, lat.phase, lat.c, d.soft_start, NO_HARMONICS)
+        return np.stack([np.zeros(4), lateral[0]])
+
+    ref = simulate_metrics(snake.updated({"solver.integrator": "reference"}), controller=controller, control_dt=0.05)
+    fine = simulate_metrics(snake.updated({"solver.dt": 2.5e-4}), controller=controller, control_dt=0.05)
+    assert fine.mean_ground_speed == pytest.approx(ref.mean_ground_speed, rel=1e-2)
+    assert ref.mean_ground_speed > 1e-4

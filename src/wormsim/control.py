@@ -1,12 +1,13 @@
-"""Closed-loop control from Python at a control rate, in the fast integrator (issue 12 item 4).
+"""Closed-loop control from Python at a control rate, in both integrators (issue 12 item 4).
 
 Every ``control_dt`` the compiled loop returns to Python with the state (:class:`ControlState`), the controller
 returns the joints' commands (rest angles, or torques under ``drive.law = "torque"``), and the loop runs on with
 those commands held until the next call.  The commands replace the travelling waves (and their soft start); the
-law, the joints' springs and dampers and the servos' limits apply to them as to the waves.  Each piece between
-two calls is a run of the compiled loop (:func:`~wormsim.solvers.fast.planar_run`,
+law, the joints' springs and dampers and the servos' limits apply to them as to the waves.  In the fast integrator
+each piece between two calls is a run of the compiled loop (:func:`~wormsim.solvers.fast.planar_run`,
 :func:`~wormsim.solvers.fast_spatial.spatial_run`) that resumes the contact modes of the one before; its first
-step is an implicit Euler step (the commands jump: BDF2's history does not hold across the jump).  A rest angle
+step is an implicit Euler step (the commands jump: BDF2's history does not hold across the jump).  In the reference
+integrator each piece is an event-driven run (:func:`run_controlled_reference`).  A rest angle
 that jumps does work on its spring at once: that work, ``k/2 ((psi - psi0_new)^2 - (psi - psi0_old)^2)`` per joint,
 is added to the actuator's, so the energy balance closes across the calls.
 """
@@ -20,7 +21,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from wormsim.contact import STICK
+from wormsim.contact import AIR, STICK
 from wormsim.errors import ConfigError, SimulationError
 from wormsim.forces import HARMONIC_TERMS, TORQUE
 from wormsim.kinematics import joint_angle_rates, joint_angles
@@ -100,9 +101,7 @@ def check_control(params: object, control_dt: float) -> None:
     if not (isinstance(control_dt, (int, float)) and math.isfinite(control_dt) and control_dt > 0):
         raise ConfigError(f"control_dt = {control_dt!r}: must be a number of seconds > 0")
     solver = params.solver  # type: ignore[attr-defined]
-    if solver.integrator != "fast":
-        raise ConfigError("a controller takes the fast integrator only, so far (solver.integrator = 'fast')")
-    if control_dt < solver.dt:
+    if solver.integrator == "fast" and control_dt < solver.dt:
         raise ConfigError(f"control_dt = {control_dt!r}: must be at least one step, solver.dt = {solver.dt!r}")
 
 
@@ -331,6 +330,101 @@ def run_controlled(
     traj = fast.fast_trajectory(outcome, *out, y, session.work_row, coms, causes)
     traj.commands = np.concatenate(commands) if session.every else np.zeros((0, *session.shape))
     return traj, ControlledRun(len(pieces), in_controller, in_compiled, overhead)
+
+
+def run_controlled_reference(
+    model: WormModel | SpatialWorm,
+    spatial: bool,
+    y0: np.ndarray,
+    t_end: float,
+    window_start: float,
+    solver: object,
+    controller: Controller,
+    control_dt: float,
+    t_eval: np.ndarray,
+) -> tuple[Trajectory, ControlledRun]:
+    """:func:`run_controlled` in the event-driven reference integrator: each piece between two calls is a run of
+    :func:`wormsim.solvers.reference.integrate` on the model with the commands held (constant tables), resumed
+    from the piece before (its state and contact modes, settled again at the call: a command that jumps may
+    release a stuck node); ``solver`` is ``params.solver`` (``rtol``, ``atol``, ``method``)."""
+    import dataclasses
+
+    from wormsim.solvers.reference import integrate
+
+    n = model.n_nodes
+    joints = max(n - 2, 0)
+    shape = (2, joints) if spatial else (joints,)
+    calls = max(1, math.ceil(t_end / control_dt - 1e-9))
+    y = np.asarray(y0, dtype=float).copy()
+    work_row = model.quadrature_start
+    mode = model.settle(0.0, y, np.full(n, AIR, dtype=np.int64))[0]
+    held: np.ndarray | None = None
+    pieces: list[Trajectory] = []
+    commands_at: list[np.ndarray] = []
+    t0, in_controller, in_integrator, wall = 0.0, 0.0, 0.0, time.perf_counter()
+    for call in range(calls):
+        t1 = t_end if call == calls - 1 else (call + 1) * control_dt
+        state = _state(model, spatial, t0, y, mode)
+        before = time.perf_counter()
+        raw = controller(state)
+        in_controller += time.perf_counter() - before
+        commands = _commands(raw, shape, t0).copy()
+        if held is not None and np.any(commands != held):
+            _spring_jump(model, spatial, state, held, commands, y[work_row:])
+        held = commands
+        if spatial:
+            vertical, lateral = held_waves(model, commands)
+            piece_model = dataclasses.replace(model, vertical=vertical, lateral=lateral)
+        else:
+            pres = model.prescribed._replace(amplitude=0.0, offset=0.0, soft_start=0.0, harmonics=_held(commands))
+            piece_model = dataclasses.replace(model, prescribed=pres)
+        inside = t_eval[(t_eval >= t0) & (t_eval <= t1)] if call == 0 else t_eval[(t_eval > t0) & (t_eval <= t1)]
+        entered = time.perf_counter()
+        piece = integrate(
+            piece_model,
+            y,
+            t1,
+            inside,
+            window_start=min(max(window_start, t0), t1),
+            rtol=solver.rtol,  # type: ignore[attr-defined]
+            atol=solver.atol,  # type: ignore[attr-defined]
+            method=solver.method,  # type: ignore[attr-defined]
+            t_start=t0,
+            initial_mode=mode,
+        )
+        in_integrator += time.perf_counter() - entered
+        pieces.append(piece)
+        commands_at.append(np.repeat(commands[None], piece.t.size, axis=0))
+        y, mode, t0 = piece.y_end.copy(), piece.mode_end, t1
+    traj = _merged(pieces, model, y0, window_start, control_dt)
+    traj.commands = np.concatenate(commands_at) if t_eval.size else np.zeros((0, *shape))
+    overhead = time.perf_counter() - wall - in_controller - in_integrator
+    return traj, ControlledRun(calls, in_controller, in_integrator, overhead)
+
+
+def _merged(
+    pieces: list[Trajectory], model: WormModel | SpatialWorm, y0: np.ndarray, window_start: float, control_dt: float
+) -> Trajectory:
+    """One trajectory of the reference integrator's pieces: samples concatenated, the centre of mass at the start
+    (``y0``), at the window's start (from the piece it falls in) and at the end, summed counts, largest errors."""
+    first, last = pieces[0], pieces[-1]
+    k = min(len(pieces) - 1, max(0, math.ceil(window_start / control_dt - 1e-9) - 1))
+    traj = Trajectory(
+        np.concatenate([p.t for p in pieces]),
+        np.concatenate([p.y for p in pieces]),
+        np.concatenate([p.mode for p in pieces]),
+    )
+    traj.com_start, traj.com_y_start = first.com_start, first.com_y_start
+    traj.com_window_start, traj.com_y_window_start = pieces[k].com_window_start, pieces[k].com_y_window_start
+    traj.com_end, traj.com_y_end = last.com_end, last.com_y_end
+    traj.y_end, traj.work_end, traj.mode_end = last.y_end, last.work_end, last.mode_end
+    traj.max_length_error = max(p.max_length_error for p in pieces)
+    traj.max_rate_error = max(p.max_rate_error for p in pieces)
+    traj.max_rod_angle = max(p.max_rod_angle for p in pieces)
+    traj.switches = [s for p in pieces for s in p.switches]
+    for name in ("stick_events", "slip_events", "contact_switches", "n_steps", "n_rhs"):
+        setattr(traj, name, sum(getattr(p, name) for p in pieces))
+    return traj
 
 
 def held_waves(model: SpatialWorm, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wormsim.contact import AIR, contact_state
-from wormsim.control import Controller, check_control, run_controlled
+from wormsim.control import Controller, check_control, run_controlled, run_controlled_reference
 from wormsim.errors import ConfigError
 from wormsim.model import N_WORK, POSITIVE_WORK, ControlFunction, RodLengthFunction, WormModel, sample_series
 from wormsim.params import Params
@@ -204,7 +204,12 @@ def _integrate(
     run = params.run
     solver = params.solver
     wall = time.perf_counter()
-    if controller is not None:
+    if controller is not None and solver.integrator == "reference":
+        times = output_times(run.t_end, run.output_dt) if series else np.zeros(0)
+        traj, _ = run_controlled_reference(
+            model, params.is_spatial, y_start, run.t_end, ws, solver, controller, control_dt, times
+        )
+    elif controller is not None:
         output_dt = run.output_dt if series else None
         settings = FastSettings.from_params(params)
         traj, _ = run_controlled(
@@ -270,7 +275,7 @@ def simulate(
         Report the reference integrator's progress on stderr (the fast one takes well under a second).
     controller : callable, optional
         ``commands = controller(state)`` every ``control_dt`` seconds, the commands held in between, in place of
-        the waves (:mod:`wormsim.control`; the fast integrator).
+        the waves (:mod:`wormsim.control`; either integrator).
     control_dt : float
         Seconds between the controller's calls.
 

@@ -46,6 +46,8 @@ class Trajectory:
     """Centre-of-mass y at the end of the run."""
     y_end: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """The state at the end of the run, shape (4N+5,)."""
+    mode_end: np.ndarray | None = None
+    """The contact modes at the end of the run, shape (N,) (the reference integrator's, for a run to resume)."""
     work_end: np.ndarray = field(default_factory=lambda: np.zeros(5))
     """Work of each force over the whole run and the actuators' positive work
     (:data:`wormsim.model.WORK_NAMES`, then :data:`wormsim.model.POSITIVE_WORK`), shape (5,), J."""

@@ -125,8 +125,10 @@ def integrate(
     on_output: Callable[[int], None] | None = None,
     jacobian: str = "structured",
     stats: dict[str, int] | None = None,
+    t_start: float = 0.0,
+    initial_mode: np.ndarray | None = None,
 ) -> Trajectory:
-    """Integrate from ``t = 0`` to ``t_end`` with event-driven mode switching.
+    """Integrate from ``t_start`` (0) to ``t_end`` with event-driven mode switching.
 
     Parameters
     ----------
@@ -155,6 +157,9 @@ def integrate(
     stats : dict, optional
         Filled with the counts ``rhs``, ``jac`` (Jacobian evaluations), ``lu`` (factorisations) and
         ``restarts`` (integrator starts: the first and one per switching instant).
+    t_start, initial_mode : float, ndarray of int (N,), optional
+        Where a run resumes (a piece of a controlled run, :mod:`wormsim.control`): its start time and the contact
+        modes it left off with (settled again at ``t_start``; ``None``: every node starts in the air).
 
     Raises
     ------
@@ -173,9 +178,10 @@ def integrate(
     traj = Trajectory(samples.t, samples.y, samples.mode)
     counters = {"rhs": 0, "jac": 0, "lu": 0, "restarts": 0}
 
-    t = 0.0
-    mode, y = model.settle(t, np.asarray(y0, dtype=float), np.full(n, AIR, dtype=np.int64))
-    _record_switches(traj, t, np.full(n, AIR), mode)
+    t = float(t_start)
+    start_mode = np.full(n, AIR, dtype=np.int64) if initial_mode is None else np.asarray(initial_mode, np.int64)
+    mode, y = model.settle(t, np.asarray(y0, dtype=float), start_mode)
+    _record_switches(traj, t, start_mode, mode)
     samples.fill(t, lambda _: y, mode)
     traj.max_rod_angle = model.max_rod_angle(y)
     first_step: float | None = None
@@ -247,6 +253,7 @@ def integrate(
             t = solver.t
             y = solver.y
     samples.fill(math.inf, lambda _: y, mode)  # t_eval[-1] == t_end up to rounding
+    traj.mode_end = mode.copy()
     traj.n_rhs = counters["rhs"]
     if solver is not None:
         counters["lu"] += solver.nlu
