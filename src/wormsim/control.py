@@ -17,9 +17,10 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from wormsim.contact import AIR, STICK
 from wormsim.errors import ConfigError, SimulationError
@@ -31,6 +32,9 @@ from wormsim.solvers.base import Trajectory
 if TYPE_CHECKING:
     from wormsim.model import WormModel
     from wormsim.spatial.worm import SpatialWorm
+
+
+_NO_TIMES = np.zeros(0)
 
 
 class ControlState(NamedTuple):
@@ -91,7 +95,7 @@ def _commands(raw: object, shape: tuple[int, ...], t: float) -> np.ndarray:
         raise SimulationError(t, f"the controller returned {type(raw).__name__}, not numbers") from None
     if commands.shape != shape:
         raise SimulationError(t, f"the controller returned commands of shape {commands.shape}, expected {shape}")
-    if not np.all(np.isfinite(commands)):
+    if not np.isfinite(commands).all():
         raise SimulationError(t, "the controller returned a command that is not finite")
     return commands
 
@@ -162,6 +166,7 @@ class ControlSession:
             fast.python_load(self.ws, self.y, model.masses, model.const, self.dt)
             self.modes = self.ws.modes[fast.MODE]
         self._y_end = np.empty_like(self.y)
+        self._entries: dict[Any, Any] = {}
         self._no_samples = (np.empty((0, self.y.size)), np.empty((0, n), dtype=np.int64))
         # the held commands' waves, made once and refilled in place for each piece
         joints = self.shape[-1]
@@ -174,6 +179,22 @@ class ControlSession:
             self._prescribed = model.prescribed._replace(
                 amplitude=0.0, offset=0.0, soft_start=0.0, harmonics=self._wave
             )
+
+    def _call(self, dispatcher: Any, args: tuple) -> Any:
+        """``dispatcher(*args)``; from the second piece on, straight into the machine code compiled for these
+        arguments' types (the session's pieces all pass the same types), skipping numba's type dispatch (7 of the
+        12 us a call into the loop costs)."""
+        entry = self._entries.get(dispatcher)
+        if entry is not None:
+            return entry(*args)
+        result = dispatcher(*args)
+        try:
+            from numba import typeof
+
+            self._entries[dispatcher] = dispatcher.overloads[tuple(typeof(a) for a in args)].entry_point
+        except (KeyError, AttributeError, TypeError, ValueError):  # another numba: keep dispatching
+            self._entries[dispatcher] = dispatcher
+        return result
 
     def state(self) -> ControlState:
         """The :class:`ControlState` now."""
@@ -192,7 +213,7 @@ class ControlSession:
         model, n = self.model, self.model.n_nodes
         steps = self.per_call if steps is None else steps
         commands = _commands(raw_commands, self.shape, self.t).copy()
-        if self.held is not None and np.any(commands != self.held):
+        if self.held is not None and (commands != self.held).any():
             _spring_jump(model, self.spatial, state or self.state(), self.held, commands, self.y[self.work_row :])
         self.held = commands
         every = self.every
@@ -212,44 +233,50 @@ class ControlSession:
             vertical[self._constant] = commands[0]
             lateral[self._constant] = commands[1]
             args = (model.masses, model.base_lengths, vertical, lateral, model.stretch, model.const)
-            summary = fast_spatial.spatial_run(
-                self.ws,
-                *args,
-                self.dt,
-                steps,
-                order,
-                self.window_start,
-                model.heading,
-                every,
-                out_y,
-                out_mode,
-                t0,
-                resume,
+            summary = self._call(
+                fast_spatial.spatial_run,
+                (
+                    self.ws,
+                    *args,
+                    self.dt,
+                    steps,
+                    order,
+                    self.window_start,
+                    model.heading,
+                    every,
+                    out_y,
+                    out_mode,
+                    t0,
+                    resume,
+                ),
             )
             fast_spatial.store_state(self.ws, self.y)
         else:
             self._wave[self._constant] = commands
-            summary = fast.planar_run(
-                self.ws,
-                self.y,
-                model.masses,
-                model.base_lengths,
-                self._prescribed,
-                model.const,
-                self.dt,
-                steps,
-                order,
-                self.window_start,
-                every,
-                out_y,
-                out_mode,
-                self._y_end,
-                t0,
-                resume,
+            summary = self._call(
+                fast.planar_run,
+                (
+                    self.ws,
+                    self.y,
+                    model.masses,
+                    model.base_lengths,
+                    self._prescribed,
+                    model.const,
+                    self.dt,
+                    steps,
+                    order,
+                    self.window_start,
+                    every,
+                    out_y,
+                    out_mode,
+                    self._y_end,
+                    t0,
+                    resume,
+                ),
             )
             self.y, self._y_end = self._y_end, self.y
         self.compiled_seconds += time.perf_counter() - entered
-        times = np.zeros(0)
+        times = _NO_TIMES
         if every:
             filled = min(out_y.shape[0], steps // every + (1 if steps % every == 0 else 2))
             first = 0 if self.pieces == 0 else 1
@@ -296,7 +323,8 @@ def run_controlled(
         done = time.perf_counter()
         in_controller += after - before
         pieces.append(piece)
-        commands.append(np.repeat(session.held[None], piece.times.size, axis=0))
+        if session.every:
+            commands.append(np.repeat(session.held[None], piece.times.size, axis=0))
         overhead += done - tick - (after - before)
         if piece.summary.status != fast.STATUS_OK:
             break
@@ -464,21 +492,37 @@ def controlled_spatial_series(model: SpatialWorm, traj: Trajectory):
 def _state(model: WormModel | SpatialWorm, spatial: bool, t: float, y: np.ndarray, modes: np.ndarray) -> ControlState:
     """The :class:`ControlState` at ``t`` of the state ``y`` in the contact ``modes``."""
     n = model.n_nodes
-    contact = np.where(modes == STICK, 2, np.abs(modes)).astype(np.int8)
     if spatial:
         from wormsim.spatial.model import joint_state
 
+        contact = np.where(modes == STICK, 2, np.abs(modes)).astype(np.int8)
         angles = joint_state(y, n)
         positions = y[: 3 * n].reshape(3, n).copy()
         velocities = y[3 * n : 6 * n].reshape(3, n).copy()
         return ControlState(t, positions, velocities, angles[0], angles[2], angles[1], angles[3], contact)
+    positions, velocities, angles, contact = planar_state(y, n, modes)
+    return ControlState(t, positions, velocities, angles[0], angles[1], angles[2], angles[3], contact)
+
+
+@njit(cache=True)
+def planar_state(y: np.ndarray, n: int, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A planar state's node positions and velocities as (3, N) (``y`` zero), its joint angles, their rates
+    and the (zero) lateral ones, (4, N-2), and the contact states of the ``modes`` (N,) int8: what
+    :class:`ControlState` holds, in one compiled call (:func:`~wormsim.kinematics.joint_angles`,
+    :func:`~wormsim.kinematics.joint_angle_rates`, :func:`~wormsim.contact.contact_state`)."""
     q, v = y[: 2 * n], y[2 * n : 4 * n]
     positions = np.zeros((3, n))
     velocities = np.zeros((3, n))
-    positions[0], positions[2] = q[:n], q[n:]
-    velocities[0], velocities[2] = v[:n], v[n:]
-    flat = np.zeros(n - 2)
-    return ControlState(t, positions, velocities, joint_angles(q), joint_angle_rates(q, v), flat, flat.copy(), contact)
+    for p in range(n):
+        positions[0, p], positions[2, p] = q[p], q[n + p]
+        velocities[0, p], velocities[2, p] = v[p], v[n + p]
+    angles = np.zeros((4, max(n - 2, 0)))
+    angles[0] = joint_angles(q)
+    angles[1] = joint_angle_rates(q, v)
+    contact = np.empty(n, dtype=np.int8)
+    for p in range(n):
+        contact[p] = 2 if modes[p] == STICK else abs(modes[p])
+    return positions, velocities, angles, contact
 
 
 def _spring_jump(
