@@ -271,3 +271,26 @@ def test_the_actuator_figure_draws_the_servo_s_line():
     assert np.interp(0.0, rates, upper) == pytest.approx(8.0)
     assert np.interp(3.0, rates, upper) == pytest.approx(0.0, abs=0.1)
     assert np.interp(-3.0, lo.get_xdata(), lo.get_ydata()) == pytest.approx(0.0, abs=0.1)
+
+
+def test_scans_and_optimisations_vary_the_servo_limits(tmp_path, capsys):
+    """A grid over both limits is checked point by point (a no-load speed with the stall torque the grid sets
+    is valid), the optimiser starts an unset limit mid-range, and each gives the numbers simulate() gives."""
+    import json
+
+    from wormsim.cli import main
+
+    short = ["--set", "run.t_end=3", "--set", "run.t_settle=1", "--set", "body.N=6"]
+    grid = ["--grid", "joints.torque_limit=4,40", "--grid", "joints.speed_limit=2,4"]
+    assert main(["scan", *grid, *short, "--out", str(tmp_path / "s.zarr"), "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["computed"] == 4
+    point = summary["best_point"]
+    params = Params().updated({"run.t_end": 3.0, "run.t_settle": 1.0, "body.N": 6, **point})
+    assert summary["best_mean_speed"] == pytest.approx(simulate_metrics(params).mean_speed, rel=1e-12)
+    argv = ["optimize", "--vary", "joints.torque_limit", "--bounds", "joints.torque_limit=2:30", "--max-evals", "3"]
+    assert main([*argv, *short, "--out", str(tmp_path / "opt"), "--quiet"]) == 0
+    first = json.loads((tmp_path / "opt" / "evaluations.jsonl").read_text().splitlines()[0])
+    assert first["params"]["joints.torque_limit"] == pytest.approx(16.0)  # the middle of 2..30
+    start = params.updated({"joints.speed_limit": None, "joints.torque_limit": 16.0})
+    assert first["mean_speed"] == pytest.approx(simulate_metrics(start).mean_speed, rel=1e-12)

@@ -12,7 +12,24 @@ from wormsim.errors import ConfigError
 from wormsim.params import Params, key_kind
 
 NUMERIC_KINDS = ("float", "int", "mass")
-COUPLED_KEYS = frozenset({"ground.mu", "ground.mu0", "run.t_end", "run.t_settle", "body.N", "body.m"})
+COUPLED_KEYS = frozenset(
+    {
+        "ground.mu",
+        "ground.mu0",
+        "ground.mu_backward",
+        "ground.mu0_backward",
+        "ground.mu_lateral",
+        "ground.mu0_lateral",
+        "run.t_end",
+        "run.t_settle",
+        "body.N",
+        "body.m",
+        "joints.torque_limit",
+        "joints.speed_limit",
+        "joints.torque_limit_lateral",
+        "joints.speed_limit_lateral",
+    }
+)
 """Keys that enter a check together with another key; only grids over two of them need every point built."""
 
 _KIND_WORDS = {"float": "a real", "int": "an integer", "bool": "a true/false", "str": "a string", "mass": "a mass"}

@@ -174,16 +174,21 @@ def make_problem(
             raise ConfigError(f"--bounds: {key} has no default range; give --bounds {key}=LO:HI")
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
             raise ConfigError(f"--bounds {key}={lo:g}:{hi:g}: need finite LO < HI")
-        value = float(start[key]) if start is not None and key in start else float(key_value(base, key))
+        if start is not None and key in start:
+            value = float(start[key])
+        else:  # the base's value; a key it leaves unset (a servo's limit, say) starts mid-range
+            given = key_value(base, key)
+            value = 0.5 * (lo + hi) if given is None else float(given)
         if not lo <= value <= hi:
             raise ConfigError(f"--bounds {key}={lo:g}:{hi:g} exclude the start value {key} = {value:g}")
         lower.append(float(lo))
         upper.append(float(hi))
         x0.append(value)
-    for key in keys:  # every bound must give a valid config on its own
+    middle = dict(zip(keys, x0, strict=True))
+    for key in keys:  # every bound must give a valid config, the other keys at their start values
         for value in bounds.get(key) or GAIT_RANGES.get(key, ()):
             try:
-                base.updated({key: value})
+                base.updated({**middle, key: value})
             except ConfigError as exc:
                 raise ConfigError(f"--bounds {key}: {exc}") from None
     problem = Problem(
