@@ -47,10 +47,11 @@ def test_the_excess_is_the_shortfall_of_the_servo_and_its_power_follows(law):
     k, b, stall, inv = 500.0, 50.0, 100.0, 1.0 / 3.0
     psi, rate, command, command_rate = 0.3, 1.2, (1.1 if law == ANGLE else 400.0), 0.7
     assert servo_excess(psi, rate, command, k, b, law, math.inf, 0.0) == 0.0
-    tau, power = servo_joint(psi, rate, command, command_rate, k, b, law, stall, inv)
+    tau, power, delivered_joint = servo_joint(psi, rate, command, command_rate, k, b, law, stall, inv)
     demand = -(k * (psi - command) + b * rate) if law == ANGLE else command
     delivered = servo_torque(demand, rate, stall, inv)
     assert abs(delivered) < abs(demand)  # the case clips
+    assert delivered_joint == delivered
     if law == TORQUE:
         assert tau == pytest.approx(k * psi + b * rate - delivered, rel=1e-14)
         assert power == pytest.approx(delivered * rate, rel=1e-14)

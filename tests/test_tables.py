@@ -85,6 +85,18 @@ def test_a_lateral_table_drives_the_snake_as_its_wave_does(integrator):
     assert tabled.mean_ground_speed == pytest.approx(wave.mean_ground_speed, rel=1e-5)
 
 
+def test_a_vertical_table_drives_the_spatial_model_as_its_wave_does():
+    """The snake with a vertical wave too (A = 0.2 rad), that wave as a table of 65 rows: the spatial model's
+    vertical angles take tables as its lateral ones do (fast integrator, ground speed within 1e-5)."""
+    snake = load_config("examples/snake.toml").updated(
+        {"body.N": 8, "run.t_end": 6.0, "run.t_settle": 2.0, "drive.A": 0.2, "drive.theta": 0.5}
+    )
+    wave = simulate_metrics(snake)
+    tabled = simulate_metrics(snake.updated({"drive.table": sine_table(snake, 65), "drive.A": 0.0}))
+    assert tabled.mean_ground_speed == pytest.approx(wave.mean_ground_speed, rel=1e-5)
+    assert tabled.max_rod_angle == pytest.approx(wave.max_rod_angle, rel=1e-4)
+
+
 def test_a_table_of_torques_k_times_the_rest_angles_is_the_angle_law():
     """Under the torque law a table of k psi0 gives the angle law's table run (the same spline, scaled)."""
     base = Params().updated(SHORT)

@@ -346,14 +346,16 @@ def servo_joint(
     law: int,
     stall: float,
     inv_no_load: float,
-) -> tuple[float, float]:
-    """A joint's torque (N m) and its drive's power (W) with its servo's limits: :func:`joint_torque` plus the
-    :func:`servo_excess`, and :func:`muscle_power` less the excess times the rate (the servo's torque falls short of
-    the law's by the excess, and so does its power).  Without limits, the two laws exactly."""
+) -> tuple[float, float, float]:
+    """A joint's torque (N m), its drive's power (W) and its actuator's torque along ``+psi`` (N m) with its servo's
+    limits: :func:`joint_torque` plus the excess (:func:`servo_excess`), :func:`muscle_power` less the excess times
+    the rate (the servo's torque falls short of the law's by the excess, and so does its power), and the demand
+    (:func:`servo_demand`) less the excess.  Without limits, the laws exactly (the excess is 0)."""
     excess = servo_excess(psi, psi_rate, command, stiffness, damping, law, stall, inv_no_load)
+    delivered = servo_demand(psi, psi_rate, command, stiffness, damping, law) - excess
     torque = joint_torque(psi, psi_rate, command, stiffness, damping, law) + excess
     power = muscle_power(psi, psi_rate, command, command_rate, stiffness, law) - excess * psi_rate
-    return torque, power
+    return torque, power, delivered
 
 
 @njit(**LAW_OPTIONS)

@@ -20,7 +20,7 @@ from numba import njit
 
 from wormsim.contact import AIR, COULOMB, STICK
 from wormsim.dynamics import solve_tridiagonal
-from wormsim.forces import ANGLE, actuator_torque, servo_joint, spring_energy, travelling_wave
+from wormsim.forces import ANGLE, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
 from wormsim.spatial.geometry import bending_gradients, memory_rate
@@ -303,7 +303,7 @@ def spatial_motion(
         lat[j] = pl
         angle_rates[0, j] = pv_rate
         angle_rates[1, j] = pl_rate
-        tau, power_v = servo_joint(
+        tau, power_v, actuator[0, j] = servo_joint(
             pv,
             pv_rate,
             psi0[j],
@@ -314,31 +314,11 @@ def spatial_motion(
             const.torque_limit,
             const.inv_speed_limit,
         )
-        tau_l, power_l = servo_joint(
+        tau_l, power_l, actuator[1, j] = servo_joint(
             pl,
             pl_rate,
             lat0[j],
             lat0_rate[j],
-            const.stiffness_lateral,
-            const.damping_lateral,
-            const.drive_law_lateral,
-            const.torque_limit_lateral,
-            const.inv_speed_limit_lateral,
-        )
-        actuator[0, j] = actuator_torque(
-            pv,
-            pv_rate,
-            psi0[j],
-            const.stiffness,
-            const.damping,
-            const.drive_law,
-            const.torque_limit,
-            const.inv_speed_limit,
-        )
-        actuator[1, j] = actuator_torque(
-            pl,
-            pl_rate,
-            lat0[j],
             const.stiffness_lateral,
             const.damping_lateral,
             const.drive_law_lateral,
