@@ -17,6 +17,10 @@ from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
+from wormsim._cache import clear_stale_caches  # noqa: E402  (before any compiled function loads its cache)
+
+clear_stale_caches()
+
 _LAZY: dict[str, str] = {
     "Body": "wormsim.params",
     "ConfigError": "wormsim.errors",

@@ -349,10 +349,11 @@ def servo_joint(
 ) -> tuple[float, float, float]:
     """A joint's torque (N m), its drive's power (W) and its actuator's torque along ``+psi`` (N m) with its servo's
     limits: :func:`joint_torque` plus the excess (:func:`servo_excess`), :func:`muscle_power` less the excess times
-    the rate (the servo's torque falls short of the law's by the excess, and so does its power), and the demand
-    (:func:`servo_demand`) less the excess.  Without limits, the laws exactly (the excess is 0)."""
-    excess = servo_excess(psi, psi_rate, command, stiffness, damping, law, stall, inv_no_load)
-    delivered = servo_demand(psi, psi_rate, command, stiffness, damping, law) - excess
+    the rate (the servo's torque falls short of the law's by the excess, and so does its power), and what the servo
+    delivers (:func:`servo_torque` of :func:`servo_demand`).  Without limits, the laws exactly (the excess is 0)."""
+    demand = servo_demand(psi, psi_rate, command, stiffness, damping, law)
+    delivered = servo_torque(demand, psi_rate, stall, inv_no_load)
+    excess = demand - delivered  # servo_excess, with the delivered torque kept
     torque = joint_torque(psi, psi_rate, command, stiffness, damping, law) + excess
     power = muscle_power(psi, psi_rate, command, command_rate, stiffness, law) - excess * psi_rate
     return torque, power, delivered
