@@ -245,43 +245,42 @@ def rod_multipliers(
     return solve_tridiagonal(lower, diag, upper, rhs)
 
 
+class JointLoads(NamedTuple):
+    """What the joints of the spatial chain do at one state (:func:`joint_loads`)."""
+
+    force: np.ndarray
+    """Generalized forces of the joint torques on the nodes, shape (3, N), N."""
+    psi: np.ndarray
+    """Vertical bending angles, shape (N-2,)."""
+    psi_lateral: np.ndarray
+    """Lateral bending angles, shape (N-2,)."""
+    actuator: np.ndarray
+    """The actuators' torques along the vertical and lateral angles, shape (2, N-2), N m."""
+    angle_rates: np.ndarray
+    """Rates of the vertical and lateral angles, shape (2, N-2), rad/s."""
+    actuator_power: float
+    """Power of the drives, W."""
+    positive_power: float
+    """Its positive parts summed over the joints' angles, W."""
+    damping_power: float
+    """Power of the joints' dampers (negative), W."""
+
+
 @njit(cache=True)
-def spatial_motion(
+def joint_loads(
     pos: np.ndarray,
     vel: np.ndarray,
     directors: np.ndarray,
-    masses: np.ndarray,
-    lengths: np.ndarray,
-    length_rates: np.ndarray,
-    length_accels: np.ndarray,
     psi0: np.ndarray,
     psi0_rate: np.ndarray,
     lat0: np.ndarray,
     lat0_rate: np.ndarray,
-    mode: np.ndarray,
     const: SpatialConstants,
-) -> SpatialMotion:
-    """The spatial chain's equations of motion in one contact/friction mode.
-
-    Parameters
-    ----------
-    pos, vel : ndarray, shape (3, N)
-    directors : ndarray, shape (3, N-1)
-        The memories of the rods' lateral axes (:func:`wormsim.spatial.geometry.lateral_axis`).
-    masses : ndarray, shape (N,)
-    lengths, length_rates, length_accels : ndarray, shape (N-1,)
-    psi0, psi0_rate, lat0, lat0_rate : ndarray, shape (N-2,)
-        Vertical and lateral rest angles and their rates.
-    mode : ndarray of int, shape (N,)
-        :data:`~wormsim.contact.AIR`, :data:`~wormsim.contact.STICK` or sliding (any other value).
-    const : SpatialConstants
-
-    Returns
-    -------
-    SpatialMotion
-    """
-    n = masses.shape[0]
-    nr = n - 1
+) -> JointLoads:
+    """Each joint's two angles with their gradients and rates, its torques under its law and servo
+    (:func:`~wormsim.forces.servo_joint`), as force pairs on the nodes, and the drives' and dampers' powers (the
+    arguments as :func:`spatial_motion`'s)."""
+    n = pos.shape[1]
     nj = n - 2
     force = np.zeros((3, n))
     psi = np.empty(max(nj, 0))
@@ -334,6 +333,49 @@ def spatial_motion(
         p_act += power_v + power_l
         p_pos += max(power_v, 0.0) + max(power_l, 0.0)
         p_damp -= const.damping * pv_rate * pv_rate + const.damping_lateral * pl_rate * pl_rate
+    return JointLoads(force, psi, lat, actuator, angle_rates, p_act, p_pos, p_damp)
+
+
+@njit(cache=True)
+def spatial_motion(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    directors: np.ndarray,
+    masses: np.ndarray,
+    lengths: np.ndarray,
+    length_rates: np.ndarray,
+    length_accels: np.ndarray,
+    psi0: np.ndarray,
+    psi0_rate: np.ndarray,
+    lat0: np.ndarray,
+    lat0_rate: np.ndarray,
+    mode: np.ndarray,
+    const: SpatialConstants,
+) -> SpatialMotion:
+    """The spatial chain's equations of motion in one contact/friction mode.
+
+    Parameters
+    ----------
+    pos, vel : ndarray, shape (3, N)
+    directors : ndarray, shape (3, N-1)
+        The memories of the rods' lateral axes (:func:`wormsim.spatial.geometry.lateral_axis`).
+    masses : ndarray, shape (N,)
+    lengths, length_rates, length_accels : ndarray, shape (N-1,)
+    psi0, psi0_rate, lat0, lat0_rate : ndarray, shape (N-2,)
+        Vertical and lateral rest angles and their rates.
+    mode : ndarray of int, shape (N,)
+        :data:`~wormsim.contact.AIR`, :data:`~wormsim.contact.STICK` or sliding (any other value).
+    const : SpatialConstants
+
+    Returns
+    -------
+    SpatialMotion
+    """
+    n = masses.shape[0]
+    nr = n - 1
+    joints = joint_loads(pos, vel, directors, psi0, psi0_rate, lat0, lat0_rate, const)
+    force = joints.force
+    p_act, p_pos, p_damp = joints.actuator_power, joints.positive_power, joints.damping_power
     tangents, _ = node_tangents(pos)
     normal = np.zeros(n)
     friction = np.zeros((2, n))
@@ -411,7 +453,19 @@ def spatial_motion(
                 const.mu0_backward,
                 const.mu0_lateral,
             )
-    return SpatialMotion(acc, rates, lam, normal, friction, psi, lat, power, events, actuator, angle_rates)
+    return SpatialMotion(
+        acc,
+        rates,
+        lam,
+        normal,
+        friction,
+        joints.psi,
+        joints.psi_lateral,
+        power,
+        events,
+        joints.actuator,
+        joints.angle_rates,
+    )
 
 
 @njit(cache=True)
