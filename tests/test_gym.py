@@ -89,9 +89,9 @@ def test_episodes_are_deterministic():
 
 
 def test_the_cpg_example_trains_and_its_speed_is_the_controlled_run_s(tmp_path):
-    """examples/train_cpg.py on a tiny budget: its trained policy within the bounds, and its reported 30 s speed
+    """examples/train_cpg.py on a tiny budget: its trained policy within the bounds, and its reported 30 s speeds
     (the mean reward over the last 20 s) equal to the centre of mass's speed in simulate() with the same CPG as a
-    controller (to 1e-9)."""
+    controller, to 1e-9: Table 1's parameters always, the trained ones unless they fold (scored -1)."""
     import json
     import subprocess
     import sys
@@ -104,14 +104,14 @@ def test_the_cpg_example_trains_and_its_speed_is_the_controlled_run_s(tmp_path):
     policy = result["trained_policy"]
     assert 0 <= policy["A"] <= 1.6 and 0.5 <= policy["omega"] <= 6.0
     joints = np.arange(2, 20)
-
-    def cpg(state):
-        return policy["A"] * np.sin(policy["omega"] * state.t + policy["theta"] * joints) + policy["c"]
-
     params = Params().updated({"run.output_dt": 0.05})
-    r = simulate(params, controller=cpg, control_dt=0.05)
-    k10, k30 = int(np.argmin(np.abs(r.t - 10.0))), len(r.t) - 1
-    speed = (r.com_x[k30] - r.com_x[k10]) / (r.t[k30] - r.t[k10])
-    if result["trained_speed"] != -1.0:  # (a folded gait scores -1)
-        assert result["trained_speed"] == pytest.approx(speed, rel=1e-9)
+
+    def windowed_speed(a: float, omega: float, theta: float, c: float) -> float:
+        r = simulate(params, controller=lambda state: a * np.sin(omega * state.t + theta * joints) + c, control_dt=0.05)
+        k10, k30 = int(np.argmin(np.abs(r.t - 10.0))), len(r.t) - 1
+        return (r.com_x[k30] - r.com_x[k10]) / (r.t[k30] - r.t[k10])
+
+    assert result["table1_policy_speed"] == pytest.approx(windowed_speed(1.3, 2.0, 5.25, 0.0), rel=1e-9)
+    if result["trained_speed"] != -1.0:
+        assert result["trained_speed"] == pytest.approx(windowed_speed(*policy.values()), rel=1e-9)
     assert result["table1_open_loop_speed"] == pytest.approx(0.07101437022577306, rel=1e-12)
