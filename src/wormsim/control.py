@@ -31,6 +31,7 @@ from wormsim.solvers.base import Trajectory
 
 if TYPE_CHECKING:
     from wormsim.model import WormModel
+    from wormsim.params import Params, Solver
     from wormsim.spatial.worm import SpatialWorm
 
 
@@ -100,11 +101,11 @@ def _commands(raw: object, shape: tuple[int, ...], t: float) -> np.ndarray:
     return commands
 
 
-def check_control(params: object, control_dt: float) -> None:
+def check_control(params: Params, control_dt: float) -> None:
     """Raise :class:`ConfigError` unless a controller can run with ``params`` at ``control_dt`` (s)."""
     if not (isinstance(control_dt, (int, float)) and math.isfinite(control_dt) and control_dt > 0):
         raise ConfigError(f"control_dt = {control_dt!r}: must be a number of seconds > 0")
-    solver = params.solver  # type: ignore[attr-defined]
+    solver = params.solver
     if solver.integrator == "fast" and control_dt < solver.dt:
         raise ConfigError(f"control_dt = {control_dt!r}: must be at least one step, solver.dt = {solver.dt!r}")
 
@@ -366,7 +367,7 @@ def run_controlled_reference(
     y0: np.ndarray,
     t_end: float,
     window_start: float,
-    solver: object,
+    solver: Solver,
     controller: Controller,
     control_dt: float,
     t_eval: np.ndarray,
@@ -414,9 +415,9 @@ def run_controlled_reference(
             t1,
             inside,
             window_start=min(max(window_start, t0), t1),
-            rtol=solver.rtol,  # type: ignore[attr-defined]
-            atol=solver.atol,  # type: ignore[attr-defined]
-            method=solver.method,  # type: ignore[attr-defined]
+            rtol=solver.rtol,
+            atol=solver.atol,
+            method=solver.method,
             t_start=t0,
             initial_mode=mode,
         )

@@ -176,7 +176,7 @@ def quasi_static_crawl(params: Params) -> QuasiStaticCrawl:
     bounds = np.array(edges)
     middles = 0.5 * (bounds[1:] + bounds[:-1])
     pieces = anchors(params, middles)
-    offsets, behind = _rod_offsets(params, bounds)
+    _, behind = _rod_offsets(params, bounds)
     displacement = 0.0
     anchored = np.zeros(body.N)
     indeterminate = 0.0

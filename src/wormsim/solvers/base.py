@@ -1,11 +1,66 @@
-"""What every integrator returns, and the mean-speed window they share."""
+"""What every integrator returns, the contract of the models the reference integrator runs, and the mean-speed
+window they share."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
+
+
+class EventModel(Protocol):
+    """What the event-driven reference integrator (:func:`wormsim.solvers.reference.integrate`) asks of a model:
+    :class:`wormsim.model.WormModel` (planar) and :class:`wormsim.spatial.worm.SpatialWorm` keep it.
+
+    The state ``y`` (shape (:attr:`state_size`,)) holds positions, velocities (and any memory of the model's own),
+    then the works from :attr:`quadrature_start` on; ``mode`` (shape (N,), int) is each node's contact mode.  The
+    integrator calls :meth:`settle` at the start and at every switching instant, then integrates :meth:`derivative`
+    in that mode until one of :meth:`motion`'s ``events`` turns negative.  A model may keep what :meth:`settle`
+    found for the events of the piece that follows (the spatial worm keeps each sliding node's direction there:
+    its events are signed along it), so :meth:`motion`'s events hold for the mode last settled.
+    """
+
+    masses: np.ndarray
+    const: Any
+    structured_jacobian: ClassVar[bool]
+    """Whether :meth:`jacobian_blocks` exists (the integrator then solves its Newton systems in O(N))."""
+
+    @property
+    def n_nodes(self) -> int: ...
+
+    @property
+    def state_size(self) -> int: ...
+
+    @property
+    def quadrature_start(self) -> int: ...
+
+    def settle(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Consistent modes at ``(t, y)`` coming from ``mode``, and the state with stuck nodes held."""
+        ...
+
+    def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> Any:
+        """Everything one evaluation yields, its ``events`` (a mode holds while each is >= 0) among it."""
+        ...
+
+    def derivative(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray: ...
+
+    def jacobian(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray: ...
+
+    def jacobian_blocks(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, ...]: ...
+
+    def constraint_errors(self, t: float, y: np.ndarray) -> tuple[float, float]: ...
+
+    def check_state(self, t: float, y: np.ndarray) -> None:
+        """Raise :class:`~wormsim.errors.SimulationError` at a configuration the model cannot go on from."""
+        ...
+
+    def max_rod_angle(self, y: np.ndarray) -> float: ...
+
+    def com_lateral(self, rows: np.ndarray) -> np.ndarray: ...
+
+    def prescribed_at(self, t: float) -> tuple[np.ndarray, ...]: ...
 
 
 @dataclass
