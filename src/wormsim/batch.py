@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 
 import pandas as pd
 
+from wormsim.demands import METRIC_NAMES, ActuatorDemands
 from wormsim.model import WormModel
 from wormsim.params import Params
 from wormsim.simulate import check_run_memory, check_supported
@@ -35,6 +36,7 @@ COLUMNS = (
     "message",
     "actuator_work",
     "actuator_positive_work",
+    *METRIC_NAMES,
     "stick_events",
     "slip_events",
     "contact_switches",
@@ -130,6 +132,7 @@ def run_fast_metrics(params: Params) -> dict:
         "message": message,
         "actuator_work": work,
         "actuator_positive_work": summary.actuator_positive_work,
+        **ActuatorDemands.from_sums(outcome.demand_sums, summary.t_stop).metrics(),
         "stick_events": summary.stick_events,
         "slip_events": summary.slip_events,
         "contact_switches": summary.contact_switches,

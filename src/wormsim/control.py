@@ -14,6 +14,7 @@ is added to the actuator's, so the energy balance closes across the calls.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -23,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, STICK
+from wormsim.demands import N_SUMS, merge_sums
 from wormsim.errors import ConfigError, SimulationError
 from wormsim.forces import HARMONIC_TERMS, TORQUE
 from wormsim.kinematics import joint_angle_rates, joint_angles
@@ -342,6 +344,7 @@ def run_controlled(
         session.dt,
         math.nan,
         math.acos(max(-1.0, min(1.0, run.min_heading_cos if spatial else run.min_rod_cos))),
+        session.ws.demands[:N_SUMS, : model.n_actuators].copy(),
     )
     n = model.n_nodes
     if session.every:
@@ -451,6 +454,8 @@ def _merged(
     traj.max_rate_error = max(p.max_rate_error for p in pieces)
     traj.max_rod_angle = max(p.max_rod_angle for p in pieces)
     traj.switches = [s for p in pieces for s in p.switches]
+    traj.demand_sums = functools.reduce(merge_sums, (p.demand_sums for p in pieces))
+    traj.demand_duration = sum(p.demand_duration for p in pieces)
     for name in ("stick_events", "slip_events", "contact_switches", "n_steps", "n_rhs"):
         setattr(traj, name, sum(getattr(p, name) for p in pieces))
     return traj

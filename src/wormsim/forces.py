@@ -391,6 +391,24 @@ def joint_torques(
 
 
 @njit(cache=True)
+def actuator_torques(
+    psi: np.ndarray,
+    psi_rate: np.ndarray,
+    command: np.ndarray,
+    stiffness: float,
+    damping: float,
+    law: int,
+    stall: float,
+    inv_no_load: float,
+) -> np.ndarray:
+    """The torque each joint's actuator delivers along ``+psi`` (:func:`actuator_torque`), shape (N-2,), N m."""
+    out = np.empty(psi.shape[0])
+    for j in range(psi.shape[0]):
+        out[j] = actuator_torque(psi[j], psi_rate[j], command[j], stiffness, damping, law, stall, inv_no_load)
+    return out
+
+
+@njit(cache=True)
 def joint_forces(q: np.ndarray, torques: np.ndarray) -> np.ndarray:
     """Generalized forces of the joint torques, applied as force pairs on the rods (Fig. 3).
 

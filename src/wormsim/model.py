@@ -19,9 +19,15 @@ from numba import njit
 
 from wormsim.contact import FRICTION_LAWS, STICK
 from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
-from wormsim.forces import DRIVE_LAWS, actuator_torque, drive_angles, spring_energy
+from wormsim.forces import DRIVE_LAWS, actuator_torque, actuator_torques, drive_angles, spring_energy
 from wormsim.jit import interpreted
-from wormsim.kinematics import constraint_jacobian, rod_length_wave, rod_length_wave_into
+from wormsim.kinematics import (
+    constraint_jacobian,
+    joint_angle_rates,
+    joint_angles,
+    rod_length_wave,
+    rod_length_wave_into,
+)
 from wormsim.params import Params
 
 N_WORK = 4
@@ -259,6 +265,24 @@ class WormModel:
         return 4 * self.n_nodes + N_QUADRATURES
 
     @property
+    def n_actuators(self) -> int:
+        """Actuators of the body: one per joint, ``N - 2``."""
+        return max(self.n_nodes - 2, 0)
+
+    def actuator_outputs(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each joint actuator's torque (:func:`~wormsim.forces.actuator_torque`, N m) and rate (the joint's,
+        rad/s) at the times ``times`` (K,) and states ``states`` (K, 4N+5), shapes (K, N-2) each
+        (:mod:`wormsim.demands`)."""
+        if not self.custom:
+            return actuator_outputs_at(times, states, self.base_lengths, self.prescribed, self.const)
+        n = self.n_nodes
+        torque, rate = np.empty((len(times), n - 2)), np.empty((len(times), n - 2))
+        for k, t in enumerate(times):
+            y = states[k]
+            torque[k], rate[k] = actuator_outputs(y[: 2 * n], y[2 * n : 4 * n], self.prescribed_at(t)[3], self.const)
+        return torque, rate
+
+    @property
     def custom(self) -> bool:
         """Whether a Python control or rod-length function is in use."""
         return self.control is not None or self.rod_lengths is not None
@@ -355,6 +379,47 @@ class WormModel:
             yp[j] += h
             jac[:, j] = (self.derivative(t, yp, mode) - f0) / h
         return jac
+
+
+@njit(cache=True)
+def actuator_outputs(
+    q: np.ndarray, v: np.ndarray, psi0: np.ndarray, const: ModelConstants
+) -> tuple[np.ndarray, np.ndarray]:
+    """The joints' actuator torques (:func:`~wormsim.forces.actuator_torques`) and angle rates at ``q, v``
+    (shape (2N,) each) with the commands ``psi0`` (N-2,): shapes (N-2,) each."""
+    psi = joint_angles(q)
+    psi_rate = joint_angle_rates(q, v)
+    torque = actuator_torques(
+        psi,
+        psi_rate,
+        psi0,
+        const.stiffness,
+        const.damping,
+        const.drive_law,
+        const.torque_limit,
+        const.inv_speed_limit,
+    )
+    return torque, psi_rate
+
+
+@njit(cache=True)
+def actuator_outputs_at(
+    times: np.ndarray, states: np.ndarray, base_lengths: np.ndarray, pres: Prescribed, const: ModelConstants
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`actuator_outputs` at the times ``times`` (K,) and states ``states`` (K, 4N+5) with the built-in
+    drive: shapes (K, N-2) each."""
+    n = base_lengths.shape[0] + 1
+    torque = np.empty((times.shape[0], n - 2))
+    rate = np.empty((times.shape[0], n - 2))
+    for k in range(times.shape[0]):
+        psi0, _ = drive_angles(
+            times[k], n, pres.amplitude, pres.omega, pres.theta, pres.offset, pres.soft_start, pres.harmonics
+        )
+        y = states[k]
+        tau, psi_rate = actuator_outputs(y[: 2 * n], y[2 * n : 4 * n], psi0, const)
+        for j in range(n - 2):
+            torque[k, j], rate[k, j] = tau[j], psi_rate[j]
+    return torque, rate
 
 
 @njit(cache=True)

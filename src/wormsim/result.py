@@ -13,6 +13,7 @@ import numpy as np
 
 from wormsim.config import config_toml
 from wormsim.contact import STATE_NAMES
+from wormsim.demands import ActuatorDemands
 from wormsim.io import atomic_path
 from wormsim.model import WORK_NAMES
 from wormsim.params import Params
@@ -31,6 +32,22 @@ def command_attrs(law: str, angle_name: str) -> dict[str, str]:
     if law == "torque":
         return {"units": "N m", "long_name": angle_name.replace("rest angle", "actuator torque").replace("muscle ", "")}
     return {"units": "rad", "long_name": angle_name}
+
+
+DEMAND_VARIABLES = {
+    "peak_torque": ("N m", "largest |torque| of the {} over the run"),
+    "rms_torque": ("N m", "RMS torque of the {} over the run"),
+    "peak_power": ("W", "largest |torque x rate| of the {} over the run"),
+    "positive_work": ("J", "positive work of the {} over the run"),
+}
+"""The per-joint demand variables of a saved run (``joint_<name>`` and ``joint_<name>_lateral``)."""
+
+
+def demand_variables(ds: xr.Dataset, demands: ActuatorDemands, suffix: str, what: str) -> None:
+    """Add the per-joint demands to ``ds`` as ``joint_peak_torque{suffix}`` .. ``joint_positive_work{suffix}``."""
+    for name, (units, long_name) in DEMAND_VARIABLES.items():
+        attrs = {"units": units, "long_name": long_name.format(what)}
+        ds[f"joint_{name}{suffix}"] = ("joint", getattr(demands, name), attrs)
 
 
 @dataclass(frozen=True)
@@ -80,6 +97,14 @@ class Metrics:
     m/s (``|mean_speed|`` for a planar run)."""
     mean_lateral_speed: float = 0.0
     """Centre-of-mass y displacement over the window divided by its length, m/s (0 for a planar run)."""
+    peak_joint_torque: float = 0.0
+    """Largest ``|tau|`` any actuator delivers over the run, N m (:mod:`wormsim.demands`)."""
+    rms_joint_torque: float = 0.0
+    """Largest RMS torque of an actuator over the run, N m."""
+    peak_joint_power: float = 0.0
+    """Largest ``|tau psi'|`` of any actuator over the run, W."""
+    joint_positive_work: float = 0.0
+    """Largest positive work ``int max(tau psi', 0) dt`` of an actuator over the run, J."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -103,6 +128,13 @@ class LateralSeries:
     """shape (T, N-2), the torques the lateral bending's actuators deliver, N m"""
     psi_rate_lateral: np.ndarray
     """shape (T, N-2), lateral angle rates, rad/s"""
+    demands: ActuatorDemands | None = None
+    """What each lateral actuator must deliver over the run (:mod:`wormsim.demands`), shapes (N-2,)."""
+
+    @property
+    def actuator_power_lateral(self) -> np.ndarray:
+        """shape (T, N-2), the lateral actuators' output power ``tau psi'``, W"""
+        return self.actuator_torque_lateral * self.psi_rate_lateral
 
 
 @dataclass(frozen=True)
@@ -150,6 +182,14 @@ class Result:
     metrics: Metrics
     lateral: LateralSeries | None = None
     """The spatial model's series out of the x-z plane (None for a planar run: all zero)."""
+    demands: ActuatorDemands | None = None
+    """What each joint's (vertical) actuator must deliver over the run, taken by the integrator at every step
+    (:mod:`wormsim.demands`), shapes (N-2,); the lateral actuators' in ``lateral.demands``."""
+
+    @property
+    def actuator_power(self) -> np.ndarray:
+        """shape (T, N-2), each joint actuator's output power ``tau psi'`` at the samples, W"""
+        return self.actuator_torque * self.psi_rate
 
     @property
     def n_nodes(self) -> int:
@@ -202,6 +242,11 @@ class Result:
                     self.actuator_torque,
                     {"units": "N m", "long_name": "torque the joint's actuator delivers"},
                 ),
+                "actuator_power": (
+                    ("time", "joint"),
+                    self.actuator_power,
+                    {"units": "W", "long_name": "output power of the joint's actuator"},
+                ),
                 "multiplier": (
                     ("time", "rod"),
                     self.multipliers,
@@ -251,7 +296,16 @@ class Result:
                 lat.actuator_torque_lateral,
                 {"units": "N m", "long_name": "torque the lateral actuator delivers"},
             )
+            ds["actuator_power_lateral"] = (
+                ("time", "joint"),
+                lat.actuator_power_lateral,
+                {"units": "W", "long_name": "output power of the lateral actuator"},
+            )
             ds["com_y"] = ("time", lat.y @ m / m.sum(), {"units": "m", "long_name": "centre of mass y"})
+            if lat.demands is not None:
+                demand_variables(ds, lat.demands, "_lateral", "lateral actuator")
+        if self.demands is not None:
+            demand_variables(ds, self.demands, "", "joint's actuator")
         return ds
 
     def save(self, directory: str | PathLike[str]) -> tuple[Path, Path]:

@@ -11,6 +11,7 @@ import numpy as np
 
 from wormsim.contact import AIR, contact_state
 from wormsim.control import Controller, check_control, run_controlled, run_controlled_reference
+from wormsim.demands import ActuatorDemands
 from wormsim.errors import ConfigError
 from wormsim.model import N_WORK, POSITIVE_WORK, ControlFunction, RodLengthFunction, WormModel, sample_series
 from wormsim.params import Params
@@ -372,7 +373,13 @@ def run_summary_metrics(
         n_rhs=traj.n_rhs,
         mean_ground_speed=math.hypot(mean_speed, dy / span),
         mean_lateral_speed=dy / span,
+        **run_demands(traj).metrics(),
     )
+
+
+def run_demands(traj: Trajectory) -> ActuatorDemands:
+    """The actuators' demands of a run from its integrator's sums (:mod:`wormsim.demands`)."""
+    return ActuatorDemands.from_sums(traj.demand_sums, traj.demand_duration)
 
 
 def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: float, wall_time: float) -> Result:
@@ -410,6 +417,7 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
         ground_energy=ground,
         work=work,
         metrics=run_summary_metrics(params, model, traj, ws, wall_time),
+        demands=run_demands(traj),
     )
 
 
@@ -442,6 +450,7 @@ def assemble_spatial_result(
     g = model.const.gravity
     ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * pos[:, 2] ** 2, 0.0).sum(axis=1)
     q0 = model.quadrature_start
+    vertical, lateral = run_demands(traj).split(2)
     return Result(
         params=params,
         t=traj.t,
@@ -461,6 +470,7 @@ def assemble_spatial_result(
         ground_energy=ground,
         work=traj.y[:, q0 : q0 + N_WORK],
         metrics=run_summary_metrics(params, model, traj, ws, wall_time),
+        demands=vertical,
         lateral=LateralSeries(
             pos[:, 1],
             vel[:, 1],
@@ -469,5 +479,6 @@ def assemble_spatial_result(
             series.psi0_lateral,
             series.actuator_torque_lateral,
             series.psi_rate_lateral,
+            lateral,
         ),
     )

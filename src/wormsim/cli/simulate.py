@@ -80,6 +80,12 @@ def _format_metrics(metrics: dict[str, object]) -> str:
             f"{metrics['actuator_work']:.6g} J  (positive part {metrics['actuator_positive_work']:.6g} J)",
         ),
         ("cost of transport", f"{metrics['cost_of_transport']:.6g}"),
+        (
+            "actuator demands",
+            f"peak torque {metrics['peak_joint_torque']:.4g} N m, RMS {metrics['rms_joint_torque']:.4g} N m, "
+            f"peak power {metrics['peak_joint_power']:.4g} W, positive work {metrics['joint_positive_work']:.4g} J"
+            "  (the largest joint's)",
+        ),
         ("final kinetic energy", f"{metrics['final_kinetic_energy']:.4g} J"),
         ("contact switches", f"{metrics['contact_switches']}"),
         ("stick / slip events", f"{metrics['stick_events']} / {metrics['slip_events']}"),

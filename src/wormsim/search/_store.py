@@ -30,9 +30,9 @@ from wormsim.search._grid import Grid
 from wormsim.units import METRIC_UNITS
 
 SCAN_ATTR = "wormsim_scan"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 """Part of a scan's identity: 2 added ``actuator_positive_work`` (integrated by the kernel at every step) and the
-ground-plane speeds; a store
+ground-plane speeds, 3 the actuators' demands (:mod:`wormsim.demands`); a store
 of an earlier format is another scan (refused, or replaced with ``--force``), not resumed with other numbers."""
 PENDING = ""
 """``status`` of a point not computed yet."""
@@ -47,6 +47,10 @@ VARIABLES: dict[str, tuple[str, dict[str, str]]] = {
     "max_rod_angle": ("float64", {"long_name": "largest angle of a rod from +x (> pi/2: folded)"}),
     "actuator_work": ("float64", {"long_name": "net work of the muscles"}),
     "actuator_positive_work": ("float64", {"long_name": "work of the muscles, each joint's positive power only"}),
+    "peak_joint_torque": ("float64", {"long_name": "largest |torque| of any joint's actuator"}),
+    "rms_joint_torque": ("float64", {"long_name": "largest RMS torque of a joint's actuator"}),
+    "peak_joint_power": ("float64", {"long_name": "largest |torque x rate| of any joint's actuator"}),
+    "joint_positive_work": ("float64", {"long_name": "largest positive work of a joint's actuator"}),
     "stick_events": ("int64", {"long_name": "nodes that started sticking"}),
     "slip_events": ("int64", {"long_name": "stuck nodes that started slipping"}),
     "contact_switches": ("int64", {"long_name": "touchdowns plus lift-offs"}),

@@ -36,6 +36,16 @@ class EventModel(Protocol):
     @property
     def quadrature_start(self) -> int: ...
 
+    @property
+    def n_actuators(self) -> int:
+        """Actuators of the body (``A``: one per joint and bending plane)."""
+        ...
+
+    def actuator_outputs(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each actuator's torque (N m) and rate (rad/s) at the times ``times`` (K,) and states ``states``
+        (K, :attr:`state_size`), shapes (K, A) each (:mod:`wormsim.demands`)."""
+        ...
+
     def settle(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Consistent modes at ``(t, y)`` coming from ``mode``, and the state with stuck nodes held."""
         ...
@@ -126,6 +136,11 @@ class Trajectory:
     """Step-doubling estimate of the mean speed's error, m/s (fast integrator with the check)."""
     max_rod_angle: float = math.nan
     """Largest angle of a rod from +x at the end of any step, rad."""
+    demand_sums: np.ndarray = field(default_factory=lambda: np.zeros((4, 0)))
+    """The actuators' raw demand sums (:mod:`wormsim.demands`: peak torque, integral of its square, peak power,
+    positive work), shape (4, A), ``A`` the actuators (:attr:`EventModel.n_actuators`)."""
+    demand_duration: float = 0.0
+    """Time the demand integrals span, s (the RMS torque's averaging time)."""
 
 
 def window_start(t_end: float, t_settle: float, omega: float) -> float:

@@ -57,9 +57,16 @@ from wormsim.contact import (
     static_friction_excess,
     touches,
 )
+from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands
 from wormsim.dynamics import ModelConstants
 from wormsim.errors import InaccurateError, SimulationError
-from wormsim.forces import joint_torque, muscle_power, servo_linearisation, travelling_wave_rotation_into
+from wormsim.forces import (
+    joint_torque,
+    muscle_power,
+    servo_demand,
+    servo_linearisation,
+    travelling_wave_rotation_into,
+)
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel
 from wormsim.params import Params
@@ -337,8 +344,9 @@ X, Z, VX, VZ, X_OLD, Z_OLD, VX_OLD, VZ_OLD, WORK = range(9)
     JZ_LAST,
     ROD_ANGLE,
 ) = range(20)
-# joints: the angles at the linearisation rods, the rest angles and rates at t and at t + h
-PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE, EXCESS, EXCESS_SLOPE, INV_JOINT_C, JOINT_ON = range(9)
+# joints: the angles at the linearisation rods, the rest angles and rates at t and at t + h, the servo's
+# linearisation, and the actuators' torque and power at the step's sample time
+PSI, PSI0, PSI0_RATE, PSI0N, PSI0N_RATE, EXCESS, EXCESS_SLOPE, INV_JOINT_C, JOINT_ON, ACT_TORQUE, ACT_POWER = range(11)
 # modes (int): at t + h, at t, changes within the step
 MODE, MODE_START, CHANGES = range(3)
 # system: 1 / D of the factorisation, the right-hand side then the solution
@@ -366,7 +374,11 @@ class PlanarWorkspace(NamedTuple):
     """``PSI .. PSI0N_RATE``; what the servo's limits add to the joint's torque this step, ``EXCESS + EXCESS_SLOPE
     psi'`` (:func:`~wormsim.forces.servo_linearisation`); and ``INV_JOINT_C``, the inverse of the torque's
     implicit coefficient in the joint's rate (``1 / (b + c k)`` without limits; 0 where there is none: the joint's
-    unknown is an identity row), and ``JOINT_ON``, 1 where it has one and 0 where not (9, max(N-2, 1))."""
+    unknown is an identity row), and ``JOINT_ON``, 1 where it has one and 0 where not; ``ACT_TORQUE``,
+    ``ACT_POWER``: the torque each joint's actuator delivers and its power ``tau psi'`` at the step's sample time
+    (:mod:`wormsim.demands`) (11, max(N-2, 1))."""
+    demands: np.ndarray
+    """The actuators' demands so far (:data:`wormsim.demands.SUM_ROWS`, max(N-2, 1))."""
     modes: np.ndarray
     """``MODE, MODE_START, CHANGES`` (3, N) int."""
     system: np.ndarray
@@ -443,7 +455,8 @@ def make_workspace(n: int) -> PlanarWorkspace:
         state=np.zeros((9, max(n, N_QUADRATURES))),
         nodes=np.zeros((22, n)),
         rods=np.zeros((20, n - 1)),
-        joints=np.zeros((9, max(n - 2, 1))),
+        joints=np.zeros((11, max(n - 2, 1))),
+        demands=np.zeros((SUM_ROWS, max(n - 2, 1))),
         modes=np.zeros((3, n), dtype=np.int64),
         system=np.zeros((2, size)),
         directions=np.zeros((2 * n, 5)),
@@ -867,7 +880,9 @@ def advance(
     linearisation angle, at ``t + h`` with the solved rate ``G v+`` in BDF2 steps, at ``t`` with the rate ``G v``
     there in Euler steps (the angle law's power does not depend on the rate; the torque law's ``tau_act psi'``
     does, and a rate predicted for ``t + h`` misses what an event within the step does to it), less what the
-    servo's limits took off the torque (``EXCESS``) times the same rate.
+    servo's limits took off the torque (``EXCESS``) times the same rate.  The torque each actuator delivers there
+    (:func:`~wormsim.forces.servo_demand` less the excess) and its power ``tau psi'`` go into ``ACT_TORQUE``,
+    ``ACT_POWER``.
     """
     s, nd, jt, mode = ws.state, ws.nodes, ws.joints, ws.modes[MODE]
     limited = const.torque_limit < math.inf
@@ -912,8 +927,13 @@ def advance(
         joint_power = muscle_power(
             jt[PSI, j], rate_sample, jt[rest, j], jt[rest + 1, j], const.stiffness, const.drive_law
         )
+        delivered = servo_demand(jt[PSI, j], rate_sample, jt[rest, j], const.stiffness, const.damping, const.drive_law)
         if limited:  # the servo's torque fell short of the law's by the excess
-            joint_power -= (jt[EXCESS, j] + jt[EXCESS_SLOPE, j] * rate_sample) * rate_sample
+            excess = jt[EXCESS, j] + jt[EXCESS_SLOPE, j] * rate_sample
+            joint_power -= excess * rate_sample
+            delivered -= excess
+        jt[ACT_TORQUE, j] = delivered
+        jt[ACT_POWER, j] = delivered * rate_sample
         power += joint_power
         positive += max(joint_power, 0.0)
         jt[PSI0, j] = jt[PSI0N, j]
@@ -1107,6 +1127,9 @@ def planar_run(
         t_sample = t_next if bdf2 else t  # where the actuator power was sampled
         work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
         work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+        if report.status != STATUS_SINGULAR:
+            half_span = 0.5 * (t_sample - t_power)
+            record_demands(ws.demands, ws.joints[ACT_TORQUE], ws.joints[ACT_POWER], half_span, 0)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
         if report.status == STATUS_SINGULAR:
             status = STATUS_SINGULAR
@@ -1143,6 +1166,7 @@ def planar_run(
             max_err = err
     work[0] += (t - t_power) * power_last  # the tail after the last power sample
     work[POSITIVE_WORK] += (t - t_power) * positive_last
+    close_demands(ws.demands, t - t_power)
     write_state(ws, y_end)
     return RunSummary(
         status,
@@ -1216,6 +1240,8 @@ class FastOutcome(NamedTuple):
     """Step-doubling estimate of the mean speed's error, m/s (NaN without the check)."""
     max_rod_angle: float
     """Largest angle of a rod from +x over the finest run, rad."""
+    demand_sums: np.ndarray
+    """The actuators' raw demand sums over the finest run (:mod:`wormsim.demands`), shape (4, N-2)."""
 
 
 SPEED_FLOOR = 1e-9
@@ -1254,10 +1280,12 @@ def fast_simulation(
     microseconds, and compiling it with the kernel inlined three times took 2.6 s of the first run.
     """
     span = n_steps * dt - window_start
+    workspaces: dict[float, PlanarWorkspace] = {}  # by step: the finest run's holds the demands
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
+        workspaces[step] = ws = make_workspace(masses.shape[0])
         return planar_run(
-            make_workspace(masses.shape[0]),
+            ws,
             y0,
             masses,
             base_lengths,
@@ -1281,8 +1309,16 @@ def fast_simulation(
     checked = step_doubling(run, velocity, n_steps, dt, out_every, settings, out_y, out_mode, y_end)
     res = checked.run
     angle = math.acos(max(-1.0, min(1.0, res.min_rod_cos)))
+    sums = workspaces[checked.dt].demands[:N_SUMS, : masses.shape[0] - 2].copy()
     return FastOutcome(
-        checked.status, res, checked.linear_solves, checked.n_steps, checked.dt, checked.speed_error_estimate, angle
+        checked.status,
+        res,
+        checked.linear_solves,
+        checked.n_steps,
+        checked.dt,
+        checked.speed_error_estimate,
+        angle,
+        sums,
     )
 
 
@@ -1547,6 +1583,7 @@ def fast_trajectory(
     traj.n_steps, traj.n_rhs = outcome.n_steps, outcome.linear_solves
     traj.dt, traj.speed_error_estimate = outcome.dt, outcome.speed_error_estimate
     traj.max_rod_angle = outcome.max_rod_angle
+    traj.demand_sums, traj.demand_duration = outcome.demand_sums, run.t_stop
     return traj
 
 

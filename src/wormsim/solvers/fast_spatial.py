@@ -41,7 +41,14 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
-from wormsim.forces import joint_torque, muscle_power, servo_linearisation, travelling_wave_rotation_into
+from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands
+from wormsim.forces import (
+    joint_torque,
+    muscle_power,
+    servo_demand,
+    servo_linearisation,
+    travelling_wave_rotation_into,
+)
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
@@ -150,7 +157,8 @@ class SpatialWorkspace(NamedTuple):
     add to the torques this step, ``excess + excess_slope psi'`` (rows 2, 3 and 4, 5;
     :func:`~wormsim.forces.servo_linearisation`); the inverses of the torques' implicit coefficients in the angles'
     rates (rows 6, 7: ``1 / (b + c k)`` without limits; 0 where there is none: that unknown is an identity row);
-    and 1 where there is one, 0 where not (rows 8, 9) (10, N-2)."""
+    and 1 where there is one, 0 where not (rows 8, 9); the torques the actuators deliver at the step's sample
+    time (rows 10, 11) and their powers ``tau psi'`` (rows 12, 13; :mod:`wormsim.demands`) (14, N-2)."""
     rest: np.ndarray
     """Rest angles and rates at ``t``: ``psi0, psi0', lat0, lat0'`` (4, N-2); rows 4..7 the same at ``t + h``."""
     directions: np.ndarray
@@ -173,6 +181,9 @@ class SpatialWorkspace(NamedTuple):
     """The works of the balance and the positive actuator work (5,)."""
     wave_rotation: np.ndarray
     """``sin, cos`` of the vertical and of the lateral wave's ``theta`` (4,) (:func:`set_wave_rotation`)."""
+    demands: np.ndarray
+    """The actuators' demands so far, the vertical angles' then the lateral's
+    (:data:`wormsim.demands.SUM_ROWS`, 2 (N-2))."""
 
 
 def make_workspace(n: int) -> SpatialWorkspace:
@@ -200,7 +211,7 @@ def make_workspace(n: int) -> SpatialWorkspace:
         rod_scalars=np.zeros((5, nr)),
         directors=np.zeros((3, nr)),
         grad=np.zeros((nj, 4, 3)),
-        angles=np.zeros((10, nj)),
+        angles=np.zeros((14, nj)),
         rest=np.zeros((8, nj)),
         directions=np.zeros((n, 8, 3)),
         band=np.zeros((size, BAND + 1)),
@@ -212,6 +223,7 @@ def make_workspace(n: int) -> SpatialWorkspace:
         projection=np.zeros((4, nr)),
         work=np.zeros(N_QUADRATURES),
         wave_rotation=np.zeros(4),
+        demands=np.zeros((SUM_ROWS, 2 * nj)),
     )
 
 
@@ -713,7 +725,8 @@ def advance(
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
     actuators' power and its positive part (summed over the joints' angles) at the step's sample time, W, less
-    what the servos' limits took off the torques (``ws.angles[2:]``) times the same rates."""
+    what the servos' limits took off the torques (``ws.angles[2:]``) times the same rates; the torques the
+    actuators deliver there and their powers ``tau psi'`` into ``ws.angles[10:14]``."""
     n = ws.pos.shape[1]
     p_ground = 0.0
     p_fric = 0.0
@@ -763,9 +776,26 @@ def advance(
             const.stiffness_lateral,
             const.drive_law_lateral,
         )
+        torque_v = servo_demand(ws.angles[0, j], rate_v, rest[row, j], const.stiffness, const.damping, const.drive_law)
+        torque_l = servo_demand(
+            ws.angles[1, j],
+            rate_l,
+            rest[row + 2, j],
+            const.stiffness_lateral,
+            const.damping_lateral,
+            const.drive_law_lateral,
+        )
         if limited:  # the servos' torques fell short of the laws' by the excesses
-            power_v -= (ws.angles[2, j] + ws.angles[4, j] * rate_v) * rate_v
-            power_l -= (ws.angles[3, j] + ws.angles[5, j] * rate_l) * rate_l
+            excess_v = ws.angles[2, j] + ws.angles[4, j] * rate_v
+            excess_l = ws.angles[3, j] + ws.angles[5, j] * rate_l
+            power_v -= excess_v * rate_v
+            power_l -= excess_l * rate_l
+            torque_v -= excess_v
+            torque_l -= excess_l
+        ws.angles[10, j] = torque_v
+        ws.angles[11, j] = torque_l
+        ws.angles[12, j] = torque_v * rate_v
+        ws.angles[13, j] = torque_l * rate_l
         power += power_v + power_l
         positive += max(power_v, 0.0) + max(power_l, 0.0)
     return p_damp, p_ground, p_fric, power, positive
@@ -1242,6 +1272,9 @@ def run_steps(
             break
         unsettled += 0 if report.settled else 1
         t_sample = t_next if bdf2 else t
+        half_span = 0.5 * (t_sample - t_power)
+        record_demands(ws.demands, ws.angles[10], ws.angles[12], half_span, 0)
+        record_demands(ws.demands, ws.angles[11], ws.angles[13], half_span, ws.angles.shape[1])
         ws.work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
         ws.work[4] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
@@ -1275,6 +1308,7 @@ def run_steps(
         max_err = max(max_err, err)
     ws.work[0] += (t - t_power) * power_last  # the tail after the last power sample
     ws.work[4] += (t - t_power) * positive_last
+    close_demands(ws.demands, t - t_power)
     return SpatialRunSummary(
         status,
         t,
@@ -1309,6 +1343,8 @@ class SpatialOutcome(NamedTuple):
     """Step-doubling estimate of the error of the mean ground velocity (its norm), m/s; NaN unchecked."""
     max_rod_angle: float
     """Largest angle of a rod from the start heading over the finest run, rad."""
+    demand_sums: np.ndarray
+    """The actuators' raw demand sums over the finest run (:mod:`wormsim.demands`), shape (4, 2 (N-2))."""
 
 
 def window_velocity(run: SpatialRunSummary, span: float) -> np.ndarray:
@@ -1341,8 +1377,10 @@ def run_fast_spatial(
     plan = output_plan(t_end, settings, output_dt, y0.size, n)
     span = t_end - window_start
 
+    workspaces: dict[float, SpatialWorkspace] = {}  # by step: the finest run's holds the demands
+
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        ws = make_workspace(n)
+        workspaces[step] = ws = make_workspace(n)
         load_state(ws, y0)
         args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
         summary = spatial_run(
@@ -1358,7 +1396,14 @@ def run_fast_spatial(
     res = checked.run
     angle = math.acos(max(-1.0, min(1.0, res.min_heading_cos)))
     outcome = SpatialOutcome(
-        checked.status, res, checked.linear_solves, checked.n_steps, checked.dt, checked.speed_error_estimate, angle
+        checked.status,
+        res,
+        checked.linear_solves,
+        checked.n_steps,
+        checked.dt,
+        checked.speed_error_estimate,
+        angle,
+        workspaces[checked.dt].demands[:N_SUMS].copy(),
     )
     times = sample_times(plan.samples, plan.out_every * plan.dt, t_end)
     return outcome, times, plan.out_y, plan.out_mode, plan.y_end

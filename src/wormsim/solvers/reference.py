@@ -23,6 +23,7 @@ from scipy.integrate import BDF, LSODA, Radau
 from scipy.optimize import brentq
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, contact_indicator, static_friction_excess
+from wormsim.demands import DemandMeter
 from wormsim.errors import SimulationError
 from wormsim.kinematics import rod_vectors
 from wormsim.model import WormModel
@@ -184,6 +185,8 @@ def integrate(
     _record_switches(traj, t, start_mode, mode)
     samples.fill(t, lambda _: y, mode)
     traj.max_rod_angle = model.max_rod_angle(y)
+    meter = DemandMeter(model.n_actuators, model.actuator_outputs)
+    meter.point(t, y)
     first_step: float | None = None
     recent: list[float] = []
     solver = None
@@ -229,6 +232,7 @@ def integrate(
             if crossed.size:
                 t_stop = _locate(model, sol, current, crossed, tol[crossed], t_old, t_new)
                 switched = True
+            meter.interval(sol, t_old, t_stop)
             if samples.fill(t_stop, sol, current) and on_output is not None:
                 on_output(samples.filled)
             if not switched:
@@ -255,6 +259,7 @@ def integrate(
     samples.fill(math.inf, lambda _: y, mode)  # t_eval[-1] == t_end up to rounding
     traj.mode_end = mode.copy()
     traj.n_rhs = counters["rhs"]
+    traj.demand_sums, traj.demand_duration = meter.sums, t_end - float(t_start)
     if solver is not None:
         counters["lu"] += solver.nlu
     if stats is not None:

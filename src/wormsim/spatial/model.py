@@ -20,7 +20,7 @@ from numba import njit
 
 from wormsim.contact import AIR, COULOMB, STICK
 from wormsim.dynamics import solve_tridiagonal
-from wormsim.forces import ANGLE, servo_joint, spring_energy, travelling_wave
+from wormsim.forces import ANGLE, actuator_torques, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
 from wormsim.spatial.geometry import bending_gradients, memory_rate
@@ -516,6 +516,71 @@ def slide_events(vel: np.ndarray, slide_axes: np.ndarray, mode: np.ndarray, law:
     for i in range(n):
         if mode[i] != AIR and mode[i] != STICK:
             events[n + i] = vel[0, i] * slide_axes[0, i] + vel[1, i] * slide_axes[1, i] - 0.5 * STOP_SPEED
+
+
+@njit(cache=True)
+def actuator_outputs(
+    y: np.ndarray, n: int, psi0: np.ndarray, lat0: np.ndarray, const: SpatialConstants
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each actuator's torque (:func:`~wormsim.forces.actuator_torques`, N m) and rate (rad/s) at the state
+    ``y`` with the commands ``psi0``, ``lat0`` (N-2,): the vertical angles' then the lateral's, shapes (2 (N-2),)
+    each (:mod:`wormsim.demands`)."""
+    angles = joint_state(y, n)
+    nj = angles.shape[1]
+    torque = np.empty(2 * nj)
+    rate = np.empty(2 * nj)
+    vertical = actuator_torques(
+        angles[0],
+        angles[2],
+        psi0,
+        const.stiffness,
+        const.damping,
+        const.drive_law,
+        const.torque_limit,
+        const.inv_speed_limit,
+    )
+    lateral = actuator_torques(
+        angles[1],
+        angles[3],
+        lat0,
+        const.stiffness_lateral,
+        const.damping_lateral,
+        const.drive_law_lateral,
+        const.torque_limit_lateral,
+        const.inv_speed_limit_lateral,
+    )
+    for j in range(nj):
+        torque[j], torque[nj + j] = vertical[j], lateral[j]
+        rate[j], rate[nj + j] = angles[2, j], angles[3, j]
+    return torque, rate
+
+
+@njit(cache=True)
+def actuator_outputs_at(
+    times: np.ndarray,
+    states: np.ndarray,
+    n: int,
+    vertical: np.ndarray,
+    lateral: np.ndarray,
+    const: SpatialConstants,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`actuator_outputs` at the times ``times`` (K,) and states ``states`` (K, state_size) of ``n`` nodes
+    with the waves ``vertical``, ``lateral`` (the layout of :func:`motion_at`'s): shapes (K, 2 (N-2)) each."""
+    nj = max(n - 2, 0)
+    torque = np.empty((times.shape[0], 2 * nj))
+    rate = np.empty((times.shape[0], 2 * nj))
+    for k in range(times.shape[0]):
+        t = times[k]
+        psi0, _ = travelling_wave(
+            t, n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], vertical[6:]
+        )
+        lat0, _ = travelling_wave(
+            t, n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], lateral[6:]
+        )
+        tau, psi_rate = actuator_outputs(states[k], n, psi0, lat0, const)
+        for a in range(2 * nj):
+            torque[k, a], rate[k, a] = tau[a], psi_rate[a]
+    return torque, rate
 
 
 @njit(cache=True)

@@ -28,6 +28,7 @@ from wormsim.spatial.model import (
     STOP_SPEED,
     SpatialConstants,
     SpatialMotion,
+    actuator_outputs_at,
     motion_at,
     node_tangents,
     slide_events,
@@ -172,6 +173,24 @@ class SpatialWorm:
     @property
     def state_size(self) -> int:
         return self.quadrature_start + N_QUADRATURES
+
+    @property
+    def n_actuators(self) -> int:
+        """Actuators of the body: two per joint (its vertical and its lateral bending), ``2 (N - 2)``."""
+        return 2 * max(self.n_nodes - 2, 0)
+
+    def actuator_outputs(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each actuator's torque (N m) and rate (rad/s) at the times ``times`` (K,) and states ``states``
+        (K, state_size), the vertical angles' then the lateral's, shapes (K, 2 (N-2)) each
+        (:func:`~wormsim.spatial.model.actuator_outputs_at`)."""
+        return actuator_outputs_at(
+            np.asarray(times, dtype=float),
+            np.ascontiguousarray(states),
+            self.n_nodes,
+            self.vertical,
+            self.lateral,
+            self.const,
+        )
 
     def _args(self) -> tuple:
         return self.masses, self.base_lengths, self.vertical, self.lateral, self.stretch
