@@ -108,6 +108,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="feasibility: gaits whose rods turn further than this from +x fail (default 90: the body must not "
         "fold back or tumble; 180 turns it off)",
     )
+    opt.add_argument(
+        "--constraint",
+        metavar="METRIC<=VALUE",
+        action="append",
+        default=[],
+        help="a bound the result must meet (repeatable; <= or >=, any metric of the JSON, e.g. "
+        "peak_joint_torque<=40, rms_joint_torque<=15, max_rod_angle<=1.57); gaits that break one rank behind every "
+        "gait that meets them all, by how far they are from them, and the log records each evaluation's distance",
+    )
     opt.add_argument("--out", metavar="DIR", type=Path, required=True, help="directory for the log and the result")
     again = opt.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true", help="continue the optimisation logged in --out")
@@ -256,6 +265,7 @@ def _optimisation_files(out: Path) -> list[Path]:
 def cmd_optimize(args: argparse.Namespace) -> int:
     """Run (or resume) an optimisation and print its best point."""
     from wormsim.search import make_executor, make_problem, parse_bounds, run_optimization
+    from wormsim.search._constraints import parse_constraints
 
     base = load_config(args.config, config_overrides(args)).updated({"solver.integrator": "fast"})
     check_output("--out", args.out, directory=True)
@@ -283,6 +293,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         seed=args.seed,
         popsize=args.popsize,
         max_rod_angle=max_rod_angle,
+        constraints=parse_constraints(args.constraint),
     )
     workers = args.workers
     if workers is None and args.scheduler is None:
@@ -290,7 +301,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if not args.quiet and not args.json:
         print(
             f"optimize {args.objective} over {', '.join(problem.keys)} with {args.method}, "
-            f"at most {args.max_evals} evaluations, rods within {args.max_rod_angle:g} deg of +x, log in {args.out}",
+            f"at most {args.max_evals} evaluations, rods within {args.max_rod_angle:g} deg of +x"
+            + "".join(f", {c.text}" for c in problem.constraints)
+            + f", log in {args.out}",
             file=sys.stderr,
         )
     old_files = _optimisation_files(args.out) if args.force else []
@@ -303,7 +316,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     summary = {"out": str(args.out), **report.to_dict()}
     if args.json:
         print(json.dumps({k: _finite(v) for k, v in summary.items()}))
-        return 0
+        return 0 if report.best_params is not None else 1
     unit = "m/s" if args.objective.endswith("speed") else ""
     print(f"evaluations       {report.evaluations} ({report.computed} computed now)")
     print(f"stopped           {report.message}")
@@ -311,8 +324,17 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         where = ", ".join(f"{k} = {v:.6g}" for k, v in report.best_params.items())
         print(f"best {args.objective:<13}{report.best_objective:.6g} {unit} at evaluation {report.best_eval}")
         print(f"best point        {where}")
+        for text, entry in (report.best_constraints or {}).items():
+            print(f"constraint        {text}: {entry['value']:.6g} at the best point")
         print(f"best config       {args.out / 'best.toml'}")
+    elif report.closest is not None:
+        closest = report.closest
+        print("no evaluation met every constraint; the closest:")
+        print(f"  evaluation      {closest['eval']}, relative violation {closest['violation']:.3g}")
+        for text, entry in closest["constraints"].items():
+            value, off = entry["value"], entry["violation"]
+            print(f"  {text:<16}" + ("no value" if value is None else f"{value:.6g} (off by {off:.3g})"))
     else:
         print("no evaluation succeeded")
     print(f"wall time         {report.wall_time_s:.3g} s")
-    return 0
+    return 0 if report.best_params is not None else 1

@@ -28,6 +28,14 @@ from wormsim.errors import ConfigError
 from wormsim.gaits import GAIT_RANGES
 from wormsim.io import atomic_write_bytes
 from wormsim.params import Params, key_kind, key_value
+from wormsim.search._constraints import (
+    Constraint,
+    check_reachable,
+    constraint_record,
+    parse_constraint,
+    parse_constraints,
+    total_violation,
+)
 from wormsim.search._executors import Executor, SerialExecutor
 from wormsim.search._grid import kind_words
 
@@ -36,7 +44,12 @@ OBJECTIVES = ("mean_speed", "mean_ground_speed", "cost_of_transport")
 MAXIMISED = ("mean_speed", "mean_ground_speed")
 """The objectives maximised (speeds, m/s); the others are minimised."""
 PENALTY = 1e6
-"""What the optimiser sees for an evaluation that failed (diverged, inaccurate, infeasible, or not moving forward)."""
+"""What the optimiser sees for an evaluation that failed (diverged, inaccurate, folded past ``max_rod_angle``, or
+not moving forward)."""
+INFEASIBLE = 1e5
+"""What the optimiser sees for a gait that breaks a ``--constraint``, plus its relative violation
+(:func:`~wormsim.search._constraints.total_violation`, capped below ``PENALTY - INFEASIBLE``): above every feasible
+gait's objective, below every failed evaluation (the feasibility-first rule of :mod:`wormsim.search._constraints`)."""
 LOG_NAME = "evaluations.jsonl"
 SPEC_NAME = "optimize.json"
 BEST_NAME = "best.toml"
@@ -73,6 +86,8 @@ class Problem:
     max_rod_angle : float or None
         Feasibility, rad: a gait whose rods turn further than this from +x (``pi / 2``: the body
         folds back over itself or tumbles) counts as failed.  None: no limit.
+    constraints : tuple of Constraint
+        Bounds on metrics the result must meet (``peak_joint_torque <= 40``), by the feasibility-first rule.
     """
 
     base: Params
@@ -85,10 +100,14 @@ class Problem:
     seed: int = 1
     popsize: int | None = None
     max_rod_angle: float | None = math.pi / 2
+    constraints: tuple[Constraint, ...] = ()
 
     def spec(self) -> dict[str, Any]:
-        """JSON-ready description; a resumed run must have the same one."""
+        """JSON-ready description; a resumed run must have the same one (``constraints`` only when there are any,
+        so that a run logged before constraints existed resumes)."""
+        extra = {"constraints": [c.text for c in self.constraints]} if self.constraints else {}
         return {
+            **extra,
             "method": self.method,
             "objective": self.objective,
             "keys": list(self.keys),
@@ -128,19 +147,23 @@ def make_problem(
     seed: int = 1,
     popsize: int | None = None,
     max_rod_angle: float | None = math.pi / 2,
+    constraints: Sequence[str | Constraint] = (),
 ) -> Problem:
     """Check the pieces of an optimisation and assemble its :class:`Problem`.
 
     ``bounds`` default to :data:`wormsim.gaits.GAIT_RANGES` for the paper's five keys; other
-    keys need bounds.  ``start`` defaults to the values in ``base``.
+    keys need bounds.  ``start`` defaults to the values in ``base``.  ``constraints``: ``"METRIC<=VALUE"``,
+    ``"METRIC>=VALUE"`` or :class:`~wormsim.search._constraints.Constraint`.
 
     Raises
     ------
     ConfigError
         Unknown, repeated or non-float keys, missing, empty or inverted bounds, bounds for a key
         not varied, a start outside the bounds, an unknown objective or method, a bad seed or
-        population.
+        population, a constraint on an unknown metric or one that no point of the box can meet.
     """
+    parsed = tuple(c if isinstance(c, Constraint) else parse_constraint(c) for c in constraints)
+    parse_constraints([c.text for c in parsed])  # none twice
     bounds = dict(bounds or {})
     keys = tuple(k.strip() for k in keys)
     if not keys or any(not k for k in keys):
@@ -191,8 +214,9 @@ def make_problem(
                 base.updated({**middle, key: value})
             except ConfigError as exc:
                 raise ConfigError(f"--bounds {key}: {exc}") from None
+    check_reachable(parsed, base, keys, upper)
     problem = Problem(
-        base, keys, tuple(lower), tuple(upper), tuple(x0), objective, method, seed, popsize, max_rod_angle
+        base, keys, tuple(lower), tuple(upper), tuple(x0), objective, method, seed, popsize, max_rod_angle, parsed
     )
     problem.params(problem.start)  # the start must be a valid config
     return problem
@@ -236,6 +260,19 @@ def objective_value(row: Mapping[str, Any], objective: str, max_rod_angle: float
     if not row["mean_speed"] > 0 or not math.isfinite(row["cost_of_transport"]):
         return None
     return float(row["cost_of_transport"])
+
+
+def score(row: Mapping[str, Any], problem: Problem) -> float:
+    """What the optimiser is given for a batch row (it minimises): the objective (:func:`objective_value`) of a
+    gait that meets every constraint, :data:`INFEASIBLE` plus the relative violation for one that does not,
+    :data:`PENALTY` for a failed evaluation."""
+    value = objective_value(row, problem.objective, problem.max_rod_angle)
+    if row["status"] != "ok" or not feasible(row, problem.max_rod_angle):
+        return PENALTY
+    violation = total_violation(row, problem.constraints)
+    if violation > 0.0:
+        return INFEASIBLE + min(violation, 0.5 * (PENALTY - INFEASIBLE))
+    return PENALTY if value is None else value
 
 
 def evaluate_candidate(task: tuple[Params, tuple[str, ...], tuple[float, ...]]) -> dict[str, Any]:
@@ -313,6 +350,8 @@ class _Evaluator:
         self.count = 0
         self.computed = 0
         self.best: dict[str, Any] | None = None
+        self.closest: dict[str, Any] | None = None
+        """The evaluation least far from the constraints (the best's when one meets them all)."""
         self.progress = None
 
     def __call__(self, units: Sequence[Sequence[float]]) -> list[float]:
@@ -340,8 +379,14 @@ class _Evaluator:
         for position, row in self.executor.imap_unordered(evaluate_candidate, tasks):
             n, x = missing[position]
             record = {"eval": n, "params": dict(zip(problem.keys, x, strict=True))}
-            record["objective"] = objective_value(row, problem.objective, problem.max_rod_angle)
-            record["feasible"] = feasible(row, problem.max_rod_angle)
+            violation = total_violation(row, problem.constraints) if row["status"] == "ok" else math.inf
+            meets = feasible(row, problem.max_rod_angle) and violation == 0.0
+            record["objective"] = objective_value(row, problem.objective, problem.max_rod_angle) if meets else None
+            record["feasible"] = meets
+            if problem.constraints:  # how far the evaluation is from each constraint
+                record["constraints"] = constraint_record(row, problem.constraints)
+                record["violation"] = violation if math.isfinite(violation) else None
+            record["score"] = score(row, problem)
             record.update({k: _clean(v) for k, v in row.items()})
             self.log.append(record)
             self.computed += 1
@@ -350,9 +395,18 @@ class _Evaluator:
                 self.progress.update()
         for n in numbers:
             self._consider(results[n])
-        return [PENALTY if results[n]["objective"] is None else float(results[n]["objective"]) for n in numbers]
+        return [self._score(results[n]) for n in numbers]
+
+    def _score(self, record: dict[str, Any]) -> float:
+        """The logged score, or (a record logged before scores were) the objective or the penalty."""
+        if "score" in record:
+            return float(record["score"])
+        return PENALTY if record["objective"] is None else float(record["objective"])
 
     def _consider(self, record: dict[str, Any]) -> None:
+        violation = record.get("violation")
+        if violation is not None and (self.closest is None or violation < self.closest["violation"]):
+            self.closest = record
         if record["objective"] is None:
             return
         if self.best is None or record["objective"] < self.best["objective"]:
@@ -380,6 +434,11 @@ class OptimizationReport:
     message : str
         Why the optimiser stopped.
     wall_time_s : float
+    best_constraints : dict or None
+        With constraints: each one's metric value and violation (0) at the best point.
+    closest : dict or None
+        With constraints and no evaluation meeting them all: the least violating one's ``eval``, ``params``,
+        ``violation`` (relative, summed) and ``constraints``.
     """
 
     best_params: dict[str, float] | None
@@ -389,9 +448,11 @@ class OptimizationReport:
     computed: int
     message: str
     wall_time_s: float
+    best_constraints: dict[str, Any] | None = None
+    closest: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "best_params": self.best_params,
             "best_objective": self.best_objective,
             "best_eval": self.best_eval,
@@ -400,6 +461,10 @@ class OptimizationReport:
             "message": self.message,
             "wall_time_s": self.wall_time_s,
         }
+        if self.best_constraints is not None or self.closest is not None:
+            out["best_constraints"] = self.best_constraints
+            out["closest"] = self.closest
+        return out
 
 
 def _nelder_mead(problem: Problem, evaluate: _Evaluator, max_evals: int) -> str:
@@ -442,6 +507,13 @@ def _cma(problem: Problem, evaluate: _Evaluator, max_evals: int) -> str:
         candidates = es.ask()
         es.tell(candidates, evaluate([list(c) for c in candidates]))
     return "converged: " + ", ".join(f"{k} = {v}" for k, v in es.stop().items())
+
+
+def _closest(record: dict[str, Any] | None) -> dict[str, Any] | None:
+    if record is None:
+        return None
+    keys = ("eval", "params", "violation", "constraints")
+    return {k: record[k] for k in keys}
 
 
 def run_optimization(
@@ -534,6 +606,8 @@ def run_optimization(
         computed=evaluate.computed,
         message=message,
         wall_time_s=time.perf_counter() - start_time,
+        best_constraints=None if best is None else best.get("constraints"),
+        closest=_closest(evaluate.closest) if best is None else None,
     )
     summary = {"objective": problem.objective, "method": problem.method, **report.to_dict()}
     atomic_write_bytes(out / SUMMARY_NAME, (json.dumps(summary, indent=2) + "\n").encode("utf-8"))
