@@ -129,6 +129,45 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_executor_options(opt)
     opt.set_defaults(handler=cmd_optimize)
 
+    par = sub.add_parser(
+        "pareto",
+        help="the trade-off front of two or more objectives (speed against cost, torque, ...) by NSGA-II",
+        description="Search the non-dominated set of two or more objectives with NSGA-II (pymoo) and the fast "
+        "integrator: speeds are maximised, costs minimised. Every evaluation is appended to DIR/evaluations.jsonl "
+        "as it finishes (--resume continues a killed run from it); after each generation the front so far is "
+        "written to DIR/front.csv with a complete config per point in DIR/points/. `wormsim plot DIR` draws it.",
+    )
+    add_config_options(par)
+    par.add_argument(
+        "--objectives",
+        metavar="METRIC,METRIC,...",
+        required=True,
+        help="two or more of: mean_speed, mean_ground_speed, distance (maximised); cost_of_transport, "
+        "actuator_work, actuator_positive_work, peak_joint_torque, rms_joint_torque, peak_joint_power, "
+        "joint_positive_work, max_rod_angle (minimised)",
+    )
+    par.add_argument(
+        "--vary", metavar="KEY,KEY,...", default=None, help="the config keys searched (default: the paper's five)"
+    )
+    par.add_argument("--bounds", metavar="KEY=LO:HI", action="append", default=[], help="bounds of a varied key")
+    par.add_argument(
+        "--constraint",
+        metavar="METRIC<=VALUE",
+        action="append",
+        default=[],
+        help="a bound every front point must meet (repeatable; <= or >=), as for optimize",
+    )
+    par.add_argument(
+        "--max-rod-angle", metavar="DEG", type=float, default=90.0, help="rods within this of +x (default 90)"
+    )
+    par.add_argument("--max-evals", metavar="N", type=int, default=400, help="budget of simulations (default 400)")
+    par.add_argument("--popsize", metavar="N", type=int, default=20, help="points per generation (even, default 20)")
+    par.add_argument("--seed", metavar="S", type=int, default=1, help="random seed of NSGA-II (default 1)")
+    par.add_argument("--out", metavar="DIR", type=Path, required=True, help="directory for the log and the front")
+    par.add_argument("--resume", action="store_true", help="continue the Pareto search logged in --out")
+    _add_executor_options(par)
+    par.set_defaults(handler=cmd_pareto)
+
 
 def _finite(value: object) -> object:
     return None if isinstance(value, float) and not math.isfinite(value) else value
@@ -338,3 +377,71 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         print("no evaluation succeeded")
     print(f"wall time         {report.wall_time_s:.3g} s")
     return 0 if report.best_params is not None else 1
+
+
+def cmd_pareto(args: argparse.Namespace) -> int:
+    """Run (or resume) a Pareto search and print its front's extremes."""
+    from wormsim.search import make_executor, parse_bounds
+    from wormsim.search._pareto import make_pareto_problem, parse_objectives, run_pareto
+    from wormsim.viz import require
+
+    base = load_config(args.config, config_overrides(args)).updated({"solver.integrator": "fast"})
+    check_output("--out", args.out, directory=True)
+    objectives = parse_objectives(args.objectives)
+    if args.max_evals < 1:
+        raise ConfigError(f"--max-evals {args.max_evals}: must be >= 1")
+    vary = args.vary or ",".join(PAPER_KEYS).replace(
+        "drive.A", "drive.torque" if base.drive.law == "torque" else "drive.A"
+    )
+    keys = [k.strip() for k in vary.split(",")]
+    _check_real_keys(keys)
+    _check_read_keys(base, keys, "--vary")
+    if not 0.0 < args.max_rod_angle <= 180.0:
+        raise ConfigError(f"--max-rod-angle {args.max_rod_angle:g}: must be in (0, 180] degrees")
+    problem = make_pareto_problem(
+        base,
+        keys,
+        objectives,
+        bounds=parse_bounds(args.bounds),
+        constraints=args.constraint,
+        max_rod_angle=None if args.max_rod_angle == 180.0 else math.radians(args.max_rod_angle),
+        seed=args.seed,
+        popsize=args.popsize,
+    )
+    if args.max_evals < problem.popsize:
+        raise ConfigError(f"--max-evals {args.max_evals}: must be at least one generation (--popsize {args.popsize})")
+    require("pymoo", "Pareto searches", extra="pareto")
+    if not args.resume and path_exists("--out", args.out / "pareto.json", file=True):
+        raise ConfigError(
+            f"--out {str(args.out)!r} already holds a Pareto search; add --resume to continue it or choose another "
+            "--out"
+        )
+    if not args.quiet and not args.json:
+        print(
+            f"pareto {', '.join(objectives)} over {', '.join(problem.keys)} with NSGA-II "
+            f"({args.popsize} a generation), at most {args.max_evals} evaluations, "
+            f"rods within {args.max_rod_angle:g} deg of +x"
+            + "".join(f", {c.text}" for c in problem.constraints)
+            + f", log in {args.out}",
+            file=sys.stderr,
+        )
+    with make_executor(args.workers, args.scheduler) as executor:
+        report = run_pareto(
+            problem, args.out, max_evals=args.max_evals, resume=args.resume, executor=executor, progress=not args.quiet
+        )
+    summary = {"out": str(args.out), **report.to_dict()}
+    if args.json:
+        print(json.dumps(summary))
+        return 0 if report.front else 1
+    print(f"evaluations       {report.evaluations} ({report.computed} computed now), {report.generations} generations")
+    print(f"stopped           {report.message}")
+    if not report.front:
+        print("no evaluation met every constraint")
+        return 1
+    print(f"front             {len(report.front)} points in {args.out / 'front.csv'}, configs in {args.out / 'points'}")
+    for name, point in report.extremes().items():
+        values = ", ".join(f"{k} = {v:.4g}" for k, v in point["objectives"].items())
+        where = ", ".join(f"{k} = {v:.4g}" for k, v in point["params"].items())
+        print(f"best in {name}: {values} at {where} (evaluation {point['eval']})")
+    print(f"wall time         {report.wall_time_s:.3g} s")
+    return 0

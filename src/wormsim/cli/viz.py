@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Write figures into --out DIR. PATH decides which: a run directory (result.nc) gives the "
         "paper's Fig. 4 snapshots, centre of mass, joint angles, contact timeline, constraint error and energy "
         "balance; a scan store (Zarr) gives mean-speed maps over the scanned keys; an optimisation directory "
-        "(evaluations.jsonl) gives the objective against evaluation number. --baumgarte adds the paper's Fig. 6.",
+        "(evaluations.jsonl) gives the objective against evaluation number; a Pareto search (pareto.json) its "
+        "front. --baumgarte adds the paper's Fig. 6.",
     )
     plot.add_argument("path", metavar="PATH", type=Path, nargs="?", help="run directory, scan store or optimisation")
     plot.add_argument("--out", metavar="DIR", type=Path, required=True, help="directory for the figures")
@@ -75,6 +76,8 @@ def _figure_stems(kind: str, data: object) -> list[str]:
 
         count = len(scan_keys(data))  # type: ignore[arg-type]
         return {1: ["scan_line"], 2: ["scan_heatmap"]}.get(count, ["scan_slices", "scan_max"])
+    if kind == "pareto":
+        return ["pareto_front"]
     return ["optimisation"]
 
 
@@ -123,6 +126,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
                 if not 0.0 < args.max_rod_angle <= 180.0:
                     raise ConfigError(f"--max-rod-angle {args.max_rod_angle:g}: must be in (0, 180] degrees")
                 job = ("scan", mask_folded(job[1], args.max_rod_angle))
+        elif kind == "pareto":
+            from wormsim.viz.data import read_pareto_log
+
+            job = ("pareto", read_pareto_log(args.path))
         else:
             job = ("optimisation", read_optimisation_log(args.path))
     stems = [] if job is None else _figure_stems(*job)
@@ -138,6 +145,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
             from wormsim.viz.scan_figures import save_scan_figures
 
             paths += save_scan_figures(data, args.out, args.format)
+        elif kind == "pareto":
+            from wormsim.viz.scan_figures import save_pareto_figure
+
+            paths += save_pareto_figure(data, args.out, args.format)
         else:
             from wormsim.viz.scan_figures import save_optimisation_figure
 

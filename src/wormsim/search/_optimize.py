@@ -14,7 +14,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -338,25 +338,42 @@ class _BudgetExhausted(Exception):
     """The optimiser asked for more evaluations than ``max_evals``."""
 
 
-class _Evaluator:
-    """Answers the optimiser's requests in order, from the log where it can, else by simulation."""
+class ReplayingEvaluator:
+    """Answers a search's requests in order, from the log where it can, else by simulation: the evaluation
+    numbering and replay that make a deterministic search resumable (Nelder-Mead, CMA-ES, NSGA-II).
 
-    def __init__(self, problem: Problem, log: EvaluationLog, executor: Executor, out: Path, max_evals: int) -> None:
-        self.problem = problem
+    ``keys``, ``base`` and ``from_unit`` place a request; ``describe(row)`` gives the search's own fields of a
+    new record (its objective, feasibility, ...), stored before the metrics.
+    """
+
+    def __init__(
+        self,
+        base: Params,
+        keys: tuple[str, ...],
+        from_unit: Callable[[Sequence[float]], tuple[float, ...]],
+        log: EvaluationLog,
+        executor: Executor,
+        max_evals: int,
+        describe: Callable[[Mapping[str, Any]], dict[str, Any]],
+    ) -> None:
+        self.base, self.keys, self.from_unit = base, keys, from_unit
         self.log = log
         self.executor = executor
-        self.out = out
         self.max_evals = max_evals
+        self.describe = describe
         self.count = 0
         self.computed = 0
-        self.best: dict[str, Any] | None = None
-        self.closest: dict[str, Any] | None = None
-        """The evaluation least far from the constraints (the best's when one meets them all)."""
-        self.progress = None
+        self.progress: Any = None
 
-    def __call__(self, units: Sequence[Sequence[float]]) -> list[float]:
-        problem = self.problem
-        xs = [problem.from_unit(u) for u in units]
+    def records(self, units: Sequence[Sequence[float]]) -> list[dict[str, Any]]:
+        """The records of the evaluations at unit coordinates ``units``, in order.
+
+        Raises
+        ------
+        ConfigError
+            A logged evaluation of the same number was elsewhere (the log is another search's).
+        """
+        xs = [self.from_unit(u) for u in units]
         if self.count + len(xs) > self.max_evals:
             raise _BudgetExhausted
         numbers = list(range(self.count, self.count + len(xs)))
@@ -368,34 +385,56 @@ class _Evaluator:
             if record is None:
                 missing.append((n, x))
                 continue
-            logged = tuple(record["params"][k] for k in problem.keys)
+            logged = tuple(record["params"][k] for k in self.keys)
             if logged != x:
                 raise ConfigError(
                     f"{self.log.path}: evaluation {n} was at {logged}, but this run asks for {x}; "
-                    "the log belongs to a different optimisation"
+                    "the log belongs to a different search"
                 )
             results[n] = record
-        tasks = [(problem.base, problem.keys, x) for _, x in missing]
+        tasks = [(self.base, self.keys, x) for _, x in missing]
         for position, row in self.executor.imap_unordered(evaluate_candidate, tasks):
             n, x = missing[position]
-            record = {"eval": n, "params": dict(zip(problem.keys, x, strict=True))}
-            violation = total_violation(row, problem.constraints) if row["status"] == "ok" else math.inf
-            meets = feasible(row, problem.max_rod_angle) and violation == 0.0
-            record["objective"] = objective_value(row, problem.objective, problem.max_rod_angle) if meets else None
-            record["feasible"] = meets
-            if problem.constraints:  # how far the evaluation is from each constraint
-                record["constraints"] = constraint_record(row, problem.constraints)
-                record["violation"] = violation if math.isfinite(violation) else None
-            record["score"] = score(row, problem)
+            record = {"eval": n, "params": dict(zip(self.keys, x, strict=True)), **self.describe(row)}
             record.update({k: _clean(v) for k, v in row.items()})
             self.log.append(record)
             self.computed += 1
             results[n] = record
             if self.progress is not None:
                 self.progress.update()
-        for n in numbers:
-            self._consider(results[n])
-        return [self._score(results[n]) for n in numbers]
+        return [results[n] for n in numbers]
+
+
+class _Evaluator(ReplayingEvaluator):
+    """The single-objective optimisers' evaluator: records scored (:func:`score`), the best and the closest kept."""
+
+    def __init__(self, problem: Problem, log: EvaluationLog, executor: Executor, out: Path, max_evals: int) -> None:
+        super().__init__(problem.base, problem.keys, problem.from_unit, log, executor, max_evals, self._describe)
+        self.problem = problem
+        self.out = out
+        self.best: dict[str, Any] | None = None
+        self.closest: dict[str, Any] | None = None
+        """The evaluation least far from the constraints (the best's when one meets them all)."""
+
+    def _describe(self, row: Mapping[str, Any]) -> dict[str, Any]:
+        problem = self.problem
+        violation = total_violation(row, problem.constraints) if row["status"] == "ok" else math.inf
+        meets = feasible(row, problem.max_rod_angle) and violation == 0.0
+        record: dict[str, Any] = {
+            "objective": objective_value(row, problem.objective, problem.max_rod_angle) if meets else None,
+            "feasible": meets,
+        }
+        if problem.constraints:  # how far the evaluation is from each constraint
+            record["constraints"] = constraint_record(row, problem.constraints)
+            record["violation"] = violation if math.isfinite(violation) else None
+        record["score"] = score(row, problem)
+        return record
+
+    def __call__(self, units: Sequence[Sequence[float]]) -> list[float]:
+        records = self.records(units)
+        for record in records:
+            self._consider(record)
+        return [self._score(record) for record in records]
 
     def _score(self, record: dict[str, Any]) -> float:
         """The logged score, or (a record logged before scores were) the objective or the penalty."""

@@ -26,8 +26,8 @@ __all__ = ["require"]
 _EXTRA_HINT = "install wormsim[plot]"
 
 
-def require(module: str, purpose: str) -> None:
-    """Import ``module`` or raise a one-line :class:`ConfigError` naming the ``plot`` extra.
+def require(module: str, purpose: str, extra: str = "plot") -> None:
+    """Import ``module`` or raise a one-line :class:`ConfigError` naming the extra that installs it (``plot``).
 
     Parameters
     ----------
@@ -41,4 +41,5 @@ def require(module: str, purpose: str) -> None:
     try:
         importlib.import_module(module)
     except ImportError:
-        raise ConfigError(f"{purpose} need the Python package {module!r}, not installed: {_EXTRA_HINT}") from None
+        hint = _EXTRA_HINT if extra == "plot" else f"install wormsim[{extra}]"
+        raise ConfigError(f"{purpose} need the Python package {module!r}, not installed: {hint}") from None

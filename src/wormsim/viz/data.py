@@ -23,8 +23,9 @@ from wormsim.result import RESULT_FILE
 SCAN_ATTR = "wormsim_scan"
 EVALUATIONS_FILE = "evaluations.jsonl"
 OPTIMIZE_FILE = "optimize.json"
+PARETO_FILE = "pareto.json"
 
-Kind = Literal["run", "scan", "optimisation"]
+Kind = Literal["run", "scan", "optimisation", "pareto"]
 
 _RUN_VARIABLES = ("x", "z", "contact_state", "normal_force", "friction_force", "com_x")
 
@@ -36,7 +37,8 @@ def _first_line(exc: BaseException) -> str:
 
 def classify(path: Path) -> Kind:
     """What ``path`` holds: ``"run"`` (a directory with ``result.nc``), ``"scan"`` (a Zarr store
-    with the ``wormsim_scan`` attribute) or ``"optimisation"`` (a directory with ``evaluations.jsonl``).
+    with the ``wormsim_scan`` attribute), ``"pareto"`` (a directory with ``pareto.json`` and
+    ``evaluations.jsonl``) or ``"optimisation"`` (a directory with ``evaluations.jsonl``).
 
     Raises
     ------
@@ -49,6 +51,8 @@ def classify(path: Path) -> Kind:
     if path.is_dir():
         if (path / RESULT_FILE).is_file():
             return "run"
+        if (path / PARETO_FILE).is_file() and (path / EVALUATIONS_FILE).is_file():
+            return "pareto"
         if (path / EVALUATIONS_FILE).is_file():
             return "optimisation"
         if _looks_like_zarr(path):
@@ -230,3 +234,65 @@ def read_optimisation_log(path: Path) -> OptimisationLog:
         maximise=name != "cost_of_transport",
         method=str(spec.get("method", "")),
     )
+
+
+@dataclass(frozen=True)
+class ParetoLog:
+    """A Pareto search's evaluations and front.
+
+    Attributes
+    ----------
+    objectives : tuple of str
+    senses : tuple of str
+        ``"max"`` or ``"min"`` per objective.
+    values : ndarray, shape (E, k)
+        Each evaluation's objectives (NaN where it failed).
+    feasible : ndarray of bool, shape (E,)
+        Whether it met every constraint.
+    front : ndarray of int
+        Rows of ``values`` on the front (the non-dominated feasible ones), sorted by the first objective.
+    constraints : tuple of str
+    """
+
+    objectives: tuple[str, ...]
+    senses: tuple[str, ...]
+    values: np.ndarray
+    feasible: np.ndarray
+    front: np.ndarray
+    constraints: tuple[str, ...]
+
+
+def read_pareto_log(path: Path) -> ParetoLog:
+    """Read ``pareto.json`` and ``evaluations.jsonl`` of a Pareto search directory.
+
+    Raises
+    ------
+    ConfigError
+        A missing or unreadable file, or no evaluations.
+    """
+    from wormsim.search._pareto import non_dominated
+
+    path = Path(path)
+    try:
+        spec = dict(json.loads((path / PARETO_FILE).read_text(encoding="utf-8")))
+        objectives = tuple(spec["objectives"])
+        senses = tuple(spec["senses"])
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        raise ConfigError(f"{str(path / PARETO_FILE)!r} is not a Pareto search's: {_first_line(exc)}") from None
+    rows = []
+    try:
+        lines = (path / EVALUATIONS_FILE).read_text(encoding="utf-8").splitlines()
+        for line in lines:
+            if line.strip():
+                rows.append(dict(json.loads(line)))
+    except (OSError, ValueError, TypeError) as exc:
+        raise ConfigError(f"{str(path / EVALUATIONS_FILE)!r} cannot be read: {_first_line(exc)}") from None
+    if not rows:
+        raise ConfigError(f"{str(path / EVALUATIONS_FILE)!r} holds no evaluations")
+    values = np.array([[(r.get("objectives") or {}).get(o, math.nan) for o in objectives] for r in rows], dtype=float)
+    feasible = np.array([bool(r.get("feasible")) for r in rows])
+    rows_ok = np.flatnonzero(feasible & np.all(np.isfinite(values), axis=1))
+    signs = np.array([-1.0 if s == "max" else 1.0 for s in senses])
+    front = rows_ok[non_dominated(values[rows_ok] * signs)] if rows_ok.size else rows_ok
+    front = front[np.argsort(values[front, 0] * signs[0], kind="stable")]
+    return ParetoLog(objectives, senses, values, feasible, front, tuple(spec.get("constraints") or ()))

@@ -20,7 +20,7 @@ import xarray as xr
 
 from wormsim.errors import ConfigError
 from wormsim.progress import Progress
-from wormsim.viz.data import SCAN_ATTR, OptimisationLog
+from wormsim.viz.data import SCAN_ATTR, OptimisationLog, ParetoLog
 from wormsim.viz.style import MAP_CMAP, OKABE_ITO, key_label, new_figure, save_figure
 
 if TYPE_CHECKING:
@@ -36,8 +36,16 @@ VALUE = "mean_speed"
 VALUE_LABEL = "mean speed (m/s)"
 OBJECTIVE_LABELS = {
     "mean_speed": "mean speed (m/s)",
+    "mean_ground_speed": "mean ground speed (m/s)",
     "cost_of_transport": "cost of transport (–)",
     "distance": "distance (m)",
+    "actuator_work": "actuator work (J)",
+    "actuator_positive_work": "actuator positive work (J)",
+    "peak_joint_torque": "peak joint torque (N m)",
+    "rms_joint_torque": "RMS joint torque (N m)",
+    "peak_joint_power": "peak joint power (W)",
+    "joint_positive_work": "joint positive work (J)",
+    "max_rod_angle": "max rod angle (rad)",
 }
 
 
@@ -390,3 +398,49 @@ def optimisation_figure(log: OptimisationLog) -> Figure:
 def save_optimisation_figure(log: OptimisationLog, out: Path, fmt: str = "png") -> list[Path]:
     """Write ``out/optimisation.<fmt>``; returns its path in a list."""
     return [save_figure(optimisation_figure(log), out, "optimisation", fmt)]
+
+
+def pareto_figure(log: ParetoLog) -> Figure:
+    """Each pair of objectives: every feasible evaluation, the infeasible ones, and the front (the non-dominated
+    feasible set) joined in the order of the first objective; the better direction of each axis marked."""
+    k = len(log.objectives)
+    pairs = [(i, j) for i in range(k) for j in range(i + 1, k)]
+    columns = min(3, len(pairs))
+    rows = math.ceil(len(pairs) / columns)
+    fig = new_figure(4.6 * columns + 0.6, 4.0 * rows)
+    ok = np.all(np.isfinite(log.values), axis=1)
+    for panel, (i, j) in enumerate(pairs, start=1):
+        ax = fig.add_subplot(rows, columns, panel)
+        x, y = log.values[:, i], log.values[:, j]
+        bad = ok & ~log.feasible
+        if bad.any():
+            ax.plot(x[bad], y[bad], ls="", marker="x", ms=4, color="#AAAAAA", label=f"infeasible ({bad.sum()})")
+        good = ok & log.feasible
+        ax.plot(x[good], y[good], ls="", marker="o", ms=3.5, color=OKABE_ITO["blue"], alpha=0.5, label="feasible")
+        front = log.front
+        order = front[np.argsort(x[front])] if k > 2 else front
+        ax.plot(
+            x[order],
+            y[order],
+            ls="-" if k == 2 else "",
+            marker="o",
+            ms=6,
+            mfc="white",
+            color=OKABE_ITO["vermillion"],
+            lw=1.4,
+            label=f"front ({front.size})",
+        )
+        for index, setter in ((i, ax.set_xlabel), (j, ax.set_ylabel)):
+            better = "higher" if log.senses[index] == "max" else "lower"
+            setter(f"{OBJECTIVE_LABELS.get(log.objectives[index], log.objectives[index])}, {better} is better")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    subject = " against ".join(log.objectives)
+    limits = ("; " + ", ".join(log.constraints)) if log.constraints else ""
+    fig.suptitle(f"Pareto front (NSGA-II): {subject}{limits}", fontsize=10)
+    return fig
+
+
+def save_pareto_figure(log: ParetoLog, out: Path, fmt: str = "png") -> list[Path]:
+    """Write ``out/pareto_front.<fmt>``; returns its path in a list."""
+    return [save_figure(pareto_figure(log), out, "pareto_front", fmt)]
