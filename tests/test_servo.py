@@ -290,6 +290,7 @@ def test_scans_and_optimisations_vary_the_servo_limits(tmp_path, capsys):
     params = Params().updated({"run.t_end": 3.0, "run.t_settle": 1.0, "body.N": 6, **point})
     assert summary["best_mean_speed"] == pytest.approx(simulate_metrics(params).mean_speed, rel=1e-12)
     argv = ["optimize", "--vary", "joints.torque_limit", "--bounds", "joints.torque_limit=2:30", "--max-evals", "3"]
+    argv += ["--max-rod-angle", "180"]  # this short body folds: without the limit its evaluations succeed (exit 0)
     assert main([*argv, *short, "--out", str(tmp_path / "opt"), "--quiet"]) == 0
     first = json.loads((tmp_path / "opt" / "evaluations.jsonl").read_text().splitlines()[0])
     assert first["params"]["joints.torque_limit"] == pytest.approx(16.0)  # the middle of 2..30

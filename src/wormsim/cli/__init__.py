@@ -1,4 +1,4 @@
-"""Command-line interface: ``wormsim simulate | config | scan | optimize | animate | plot``.
+"""Command-line interface: ``wormsim simulate | config | scan | optimize | pareto | animate | plot | report``.
 
 Each subcommand lives in its own module with a ``register(subparsers)`` function that adds its
 parser and sets ``handler``; :func:`main` dispatches and turns the library's errors into exit

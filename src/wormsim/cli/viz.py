@@ -38,6 +38,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_force_option(anim, "an existing --out file")
     anim.set_defaults(handler=cmd_animate)
 
+    report = sub.add_parser(
+        "report",
+        help="one self-contained HTML page to build a prototype from: gait, speed, actuator demands, animation",
+        description="Write a design report of a run saved by `wormsim simulate --out RUN_DIR`: the gait's "
+        "parameters, its speed and cost of transport, each joint's actuator demands (peak and RMS torque, peak "
+        "power, positive work) beside the servo's rating, each joint's torque against its rate with the servo's "
+        "limit line, the energy balance and the animation, in one HTML file that fetches nothing.",
+    )
+    report.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="directory holding result.nc")
+    report.add_argument("--out", metavar="FILE", type=Path, required=True, help="the page, e.g. design.html")
+    report.add_argument("--title", default="wormsim design report", help="the page's title")
+    add_force_option(report, "an existing --out file")
+    report.set_defaults(handler=cmd_report)
+
     plot = sub.add_parser(
         "plot",
         help="figures of a run, a scan or an optimisation; --baumgarte for Fig. 6",
@@ -100,6 +114,25 @@ def cmd_animate(args: argparse.Namespace) -> int:
     frame_indices(ds["time"].values, args.fps, args.speed, args.t_start, args.t_end)  # bad options: before writing
     count = animate(ds, args.out, fps=args.fps, speed=args.speed, t_start=args.t_start, t_end=args.t_end)
     print(f"saved {args.out} ({count} frame{'s' if count != 1 else ''})", file=sys.stderr)
+    print(args.out)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from wormsim.viz import require
+
+    check_lookup("--out", args.out)
+    if args.out.suffix.lower() not in (".html", ".htm"):
+        raise ConfigError(f"--out {str(args.out)!r}: the report is an HTML page; give a name ending in .html")
+    check_new_file("--out", args.out, args.force)
+    require("matplotlib", "reports")
+    from wormsim.viz.data import open_run
+    from wormsim.viz.report import check_report_run, write_report
+
+    ds = open_run(args.run_dir)
+    check_report_run(ds)  # before anything is written
+    write_report(ds, args.out, args.title)
+    print(f"saved {args.out}", file=sys.stderr)
     print(args.out)
     return 0
 

@@ -1,0 +1,120 @@
+"""``wormsim report``: one self-contained page with the run's numbers as saved, its demand table beside the
+servo's rating, its figures and an animation that headless Chromium plays; bad input refused before writing."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from vizutil import run_cli
+
+SERVO_RUN = ["--set", "run.t_end=4", "--set", "run.t_settle=1", "--set", "joints.torque_limit=22"]
+SERVO_RUN += ["--set", "joints.speed_limit=3"]
+SNAKE = Path(__file__).resolve().parents[2] / "examples" / "snake.toml"
+
+
+@pytest.fixture(scope="module")
+def servo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "servo"
+    from wormsim.cli import main
+
+    assert main(["simulate", *SERVO_RUN, "--json", "--out", str(out)]) == 0
+    return out
+
+
+def _chromium_body(page: Path, tmp_path: Path) -> dict[str, str]:
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("Chromium is not installed (Debian package 'chromium'; .ci/run installs it where it can)")
+    flags = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--virtual-time-budget=4000",
+    ]
+    proc = subprocess.run(
+        [browser, *flags, "--dump-dom", page.resolve().as_uri()], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "Uncaught" not in proc.stderr, proc.stderr[-2000:]
+    body = re.search(r"<body[^>]*>", proc.stdout)
+    assert body, proc.stdout[:500]
+    return dict(re.findall(r'([\w-]+)="([^"]*)"', body.group(0)))
+
+
+def _table_rows(text: str, after: str) -> list[list[str]]:
+    """The cells of the first table after the heading ``after``."""
+    table = re.search(re.escape(after) + r".*?<table>(.*?)</table>", text, re.S)
+    assert table, after
+    return [re.findall(r"<td[^>]*>(.*?)</td>", row) for row in re.findall(r"<tr[^>]*>(.*?)</tr>", table.group(1))]
+
+
+def test_the_report_holds_the_run_s_demands_and_chromium_plays_its_animation(servo_run, tmp_path, capsys):
+    page = tmp_path / "design.html"
+    status, out, err = run_cli(["report", str(servo_run), "--out", str(page)], capsys)
+    assert status == 0, err
+    assert out.strip() == str(page)
+    text = page.read_text(encoding="utf-8")
+    assert not re.search(r"(src|href)\s*=\s*[\"']?(https?:|//)", text)  # nothing fetched from elsewhere
+    assert text.count('src="data:image/png;base64,') == 2  # torque against speed, energy balance
+    ds = xr.open_dataset(servo_run / "result.nc")
+    rows = [r for r in _table_rows(text, "Actuator demands</h2>") if r]
+    assert [int(r[0]) for r in rows] == ds["joint"].values.tolist()
+    peaks = np.array([float(r[1]) for r in rows])
+    np.testing.assert_allclose(peaks, ds["joint_peak_torque"].values, rtol=5e-4)  # printed to 4 digits
+    np.testing.assert_allclose([float(r[4]) for r in rows], ds["joint_positive_work"].values, rtol=5e-4)
+    shares = [int(r[5].rstrip("%")) for r in rows]
+    np.testing.assert_allclose(shares, 100 * ds["joint_peak_torque"].values / 22.0, atol=0.51)
+    assert ('class="flag"' in text) == any(s >= 95 for s in shares)
+    gait = {r[0]: r[1] for r in _table_rows(text, "Gait</h2>") if r}
+    assert gait["joints.torque_limit"] == "22" and gait["body.N"] == "20"
+    body = _chromium_body(page, tmp_path)
+    assert "data-errors" not in body, body
+    assert int(body["data-animation-frames"]) >= 10
+
+
+def test_a_spatial_run_s_report_has_the_lateral_actuators_table(tmp_path, capsys):
+    run = tmp_path / "snake"
+    args = ["simulate", "--config", str(SNAKE), "--set", "run.t_end=3", "--set", "run.t_settle=1", "--set", "body.N=8"]
+    status, _, err = run_cli([*args, "--json", "--out", str(run)], capsys)
+    assert status == 0, err
+    page = tmp_path / "snake.html"
+    assert run_cli(["report", str(run), "--out", str(page), "--title", "snake"], capsys)[0] == 0
+    text = page.read_text(encoding="utf-8")
+    assert "<h3>lateral bending</h3>" in text and "<title>snake</title>" in text
+    ds = xr.open_dataset(run / "result.nc")
+    lateral = [r for r in _table_rows(text, "<h3>lateral bending</h3>") if r]
+    np.testing.assert_allclose([float(r[2]) for r in lateral], ds["joint_rms_torque_lateral"].values, rtol=5e-4)
+
+
+def test_bad_report_input_exits_2_and_writes_nothing(servo_run, tmp_path, capsys):
+    page = tmp_path / "design.html"
+    for argv, message in [
+        (["report", str(tmp_path / "nowhere"), "--out", str(page)], "does not exist"),
+        (["report", str(servo_run), "--out", str(tmp_path / "design.pdf")], "give a name ending in .html"),
+    ]:
+        status, _, err = run_cli(argv, capsys)
+        assert status == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not page.exists()
+    old = tmp_path / "old"
+    old.mkdir()
+    ds = xr.open_dataset(servo_run / "result.nc").load()
+    ds.drop_vars([v for v in ds.data_vars if str(v).startswith("joint_")]).to_netcdf(old / "result.nc")
+    shutil.copy(servo_run / "config.toml", old / "config.toml")
+    status, _, err = run_cli(["report", str(old), "--out", str(page)], capsys)
+    assert status == 2 and "saved before wormsim kept the actuators' demands" in err
+    assert not page.exists()
+    page.write_text("mine")
+    status, _, err = run_cli(["report", str(servo_run), "--out", str(page)], capsys)
+    assert status == 2 and "--force" in err and page.read_text() == "mine"
