@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import re
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
-from vizutil import run_cli
+from vizutil import chromium_dom, run_cli
 
 SERVO_RUN = ["--set", "run.t_end=4", "--set", "run.t_settle=1", "--set", "joints.torque_limit=22"]
 SERVO_RUN += ["--set", "joints.speed_limit=3"]
@@ -28,28 +27,9 @@ def servo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _chromium_body(page: Path, tmp_path: Path) -> dict[str, str]:
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("Chromium is not installed (Debian package 'chromium'; .ci/run installs it where it can)")
-    flags = [
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}",
-        "--virtual-time-budget=4000",
-    ]
-    proc = subprocess.run(
-        [browser, *flags, "--dump-dom", page.resolve().as_uri()], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "Uncaught" not in proc.stderr, proc.stderr[-2000:]
-    body = re.search(r"<body[^>]*>", proc.stdout)
-    assert body, proc.stdout[:500]
+    dom = chromium_dom(page, tmp_path, 4000)
+    body = re.search(r"<body[^>]*>", dom)
+    assert body, dom[:500]
     return dict(re.findall(r'([\w-]+)="([^"]*)"', body.group(0)))
 
 

@@ -11,15 +11,13 @@ import html
 import json
 import math
 import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
 from PIL import Image
-from vizutil import run_cli
+from vizutil import chromium_dom, run_cli
 
 import wormsim
 from wormsim.viz.animation import (
@@ -301,28 +299,7 @@ window.addEventListener("load", function () {
 
 
 def _chromium_dom(page: Path, tmp_path: Path) -> str:
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("Chromium is not installed (Debian package 'chromium'; .ci/run installs it where it can)")
-    flags = [
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}",
-        "--force-device-scale-factor=1",
-        "--virtual-time-budget=2000",
-    ]
-    proc = subprocess.run(
-        [browser, *flags, "--dump-dom", page.resolve().as_uri()], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "Uncaught" not in proc.stderr, proc.stderr[-2000:]
-    return proc.stdout
+    return chromium_dom(page, tmp_path, 2000)
 
 
 def _html_data(path: Path) -> dict:

@@ -6,6 +6,8 @@ Not a conftest.py: the suite's own tests import `conftest` by name, so a second 
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -76,3 +78,30 @@ def write_scan(path: Path, keys: Sequence[str], *, scan_attr: bool = True) -> np
     )
     ds.to_zarr(path, mode="w", consolidated=False)
     return speed
+
+
+def chromium_dom(page: Path, tmp_path: Path, budget_ms: int = 2000) -> str:
+    """The DOM headless Chromium leaves of ``page`` after ``budget_ms`` of virtual time (skips the test where
+    Chromium is not installed); fails on a non-zero exit or an uncaught script error."""
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("Chromium is not installed (Debian package 'chromium'; .ci/run installs it where it can)")
+    flags = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--force-device-scale-factor=1",
+        f"--virtual-time-budget={budget_ms}",
+    ]
+    proc = subprocess.run(
+        [browser, *flags, "--dump-dom", page.resolve().as_uri()], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "Uncaught" not in proc.stderr, proc.stderr[-2000:]
+    return proc.stdout

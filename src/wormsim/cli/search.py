@@ -285,6 +285,16 @@ def _check_read_keys(params: Params, keys: list[str], flag: str) -> None:
             raise ConfigError(f"{flag}: {key} is not read under {table}.law = 'torque'; its wave is {wave}")
 
 
+def _varied_keys(vary: str | None, base: Params) -> list[str]:
+    """``--vary``'s keys (default: the paper's five, ``drive.torque`` for ``drive.A`` under the torque law), each
+    real-valued and read by the run."""
+    vary = vary or ",".join(PAPER_KEYS).replace("drive.A", "drive.torque" if base.drive.law == "torque" else "drive.A")
+    keys = [k.strip() for k in vary.split(",")]
+    _check_real_keys(keys)
+    _check_read_keys(base, keys, "--vary")
+    return keys
+
+
 def _optimisation_files(out: Path) -> list[Path]:
     """The files of an optimisation in ``out`` that ``--force`` deletes; refuses a directory with others too."""
     from wormsim.search._optimize import BEST_NAME, LOG_NAME, SPEC_NAME, SUMMARY_NAME
@@ -310,12 +320,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     check_output("--out", args.out, directory=True)
     if args.max_evals < 1:
         raise ConfigError(f"--max-evals {args.max_evals}: must be >= 1")
-    vary = args.vary or ",".join(PAPER_KEYS).replace(
-        "drive.A", "drive.torque" if base.drive.law == "torque" else "drive.A"
-    )
-    keys = [k.strip() for k in vary.split(",")]
-    _check_real_keys(keys)
-    _check_read_keys(base, keys, "--vary")
+    keys = _varied_keys(args.vary, base)
     if not args.resume and not args.force and path_exists("--out", args.out / "optimize.json", file=True):
         raise ConfigError(
             f"--out {str(args.out)!r} already holds an optimisation; add --resume to continue it, "
@@ -390,12 +395,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     objectives = parse_objectives(args.objectives)
     if args.max_evals < 1:
         raise ConfigError(f"--max-evals {args.max_evals}: must be >= 1")
-    vary = args.vary or ",".join(PAPER_KEYS).replace(
-        "drive.A", "drive.torque" if base.drive.law == "torque" else "drive.A"
-    )
-    keys = [k.strip() for k in vary.split(",")]
-    _check_real_keys(keys)
-    _check_read_keys(base, keys, "--vary")
+    keys = _varied_keys(args.vary, base)
     if not 0.0 < args.max_rod_angle <= 180.0:
         raise ConfigError(f"--max-rod-angle {args.max_rod_angle:g}: must be in (0, 180] degrees")
     problem = make_pareto_problem(

@@ -555,6 +555,44 @@ def _closest(record: dict[str, Any] | None) -> dict[str, Any] | None:
     return {k: record[k] for k in keys}
 
 
+def prepare_search_folder(out: Path, spec_name: str, spec: dict[str, Any], resume: bool, what: str, same: str) -> None:
+    """Check the folder ``out`` of a search (``what``: "an optimisation") against its ``spec`` and ``resume``, then
+    create it and write the spec as ``spec_name``; ``same`` names what a resumed search must share.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is a file; holds this kind of search and ``resume`` is false, or another one (its spec differs);
+        holds none and ``resume`` is true; is a non-empty folder of something else.
+    """
+    kind = what.split(" ", 1)[1]
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
+    spec_path = out / spec_name
+    if spec_path.exists():
+        if not resume:
+            raise ConfigError(
+                f"--out {str(out)!r} already holds {what}; add --resume to continue it or choose another --out"
+            )
+        try:
+            old = json.loads(spec_path.read_text("utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{spec_path}: unreadable ({exc})") from None
+        if old != spec:
+            changed = sorted(k for k in spec if old.get(k) != spec[k])
+            raise ConfigError(
+                f"--out {str(out)!r} holds a different {kind} ({', '.join(changed)} differ); --resume needs the "
+                f"same {same}"
+            )
+    elif resume:
+        raise ConfigError(f"--resume: {str(out)!r} holds no {kind} ({spec_name} is missing)")
+    elif out.is_dir() and any(out.iterdir()):
+        raise ConfigError(f"--out {str(out)!r} is a non-empty directory; choose a new or empty one")
+    out.mkdir(parents=True, exist_ok=True)
+    if not spec_path.exists():
+        atomic_write_bytes(spec_path, (json.dumps(spec, indent=2) + "\n").encode("utf-8"))
+
+
 def run_optimization(
     problem: Problem,
     out: str | PathLike[str],
@@ -592,32 +630,14 @@ def run_optimization(
     if max_evals < 1:
         raise ConfigError(f"--max-evals {max_evals}: must be >= 1")
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
-    spec_path = out / SPEC_NAME
-    spec = problem.spec()
-    if spec_path.exists():
-        if not resume:
-            raise ConfigError(
-                f"--out {str(out)!r} already holds an optimisation; add --resume to continue it or choose another --out"
-            )
-        try:
-            old = json.loads(spec_path.read_text("utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"{spec_path}: unreadable ({exc})") from None
-        if old != spec:
-            changed = sorted(k for k in spec if old.get(k) != spec[k])
-            raise ConfigError(
-                f"--out {str(out)!r} holds a different optimisation ({', '.join(changed)} differ); "
-                "--resume needs the same method, keys, bounds, start, objective, seed and config"
-            )
-    elif resume:
-        raise ConfigError(f"--resume: {str(out)!r} holds no optimisation ({SPEC_NAME} is missing)")
-    elif out.is_dir() and any(out.iterdir()):
-        raise ConfigError(f"--out {str(out)!r} is a non-empty directory; choose a new or empty one")
-    out.mkdir(parents=True, exist_ok=True)
-    if not spec_path.exists():
-        atomic_write_bytes(spec_path, (json.dumps(spec, indent=2) + "\n").encode("utf-8"))
+    prepare_search_folder(
+        out,
+        SPEC_NAME,
+        problem.spec(),
+        resume,
+        "an optimisation",
+        "method, keys, bounds, start, objective, seed and config",
+    )
     log = EvaluationLog(out / LOG_NAME)
     own = executor is None
     executor = executor or SerialExecutor()

@@ -44,6 +44,7 @@ from wormsim.search._optimize import (
     ReplayingEvaluator,
     feasible,
     make_problem,
+    prepare_search_folder,
 )
 
 OBJECTIVE_SENSES: dict[str, str] = {
@@ -349,7 +350,14 @@ def run_pareto(
     if max_evals < problem.popsize:
         raise ConfigError(f"--max-evals {max_evals}: must be at least one generation (--popsize {problem.popsize})")
     out = Path(out)
-    _prepare(out, problem.spec(), resume)
+    prepare_search_folder(
+        out,
+        SPEC_NAME,
+        problem.spec(),
+        resume,
+        "a Pareto search",
+        "objectives, keys, bounds, constraints, seed, population and config",
+    )
     log = EvaluationLog(out / LOG_NAME)
     own = executor is None
     executor = executor or SerialExecutor()
@@ -396,32 +404,3 @@ def run_pareto(
     summary = {"objectives": list(problem.objectives), **report.to_dict()}
     atomic_write_bytes(out / SUMMARY_NAME, (json.dumps(summary, indent=2) + "\n").encode("utf-8"))
     return report
-
-
-def _prepare(out: Path, spec: dict[str, Any], resume: bool) -> None:
-    """Check ``out`` against ``spec`` and ``resume``, then create it and write the spec."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
-    spec_path = out / SPEC_NAME
-    if spec_path.exists():
-        if not resume:
-            raise ConfigError(
-                f"--out {str(out)!r} already holds a Pareto search; add --resume to continue it or choose another --out"
-            )
-        try:
-            old = json.loads(spec_path.read_text("utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"{spec_path}: unreadable ({exc})") from None
-        if old != spec:
-            changed = sorted(k for k in spec if old.get(k) != spec[k])
-            raise ConfigError(
-                f"--out {str(out)!r} holds a different Pareto search ({', '.join(changed)} differ); "
-                "--resume needs the same objectives, keys, bounds, constraints, seed, population and config"
-            )
-    elif resume:
-        raise ConfigError(f"--resume: {str(out)!r} holds no Pareto search ({SPEC_NAME} is missing)")
-    elif out.is_dir() and any(out.iterdir()):
-        raise ConfigError(f"--out {str(out)!r} is a non-empty directory; choose a new or empty one")
-    out.mkdir(parents=True, exist_ok=True)
-    if not spec_path.exists():
-        atomic_write_bytes(spec_path, (json.dumps(spec, indent=2) + "\n").encode("utf-8"))
