@@ -3,9 +3,10 @@
 #   1. a scan of the wave's amplitude, frequency and phase lag (64 gaits);
 #   2. CMA-ES on the servo's gains and the wave within the servo's rating (RMS torque at most 1/5 of the
 #      stall torque, as its maker advises; peak below 1.4 N m), rods within 90 deg of the heading;
-#   3. the Pareto front of speed against cost of transport under the same constraints (NSGA-II);
+#   3. the Pareto front of speed against cost of transport under the same constraints (NSGA-II, its first
+#      generation holding the optimiser's best);
 #   4. the best constrained gait again with the reference integrator, its figures and its design report.
-# Usage: bash examples/prototype_workflow.sh [OUT]   (default OUT: prototype-out; about 10 minutes on 2 cores)
+# Usage: bash examples/prototype_workflow.sh [OUT]   (default OUT: prototype-out; about 3 minutes on 2 cores)
 set -euo pipefail
 OUT=${1:-prototype-out}
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -22,11 +23,12 @@ wormsim plot "$OUT/scan.zarr" --out "$OUT/figures/scan" --force
 
 resume() { [ -e "$1" ] && echo --resume || true; }
 wormsim optimize --config "$CONFIG" --method cma --vary "$KEYS" "${BOUNDS[@]}" "${LIMITS[@]}" --start "$OUT/scan.zarr" \
-    --max-evals 240 --popsize 12 --out "$OUT/opt" $(resume "$OUT/opt/optimize.json") --quiet
+    --max-evals 600 --popsize 12 --out "$OUT/opt" $(resume "$OUT/opt/optimize.json") --quiet
 wormsim plot "$OUT/opt" --out "$OUT/figures/opt" --force
 
 wormsim pareto --config "$CONFIG" --objectives mean_speed,cost_of_transport --vary "$KEYS" "${BOUNDS[@]}" \
-    "${LIMITS[@]}" --popsize 20 --max-evals 400 --out "$OUT/pareto" $(resume "$OUT/pareto/pareto.json") --quiet
+    "${LIMITS[@]}" --start "$OUT/opt/best.toml" --popsize 20 --max-evals 800 --out "$OUT/pareto" \
+    $(resume "$OUT/pareto/pareto.json") --quiet
 wormsim plot "$OUT/pareto" --out "$OUT/figures/pareto" --force
 
 wormsim simulate --config "$OUT/opt/best.toml" --set solver.integrator=reference --out "$OUT/best" --force

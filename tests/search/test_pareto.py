@@ -126,3 +126,12 @@ def test_bad_input_exits_2_before_anything_is_written(extra, message, tmp_path, 
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_a_start_point_seeds_the_first_generation(tmp_path):
+    start = {"drive.A": 1.1, "joints.b": 20.0}
+    problem = make_pareto_problem(BASE, list(BOX), OBJECTIVES, bounds=BOX, popsize=8, start=start)
+    run_pareto(problem, tmp_path / "seeded", max_evals=8, progress=False)
+    first = _records(tmp_path / "seeded")[0]
+    assert first["params"] == pytest.approx(start, rel=1e-12)
+    assert first["objectives"]["mean_speed"] == simulate(BASE.updated(start)).metrics.mean_speed

@@ -160,6 +160,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     par.add_argument(
         "--max-rod-angle", metavar="DEG", type=float, default=90.0, help="rods within this of +x (default 90)"
     )
+    par.add_argument(
+        "--start",
+        metavar="FILE|table1|SCAN.zarr",
+        default=None,
+        help="a gait the first generation holds (e.g. an optimisation's best.toml), the others at random "
+        "(default: all at random)",
+    )
     par.add_argument("--max-evals", metavar="N", type=int, default=400, help="budget of simulations (default 400)")
     par.add_argument("--popsize", metavar="N", type=int, default=20, help="points per generation (even, default 20)")
     par.add_argument("--seed", metavar="S", type=int, default=1, help="random seed of NSGA-II (default 1)")
@@ -398,15 +405,17 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     keys = _varied_keys(args.vary, base)
     if not 0.0 < args.max_rod_angle <= 180.0:
         raise ConfigError(f"--max-rod-angle {args.max_rod_angle:g}: must be in (0, 180] degrees")
+    max_rod_angle = None if args.max_rod_angle == 180.0 else math.radians(args.max_rod_angle)
     problem = make_pareto_problem(
         base,
         keys,
         objectives,
         bounds=parse_bounds(args.bounds),
         constraints=args.constraint,
-        max_rod_angle=None if args.max_rod_angle == 180.0 else math.radians(args.max_rod_angle),
+        max_rod_angle=max_rod_angle,
         seed=args.seed,
         popsize=args.popsize,
+        start=_start_values(args.start, keys, max_rod_angle),
     )
     if args.max_evals < problem.popsize:
         raise ConfigError(f"--max-evals {args.max_evals}: must be at least one generation (--popsize {args.popsize})")

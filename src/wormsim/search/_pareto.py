@@ -84,6 +84,9 @@ class ParetoProblem:
     max_rod_angle: float | None = math.pi / 2
     seed: int = 1
     popsize: int = DEFAULT_POPSIZE
+    start: tuple[float, ...] | None = None
+    """A gait the first generation holds (the others drawn at random), e.g. a constrained optimum; None: all
+    random."""
 
     def spec(self) -> dict[str, Any]:
         """JSON-ready description; a resumed run must have the same one."""
@@ -98,8 +101,19 @@ class ParetoProblem:
             "max_rod_angle": self.max_rod_angle,
             "seed": self.seed,
             "popsize": self.popsize,
+            **({"start": list(self.start)} if self.start is not None else {}),
             "base_config": config_toml(self.base),
         }
+
+    def first_generation(self) -> np.ndarray:
+        """The first generation in unit coordinates (popsize, d): uniform at random for the seed, the start point
+        (if any) in its first row."""
+        rng = np.random.default_rng(self.seed)
+        units = rng.random((self.popsize, len(self.keys)))
+        if self.start is not None:
+            lo, hi = np.asarray(self.lower), np.asarray(self.upper)
+            units[0] = (np.asarray(self.start) - lo) / (hi - lo)
+        return units
 
     def from_unit(self, u: Sequence[float]) -> tuple[float, ...]:
         """Config values at unit coordinates ``u`` (clipped to [0, 1])."""
@@ -144,6 +158,7 @@ def make_pareto_problem(
     max_rod_angle: float | None = math.pi / 2,
     seed: int = 1,
     popsize: int = DEFAULT_POPSIZE,
+    start: Mapping[str, float] | None = None,
 ) -> ParetoProblem:
     """Check the pieces of a Pareto search (as :func:`~wormsim.search.make_problem` does its keys, bounds,
     constraints and seed) and assemble its :class:`ParetoProblem`.
@@ -156,11 +171,27 @@ def make_pareto_problem(
     if popsize < 4 or popsize % 2:
         raise ConfigError(f"--popsize {popsize}: must be an even number >= 4")
     single = make_problem(
-        base, keys, bounds=bounds, seed=seed, max_rod_angle=max_rod_angle, constraints=constraints, method="cma"
+        base,
+        keys,
+        bounds=bounds,
+        start=start,
+        seed=seed,
+        max_rod_angle=max_rod_angle,
+        constraints=constraints,
+        method="cma",
     )
     parsed = tuple(c if isinstance(c, Constraint) else parse_constraint(c) for c in constraints)
     return ParetoProblem(
-        base, single.keys, single.lower, single.upper, objectives, parsed, max_rod_angle, seed, popsize
+        base,
+        single.keys,
+        single.lower,
+        single.upper,
+        objectives,
+        parsed,
+        max_rod_angle,
+        seed,
+        popsize,
+        None if start is None else single.start,
     )
 
 
@@ -368,7 +399,7 @@ def run_pareto(
     space = PymooProblem(
         n_var=d, n_obj=len(problem.objectives), n_ieq_constr=problem.n_constraints, xl=np.zeros(d), xu=np.ones(d)
     )
-    algorithm = NSGA2(pop_size=problem.popsize)
+    algorithm = NSGA2(pop_size=problem.popsize, sampling=problem.first_generation())
     algorithm.setup(space, termination=("n_gen", 10**9), seed=problem.seed, verbose=False)
     records: list[dict[str, Any]] = []
     generations = 0

@@ -430,14 +430,18 @@ def pareto_figure(log: ParetoLog) -> Figure:
             lw=1.4,
             label=f"front ({front.size})",
         )
-        for index, setter in ((i, ax.set_xlabel), (j, ax.set_ylabel)):
+        for index, setter, scale in ((i, ax.set_xlabel, ax.set_xscale), (j, ax.set_ylabel, ax.set_yscale)):
             better = "higher" if log.senses[index] == "max" else "lower"
             setter(f"{OBJECTIVE_LABELS.get(log.objectives[index], log.objectives[index])}, {better} is better")
+            values = log.values[ok, index]
+            if values.size and values.min() > 0 and values.max() > 100 * values.min():
+                scale("log")  # costs spanning decades: the front sits at the bottom of a linear axis
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     subject = " against ".join(log.objectives)
     limits = ("; " + ", ".join(log.constraints)) if log.constraints else ""
-    fig.suptitle(f"Pareto front (NSGA-II): {subject}{limits}", fontsize=10)
+    title = "\n".join(textwrap.wrap(f"Pareto front (NSGA-II): {subject}{limits}", 48 * columns + 20))
+    fig.suptitle(title, fontsize=10)
     return fig
 
 
