@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -15,3 +17,21 @@ def random_chain(rng: np.random.Generator, n: int, length: float = 0.1, bend: fl
     x = np.concatenate([[0.0], np.cumsum(length * np.cos(angles))])
     z = np.concatenate([[0.0], np.cumsum(length * np.sin(angles))])
     return np.concatenate([x, z])
+
+
+SNAKE = {
+    "body.N": 8,
+    "drive.A": 0.0,
+    "drive.omega": math.pi,
+    "drive_lateral.A": 0.6,
+    "drive_lateral.theta": 2 * math.pi / 7,
+    "joints.k_lateral": 800.0,
+    "joints.b_lateral": 5.0,
+    "ground.mu": 0.11,
+    "ground.mu0": 0.15,
+    "ground.mu_backward": 0.14,
+    "ground.mu_lateral": 0.19,
+    "run.t_end": 4.0,
+    "run.t_settle": 1.0,
+}
+"""The spatial tests' snake: 8 nodes, a lateral wave alone, direction-dependent stick-slip friction, 4 s."""

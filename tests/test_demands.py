@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SNAKE as SNAKE_GAIT
 from scipy.integrate import trapezoid
 
 from wormsim import Params, simulate, simulate_metrics
@@ -26,21 +27,7 @@ TORQUE_WAVE = {
     "run.t_settle": 0.0,
 }
 """A torque wave without soft start over two whole periods: each actuator delivers ``T sin(.) + T_c`` exactly."""
-SNAKE = {
-    "body.N": 8,
-    "drive.A": 0.0,
-    "drive.omega": math.pi,
-    "drive_lateral.A": 0.6,
-    "drive_lateral.theta": 2 * math.pi / 7,
-    "joints.k_lateral": 800.0,
-    "joints.b_lateral": 5.0,
-    "ground.mu": 0.11,
-    "ground.mu0": 0.15,
-    "ground.mu_backward": 0.14,
-    "ground.mu_lateral": 0.19,
-    "run.t_end": 4.0,
-    "run.t_settle": 2.0,
-}
+SNAKE = {**SNAKE_GAIT, "run.t_settle": 2.0}
 
 
 def test_the_trapezoidal_record_integrates_a_sampled_sine_and_keeps_its_peaks():

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SNAKE as SNAKE_GAIT
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
@@ -97,22 +98,7 @@ def test_fast_and_reference_agree_on_random_spatial_gaits(case, friction):
     assert fast.max_constraint_error < 1e-6
 
 
-SNAKE = {
-    "body.N": 8,
-    "drive.A": 0.0,
-    "drive.omega": math.pi,
-    "drive_lateral.A": 0.6,
-    "drive_lateral.theta": 2 * math.pi / 7,
-    "joints.k_lateral": 800.0,
-    "joints.b_lateral": 5.0,
-    "ground.mu": 0.11,
-    "ground.mu0": 0.15,
-    "ground.mu_backward": 0.14,
-    "ground.mu_lateral": 0.19,
-    "run.t_end": 4.0,
-    "run.t_settle": 1.0,
-    "solver.integrator": "fast",
-}
+SNAKE = {**SNAKE_GAIT, "solver.integrator": "fast"}
 
 
 @pytest.mark.parametrize("friction", ["stickslip", "smooth"])
