@@ -1,5 +1,7 @@
-"""Self-contact laws (wormsim.selfcontact): closest points against a brute-force search and closed forms, the
-sweep against all pairs, the forces as the energy's gradient, and momentum and angular momentum kept."""
+"""Self-contact (wormsim.selfcontact, body.radius): the laws (closest points against a brute-force search and
+closed forms, the sweep against all pairs, the forces as the energy's gradient, momentum and angular momentum
+kept) and runs of the reference integrator (an elastic and a damped bounce, gaits that pass through themselves at
+radius 0 and not at 2 cm, the energy balance), the fast integrator's refusal."""
 
 from __future__ import annotations
 
@@ -9,6 +11,8 @@ import math
 import numpy as np
 import pytest
 
+from wormsim import Params, simulate
+from wormsim.cli import main
 from wormsim.selfcontact import candidate_pairs, segment_closest_points, self_contact_forces
 
 
@@ -126,3 +130,116 @@ def test_two_crossing_rods_pushed_together_feel_the_kelvin_voigt_force():
     np.testing.assert_allclose(force[:2], 0.0, atol=1e-12)
     assert energy == pytest.approx(0.5 * k * 0.003**2) and power == pytest.approx(-b * 0.1**2)
     assert math.isfinite(energy)
+
+
+# ---- in the reference integrator (the fast one refuses a radius so far) ----
+
+
+RADIUS = 0.02
+
+
+def _min_distance(result) -> float:
+    """The smallest distance between rods that share no node over the saved samples (all pairs)."""
+    n = result.n_nodes
+    y = result.lateral.y if result.lateral is not None else np.zeros_like(result.x)
+    best = math.inf
+    for k in range(result.t.size):
+        pos = np.stack([result.x[k], y[k], result.z[k]])
+        for a in range(n - 1):
+            for b in range(a + 2, n - 1):
+                best = min(best, segment_closest_points(pos[:, a], pos[:, a + 1], pos[:, b], pos[:, b + 1])[2])
+    return best
+
+
+def _scissors(damping: float):
+    """A free chain of 8 nodes in flight (no gravity, no joints) bent into a C whose halves turn about the middle
+    node towards each other: its ends meet and bounce."""
+    n, length = 8, 0.1
+    phi = np.linspace(0.6, 2 * np.pi - 0.6, n)
+    arc = length / (2 * np.sin((phi[1] - phi[0]) / 2))
+    x, z = arc * np.cos(phi), 1.0 + arc * np.sin(phi)
+    mid, spin = n // 2, 3.0
+    sense = np.sign(np.arange(n) - mid)
+    vx, vz = sense * spin * (z - z[mid]), -sense * spin * (x - x[mid])
+    params = Params().updated(
+        {
+            "body.N": n,
+            "body.L": length,
+            "body.m": 0.5,
+            "body.radius": RADIUS,
+            "body.contact_stiffness": 2e4,
+            "body.contact_damping": damping,
+            "joints.k": 0.0,
+            "joints.b": 0.0,
+            "drive.A": 0.0,
+            "run.g": 0.0,
+            "run.t_end": 1.0,
+            "run.t_settle": 0.5,
+            "run.output_dt": 0.002,
+            "solver.integrator": "reference",
+            "solver.rtol": 1e-10,
+            "solver.atol": 1e-13,
+        }
+    )
+    return simulate(params, y0=np.concatenate([x, z, vx, vz]))
+
+
+def test_a_free_chain_whose_ends_meet_bounces_elastically_and_keeps_its_momentum():
+    r = _scissors(damping=0.0)
+    kinetic = r.kinetic_energy
+    assert kinetic.min() < 0.9 * kinetic[0]  # the ends met: a sixth of the energy was in the contact
+    assert kinetic[-1] == pytest.approx(kinetic[0], rel=1e-6)  # and came back
+    assert 0.8 * 2 * RADIUS < _min_distance(r) < 2 * RADIUS
+    m = 0.5
+    n = r.n_nodes
+    momentum = m * np.stack([r.qd[:, :n].sum(axis=1), r.qd[:, n:].sum(axis=1)])
+    np.testing.assert_allclose(momentum - momentum[:, :1], 0.0, atol=1e-12)
+    spin = m * (r.z * r.qd[:, :n] - r.x * r.qd[:, n:]).sum(axis=1)  # about y
+    np.testing.assert_allclose(spin, spin[0], rtol=1e-8)
+
+
+def test_a_damped_bounce_loses_the_work_of_the_contact_s_dampers():
+    r = _scissors(damping=40.0)
+    lost = r.kinetic_energy[0] - r.kinetic_energy[-1]
+    contact_work = r.work[-1, 2]  # the contact forces' work, counted with the ground's
+    assert lost > 0.01 * r.kinetic_energy[0]
+    assert contact_work == pytest.approx(-lost, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "updates",
+    [
+        {"body.N": 10, "drive.theta": 5.75, "run.t_end": 6.0, "run.t_settle": 2.0},
+        {
+            "body.N": 10,
+            "drive.A": 0.0,
+            "drive.omega": 3.0,
+            "drive_lateral.A": 1.5,
+            "drive_lateral.theta": 0.6,
+            "run.t_end": 3.0,
+            "run.t_settle": 1.0,
+        },
+    ],
+    ids=["planar folding worm", "spatial curling snake"],
+)
+def test_a_gait_that_passes_through_itself_does_not_with_a_radius(updates):
+    """At radius 0 the chain's rods cross (distance 0); at 2 cm they stay at least 0.8 of 2r apart (the
+    Kelvin-Voigt contact yields a few mm at the ground's stiffness), and the energy balance closes."""
+    base = Params().updated({**updates, "run.output_dt": 0.01, "solver.integrator": "reference"})
+    assert _min_distance(simulate(base)) < 1e-3
+    thick = simulate(base.updated({"body.radius": RADIUS}))
+    assert _min_distance(thick) > 0.8 * 2 * RADIUS
+    work = thick.work[:, 0] + thick.work[:, 1] + thick.work[:, 2] + thick.work[:, 3]
+    energy = thick.kinetic_energy + thick.gravitational_energy + thick.spring_energy
+    residual = work - (energy - energy[0])
+    assert np.abs(residual).max() < 1e-4 * np.abs(thick.work).max()
+
+
+def test_the_fast_integrator_refuses_a_radius_with_one_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--set", "body.radius=0.02", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "self-contact runs in the reference integrator only" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    assert main(["simulate", "--set", "body.radius=-1"]) == 2
+    assert "body.radius = -1.0: must be >= 0" in capsys.readouterr().err

@@ -38,6 +38,7 @@ from wormsim.kinematics import (
     joint_angles,
     rod_vectors,
 )
+from wormsim.selfcontact import self_contact_forces
 
 
 class ModelConstants(NamedTuple):
@@ -64,6 +65,12 @@ class ModelConstants(NamedTuple):
     """The servos' stall torque, N m (:func:`~wormsim.forces.servo_torque`; inf: no limit)."""
     inv_speed_limit: float = 0.0
     """``1 / omega_0`` of the servos' no-load speed, s/rad (0: none)."""
+    contact_radius: float = 0.0
+    """The rods' capsule radius, m (:mod:`wormsim.selfcontact`; 0: no self-contact)."""
+    contact_stiffness: float = 0.0
+    """The self-contact's Kelvin-Voigt stiffness, N/m."""
+    contact_damping: float = 0.0
+    """Its damping, N s/m."""
 
 
 class Motion(NamedTuple):
@@ -249,6 +256,19 @@ def equations_of_motion(
         psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
     )
     force = joint_forces(q, tau)
+    contact_power = 0.0  # the self-contact's power, counted with the ground's normal forces' (both contact forces)
+    if const.contact_radius > 0.0:
+        pos = np.zeros((3, n))
+        vel = np.zeros((3, n))
+        for i in range(n):
+            pos[0, i], pos[2, i] = q[i], q[n + i]
+            vel[0, i], vel[2, i] = v[i], v[n + i]
+        contact = np.zeros((3, n))
+        self_contact_forces(pos, vel, const.contact_radius, const.contact_stiffness, const.contact_damping, contact)
+        for i in range(n):
+            force[i] += contact[0, i]
+            force[n + i] += contact[2, i]
+            contact_power += contact[0, i] * v[i] + contact[2, i] * v[n + i]
     normal = normal_forces(z, z_rate, mode, const.k_ground, const.b_ground)
     friction = ground_forces(x_rate, normal, mode, const.mu, const.v_eps, const.law)
     inv_mass = np.empty(2 * n)
@@ -280,7 +300,7 @@ def equations_of_motion(
     power[0] = np.sum(joint_power)
     power[4] = np.sum(np.maximum(joint_power, 0.0))
     power[1] = -const.damping * np.sum(psi_rate**2)
-    power[2] = np.sum(normal * z_rate)
+    power[2] = np.sum(normal * z_rate) + contact_power
     power[3] = np.sum(friction * x_rate)
     # mode validity functions: a mode holds while its entry is >= 0
     c = contact_indicator(z, z_rate, const.k_ground, const.b_ground)

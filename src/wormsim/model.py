@@ -203,6 +203,9 @@ class WormModel:
             drive_law=DRIVE_LAWS[d.law],
             torque_limit=j.servo[0],
             inv_speed_limit=j.servo[1],
+            contact_radius=b.contact_law(g)[0],
+            contact_stiffness=b.contact_law(g)[1],
+            contact_damping=b.contact_law(g)[2],
         )
         pres = Prescribed(
             amplitude=d.wave_amplitude,

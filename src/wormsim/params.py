@@ -137,6 +137,15 @@ class Body(_Section):
     """Phase shift kappa per rod of the rod-length wave, rad."""
     heading: float = _spec(0.0, "must be a finite number", _any, unit="rad")
     """Start heading: the straight start lies along (cos, sin, 0), rad from +x towards +y."""
+    radius: float = _spec(0.0, "must be >= 0", _nonnegative, unit="m")
+    """Radius of the rods' capsules (:mod:`wormsim.selfcontact`): rods that share no node may not come closer
+    than twice it; 0: the paper's point chain, which passes through itself."""
+    contact_stiffness: float | None = _spec(None, "must be > 0", _positive, unit="N/m", follows="equal to ground.k_g")
+    """Stiffness of the capsules' Kelvin-Voigt self-contact; unset: the ground's ``k_g``."""
+    contact_damping: float | None = _spec(
+        None, "must be >= 0", _nonnegative, unit="N s/m", follows="equal to ground.b_g"
+    )
+    """Damping of the self-contact; unset: the ground's ``b_g``."""
 
     def masses(self) -> tuple[float, ...]:
         """Mass of each node, kg."""
@@ -147,6 +156,12 @@ class Body(_Section):
     @property
     def total_mass(self) -> float:
         return float(sum(self.masses()))
+
+    def contact_law(self, ground: Ground) -> tuple[float, float, float]:
+        """The self-contact's ``(radius, stiffness, damping)`` as the kernels take them (unset: the ground's)."""
+        stiffness = ground.k_g if self.contact_stiffness is None else self.contact_stiffness
+        damping = ground.b_g if self.contact_damping is None else self.contact_damping
+        return self.radius, stiffness, damping
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from wormsim.contact import AIR, COULOMB, STICK
 from wormsim.dynamics import solve_tridiagonal
 from wormsim.forces import ANGLE, actuator_torques, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
+from wormsim.selfcontact import self_contact_forces
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
 from wormsim.spatial.geometry import bending_gradients, memory_rate
 
@@ -76,6 +77,12 @@ class SpatialConstants(NamedTuple):
     """The lateral bending servos' stall torque, N m."""
     inv_speed_limit_lateral: float = 0.0
     """``1 / omega_0`` of theirs, s/rad."""
+    contact_radius: float = 0.0
+    """The rods' capsule radius, m (:mod:`wormsim.selfcontact`; 0: no self-contact)."""
+    contact_stiffness: float = 0.0
+    """The self-contact's Kelvin-Voigt stiffness, N/m."""
+    contact_damping: float = 0.0
+    """Its damping, N s/m."""
 
 
 class SpatialMotion(NamedTuple):
@@ -376,6 +383,14 @@ def spatial_motion(
     joints = joint_loads(pos, vel, directors, psi0, psi0_rate, lat0, lat0_rate, const)
     force = joints.force
     p_act, p_pos, p_damp = joints.actuator_power, joints.positive_power, joints.damping_power
+    p_contact = 0.0  # the self-contact's power, counted with the ground's normal forces' (both contact forces)
+    if const.contact_radius > 0.0:
+        contact = np.zeros((3, n))
+        self_contact_forces(pos, vel, const.contact_radius, const.contact_stiffness, const.contact_damping, contact)
+        for i in range(n):
+            for d in range(3):
+                force[d, i] += contact[d, i]
+                p_contact += contact[d, i] * vel[d, i]
     tangents, _ = node_tangents(pos)
     normal = np.zeros(n)
     friction = np.zeros((2, n))
@@ -433,7 +448,7 @@ def spatial_motion(
     power = np.zeros(5)
     power[0] = p_act
     power[1] = p_damp
-    power[2] = np.sum(normal * vel[2])
+    power[2] = np.sum(normal * vel[2]) + p_contact
     power[3] = np.sum(friction[0] * vel[0] + friction[1] * vel[1])
     power[4] = p_pos
     events = np.empty(2 * n)

@@ -143,6 +143,9 @@ class SpatialWorm:
             inv_speed_limit=j.servo[1],
             torque_limit_lateral=j.servo_lateral[0],
             inv_speed_limit_lateral=j.servo_lateral[1],
+            contact_radius=b.contact_law(g)[0],
+            contact_stiffness=b.contact_law(g)[1],
+            contact_damping=b.contact_law(g)[2],
         )
         lateral_amplitude, lateral_offset = params.lateral_wave
         return cls(
