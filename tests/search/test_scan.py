@@ -74,7 +74,8 @@ def test_rerun_of_a_finished_scan_computes_nothing(grid, serial_store):
 
 def test_sigkill_then_resume_computes_only_the_missing_points(tmp_path):
     out = tmp_path / "killed.zarr"
-    sets = ["--set", "run.t_end=20.0", "--set", "run.t_settle=5.0", "--set", "solver.check=false"]
+    # 120 s runs (about 0.1 s each): 20 s ones finished all 24 points before the poll below saw three (seen once)
+    sets = ["--set", "run.t_end=120.0", "--set", "run.t_settle=5.0", "--set", "solver.check=false"]
     grids = ["--grid", "drive.A=0.6:1.4:6", "--grid", "drive.omega=1,2,3,4"]
     command = [sys.executable, "-m", "wormsim", "scan", *sets, *grids, "--out", str(out)]
     command += ["--workers", "1", "--chunk-size", "1", "--quiet", "--json"]
@@ -97,7 +98,7 @@ def test_sigkill_then_resume_computes_only_the_missing_points(tmp_path):
     summary = json.loads(resumed.stdout)
     assert (summary["done_before"], summary["computed"]) == (done, 24 - done)
     # the same scan uninterrupted, in this process
-    params = Params().updated({"run.t_end": 20.0, "run.t_settle": 5.0, "solver.check": False})
+    params = Params().updated({"run.t_end": 120.0, "run.t_settle": 5.0, "solver.check": False})
     grid = Grid([parse_axis("drive.A=0.6:1.4:6"), parse_axis("drive.omega=1,2,3,4")], params)
     run_scan(grid, tmp_path / "whole.zarr", workers=1, chunk_points=1, progress=False)
     xr.testing.assert_identical(open_scan(out).load(), open_scan(tmp_path / "whole.zarr").load())
