@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, STICK
-from wormsim.demands import N_SUMS, merge_sums
+from wormsim.demands import N_SUMS, merge_sums, seed_demands
 from wormsim.errors import ConfigError, SimulationError
 from wormsim.forces import HARMONIC_TERMS, TORQUE
 from wormsim.kinematics import joint_angle_rates, joint_angles
@@ -168,6 +168,8 @@ class ControlSession:
             self.ws = fast.make_workspace(n)
             fast.python_load(self.ws, self.y, model.masses, model.const, self.dt)
             self.modes = self.ws.modes[fast.MODE]
+        start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])
+        seed_demands(self.ws.demands, start_torque[0], start_rate[0])  # the demands' first sample, at t = 0
         self._y_end = np.empty_like(self.y)
         self._entries: dict[Any, Any] = {}
         self._no_samples = (np.empty((0, self.y.size)), np.empty((0, n), dtype=np.int64))

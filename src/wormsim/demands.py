@@ -85,6 +85,13 @@ def close_demands(block: np.ndarray, tail: float) -> None:
         block[POSITIVE_WORK, column] += tail * block[LAST_POSITIVE_POWER, column]
 
 
+def seed_demands(block: np.ndarray, torque: np.ndarray, rate: np.ndarray) -> None:
+    """A run's first sample (its start state's actuator torques and rates, shape (A,) each) into a fresh kernel
+    block: its peaks, and the integrands the first step's trapezoid starts from."""
+    torque = np.ascontiguousarray(torque, dtype=float)
+    record_demands(block, torque, torque * np.asarray(rate, dtype=float), 0.0, 0)
+
+
 def merge_sums(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """The raw sums (shape (:data:`N_SUMS`, A)) of two consecutive pieces of a run as one: peaks the larger,
     integrals added."""

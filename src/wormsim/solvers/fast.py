@@ -57,18 +57,18 @@ from wormsim.contact import (
     static_friction_excess,
     touches,
 )
-from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands
+from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
 from wormsim.dynamics import ModelConstants
 from wormsim.errors import InaccurateError, SimulationError
 from wormsim.forces import (
+    actuator_torque,
     joint_torque,
     muscle_power,
-    servo_demand,
     servo_linearisation,
     travelling_wave_rotation_into,
 )
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
-from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel
+from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel, actuator_outputs_at
 from wormsim.params import Params
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
@@ -880,9 +880,10 @@ def advance(
     linearisation angle, at ``t + h`` with the solved rate ``G v+`` in BDF2 steps, at ``t`` with the rate ``G v``
     there in Euler steps (the angle law's power does not depend on the rate; the torque law's ``tau_act psi'``
     does, and a rate predicted for ``t + h`` misses what an event within the step does to it), less what the
-    servo's limits took off the torque (``EXCESS``) times the same rate.  The torque each actuator delivers there
-    (:func:`~wormsim.forces.servo_demand` less the excess) and its power ``tau psi'`` go into ``ACT_TORQUE``,
-    ``ACT_POWER``.
+    servo's limits took off the torque (``EXCESS``) times the same rate.  The torque each actuator delivers at the
+    same sample time and its power ``tau psi'`` go into ``ACT_TORQUE``, ``ACT_POWER``: the clipped law
+    (:func:`~wormsim.forces.actuator_torque`) at the state there (in BDF2 steps the angle the step's linearisation
+    gives at ``t + h``, ``psi + G (q+ - qp)``).
     """
     s, nd, jt, mode = ws.state, ws.nodes, ws.joints, ws.modes[MODE]
     limited = const.torque_limit < math.inf
@@ -927,11 +928,24 @@ def advance(
         joint_power = muscle_power(
             jt[PSI, j], rate_sample, jt[rest, j], jt[rest + 1, j], const.stiffness, const.drive_law
         )
-        delivered = servo_demand(jt[PSI, j], rate_sample, jt[rest, j], const.stiffness, const.damping, const.drive_law)
         if limited:  # the servo's torque fell short of the law's by the excess
-            excess = jt[EXCESS, j] + jt[EXCESS_SLOPE, j] * rate_sample
-            joint_power -= excess * rate_sample
-            delivered -= excess
+            joint_power -= (jt[EXCESS, j] + jt[EXCESS_SLOPE, j] * rate_sample) * rate_sample
+        # the actuator's torque and power at the same sample time, by the clipped law at the state there: in BDF2
+        # steps the end (the angle the step's linearisation gives, psi + G (q+ - qp), the solved rate), in Euler
+        # steps the start (the angle and rate at t; vp = v), with the command there
+        psi_sample = jt[PSI, j]
+        if formula.bdf2:
+            psi_sample += c * (rate - formula.predicted * joint_rate(grx, grz, nd[VPX], nd[VPZ], j))
+        delivered = actuator_torque(
+            psi_sample,
+            rate_sample,
+            jt[rest, j],
+            const.stiffness,
+            const.damping,
+            const.drive_law,
+            const.torque_limit,
+            const.inv_speed_limit,
+        )
         jt[ACT_TORQUE, j] = delivered
         jt[ACT_POWER, j] = delivered * rate_sample
         power += joint_power
@@ -1104,6 +1118,7 @@ def planar_run(
     com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
     t_power = t0  # actuator power: trapezoidal rule over the times it is sampled at
+    t_demand = t0  # the actuators' demands: the same
     power_last = 0.0
     positive_last = 0.0  # sum over the joints of the positive part of the actuator power, at t_power
     max_rate_err = 0.0
@@ -1128,8 +1143,10 @@ def planar_run(
         work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
         work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         if report.status != STATUS_SINGULAR:
-            half_span = 0.5 * (t_sample - t_power)
-            record_demands(ws.demands, ws.joints[ACT_TORQUE], ws.joints[ACT_POWER], half_span, 0)
+            # the demands, sampled with the actuator power (t_demand: their last sample; the run's start state's
+            # at first, seeded by the caller, or at a resumed piece's start the last piece's)
+            record_demands(ws.demands, ws.joints[ACT_TORQUE], ws.joints[ACT_POWER], 0.5 * (t_sample - t_demand), 0)
+            t_demand = t_sample
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
         if report.status == STATUS_SINGULAR:
             status = STATUS_SINGULAR
@@ -1166,7 +1183,7 @@ def planar_run(
             max_err = err
     work[0] += (t - t_power) * power_last  # the tail after the last power sample
     work[POSITIVE_WORK] += (t - t_power) * positive_last
-    close_demands(ws.demands, t - t_power)
+    close_demands(ws.demands, t - t_demand)
     write_state(ws, y_end)
     return RunSummary(
         status,
@@ -1281,9 +1298,13 @@ def fast_simulation(
     """
     span = n_steps * dt - window_start
     workspaces: dict[float, PlanarWorkspace] = {}  # by step: the finest run's holds the demands
+    start_torque, start_rate = actuator_outputs_at(
+        np.zeros(1), np.ascontiguousarray(y0[None, :]), base_lengths, pres, const
+    )
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         workspaces[step] = ws = make_workspace(masses.shape[0])
+        seed_demands(ws.demands, start_torque[0], start_rate[0])
         return planar_run(
             ws,
             y0,

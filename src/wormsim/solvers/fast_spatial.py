@@ -41,11 +41,11 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
-from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands
+from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
 from wormsim.forces import (
+    actuator_torque,
     joint_torque,
     muscle_power,
-    servo_demand,
     servo_linearisation,
     travelling_wave_rotation_into,
 )
@@ -725,8 +725,8 @@ def advance(
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
     actuators' power and its positive part (summed over the joints' angles) at the step's sample time, W, less
-    what the servos' limits took off the torques (``ws.angles[2:]``) times the same rates; the torques the
-    actuators deliver there and their powers ``tau psi'`` into ``ws.angles[10:14]``."""
+    what the servos' limits took off the torques (``ws.angles[2:]``) times the same rates; the actuators' demands
+    at the same time into ``ws.angles[10:14]`` (:func:`actuator_demands`)."""
     n = ws.pos.shape[1]
     p_ground = 0.0
     p_fric = 0.0
@@ -776,29 +776,59 @@ def advance(
             const.stiffness_lateral,
             const.drive_law_lateral,
         )
-        torque_v = servo_demand(ws.angles[0, j], rate_v, rest[row, j], const.stiffness, const.damping, const.drive_law)
-        torque_l = servo_demand(
-            ws.angles[1, j],
-            rate_l,
-            rest[row + 2, j],
-            const.stiffness_lateral,
-            const.damping_lateral,
-            const.drive_law_lateral,
-        )
         if limited:  # the servos' torques fell short of the laws' by the excesses
-            excess_v = ws.angles[2, j] + ws.angles[4, j] * rate_v
-            excess_l = ws.angles[3, j] + ws.angles[5, j] * rate_l
-            power_v -= excess_v * rate_v
-            power_l -= excess_l * rate_l
-            torque_v -= excess_v
-            torque_l -= excess_l
-        ws.angles[10, j] = torque_v
-        ws.angles[11, j] = torque_l
-        ws.angles[12, j] = torque_v * rate_v
-        ws.angles[13, j] = torque_l * rate_l
+            power_v -= (ws.angles[2, j] + ws.angles[4, j] * rate_v) * rate_v
+            power_l -= (ws.angles[3, j] + ws.angles[5, j] * rate_l) * rate_l
+        actuator_demands(ws, const, coef, j, bdf2, rate_v, rate_l)
         power += power_v + power_l
         positive += max(power_v, 0.0) + max(power_l, 0.0)
     return p_damp, p_ground, p_fric, power, positive
+
+
+@njit(**INTERNAL_KERNEL)
+def actuator_demands(
+    ws: SpatialWorkspace,
+    const: SpatialConstants,
+    coef: StepCoefficients,
+    j: int,
+    bdf2: bool,
+    rate_v: float,
+    rate_l: float,
+) -> None:
+    """Joint ``j``'s two actuators' torques and powers ``tau psi'`` at the step's sample time into
+    ``ws.angles[10:14]``, by the clipped laws (:func:`~wormsim.forces.actuator_torque`) at the state there: in
+    BDF2 steps the end (the angles the step's linearisation gives, ``psi + G (P+ - Pp)``, the solved rates), in
+    Euler steps the start; ``rate_v``, ``rate_l`` the rates there, with the commands there."""
+    row = 4 if bdf2 else 0
+    psi, lat = ws.angles[0, j], ws.angles[1, j]
+    if bdf2:
+        pred_v, pred_l = joint_rates(ws.grad[j], ws.vel_p, j)
+        psi += coef.c * (rate_v - coef.predicted * pred_v)
+        lat += coef.c * (rate_l - coef.predicted * pred_l)
+    torque_v = actuator_torque(
+        psi,
+        rate_v,
+        ws.rest[row, j],
+        const.stiffness,
+        const.damping,
+        const.drive_law,
+        const.torque_limit,
+        const.inv_speed_limit,
+    )
+    torque_l = actuator_torque(
+        lat,
+        rate_l,
+        ws.rest[row + 2, j],
+        const.stiffness_lateral,
+        const.damping_lateral,
+        const.drive_law_lateral,
+        const.torque_limit_lateral,
+        const.inv_speed_limit_lateral,
+    )
+    ws.angles[10, j] = torque_v
+    ws.angles[11, j] = torque_l
+    ws.angles[12, j] = torque_v * rate_v
+    ws.angles[13, j] = torque_l * rate_l
 
 
 @njit(**INTERNAL_KERNEL)
@@ -1248,6 +1278,7 @@ def run_steps(
     i_out = 0
     restart = True
     t_power = t0  # actuator power: trapezoidal rule over the times it is sampled at
+    t_demand = t0  # the actuators' demands: the same
     power_last = 0.0
     positive_last = 0.0
     dissipated_last = (0.0, 0.0, 0.0)
@@ -1272,9 +1303,10 @@ def run_steps(
             break
         unsettled += 0 if report.settled else 1
         t_sample = t_next if bdf2 else t
-        half_span = 0.5 * (t_sample - t_power)
+        half_span = 0.5 * (t_sample - t_demand)  # the demands, sampled with the actuator power
         record_demands(ws.demands, ws.angles[10], ws.angles[12], half_span, 0)
         record_demands(ws.demands, ws.angles[11], ws.angles[13], half_span, ws.angles.shape[1])
+        t_demand = t_sample
         ws.work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
         ws.work[4] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
@@ -1308,7 +1340,7 @@ def run_steps(
         max_err = max(max_err, err)
     ws.work[0] += (t - t_power) * power_last  # the tail after the last power sample
     ws.work[4] += (t - t_power) * positive_last
-    close_demands(ws.demands, t - t_power)
+    close_demands(ws.demands, t - t_demand)
     return SpatialRunSummary(
         status,
         t,
@@ -1379,9 +1411,12 @@ def run_fast_spatial(
 
     workspaces: dict[float, SpatialWorkspace] = {}  # by step: the finest run's holds the demands
 
+    start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
+
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         workspaces[step] = ws = make_workspace(n)
         load_state(ws, y0)
+        seed_demands(ws.demands, start_torque[0], start_rate[0])
         args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
         summary = spatial_run(
             ws, *args, step, steps, settings.order, window_start, model.heading, every, into_y, into_mode, 0.0, False
