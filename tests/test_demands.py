@@ -95,6 +95,17 @@ def test_a_servo_held_to_its_stall_torque_demands_that_torque_and_no_more(integr
     assert np.max(r.actuator_power) <= stall * no_load / 4 * (1 + 1e-9)
 
 
+def test_an_unchecked_coarse_step_never_reports_more_than_the_stall_torque():
+    """At 4 ms without the check the servo-limited gait is inaccurate (its joints spin up to 50 rad/s in places),
+    but what the kernel reports is the clipped law at its own states: never past the stall torque (a linearised
+    report gave 125 N m for a 20 N m servo)."""
+    params = Params().updated(
+        {"run.t_end": 6.0, "run.t_settle": 2.0, "joints.torque_limit": 20.0, "joints.speed_limit": 3.0}
+    )
+    m = simulate_metrics(params.updated({"solver.check": False, "solver.dt": 0.004}))
+    assert m.peak_joint_torque <= 20.0 * (1 + 1e-12)
+
+
 def test_the_fast_and_the_reference_integrator_agree_on_the_demands():
     """Table 1 over 30 s: the metrics (the largest joint's) within 0.5 %.  Per joint the fast step's default
     (4 ms, chosen by the mean speed's check alone) gives the RMS torques within 1.5 % and the positive works
