@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
@@ -193,21 +194,7 @@ def integrate(
 
     while t < t_end:
         current = mode.copy()
-
-        def fun(tt: float, yy: np.ndarray, current: np.ndarray = current) -> np.ndarray:
-            counters["rhs"] += 1
-            out = model.derivative(tt, yy, current)
-            if not np.all(np.isfinite(out)):
-                bad = "state" if not np.all(np.isfinite(yy)) else "equations of motion"
-                raise SimulationError(tt, f"the {bad} became non-finite")
-            return out
-
-        def jac(tt: float, yy: np.ndarray, current: np.ndarray = current) -> np.ndarray | StructuredJacobian:
-            counters["jac"] += 1
-            if structured:
-                return StructuredJacobian(model.jacobian_blocks(tt, yy, current), yy.size)
-            return model.jacobian(tt, yy, current)
-
+        fun, jac = _mode_functions(model, current, structured, counters)
         kwargs = {"rtol": rtol, "atol": atol, "first_step": first_step}
         if method != "LSODA":
             kwargs["jac"] = jac
@@ -266,6 +253,30 @@ def integrate(
         stats.update(counters)
     _summarise(model, traj, np.asarray(y0, dtype=float), samples.probe_y)
     return traj
+
+
+def _mode_functions(
+    model: WormModel, mode: np.ndarray, structured: bool, counters: dict[str, int]
+) -> tuple[Callable[[float, np.ndarray], np.ndarray], Callable[[float, np.ndarray], Any]]:
+    """The vector field and Jacobian the stiff integrator takes in one contact ``mode``, counting their calls
+    (``counters["rhs"]``, ``["jac"]``); the field stops the run where the state or its derivative is not finite.
+    ``structured``: the Jacobian as banded pieces (:class:`StructuredJacobian`), else dense."""
+
+    def fun(tt: float, yy: np.ndarray) -> np.ndarray:
+        counters["rhs"] += 1
+        out = model.derivative(tt, yy, mode)
+        if not np.all(np.isfinite(out)):
+            bad = "state" if not np.all(np.isfinite(yy)) else "equations of motion"
+            raise SimulationError(tt, f"the {bad} became non-finite")
+        return out
+
+    def jac(tt: float, yy: np.ndarray) -> np.ndarray | StructuredJacobian:
+        counters["jac"] += 1
+        if structured:
+            return StructuredJacobian(model.jacobian_blocks(tt, yy, mode), yy.size)
+        return model.jacobian(tt, yy, mode)
+
+    return fun, jac
 
 
 class _Samples:
