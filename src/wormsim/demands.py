@@ -128,12 +128,6 @@ class ActuatorDemands(NamedTuple):
             sums[POSITIVE_WORK].copy(),
         )
 
-    @classmethod
-    def none(cls) -> ActuatorDemands:
-        """No actuators (a chain of two nodes)."""
-        empty = np.zeros(0)
-        return cls(empty, empty, empty, empty)
-
     def split(self, parts: int) -> tuple[ActuatorDemands, ...]:
         """The demands in ``parts`` equal groups of actuators (the spatial model's vertical and lateral)."""
         fields = [np.split(np.asarray(a), parts) for a in self]
