@@ -1,10 +1,12 @@
 """Self-contact (wormsim.selfcontact, body.radius): the laws (closest points against a brute-force search and
 closed forms, the sweep against all pairs, the forces as the energy's gradient, momentum and angular momentum
-kept) and runs of the reference integrator (an elastic and a damped bounce, gaits that pass through themselves at
-radius 0 and not at 2 cm, the energy balance), the fast integrator's refusal."""
+kept, the fast integrators' linearly implicit form) and runs (an elastic and a damped bounce, gaits that pass
+through themselves at radius 0 and not at 2 cm, the energy balance) of the reference integrator and of the fast
+ones against it."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -13,7 +15,15 @@ import pytest
 
 from wormsim import Params, simulate
 from wormsim.cli import main
-from wormsim.selfcontact import candidate_pairs, segment_closest_points, self_contact_forces
+from wormsim.selfcontact import (
+    add_self_contact,
+    candidate_pairs,
+    pair_capacity,
+    rod_bounds,
+    segment_closest_points,
+    self_contact_forces,
+    sort_by_lowest_x,
+)
 
 
 def _brute_distance(p0, p1, q0, q1, samples: int = 801) -> float:
@@ -132,7 +142,44 @@ def test_two_crossing_rods_pushed_together_feel_the_kelvin_voigt_force():
     assert math.isfinite(energy)
 
 
-# ---- in the reference integrator (the fast one refuses a radius so far) ----
+def test_the_fast_form_is_the_pairs_own_implicit_step_and_keeps_no_state_but_the_order(rng):
+    """With the step's ``c`` the push is ``(k d + b v) / (1 + c (b + c k) w)`` (the crossing rods above, ``w =
+    4 (1/2)^2 / m``): the Kelvin-Voigt force at the depth and the rate it leaves the pair with, ``g'+ = g' + c w F``
+    and ``g+ = g + c (g'+ - g')``.  The broad phase's order, stale or reversed, is sorted back, and the forces do not depend on it."""
+    a0, a1 = np.array([-0.05, 0.0, 0.0]), np.array([0.05, 0.0, 0.0])
+    b0, b1 = np.array([0.0, -0.05, 0.005]), np.array([0.0, 0.05, 0.005])
+    pos = np.stack([a0, a1, b0, b1], axis=1)
+    vel = np.zeros_like(pos)
+    vel[2, 2] = vel[2, 3] = -0.1
+    k, b, c, m = 2e4, 30.0, 2e-3, 0.2
+    inv_mass = np.full(4, 1 / m)
+    force = np.zeros_like(pos)
+    bounds, order, pairs = np.empty((6, 3)), np.array([2, 1, 0]), np.empty((2, pair_capacity(4)), dtype=np.int64)
+    add_self_contact(pos, vel, inv_mass, 0.004, k, b, c, bounds, order, pairs, force)
+    push = (k * 0.003 + b * 0.1) / (1 + c * (b + c * k) * 1 / m)
+    np.testing.assert_allclose(force[2], [-push / 2, -push / 2, push / 2, push / 2], rtol=1e-12)
+    rate_after = -0.1 + c * push / m  # the gap's rate: the approach slowed by the push on w
+    depth_after = 0.003 - c * (rate_after + 0.1)  # the depth at the rate the push leaves
+    assert push == pytest.approx(k * depth_after - b * rate_after, rel=1e-12)
+    for _ in range(20):
+        pos = _folded_chain(rng, 15)
+        order = rng.permutation(14)
+        fresh = np.zeros_like(pos)
+        stale = np.zeros_like(pos)
+        vel = rng.normal(0.0, 0.5, pos.shape)
+        self_contact_forces(pos, vel, 0.04, 5e3, 20.0, fresh)
+        bounds = np.empty((6, 14))
+        pairs = np.empty((2, pair_capacity(15)), dtype=np.int64)
+        add_self_contact(pos, vel, np.ones(15), 0.04, 5e3, 20.0, 0.0, bounds, order, pairs, stale)
+        np.testing.assert_allclose(stale, fresh, rtol=1e-13, atol=1e-13)
+        rod_bounds(pos, bounds)
+        assert np.all(np.diff(bounds[0, order]) >= 0)
+        reversed_order = order[::-1].copy()
+        sort_by_lowest_x(bounds, reversed_order)
+        assert np.all(np.diff(bounds[0, reversed_order]) >= 0)
+
+
+# ---- runs: the reference integrator, and the fast ones against it ----
 
 
 RADIUS = 0.02
@@ -151,7 +198,7 @@ def _min_distance(result) -> float:
     return best
 
 
-def _scissors(damping: float):
+def _scissors(damping: float, integrator: str = "reference", stiffness: float = 2e4, dt: float = 4e-3):
     """A free chain of 8 nodes in flight (no gravity, no joints) bent into a C whose halves turn about the middle
     node towards each other: its ends meet and bounce."""
     n, length = 8, 0.1
@@ -167,7 +214,7 @@ def _scissors(damping: float):
             "body.L": length,
             "body.m": 0.5,
             "body.radius": RADIUS,
-            "body.contact_stiffness": 2e4,
+            "body.contact_stiffness": stiffness,
             "body.contact_damping": damping,
             "joints.k": 0.0,
             "joints.b": 0.0,
@@ -176,12 +223,19 @@ def _scissors(damping: float):
             "run.t_end": 1.0,
             "run.t_settle": 0.5,
             "run.output_dt": 0.002,
-            "solver.integrator": "reference",
+            "solver.integrator": integrator,
             "solver.rtol": 1e-10,
             "solver.atol": 1e-13,
+            "solver.dt": dt,
+            "solver.check": False,
         }
     )
     return simulate(params, y0=np.concatenate([x, z, vx, vz]))
+
+
+def _momentum(r, m: float = 0.5) -> np.ndarray:
+    n = r.n_nodes
+    return m * np.stack([r.qd[:, :n].sum(axis=1), r.qd[:, n:].sum(axis=1)])
 
 
 def test_a_free_chain_whose_ends_meet_bounces_elastically_and_keeps_its_momentum():
@@ -190,12 +244,30 @@ def test_a_free_chain_whose_ends_meet_bounces_elastically_and_keeps_its_momentum
     assert kinetic.min() < 0.9 * kinetic[0]  # the ends met: a sixth of the energy was in the contact
     assert kinetic[-1] == pytest.approx(kinetic[0], rel=1e-6)  # and came back
     assert 0.8 * 2 * RADIUS < _min_distance(r) < 2 * RADIUS
-    m = 0.5
-    n = r.n_nodes
-    momentum = m * np.stack([r.qd[:, :n].sum(axis=1), r.qd[:, n:].sum(axis=1)])
+    momentum = _momentum(r)
     np.testing.assert_allclose(momentum - momentum[:, :1], 0.0, atol=1e-12)
-    spin = m * (r.z * r.qd[:, :n] - r.x * r.qd[:, n:]).sum(axis=1)  # about y
+    n = r.n_nodes
+    spin = 0.5 * (r.z * r.qd[:, :n] - r.x * r.qd[:, n:]).sum(axis=1)  # about y
     np.testing.assert_allclose(spin, spin[0], rtol=1e-8)
+
+
+def test_the_fast_integrator_s_bounce_is_stable_far_past_the_explicit_limit_and_converges_at_first_order():
+    """At 50 times the stiffness (``h sqrt(k / m) = 5.7`` at 4 ms, where an explicit contact force blows up) the
+    fast step's bounce stays bounded, keeps the momentum and the capsules apart; at the stiffness above the
+    elastic bounce's energy error falls as the step (first order: the contact force is explicit but for its own
+    pair's implicit part, :func:`wormsim.selfcontact.add_self_contact`)."""
+    stiff = _scissors(0.0, "fast", stiffness=1e6)
+    kinetic = stiff.kinetic_energy
+    # bounded (an explicit force would grow by h sqrt(k / m) per step); measured: up to 1.042, 0.75 at the end
+    assert kinetic.min() < 0.9 * kinetic[0] and kinetic.max() < 1.1 * kinetic[0] and kinetic[-1] < kinetic[0]
+    momentum = _momentum(stiff)
+    np.testing.assert_allclose(momentum - momentum[:, :1], 0.0, atol=1e-12)
+    assert 0.9 * 2 * RADIUS < _min_distance(stiff) < 2 * RADIUS
+    errors = []
+    for dt in (1e-3, 2.5e-4):
+        kinetic = _scissors(0.0, "fast", dt=dt).kinetic_energy
+        errors.append(abs(kinetic[-1] / kinetic[0] - 1.0))
+    assert errors[1] < 0.01 and errors[0] / errors[1] > 3.0  # measured: 2.2 %, 0.56 %
 
 
 def test_a_damped_bounce_loses_the_work_of_the_contact_s_dampers():
@@ -206,40 +278,67 @@ def test_a_damped_bounce_loses_the_work_of_the_contact_s_dampers():
     assert contact_work == pytest.approx(-lost, rel=1e-6)
 
 
-@pytest.mark.parametrize(
-    "updates",
-    [
-        {"body.N": 10, "drive.theta": 5.75, "run.t_end": 6.0, "run.t_settle": 2.0},
-        {
-            "body.N": 10,
-            "drive.A": 0.0,
-            "drive.omega": 3.0,
-            "drive_lateral.A": 1.5,
-            "drive_lateral.theta": 0.6,
-            "run.t_end": 3.0,
-            "run.t_settle": 1.0,
-        },
-    ],
-    ids=["planar folding worm", "spatial curling snake"],
-)
+GAITS = [
+    {"body.N": 10, "drive.theta": 5.75, "run.t_end": 6.0, "run.t_settle": 2.0},
+    {
+        "body.N": 10,
+        "drive.A": 0.0,
+        "drive.omega": 3.0,
+        "drive_lateral.A": 1.5,
+        "drive_lateral.theta": 0.6,
+        "run.t_end": 3.0,
+        "run.t_settle": 1.0,
+    },
+]
+
+
+@pytest.mark.parametrize("updates", GAITS, ids=["planar folding worm", "spatial curling snake"])
 def test_a_gait_that_passes_through_itself_does_not_with_a_radius(updates):
     """At radius 0 the chain's rods cross (distance 0); at 2 cm they stay at least 0.8 of 2r apart (the
     Kelvin-Voigt contact yields a few mm at the ground's stiffness), and the energy balance closes."""
     base = Params().updated({**updates, "run.output_dt": 0.01, "solver.integrator": "reference"})
     assert _min_distance(simulate(base)) < 1e-3
-    thick = simulate(base.updated({"body.radius": RADIUS}))
+    thick = _thick_run(tuple(updates.items()), "reference")
     assert _min_distance(thick) > 0.8 * 2 * RADIUS
-    work = thick.work[:, 0] + thick.work[:, 1] + thick.work[:, 2] + thick.work[:, 3]
-    energy = thick.kinetic_energy + thick.gravitational_energy + thick.spring_energy
-    residual = work - (energy - energy[0])
-    assert np.abs(residual).max() < 1e-4 * np.abs(thick.work).max()
+    assert _balance_residual(thick) < 1e-4
 
 
-def test_the_fast_integrator_refuses_a_radius_with_one_line(tmp_path, capsys):
+@functools.cache
+def _thick_run(updates: tuple, integrator: str, dt: float = 4e-3):
+    """A gait at radius 2 cm (cached: the reference runs serve two tests)."""
+    params = Params().updated(
+        {**dict(updates), "run.output_dt": 0.01, "body.radius": RADIUS, "solver.integrator": integrator}
+    )
+    return simulate(params.updated({"solver.dt": dt}) if integrator == "fast" else params)
+
+
+def _balance_residual(r) -> float:
+    """The energy balance's largest residual over the run, relative to the largest work."""
+    work = r.work[:, 0] + r.work[:, 1] + r.work[:, 2] + r.work[:, 3]
+    energy = r.kinetic_energy + r.gravitational_energy + r.spring_energy
+    return float(np.abs(work - (energy - energy[0])).max() / np.abs(r.work).max())
+
+
+@pytest.mark.parametrize("updates", GAITS, ids=["planar folding worm", "spatial curling snake"])
+def test_the_fast_integrators_keep_a_thick_body_apart_and_approach_the_reference(updates):
+    """The fast integrators (planar, spatial) on the gaits above: the capsules kept apart, the mean speed within
+    1e-3 m/s of the reference integrator's at the default check of its step (measured: 5.4e-4 and 5.3e-4 m/s),
+    the error falling to under a half at a sixteenth of the step, and
+    the energy balance closing to the steps' own error."""
+    key = tuple(updates.items())
+    reference = _thick_run(key, "reference").metrics.mean_speed
+    fast = _thick_run(key, "fast")
+    assert _min_distance(fast) > 0.8 * 2 * RADIUS
+    error = abs(fast.metrics.mean_speed - reference)
+    assert error < 1e-3
+    fine = _thick_run(key, "fast", 2.5e-4)
+    assert abs(fine.metrics.mean_speed - reference) < 0.5 * error  # measured: 0.36 (worm), 0.12 (snake)
+    assert _balance_residual(fast) < 3e-4  # measured: 6e-5, 1.0e-4
+
+
+def test_a_negative_radius_is_refused_with_one_line_and_nothing_written(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--set", "body.radius=0.02", "--out", str(out)]) == 2
+    assert main(["simulate", "--set", "body.radius=-1", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "self-contact runs in the reference integrator only" in err and len(err.strip().splitlines()) == 1
+    assert "body.radius = -1.0: must be >= 0" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
-    assert main(["simulate", "--set", "body.radius=-1"]) == 2
-    assert "body.radius = -1.0: must be >= 0" in capsys.readouterr().err

@@ -160,12 +160,12 @@ class ControlSession:
         if spatial:
             from wormsim.solvers import fast_spatial
 
-            self.ws = fast_spatial.make_workspace(n)
+            self.ws = fast_spatial.make_workspace(n, model.const.contact_radius > 0.0)
             fast_spatial.load_state(self.ws, self.y)
             fast_spatial.initial_modes(self.ws, model.const)
             self.modes = self.ws.modes[0]
         else:
-            self.ws = fast.make_workspace(n)
+            self.ws = fast.make_workspace(n, model.const.contact_radius > 0.0)
             fast.python_load(self.ws, self.y, model.masses, model.const, self.dt)
             self.modes = self.ws.modes[fast.MODE]
         start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])

@@ -1,5 +1,5 @@
 """Self-contact of a body with thickness: the rods as capsules of radius ``r`` that may not pass through each
-other (issue 13, item 2; the laws, not yet wired into the integrators).
+other (issue 13, item 2).
 
 Rod ``a`` is the segment ``P_a + s (P_{a+1} - P_a)``, ``s in [0, 1]``; its capsule is every point within ``r`` of
 it.  Two rods that share no node (``|a - b| >= 2``) touch where the distance ``d`` between their closest points
@@ -11,14 +11,17 @@ apart while ``F > 0``.  Each rod's share goes to its two nodes in the proportion
 momentum are kept.  With ``b = 0`` the forces are ``-dV/dP`` of ``V = k/2 sum g^2`` over the touching pairs (at
 fixed ``s, t``, which is exact: the closest points are stationary in them).
 
-Candidate pairs come from a sweep along the x axis (:func:`candidate_pairs`): rods sorted by their lowest x, each
+Candidate pairs come from a sweep along the x axis (:func:`sweep_pairs`): rods sorted by their lowest x, each
 paired only with the rods whose x-ranges, widened by ``2 r``, overlap its own, and whose y and z ranges do too;
-O(N log N + K) per call for K candidates, against all ``(N - 2)(N - 3) / 2`` pairs.
+against all ``(N - 2)(N - 3) / 2`` pairs.  The fast integrators keep the order from step to step and re-sort it
+by insertion (:func:`sort_by_lowest_x`), so a step costs O(N + K) for K candidates and allocates nothing
+(:func:`add_self_contact`); the reference integrator sorts afresh (O(N log N + K)).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -83,78 +86,167 @@ def segment_closest_points(
     return best_s, best_t, best
 
 
-@njit(cache=True)
-def candidate_pairs(pos: np.ndarray, reach: float) -> np.ndarray:
-    """Pairs of rods ``(a, b)``, ``b >= a + 2``, whose bounding boxes widened by ``reach`` (``2 r``) overlap: a
-    sweep along x over the rods sorted by their lowest x (``pos`` shape (3, N)); shape (K, 2), int64, each pair
-    with ``a < b``."""
-    n_rods = pos.shape[1] - 1
-    lo = np.empty((3, n_rods))
-    hi = np.empty((3, n_rods))
-    for a in range(n_rods):
+class ContactSums(NamedTuple):
+    """What one evaluation of the self-contact (:func:`add_self_contact`) yields besides its forces."""
+
+    energy: float
+    """Elastic energy of the touching pairs, ``k/2 sum g^2``, J."""
+    damper_power: float
+    """Power of their dampers at the state, ``-b sum g'^2``, W."""
+    closest: float
+    """Smallest distance between the candidate rods, m (inf without candidates)."""
+
+
+@njit(**LAW_OPTIONS)
+def rod_bounds(pos: np.ndarray, bounds: np.ndarray) -> None:
+    """Each rod's bounding box: lowest x, y, z into ``bounds[0:3]``, highest into ``bounds[3:6]`` (shape (6, N-1)
+    of ``pos`` (3, N))."""
+    for a in range(pos.shape[1] - 1):
         for k in range(3):
-            lo[k, a] = min(pos[k, a], pos[k, a + 1])
-            hi[k, a] = max(pos[k, a], pos[k, a + 1])
-    order = np.argsort(lo[0])
-    out = np.empty((max(n_rods * (n_rods - 1) // 2, 1), 2), dtype=np.int64)
+            lo, hi = pos[k, a], pos[k, a + 1]
+            if hi < lo:
+                lo, hi = hi, lo
+            bounds[k, a] = lo
+            bounds[3 + k, a] = hi
+
+
+@njit(**LAW_OPTIONS)
+def sort_by_lowest_x(bounds: np.ndarray, order: np.ndarray) -> None:
+    """``order`` (a permutation of the rods, shape (N-1,)) sorted in place by the rods' lowest x, by insertion:
+    O(N) when it is nearly sorted already, as the order of the step before is (rods move little per step)."""
+    for i in range(1, order.shape[0]):
+        rod = order[i]
+        key = bounds[0, rod]
+        m = i - 1
+        while m >= 0 and bounds[0, order[m]] > key:
+            order[m + 1] = order[m]
+            m -= 1
+        order[m + 1] = rod
+
+
+@njit(**LAW_OPTIONS)
+def sweep_pairs(bounds: np.ndarray, order: np.ndarray, reach: float, pairs: np.ndarray) -> int:
+    """The pairs of rods that share no node and whose bounding boxes, widened by ``reach``, overlap, into
+    ``pairs`` (shape (2, P), P at least ``(N-2)(N-3)/2``; each ``a < b``): a sweep along x over ``order``, sorted
+    by the rods' lowest x (:func:`sort_by_lowest_x`); returns their number K.  O(N + K)."""
+    n_rods = order.shape[0]
     count = 0
     for i in range(n_rods):
         a = order[i]
         for m in range(i + 1, n_rods):
             b = order[m]
-            if lo[0, b] > hi[0, a] + reach:
+            if bounds[0, b] > bounds[3, a] + reach:
                 break  # sorted by their lowest x: no later rod reaches back either
             if abs(a - b) < 2:
                 continue
-            if lo[1, b] > hi[1, a] + reach or lo[1, a] > hi[1, b] + reach:
+            if bounds[1, b] > bounds[4, a] + reach or bounds[1, a] > bounds[4, b] + reach:
                 continue
-            if lo[2, b] > hi[2, a] + reach or lo[2, a] > hi[2, b] + reach:
+            if bounds[2, b] > bounds[5, a] + reach or bounds[2, a] > bounds[5, b] + reach:
                 continue
-            out[count, 0], out[count, 1] = min(a, b), max(a, b)
+            pairs[0, count], pairs[1, count] = min(a, b), max(a, b)
             count += 1
-    return out[:count]
+    return count
 
 
-@njit(cache=True)
-def self_contact_forces(
-    pos: np.ndarray, vel: np.ndarray, radius: float, stiffness: float, damping: float, force: np.ndarray
-) -> tuple[float, float, float]:
-    """The capsules' contact forces added into ``force`` (shape (3, N), as ``pos`` and ``vel``), and the contact's
-    elastic energy ``k/2 sum g^2`` (J), the power of its dampers ``-sum b g'^2`` (W, over the touching pairs) and
-    the smallest distance between the candidate rods (m; the smallest of all rods that share no node wherever that
-    is below ``2 r``; inf without candidates).
+@njit(**LAW_OPTIONS)
+def add_self_contact(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    inv_mass: np.ndarray,
+    radius: float,
+    stiffness: float,
+    damping: float,
+    implicit_c: float,
+    bounds: np.ndarray,
+    order: np.ndarray,
+    pairs: np.ndarray,
+    force: np.ndarray,
+) -> ContactSums:
+    """The capsules' contact forces at ``pos, vel`` (shape (3, N)) added into ``force`` (3, N); allocates
+    nothing: ``bounds`` (6, N-1), ``order`` (N-1,) int and ``pairs`` (2, P) int are the broad phase's scratch
+    (:func:`sweep_pairs`; ``order`` a permutation of the rods, kept from call to call).
 
-    Raises nothing; a pair at zero distance (two rods through each other, which a radius > 0 prevents) is
-    skipped: its direction is undefined.
+    Each touching pair pushes with ``F = (-k g - b g') / (1 + c (b + c k) w)``, ``w = sum_i w_i^2 / m_i`` over its
+    four nodes (``inv_mass`` (N,), the weights ``1 - s, s, 1 - t, t``): with ``implicit_c = 0`` (the reference
+    integrator) the Kelvin-Voigt law itself.  The fast integrators pass the step's ``c`` (``q+ = qh + c v+``) and
+    the state the step lands on without forces, ``qh + c vh`` and ``vh``: the force is then the pair's linearly
+    implicit one, ``F = -k g(q+) - b g'(v+)`` with ``g'(v+) = g'(vh) + c w F``, exact for a pair on its own and
+    stable at any step (the rods and the other forces, which the node also feels, are left out of ``w``).  A pair
+    touches while ``g < 0`` and ``F > 0`` (:func:`~wormsim.contact.touches`); one at zero distance (the rods
+    through each other, which a radius > 0 prevents) is skipped: its direction is undefined.
     """
+    rod_bounds(pos, bounds)
+    sort_by_lowest_x(bounds, order)
+    count = sweep_pairs(bounds, order, 2.0 * radius, pairs)
     energy = 0.0
     power = 0.0
     closest = math.inf
-    for pair in candidate_pairs(pos, 2.0 * radius):
-        a, b = pair[0], pair[1]
+    implicit = implicit_c * (damping + implicit_c * stiffness)
+    for m in range(count):
+        a, b = pairs[0, m], pairs[1, m]
         s, t, distance = segment_closest_points(pos[:, a], pos[:, a + 1], pos[:, b], pos[:, b + 1])
         closest = min(closest, distance)
         gap = distance - 2.0 * radius
         if gap >= 0.0 or distance == 0.0:
             continue
-        normal = np.empty(3)
         gap_rate = 0.0
         for k in range(3):
             x_a = pos[k, a] + s * (pos[k, a + 1] - pos[k, a])
             x_b = pos[k, b] + t * (pos[k, b + 1] - pos[k, b])
-            normal[k] = (x_a - x_b) / distance
             v_a = (1.0 - s) * vel[k, a] + s * vel[k, a + 1]
             v_b = (1.0 - t) * vel[k, b] + t * vel[k, b + 1]
-            gap_rate += normal[k] * (v_a - v_b)
-        push = kelvin_voigt(gap, gap_rate, stiffness, damping)
+            gap_rate += (x_a - x_b) * (v_a - v_b) / distance
+        weight = (
+            (1.0 - s) ** 2 * inv_mass[a] + s * s * inv_mass[a + 1] + (1.0 - t) ** 2 * inv_mass[b] + t * t * inv_mass[b + 1]
+        )
+        push = kelvin_voigt(gap, gap_rate, stiffness, damping) / (1.0 + implicit * weight)
         if not touches(gap, push):
             continue
         energy += 0.5 * stiffness * gap * gap
         power -= damping * gap_rate * gap_rate
         for k in range(3):
-            f = push * normal[k]
+            x_a = pos[k, a] + s * (pos[k, a + 1] - pos[k, a])
+            x_b = pos[k, b] + t * (pos[k, b + 1] - pos[k, b])
+            f = push * (x_a - x_b) / distance
             force[k, a] += (1.0 - s) * f
             force[k, a + 1] += s * f
             force[k, b] -= (1.0 - t) * f
             force[k, b + 1] -= t * f
-    return energy, power, closest
+    return ContactSums(energy, power, closest)
+
+
+@njit(cache=True)
+def sorted_rods(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rods' bounding boxes (6, N-1) and their order by lowest x (N-1,) int, freshly made."""
+    bounds = np.empty((6, pos.shape[1] - 1))
+    rod_bounds(pos, bounds)
+    return bounds, np.argsort(bounds[0])
+
+
+@njit(**LAW_OPTIONS)
+def pair_capacity(n: int) -> int:
+    """How many candidate pairs a chain of ``n`` nodes can have at most: ``(N-2)(N-3)/2``, at least 1."""
+    return max((n - 2) * (n - 3) // 2, 1)
+
+
+@njit(cache=True)
+def candidate_pairs(pos: np.ndarray, reach: float) -> np.ndarray:
+    """Pairs of rods ``(a, b)``, ``b >= a + 2``, whose bounding boxes widened by ``reach`` (``2 r``) overlap
+    (:func:`sweep_pairs` on ``pos`` (3, N)); shape (K, 2), int64, each pair with ``a < b``."""
+    bounds, order = sorted_rods(pos)
+    n = pos.shape[1]
+    pairs = np.empty((2, pair_capacity(n)), dtype=np.int64)
+    count = sweep_pairs(bounds, order, reach, pairs)
+    return pairs[:, :count].T.copy()
+
+
+@njit(cache=True)
+def self_contact_forces(
+    pos: np.ndarray, vel: np.ndarray, radius: float, stiffness: float, damping: float, force: np.ndarray
+) -> ContactSums:
+    """The Kelvin-Voigt self-contact at ``pos, vel`` (shape (3, N)) added into ``force`` (3, N), as the reference
+    integrator takes it (:func:`add_self_contact` with ``implicit_c = 0``, scratch made here)."""
+    bounds, order = sorted_rods(pos)
+    n = pos.shape[1]
+    pairs = np.empty((2, pair_capacity(n)), dtype=np.int64)
+    return add_self_contact(pos, vel, np.zeros(n), radius, stiffness, damping, 0.0, bounds, order, pairs, force)

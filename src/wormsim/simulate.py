@@ -145,15 +145,9 @@ def check_supported(params: Params, integrator: str | None = None) -> None:
     Raises
     ------
     ConfigError
-        A spatial run (see :attr:`Params.is_spatial`) on an integrator without the spatial model; self-contact
-        (``body.radius > 0``) outside the reference integrator.
+        A spatial run (see :attr:`Params.is_spatial`) on an integrator without the spatial model.
     """
     integrator = integrator or params.solver.integrator
-    if params.body.radius > 0.0 and integrator != "reference":
-        raise ConfigError(
-            f"body.radius = {params.body.radius:g}: self-contact runs in the reference integrator only so far "
-            "(use solver.integrator = 'reference')"
-        )
     able = SPATIAL_INTEGRATORS.get(params.ground.friction, ())
     if not params.is_spatial or integrator in able:
         return

@@ -70,6 +70,7 @@ from wormsim.forces import (
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel, actuator_outputs_at
 from wormsim.params import Params
+from wormsim.selfcontact import add_self_contact, pair_capacity
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
 
@@ -355,6 +356,8 @@ INV_PIVOT, SOLUTION = range(2)
 INV_M, M_C1, W_FREE1, W_GROUND1, M_C2, W_FREE2, W_GROUND2 = range(7)
 # small: the banded solve's scratch; the dampers', ground's and friction's powers at t
 BAND_TMP, LAST_POWERS = range(2)
+# contact: the self-contact's state (the step's landing without forces, y = 0), its forces, the rods' bounds
+CONTACT_POS, CONTACT_VEL, CONTACT_FORCE, CONTACT_BOUNDS = 0, 3, 6, 9
 
 
 class PlanarWorkspace(NamedTuple):
@@ -393,6 +396,13 @@ class PlanarWorkspace(NamedTuple):
     """1 for the rows of the system that stand for no unknown (1, S) int."""
     coefficients: np.ndarray
     """``INV_M .. W_GROUND2`` (7, N)."""
+    contact: np.ndarray
+    """The self-contact's (:func:`self_contact`): the state it is taken at (x, y, z from ``CONTACT_POS``, their
+    rates from ``CONTACT_VEL``), its forces (``CONTACT_FORCE``, 3 rows), the rods' bounding boxes
+    (``CONTACT_BOUNDS``, 6 rows) (15, N); (15, 1) without self-contact."""
+    sweep: np.ndarray
+    """The broad phase's rods sorted by lowest x (row 0, kept from step to step) and the candidate pairs (rows 1,
+    2) (3, max(N-1, P)) int (:mod:`wormsim.selfcontact`); (3, 1) without self-contact."""
 
 
 class StepFormula(NamedTuple):
@@ -442,8 +452,9 @@ class StepReport(NamedTuple):
     """Smallest cosine of a rod's angle from the body's start heading after the step (+x in the plane)."""
 
 
-def make_workspace(n: int) -> PlanarWorkspace:
+def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
     """A zeroed workspace for ``n`` nodes (at least 2); :func:`fill_coefficients` and :func:`load_state` ready it.
+    ``self_contact``: with the self-contact's blocks (``body.radius > 0``).
 
     Node p touches the five consecutive unknowns 2p+1 .. 2p+5 of the padded banded system: mu_{p-2}, lam_{p-1},
     mu_{p-1}, lam_p, mu_p (lam_k at 2k+4, mu_j at 2j+5), so the system has ``S = 2N + 4`` rows; the others are
@@ -451,6 +462,8 @@ def make_workspace(n: int) -> PlanarWorkspace:
     (Made in Python: the compiled run allocates nothing, so it is compiled without reference counting.)
     """
     size = 2 * n + 4
+    sweep = np.zeros((3, max(n - 1, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
+    sweep[0, : n - 1 if self_contact else 1] = np.arange(n - 1 if self_contact else 1)
     return PlanarWorkspace(
         state=np.zeros((9, max(n, N_QUADRATURES))),
         nodes=np.zeros((22, n)),
@@ -464,6 +477,8 @@ def make_workspace(n: int) -> PlanarWorkspace:
         small=np.zeros((2, 8)),
         identity=np.zeros((1, size), dtype=np.int64),
         coefficients=np.zeros((7, n)),
+        contact=np.zeros((15, n if self_contact else 1)),
+        sweep=sweep,
     )
 
 
@@ -616,6 +631,38 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
         nd[FZ, j + 1] += tau * (grz[j] + grz[j + 1])
         nd[FX, j + 2] -= tau * grx[j + 1]
         nd[FZ, j + 2] -= tau * grz[j + 1]
+
+
+@njit(**PHASE)
+def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> None:
+    """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
+    the state the step lands on without forces, ``qh + c vh`` and ``vh``, into the explicit forces ``FX, FZ`` and
+    ``CONTACT_FORCE`` (whose power :func:`advance` counts with the ground's)."""
+    nd, sc = ws.nodes, ws.contact
+    n = nd.shape[1]
+    for p in range(n):
+        sc[CONTACT_POS, p] = nd[XH, p] + c * nd[VHX, p]
+        sc[CONTACT_POS + 2, p] = nd[ZH, p] + c * nd[VHZ, p]
+        sc[CONTACT_VEL, p] = nd[VHX, p]
+        sc[CONTACT_VEL + 2, p] = nd[VHZ, p]
+        for k in range(3):
+            sc[CONTACT_FORCE + k, p] = 0.0
+    add_self_contact(
+        sc[CONTACT_POS : CONTACT_POS + 3],
+        sc[CONTACT_VEL : CONTACT_VEL + 3],
+        ws.coefficients[INV_M],
+        const.contact_radius,
+        const.contact_stiffness,
+        const.contact_damping,
+        c,
+        sc[CONTACT_BOUNDS : CONTACT_BOUNDS + 6],
+        ws.sweep[0, : n - 1],
+        ws.sweep[1:3],
+        sc[CONTACT_FORCE : CONTACT_FORCE + 3],
+    )
+    for p in range(n):
+        nd[FX, p] += sc[CONTACT_FORCE, p]
+        nd[FZ, p] += sc[CONTACT_FORCE + 2, p]
 
 
 @njit(**PHASE, forceinline=True)
@@ -916,6 +963,9 @@ def advance(
         s[VX, p] = nd[VXN, p]
         s[VZ, p] = nd[VZN, p]
     vx, vz = s[VX], s[VZ]
+    if const.contact_radius > 0.0:  # the self-contact's forces, counted with the ground's (both contact forces)
+        for p in range(nd.shape[1]):
+            p_ground += ws.contact[CONTACT_FORCE, p] * vx[p] + ws.contact[CONTACT_FORCE + 2, p] * vz[p]
     # the rate the actuator power is sampled with: v+ at t + h (BDF2), v at t (Euler, where vp = v)
     sample_vx, sample_vz = (vx, vz) if formula.bdf2 else (nd[VPX], nd[VPZ])
     rest = PSI0N if formula.bdf2 else PSI0
@@ -996,6 +1046,8 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
     predict(ws, f.history, f.extrapolation)
     linearise_rods(ws, f.c, f.predicted)
     joint_forces(ws, masses, const, f.c * f.predicted, f.joint if f.has_joints else 0.0)
+    if const.contact_radius > 0.0:
+        self_contact(ws, const, f.c)
     unknown_directions(ws, 1.0 if f.has_joints else 0.0, const.torque_limit < math.inf)
     start_modes(ws, const, m_c, f.ground)
     settled = False
@@ -1303,7 +1355,7 @@ def fast_simulation(
     )
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        workspaces[step] = ws = make_workspace(masses.shape[0])
+        workspaces[step] = ws = make_workspace(masses.shape[0], const.contact_radius > 0.0)
         seed_demands(ws.demands, start_torque[0], start_rate[0])
         return planar_run(
             ws,

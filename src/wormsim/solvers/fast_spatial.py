@@ -50,6 +50,7 @@ from wormsim.forces import (
     travelling_wave_rotation_into,
 )
 from wormsim.kinematics import rod_length_wave_into
+from wormsim.selfcontact import add_self_contact, pair_capacity
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
@@ -184,11 +185,19 @@ class SpatialWorkspace(NamedTuple):
     demands: np.ndarray
     """The actuators' demands so far, the vertical angles' then the lateral's
     (:data:`wormsim.demands.SUM_ROWS`, 2 (N-2))."""
+    contact: np.ndarray
+    """The self-contact's (:func:`self_contact`): the positions it is taken at (rows 0..2), its forces (3..5), the
+    rods' bounding boxes (6..11) (12, N); (12, 1) without self-contact."""
+    sweep: np.ndarray
+    """The broad phase's rods sorted by lowest x (row 0, kept from step to step) and the candidate pairs (rows 1,
+    2) (3, max(N-1, P)) int (:mod:`wormsim.selfcontact`); (3, 1) without self-contact."""
 
 
-def make_workspace(n: int) -> SpatialWorkspace:
-    """A workspace for ``n`` nodes."""
+def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
+    """A workspace for ``n`` nodes; ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
     nr, nj = n - 1, max(n - 2, 0)
+    sweep = np.zeros((3, max(nr, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
+    sweep[0, : nr if self_contact else 1] = np.arange(nr if self_contact else 1)
     size = 3 * n + 5 + NODE_ROW
     nodes = lambda k: np.zeros((k, n))  # noqa: E731
     return SpatialWorkspace(
@@ -224,6 +233,8 @@ def make_workspace(n: int) -> SpatialWorkspace:
         work=np.zeros(N_QUADRATURES),
         wave_rotation=np.zeros(4),
         demands=np.zeros((SUM_ROWS, 2 * nj)),
+        contact=np.zeros((12, n if self_contact else 1)),
+        sweep=sweep,
     )
 
 
@@ -386,6 +397,35 @@ def joint_forces(
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
     return largest
+
+
+@njit(**INTERNAL_KERNEL)
+def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> None:
+    """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
+    the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
+    ``ws.contact[3:6]`` (whose power :func:`advance` counts with the ground's)."""
+    sc = ws.contact
+    n = ws.pos.shape[1]
+    for d in range(3):
+        for p in range(n):
+            sc[d, p] = ws.pos_h[d, p] + c * ws.vel_h[d, p]
+            sc[3 + d, p] = 0.0
+    add_self_contact(
+        sc[0:3],
+        ws.vel_h,
+        inv_mass,
+        const.contact_radius,
+        const.contact_stiffness,
+        const.contact_damping,
+        c,
+        sc[6:12],
+        ws.sweep[0, : n - 1],
+        ws.sweep[1:3],
+        sc[3:6],
+    )
+    for d in range(3):
+        for p in range(n):
+            ws.momentum[d, p] += sc[3 + d, p]
 
 
 @njit(**INTERNAL_KERNEL)
@@ -751,6 +791,10 @@ def advance(
             ws.vel_old[d, p] = ws.vel[d, p]
             ws.pos[d, p] = ws.pos_h[d, p] + coef.c * ws.vel_new[d, p]
             ws.vel[d, p] = ws.vel_new[d, p]
+    if const.contact_radius > 0.0:  # the self-contact's forces, counted with the ground's (both contact forces)
+        for d in range(3):
+            for p in range(n):
+                p_ground += ws.contact[3 + d, p] * ws.vel[d, p]
     p_damp = 0.0
     # the actuators' power at the step's sample time: at t + h with the solved rates G v+ (BDF2), at t with the
     # rates G v there (Euler, where the predicted velocity is v); the angle law's does not depend on the rates, the
@@ -975,6 +1019,8 @@ def spatial_step(
     predict(ws, coef.history, coef.extrapolation)
     linearise_rods(ws, coef.c, coef.predicted)
     largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted, coef.joint, coef.joint_lateral)
+    if const.contact_radius > 0.0:
+        self_contact(ws, inv_mass, const, coef.c)
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
@@ -1414,7 +1460,7 @@ def run_fast_spatial(
     start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        workspaces[step] = ws = make_workspace(n)
+        workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0)
         load_state(ws, y0)
         seed_demands(ws.demands, start_torque[0], start_rate[0])
         args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
