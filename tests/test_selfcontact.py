@@ -145,7 +145,8 @@ def test_two_crossing_rods_pushed_together_feel_the_kelvin_voigt_force():
 def test_the_fast_form_is_the_pairs_own_implicit_step_and_keeps_no_state_but_the_order(rng):
     """With the step's ``c`` the push is ``(k d + b v) / (1 + c (b + c k) w)`` (the crossing rods above, ``w =
     4 (1/2)^2 / m``): the Kelvin-Voigt force at the depth and the rate it leaves the pair with, ``g'+ = g' + c w F``
-    and ``g+ = g + c (g'+ - g')``.  The broad phase's order, stale or reversed, is sorted back, and the forces do not depend on it."""
+    and ``g+ = g + c (g'+ - g')``.  The broad phase's order, stale or reversed, is sorted back, and the forces do
+    not depend on it."""
     a0, a1 = np.array([-0.05, 0.0, 0.0]), np.array([0.05, 0.0, 0.0])
     b0, b1 = np.array([0.0, -0.05, 0.005]), np.array([0.0, 0.05, 0.005])
     pos = np.stack([a0, a1, b0, b1], axis=1)

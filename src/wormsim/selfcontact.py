@@ -196,9 +196,8 @@ def add_self_contact(
             v_a = (1.0 - s) * vel[k, a] + s * vel[k, a + 1]
             v_b = (1.0 - t) * vel[k, b] + t * vel[k, b + 1]
             gap_rate += (x_a - x_b) * (v_a - v_b) / distance
-        weight = (
-            (1.0 - s) ** 2 * inv_mass[a] + s * s * inv_mass[a + 1] + (1.0 - t) ** 2 * inv_mass[b] + t * t * inv_mass[b + 1]
-        )
+        weight = (1.0 - s) ** 2 * inv_mass[a] + s * s * inv_mass[a + 1]
+        weight += (1.0 - t) ** 2 * inv_mass[b] + t * t * inv_mass[b + 1]
         push = kelvin_voigt(gap, gap_rate, stiffness, damping) / (1.0 + implicit * weight)
         if not touches(gap, push):
             continue
