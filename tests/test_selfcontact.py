@@ -15,6 +15,7 @@ import pytest
 
 from wormsim import Params, simulate
 from wormsim.cli import main
+from wormsim.forces import NO_HARMONICS, travelling_wave
 from wormsim.selfcontact import (
     add_self_contact,
     candidate_pairs,
@@ -24,6 +25,7 @@ from wormsim.selfcontact import (
     self_contact_forces,
     sort_by_lowest_x,
 )
+from wormsim.simulate import simulate_metrics
 
 
 def _brute_distance(p0, p1, q0, q1, samples: int = 801) -> float:
@@ -343,3 +345,20 @@ def test_a_negative_radius_is_refused_with_one_line_and_nothing_written(tmp_path
     err = capsys.readouterr().err
     assert "body.radius = -1.0: must be >= 0" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_controlled_run_carries_the_broad_phase_across_the_controller_s_calls():
+    """The folding worm at 2 cm, its wave given by a controller called at every step (implicit Euler, the step
+    each call restarts with): the open-loop run to rounding, so the sweep's order and the contact carry over from
+    call to call (:mod:`wormsim.control`); the contact changes the run (against radius 0)."""
+    base = Params().updated({**GAITS[0], "body.radius": RADIUS, "solver.order": 1, "solver.check": False})
+    h, d = base.solver.dt, base.drive
+
+    def ahead(state):
+        return travelling_wave(state.t + h, 10, d.A, d.omega, d.theta, 0.0, d.c, d.soft_start, NO_HARMONICS)[0]
+
+    open_loop = simulate_metrics(base)
+    closed = simulate_metrics(base, controller=ahead, control_dt=h)
+    assert closed.mean_speed == pytest.approx(open_loop.mean_speed, rel=1e-11)
+    assert (closed.stick_events, closed.slip_events) == (open_loop.stick_events, open_loop.slip_events)
+    assert abs(simulate_metrics(base.updated({"body.radius": 0.0})).mean_speed - open_loop.mean_speed) > 0.01

@@ -636,6 +636,18 @@ def key_kind(dotted: str) -> str:
     ConfigError
         ``dotted`` is not ``table.key`` of a known table and key.
     """
+    return str(key_meta(dotted, "kind"))
+
+
+def key_meta(dotted: str, name: str) -> Any:
+    """What a config key's field declares under ``name`` (:func:`_spec`: ``"unit"``, ``"kind"``, ``"follows"``
+    (what an unset value takes), ``"rule"``, ...); None where it declares nothing.
+
+    Raises
+    ------
+    ConfigError
+        ``dotted`` is not ``table.key`` of a known table and key.
+    """
     table, _, key = dotted.partition(".")
     if not key:
         raise ConfigError(f"{dotted!r}: expected table.key")
@@ -643,7 +655,7 @@ def key_kind(dotted: str) -> str:
         raise ConfigError(f"unknown table [{table}] in {dotted!r}; known tables: {', '.join(SECTIONS)}")
     for f in dataclasses.fields(SECTIONS[table]):
         if f.name == key:
-            return str(f.metadata["kind"])
+            return f.metadata.get(name)
     names = ", ".join(f.name for f in dataclasses.fields(SECTIONS[table]))
     raise ConfigError(f"unknown key {dotted}; known keys of [{table}]: {names}")
 

@@ -249,3 +249,21 @@ def self_contact_forces(
     n = pos.shape[1]
     pairs = np.empty((2, pair_capacity(n)), dtype=np.int64)
     return add_self_contact(pos, vel, np.zeros(n), radius, stiffness, damping, 0.0, bounds, order, pairs, force)
+
+
+@njit(cache=True)
+def smallest_distance(positions: np.ndarray) -> tuple[float, int]:
+    """The smallest distance between two rods that share no node over a series of states ``positions`` (shape
+    (T, 3, N)), all pairs at every state, and the index of the state where it is (m; inf and -1 below 4 nodes):
+    how thick the modules could be before they touched (``2 r`` at most), or whether capsules of radius ``r``
+    touched (below ``2 r``)."""
+    best, where = math.inf, -1
+    n = positions.shape[2]
+    for k in range(positions.shape[0]):
+        pos = positions[k]
+        for a in range(n - 1):
+            for b in range(a + 2, n - 1):
+                d = segment_closest_points(pos[:, a], pos[:, a + 1], pos[:, b], pos[:, b + 1])[2]
+                if d < best:
+                    best, where = d, k
+    return best, where

@@ -98,3 +98,50 @@ def test_bad_report_input_exits_2_and_writes_nothing(servo_run, tmp_path, capsys
     page.write_text("mine")
     status, _, err = run_cli(["report", str(servo_run), "--out", str(page)], capsys)
     assert status == 2 and "--force" in err and page.read_text() == "mine"
+
+
+def _smallest_distance_mm(ds: xr.Dataset) -> float:
+    """All pairs of rods that share no node at every saved state, by the closest points of each pair."""
+    from wormsim.selfcontact import segment_closest_points
+
+    x, z = ds["x"].values, ds["z"].values
+    y = ds["y"].values if "y" in ds else np.zeros_like(x)
+    n = x.shape[1]
+    best = np.inf
+    for k in range(x.shape[0]):
+        pos = np.stack([x[k], y[k], z[k]])
+        for a in range(n - 3):
+            for b in range(a + 2, n - 1):
+                best = min(best, segment_closest_points(pos[:, a], pos[:, a + 1], pos[:, b], pos[:, b + 1])[2])
+    return 1e3 * best
+
+
+def _clearance(text: str) -> float:
+    note = re.search(r'<p class="note" id="clearance">(.*?)</p>', text, re.S)
+    assert note, "no clearance note"
+    return float(re.search(r"over the saved states: ([\d.]+) mm", note.group(1)).group(1))
+
+
+def test_the_report_gives_the_modules_clearance_and_a_thick_body_s_contact(servo_run, tmp_path, capsys):
+    """The point chain's report says how thick its modules could be (half the smallest distance between rods that
+    share no node); a folding worm at 2 cm says how deep its capsules met, with the radius and the contact's keys
+    in its gait table."""
+    page = tmp_path / "point.html"
+    assert run_cli(["report", str(servo_run), "--out", str(page)], capsys)[0] == 0
+    text = page.read_text(encoding="utf-8")
+    closest = _smallest_distance_mm(xr.open_dataset(servo_run / "result.nc"))
+    assert _clearance(text) == pytest.approx(closest, abs=0.051)
+    assert f"modules up to {closest / 2:.1f} mm in radius would not touch" in text
+    run = tmp_path / "thick"
+    fold = ["--set", "body.N=10", "--set", "drive.theta=5.75", "--set", "run.t_end=6", "--set", "run.t_settle=2"]
+    status, _, err = run_cli(["simulate", *fold, "--set", "body.radius=0.02", "--out", str(run)], capsys)
+    assert status == 0, err
+    page = tmp_path / "thick.html"
+    assert run_cli(["report", str(run), "--out", str(page)], capsys)[0] == 0
+    text = page.read_text(encoding="utf-8")
+    closest = _smallest_distance_mm(xr.open_dataset(run / "result.nc"))
+    assert 0.8 * 40 < closest < 40  # they met, the Kelvin-Voigt contact yielding a few mm
+    assert _clearance(text) == pytest.approx(closest, abs=0.051)
+    assert f"against 2 r = 40.0 mm: they touched, {40 - closest:.1f} mm deep" in text
+    gait = {r[0]: r[1] for r in _table_rows(text, "Gait</h2>") if r}
+    assert gait["body.radius"] == "0.02" and gait["body.contact_stiffness"] == "unset: equal to ground.k_g"

@@ -139,12 +139,9 @@ def units(shape: tuple[int, ...], chunks: tuple[int, ...]) -> Iterator[Unit]:
 
 def _key_unit(key: str) -> str:
     """The unit of config key ``table.key`` as data spells it: the config's unit, ``"1"`` for its ``-``."""
-    import dataclasses
+    from wormsim.params import key_meta
 
-    from wormsim.params import SECTIONS
-
-    table, _, name = key.partition(".")
-    unit = next(str(f.metadata["unit"]) for f in dataclasses.fields(SECTIONS[table]) if f.name == name)
+    unit = str(key_meta(key, "unit"))
     return "1" if unit == "-" else unit
 
 

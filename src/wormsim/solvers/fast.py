@@ -17,7 +17,10 @@ throughout), with
   predicted velocity, smooth friction is linearised and corrected by Newton
   steps where the linearisation is off;
 * the rods rigid: ``|rh + c r'+|^2 = L(t+h)^2`` linearised about the midpoint of
-  ``rh`` and the predicted ``r+``, so each step lands on the constraint to O(h^3).
+  ``rh`` and the predicted ``r+``, so each step lands on the constraint to O(h^3);
+* the self-contact of a body with thickness (``body.radius > 0``) explicit, at the
+  state the step lands on without forces, each pair with its own implicit part
+  (:func:`~wormsim.selfcontact.add_self_contact`): stable at any step, first order.
 
 Then ``q+ = qh + c v+``, and positions and velocities are projected onto the
 rods (one Gauss-Newton step each, as in RATTLE), so no drift accumulates and no

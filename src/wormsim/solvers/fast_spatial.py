@@ -14,7 +14,9 @@ after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) oth
   ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_damping`), re-linearised
   about ``v+`` (a Newton step) where that is off by more than :data:`~wormsim.solvers.fast.NEWTON_TOL`
   of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the last step's ``v+`` (Coulomb);
-* the rods rigid, linearised about the midpoint of the step.
+* the rods rigid, linearised about the midpoint of the step;
+* the self-contact (``body.radius > 0``) explicit, at the state the step lands on without forces, each pair
+  with its own implicit part (:func:`~wormsim.selfcontact.add_self_contact`), as in the planar step.
 
 Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a 2x2 block in
 the ground plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the two joint torque

@@ -93,27 +93,15 @@ def _rows(pairs: list[tuple[str, Any, str]]) -> str:
     )
 
 
-def _key_unit(dotted: str) -> str:
-    """A config key's unit, as its field declares it (``-`` for none)."""
-    import dataclasses
-
-    from wormsim.params import SECTIONS
-
-    table, _, key = dotted.partition(".")
-    for f in dataclasses.fields(SECTIONS[table]):
-        if f.name == key:
-            return str(f.metadata.get("unit", "-"))
-    return "-"
-
-
 def gait_table(params: Params) -> str:
     """The keys a builder sets, with their values and units."""
-    from wormsim.params import key_value
+    from wormsim.params import key_meta, key_value
 
     keys = [
         "body.N",
         "body.m",
         "body.L",
+        "body.radius",
         "joints.k",
         "joints.b",
         "joints.torque_limit",
@@ -131,20 +119,47 @@ def gait_table(params: Params) -> str:
         "ground.b_g",
         "run.t_end",
     ]
+    if params.body.radius > 0.0:
+        keys[4:4] = ["body.contact_stiffness", "body.contact_damping"]
     if params.is_spatial:
         lateral = ["joints.k_lateral", "joints.b_lateral", "joints.torque_limit_lateral"]
         lateral += ["drive_lateral.A", "drive_lateral.theta", "drive_lateral.phase", "drive_lateral.c"]
         lateral += ["ground.mu_backward", "ground.mu_lateral", "body.heading"]
-        keys[7:7] = lateral
+        keys[keys.index("drive.law") : keys.index("drive.law")] = lateral
     rows = []
     for key in keys:
         try:
             value = key_value(params, key)
         except ConfigError:
             continue
-        unit = _key_unit(key)
-        rows.append((key, "unset" if value is None else value, "" if unit == "-" else unit))
+        unit = key_meta(key, "unit") or "-"
+        if value is None:
+            value = "unset: " + (key_meta(key, "follows") or "default")
+        rows.append((key, value, "" if unit == "-" else unit))
     return '<table><tr><th class="key">key</th><th>value</th><th class="key">unit</th></tr>' + _rows(rows) + "</table>"
+
+
+def clearance_note(ds: xr.Dataset, radius: float) -> str:
+    """How close the modules came to each other: the smallest distance between rods that share no node over the
+    saved states (:func:`~wormsim.selfcontact.smallest_distance`), against the capsules' ``2 r``."""
+    from wormsim.selfcontact import smallest_distance
+
+    x = np.asarray(ds["x"].values, dtype=float)
+    y = np.asarray(ds["y"].values, dtype=float) if "y" in ds else np.zeros_like(x)
+    z = np.asarray(ds["z"].values, dtype=float)
+    closest, where = smallest_distance(np.ascontiguousarray(np.stack([x, y, z], axis=1)))
+    if where < 0:
+        return "The body has fewer than four nodes: no two of its rods can meet."
+    at = float(ds["time"].values[where])
+    text = (
+        f"The smallest distance between two rods that share no node, over the saved states: {closest * 1e3:.1f} mm "
+        f"(at t = {at:.2f} s)"
+    )
+    if radius <= 0.0:
+        return text + f": modules up to {closest * 500:.1f} mm in radius would not touch (body.radius = 0)."
+    if closest >= 2.0 * radius:
+        return text + f", against 2 r = {radius * 2e3:.1f} mm: the modules never touched."
+    return text + f", against 2 r = {radius * 2e3:.1f} mm: they touched, {(2 * radius - closest) * 1e3:.1f} mm deep."
 
 
 def performance_table(metrics: dict[str, Any], spatial: bool) -> str:
@@ -238,6 +253,7 @@ def design_report(ds: xr.Dataset, title: str = "wormsim design report") -> str:
         f'<p class="note">{html.escape(summary)}</p>',
         "<h2>Gait</h2>",
         gait_table(params),
+        f'<p class="note" id="clearance">{html.escape(clearance_note(ds, params.body.radius))}</p>',
         "<h2>Performance</h2>",
         performance_table(metrics, spatial),
         "<h2>Actuator demands</h2>",
