@@ -23,7 +23,8 @@ from wormsim.selfcontact import (
     rod_bounds,
     segment_closest_points,
     self_contact_forces,
-    sort_by_lowest_x,
+    sort_along,
+    sweep_axis,
 )
 from wormsim.simulate import simulate_metrics
 
@@ -158,7 +159,7 @@ def test_the_fast_form_is_the_pairs_own_implicit_step_and_keeps_no_state_but_the
     inv_mass = np.full(4, 1 / m)
     force = np.zeros_like(pos)
     bounds, order, pairs = np.empty((6, 3)), np.array([2, 1, 0]), np.empty((2, pair_capacity(4)), dtype=np.int64)
-    add_self_contact(pos, vel, inv_mass, 0.004, k, b, c, bounds, order, pairs, force)
+    add_self_contact(pos, vel, inv_mass, 0.004, k, b, c, bounds, order, np.full(1, -1), pairs, force)
     push = (k * 0.003 + b * 0.1) / (1 + c * (b + c * k) * 1 / m)
     np.testing.assert_allclose(force[2], [-push / 2, -push / 2, push / 2, push / 2], rtol=1e-12)
     rate_after = -0.1 + c * push / m  # the gap's rate: the approach slowed by the push on w
@@ -173,13 +174,35 @@ def test_the_fast_form_is_the_pairs_own_implicit_step_and_keeps_no_state_but_the
         self_contact_forces(pos, vel, 0.04, 5e3, 20.0, fresh)
         bounds = np.empty((6, 14))
         pairs = np.empty((2, pair_capacity(15)), dtype=np.int64)
-        add_self_contact(pos, vel, np.ones(15), 0.04, 5e3, 20.0, 0.0, bounds, order, pairs, stale)
+        axis = np.array([rng.integers(-1, 2)])
+        add_self_contact(pos, vel, np.ones(15), 0.04, 5e3, 20.0, 0.0, bounds, order, axis, pairs, stale)
         np.testing.assert_allclose(stale, fresh, rtol=1e-13, atol=1e-13)
         rod_bounds(pos, bounds)
-        assert np.all(np.diff(bounds[0, order]) >= 0)
+        assert np.all(np.diff(bounds[axis[0], order]) >= 0)
         reversed_order = order[::-1].copy()
-        sort_by_lowest_x(bounds, reversed_order)
-        assert np.all(np.diff(bounds[0, reversed_order]) >= 0)
+        sort_along(bounds, 1 - axis[0], reversed_order)
+        assert np.all(np.diff(bounds[1 - axis[0], reversed_order]) >= 0)
+
+
+def test_the_sweep_runs_along_the_body_s_longer_extent_with_hysteresis(rng):
+    """A chain turned by 90 degrees about z is swept along y and finds the same pairs; the axis changes only when
+    the other spread is 1.25 times the current one's."""
+    for _ in range(10):
+        pos = _folded_chain(rng, 20)
+        pos[0] *= 3.0  # longer along x
+        turned = np.stack([-pos[1], pos[0], pos[2]])
+        bounds = np.empty((6, 19))
+        rod_bounds(pos, bounds)
+        assert sweep_axis(bounds, -1) == 0
+        rod_bounds(turned, bounds)
+        assert sweep_axis(bounds, -1) == 1
+        assert {tuple(p) for p in candidate_pairs(turned, 0.06)} == {tuple(p) for p in candidate_pairs(pos, 0.06)}
+    straight = np.zeros((3, 5))
+    for ratio, stays in ((1.2, True), (1.3, False)):
+        straight[0], straight[1] = np.arange(5.0), ratio * np.arange(5.0)
+        rod_bounds(straight, bounds[:, :4])
+        assert sweep_axis(bounds[:, :4], 0) == (0 if stays else 1)
+        assert sweep_axis(bounds[:, :4], -1) == 1
 
 
 # ---- runs: the reference integrator, and the fast ones against it ----

@@ -11,10 +11,11 @@ apart while ``F > 0``.  Each rod's share goes to its two nodes in the proportion
 momentum are kept.  With ``b = 0`` the forces are ``-dV/dP`` of ``V = k/2 sum g^2`` over the touching pairs (at
 fixed ``s, t``, which is exact: the closest points are stationary in them).
 
-Candidate pairs come from a sweep along the x axis (:func:`sweep_pairs`): rods sorted by their lowest x, each
-paired only with the rods whose x-ranges, widened by ``2 r``, overlap its own, and whose y and z ranges do too;
-against all ``(N - 2)(N - 3) / 2`` pairs.  The fast integrators keep the order from step to step and re-sort it
-by insertion (:func:`sort_by_lowest_x`), so a step costs O(N + K) for K candidates and allocates nothing
+Candidate pairs come from a sweep along x or y, whichever the body spans more (:func:`sweep_axis`,
+:func:`sweep_pairs`): rods sorted by their lowest coordinate along it, each paired only with the rods whose ranges
+along it, widened by ``2 r``, overlap its own, and whose ranges along the other two axes do too; against all
+``(N - 2)(N - 3) / 2`` pairs.  The fast integrators keep the order and the axis from step to step and re-sort the
+order by insertion (:func:`sort_along`), so a step costs O(N + K) for K candidates and allocates nothing
 (:func:`add_self_contact`); the reference integrator sorts afresh (O(N log N + K)).
 """
 
@@ -110,38 +111,64 @@ def rod_bounds(pos: np.ndarray, bounds: np.ndarray) -> None:
             bounds[3 + k, a] = hi
 
 
+SWITCH_SPREAD = 1.25
+"""The sweep changes its axis (x or y) when the rods' spread along the other is this many times its own: the
+hysteresis spares a body near 45 degrees a re-sort from scratch at every step."""
+
+
 @njit(**LAW_OPTIONS)
-def sort_by_lowest_x(bounds: np.ndarray, order: np.ndarray) -> None:
-    """``order`` (a permutation of the rods, shape (N-1,)) sorted in place by the rods' lowest x, by insertion:
-    O(N) when it is nearly sorted already, as the order of the step before is (rods move little per step)."""
+def sweep_axis(bounds: np.ndarray, current: int) -> int:
+    """The axis to sweep along, 0 (x) or 1 (y): ``current`` unless the spread of the rods' lowest coordinates
+    along the other axis is :data:`SWITCH_SPREAD` times its own (``current`` -1: the larger spread).  Along the
+    body's longer ground-plane extent few rods overlap, so the sweep stays O(N + K) at any heading."""
+    lo_x = lo_y = math.inf
+    hi_x = hi_y = -math.inf
+    for a in range(bounds.shape[1]):
+        lo_x, hi_x = min(lo_x, bounds[0, a]), max(hi_x, bounds[0, a])
+        lo_y, hi_y = min(lo_y, bounds[1, a]), max(hi_y, bounds[1, a])
+    spread_x, spread_y = hi_x - lo_x, hi_y - lo_y
+    if current == 0:
+        return 1 if spread_y > SWITCH_SPREAD * spread_x else 0
+    if current == 1:
+        return 0 if spread_x > SWITCH_SPREAD * spread_y else 1
+    return 0 if spread_x >= spread_y else 1
+
+
+@njit(**LAW_OPTIONS)
+def sort_along(bounds: np.ndarray, axis: int, order: np.ndarray) -> None:
+    """``order`` (a permutation of the rods, shape (N-1,)) sorted in place by the rods' lowest coordinate along
+    ``axis``, by insertion: O(N) when it is nearly sorted already, as the order of the step before is (rods move
+    little per step)."""
     for i in range(1, order.shape[0]):
         rod = order[i]
-        key = bounds[0, rod]
+        key = bounds[axis, rod]
         m = i - 1
-        while m >= 0 and bounds[0, order[m]] > key:
+        while m >= 0 and bounds[axis, order[m]] > key:
             order[m + 1] = order[m]
             m -= 1
         order[m + 1] = rod
 
 
 @njit(**LAW_OPTIONS)
-def sweep_pairs(bounds: np.ndarray, order: np.ndarray, reach: float, pairs: np.ndarray) -> int:
+def sweep_pairs(bounds: np.ndarray, order: np.ndarray, axis: int, reach: float, pairs: np.ndarray) -> int:
     """The pairs of rods that share no node and whose bounding boxes, widened by ``reach``, overlap, into
-    ``pairs`` (shape (2, P), P at least ``(N-2)(N-3)/2``; each ``a < b``): a sweep along x over ``order``, sorted
-    by the rods' lowest x (:func:`sort_by_lowest_x`); returns their number K.  O(N + K)."""
+    ``pairs`` (shape (2, P), P at least ``(N-2)(N-3)/2``; each ``a < b``): a sweep along ``axis`` over ``order``,
+    sorted by the rods' lowest coordinate along it (:func:`sort_along`); returns their number K.  O(N + K)."""
     n_rods = order.shape[0]
     count = 0
     for i in range(n_rods):
         a = order[i]
         for m in range(i + 1, n_rods):
             b = order[m]
-            if bounds[0, b] > bounds[3, a] + reach:
-                break  # sorted by their lowest x: no later rod reaches back either
+            if bounds[axis, b] > bounds[3 + axis, a] + reach:
+                break  # sorted by their lowest coordinate: no later rod reaches back either
             if abs(a - b) < 2:
                 continue
-            if bounds[1, b] > bounds[4, a] + reach or bounds[1, a] > bounds[4, b] + reach:
-                continue
-            if bounds[2, b] > bounds[5, a] + reach or bounds[2, a] > bounds[5, b] + reach:
+            apart = False
+            for k in range(3):
+                if bounds[k, b] > bounds[3 + k, a] + reach or bounds[k, a] > bounds[3 + k, b] + reach:
+                    apart = True
+            if apart:
                 continue
             pairs[0, count], pairs[1, count] = min(a, b), max(a, b)
             count += 1
@@ -159,12 +186,14 @@ def add_self_contact(
     implicit_c: float,
     bounds: np.ndarray,
     order: np.ndarray,
+    axis: np.ndarray,
     pairs: np.ndarray,
     force: np.ndarray,
 ) -> ContactSums:
     """The capsules' contact forces at ``pos, vel`` (shape (3, N)) added into ``force`` (3, N); allocates
-    nothing: ``bounds`` (6, N-1), ``order`` (N-1,) int and ``pairs`` (2, P) int are the broad phase's scratch
-    (:func:`sweep_pairs`; ``order`` a permutation of the rods, kept from call to call).
+    nothing: ``bounds`` (6, N-1), ``order`` (N-1,) int, ``axis`` (1,) int and ``pairs`` (2, P) int are the broad
+    phase's (:func:`sweep_pairs`; ``order`` a permutation of the rods and ``axis`` the sweep's, kept from call to
+    call: -1 at first).
 
     Each touching pair pushes with ``F = (-k g - b g') / (1 + c (b + c k) w)``, ``w = sum_i w_i^2 / m_i`` over its
     four nodes (``inv_mass`` (N,), the weights ``1 - s, s, 1 - t, t``): with ``implicit_c = 0`` (the reference
@@ -176,8 +205,9 @@ def add_self_contact(
     through each other, which a radius > 0 prevents) is skipped: its direction is undefined.
     """
     rod_bounds(pos, bounds)
-    sort_by_lowest_x(bounds, order)
-    count = sweep_pairs(bounds, order, 2.0 * radius, pairs)
+    axis[0] = sweep_axis(bounds, axis[0])
+    sort_along(bounds, axis[0], order)
+    count = sweep_pairs(bounds, order, axis[0], 2.0 * radius, pairs)
     energy = 0.0
     power = 0.0
     closest = math.inf
@@ -215,11 +245,13 @@ def add_self_contact(
 
 
 @njit(cache=True)
-def sorted_rods(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rods' bounding boxes (6, N-1) and their order by lowest x (N-1,) int, freshly made."""
+def sorted_rods(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rods' bounding boxes (6, N-1), the sweep's axis (1,) int (:func:`sweep_axis`, afresh) and the rods'
+    order along it (N-1,) int, freshly made."""
     bounds = np.empty((6, pos.shape[1] - 1))
     rod_bounds(pos, bounds)
-    return bounds, np.argsort(bounds[0])
+    axis = np.full(1, sweep_axis(bounds, -1))
+    return bounds, axis, np.argsort(bounds[axis[0]])
 
 
 @njit(**LAW_OPTIONS)
@@ -232,10 +264,10 @@ def pair_capacity(n: int) -> int:
 def candidate_pairs(pos: np.ndarray, reach: float) -> np.ndarray:
     """Pairs of rods ``(a, b)``, ``b >= a + 2``, whose bounding boxes widened by ``reach`` (``2 r``) overlap
     (:func:`sweep_pairs` on ``pos`` (3, N)); shape (K, 2), int64, each pair with ``a < b``."""
-    bounds, order = sorted_rods(pos)
+    bounds, axis, order = sorted_rods(pos)
     n = pos.shape[1]
     pairs = np.empty((2, pair_capacity(n)), dtype=np.int64)
-    count = sweep_pairs(bounds, order, reach, pairs)
+    count = sweep_pairs(bounds, order, axis[0], reach, pairs)
     return pairs[:, :count].T.copy()
 
 
@@ -245,10 +277,10 @@ def self_contact_forces(
 ) -> ContactSums:
     """The Kelvin-Voigt self-contact at ``pos, vel`` (shape (3, N)) added into ``force`` (3, N), as the reference
     integrator takes it (:func:`add_self_contact` with ``implicit_c = 0``, scratch made here)."""
-    bounds, order = sorted_rods(pos)
+    bounds, axis, order = sorted_rods(pos)
     n = pos.shape[1]
     pairs = np.empty((2, pair_capacity(n)), dtype=np.int64)
-    return add_self_contact(pos, vel, np.zeros(n), radius, stiffness, damping, 0.0, bounds, order, pairs, force)
+    return add_self_contact(pos, vel, np.zeros(n), radius, stiffness, damping, 0.0, bounds, order, axis, pairs, force)
 
 
 @njit(cache=True)

@@ -404,8 +404,9 @@ class PlanarWorkspace(NamedTuple):
     rates from ``CONTACT_VEL``), its forces (``CONTACT_FORCE``, 3 rows), the rods' bounding boxes
     (``CONTACT_BOUNDS``, 6 rows) (15, N); (15, 1) without self-contact."""
     sweep: np.ndarray
-    """The broad phase's rods sorted by lowest x (row 0, kept from step to step) and the candidate pairs (rows 1,
-    2) (3, max(N-1, P)) int (:mod:`wormsim.selfcontact`); (3, 1) without self-contact."""
+    """The broad phase's (:mod:`wormsim.selfcontact`): the rods in their order along the sweep's axis (row 0) and
+    that axis (row 3, first column), both kept from step to step, and the candidate pairs (rows 1, 2)
+    (4, max(N-1, P)) int; (4, 1) without self-contact."""
 
 
 class StepFormula(NamedTuple):
@@ -465,8 +466,9 @@ def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
     (Made in Python: the compiled run allocates nothing, so it is compiled without reference counting.)
     """
     size = 2 * n + 4
-    sweep = np.zeros((3, max(n - 1, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
+    sweep = np.zeros((4, max(n - 1, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
     sweep[0, : n - 1 if self_contact else 1] = np.arange(n - 1 if self_contact else 1)
+    sweep[3, 0] = -1  # no sweep axis yet
     return PlanarWorkspace(
         state=np.zeros((9, max(n, N_QUADRATURES))),
         nodes=np.zeros((22, n)),
@@ -660,6 +662,7 @@ def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> None:
         c,
         sc[CONTACT_BOUNDS : CONTACT_BOUNDS + 6],
         ws.sweep[0, : n - 1],
+        ws.sweep[3, :1],
         ws.sweep[1:3],
         sc[CONTACT_FORCE : CONTACT_FORCE + 3],
     )

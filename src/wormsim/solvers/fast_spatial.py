@@ -191,15 +191,17 @@ class SpatialWorkspace(NamedTuple):
     """The self-contact's (:func:`self_contact`): the positions it is taken at (rows 0..2), its forces (3..5), the
     rods' bounding boxes (6..11) (12, N); (12, 1) without self-contact."""
     sweep: np.ndarray
-    """The broad phase's rods sorted by lowest x (row 0, kept from step to step) and the candidate pairs (rows 1,
-    2) (3, max(N-1, P)) int (:mod:`wormsim.selfcontact`); (3, 1) without self-contact."""
+    """The broad phase's (:mod:`wormsim.selfcontact`): the rods in their order along the sweep's axis (row 0) and
+    that axis (row 3, first column), both kept from step to step, and the candidate pairs (rows 1, 2)
+    (4, max(N-1, P)) int; (4, 1) without self-contact."""
 
 
 def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
     """A workspace for ``n`` nodes; ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
     nr, nj = n - 1, max(n - 2, 0)
-    sweep = np.zeros((3, max(nr, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
+    sweep = np.zeros((4, max(nr, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
     sweep[0, : nr if self_contact else 1] = np.arange(nr if self_contact else 1)
+    sweep[3, 0] = -1  # no sweep axis yet
     size = 3 * n + 5 + NODE_ROW
     nodes = lambda k: np.zeros((k, n))  # noqa: E731
     return SpatialWorkspace(
@@ -422,6 +424,7 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
         c,
         sc[6:12],
         ws.sweep[0, : n - 1],
+        ws.sweep[3, :1],
         ws.sweep[1:3],
         sc[3:6],
     )
