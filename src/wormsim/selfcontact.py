@@ -260,6 +260,17 @@ def pair_capacity(n: int) -> int:
     return max((n - 2) * (n - 3) // 2, 1)
 
 
+def sweep_block(n: int, self_contact: bool) -> np.ndarray:
+    """The fast workspaces' broad-phase block for ``n`` nodes (:func:`add_self_contact`'s ``order``, ``pairs``,
+    ``axis``): row 0 the rods in order (the identity at first), rows 1, 2 the pairs, row 3's first cell the
+    sweep's axis (-1: none yet); (4, max(N-1, P)) int, or (4, 1) without self-contact."""
+    rods = n - 1 if self_contact else 1
+    block = np.zeros((4, max(rods, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
+    block[0, :rods] = np.arange(rods)
+    block[3, 0] = -1
+    return block
+
+
 @njit(cache=True)
 def candidate_pairs(pos: np.ndarray, reach: float) -> np.ndarray:
     """Pairs of rods ``(a, b)``, ``b >= a + 2``, whose bounding boxes widened by ``reach`` (``2 r``) overlap

@@ -73,7 +73,7 @@ from wormsim.forces import (
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel, actuator_outputs_at
 from wormsim.params import Params
-from wormsim.selfcontact import add_self_contact, pair_capacity
+from wormsim.selfcontact import add_self_contact, sweep_block
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
 
@@ -466,9 +466,6 @@ def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
     (Made in Python: the compiled run allocates nothing, so it is compiled without reference counting.)
     """
     size = 2 * n + 4
-    sweep = np.zeros((4, max(n - 1, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
-    sweep[0, : n - 1 if self_contact else 1] = np.arange(n - 1 if self_contact else 1)
-    sweep[3, 0] = -1  # no sweep axis yet
     return PlanarWorkspace(
         state=np.zeros((9, max(n, N_QUADRATURES))),
         nodes=np.zeros((22, n)),
@@ -483,7 +480,7 @@ def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
         identity=np.zeros((1, size), dtype=np.int64),
         coefficients=np.zeros((7, n)),
         contact=np.zeros((15, n if self_contact else 1)),
-        sweep=sweep,
+        sweep=sweep_block(n, self_contact),
     )
 
 

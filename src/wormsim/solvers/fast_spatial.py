@@ -52,7 +52,7 @@ from wormsim.forces import (
     travelling_wave_rotation_into,
 )
 from wormsim.kinematics import rod_length_wave_into
-from wormsim.selfcontact import add_self_contact, pair_capacity
+from wormsim.selfcontact import add_self_contact, sweep_block
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
@@ -199,9 +199,6 @@ class SpatialWorkspace(NamedTuple):
 def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
     """A workspace for ``n`` nodes; ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
     nr, nj = n - 1, max(n - 2, 0)
-    sweep = np.zeros((4, max(nr, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
-    sweep[0, : nr if self_contact else 1] = np.arange(nr if self_contact else 1)
-    sweep[3, 0] = -1  # no sweep axis yet
     size = 3 * n + 5 + NODE_ROW
     nodes = lambda k: np.zeros((k, n))  # noqa: E731
     return SpatialWorkspace(
@@ -238,7 +235,7 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         wave_rotation=np.zeros(4),
         demands=np.zeros((SUM_ROWS, 2 * nj)),
         contact=np.zeros((12, n if self_contact else 1)),
-        sweep=sweep,
+        sweep=sweep_block(n, self_contact),
     )
 
 
