@@ -163,3 +163,12 @@ def contact_state(mode: np.ndarray) -> np.ndarray:
     """Reported contact state codes: 0 air, 1 slip, 2 stick (see :data:`STATE_NAMES`)."""
     mode = np.asarray(mode)
     return np.where(mode == STICK, 2, np.abs(mode)).astype(np.int8)
+
+
+@njit(cache=True)
+def node_contact_states(modes: np.ndarray) -> np.ndarray:
+    """:func:`contact_state` of one state's ``modes`` (N,) int, compiled (for compiled callers): shape (N,) int8."""
+    states = np.empty(modes.shape[0], dtype=np.int8)
+    for p in range(modes.shape[0]):
+        states[p] = 2 if modes[p] == STICK else abs(modes[p])
+    return states

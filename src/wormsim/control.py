@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, STICK
+from wormsim.contact import AIR, node_contact_states
 from wormsim.demands import N_SUMS, merge_sums, seed_demands
 from wormsim.errors import ConfigError, SimulationError
 from wormsim.forces import HARMONIC_TERMS, TORQUE
@@ -233,7 +233,6 @@ class ControlSession:
         if self.spatial:
             from wormsim.solvers import fast_spatial
 
-            fast_spatial.load_state(self.ws, self.y)
             vertical, lateral = self._waves
             vertical[self._constant] = commands[0]
             lateral[self._constant] = commands[1]
@@ -242,6 +241,7 @@ class ControlSession:
                 fast_spatial.spatial_run,
                 (
                     self.ws,
+                    self.y,
                     *args,
                     self.dt,
                     steps,
@@ -251,11 +251,11 @@ class ControlSession:
                     every,
                     out_y,
                     out_mode,
+                    self._y_end,
                     t0,
                     resume,
                 ),
             )
-            fast_spatial.store_state(self.ws, self.y)
         else:
             self._wave[self._constant] = commands
             summary = self._call(
@@ -279,7 +279,7 @@ class ControlSession:
                     resume,
                 ),
             )
-            self.y, self._y_end = self._y_end, self.y
+        self.y, self._y_end = self._y_end, self.y
         self.compiled_seconds += time.perf_counter() - entered
         times = _NO_TIMES
         if every:
@@ -501,12 +501,9 @@ def _state(model: WormModel | SpatialWorm, spatial: bool, t: float, y: np.ndarra
     """The :class:`ControlState` at ``t`` of the state ``y`` in the contact ``modes``."""
     n = model.n_nodes
     if spatial:
-        from wormsim.spatial.model import joint_state
+        from wormsim.spatial.model import spatial_state
 
-        contact = np.where(modes == STICK, 2, np.abs(modes)).astype(np.int8)
-        angles = joint_state(y, n)
-        positions = y[: 3 * n].reshape(3, n).copy()
-        velocities = y[3 * n : 6 * n].reshape(3, n).copy()
+        positions, velocities, angles, contact = spatial_state(y, n, modes)
         return ControlState(t, positions, velocities, angles[0], angles[2], angles[1], angles[3], contact)
     positions, velocities, angles, contact = planar_state(y, n, modes)
     return ControlState(t, positions, velocities, angles[0], angles[1], angles[2], angles[3], contact)
@@ -527,10 +524,7 @@ def planar_state(y: np.ndarray, n: int, modes: np.ndarray) -> tuple[np.ndarray, 
     angles = np.zeros((4, max(n - 2, 0)))
     angles[0] = joint_angles(q)
     angles[1] = joint_angle_rates(q, v)
-    contact = np.empty(n, dtype=np.int8)
-    for p in range(n):
-        contact[p] = 2 if modes[p] == STICK else abs(modes[p])
-    return positions, velocities, angles, contact
+    return positions, velocities, angles, node_contact_states(modes)
 
 
 def _spring_jump(

@@ -1234,6 +1234,7 @@ def python_prescribe(
 @njit(**KERNEL, nogil=True)
 def spatial_run(
     ws: SpatialWorkspace,
+    y0: np.ndarray,
     masses: np.ndarray,
     base_lengths: np.ndarray,
     vertical: np.ndarray,
@@ -1248,19 +1249,23 @@ def spatial_run(
     out_every: int,
     out_y: np.ndarray,
     out_mode: np.ndarray,
+    y_end: np.ndarray,
     t0: float,
     resume: bool,
 ) -> SpatialRunSummary:
-    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state loaded into ``ws`` (:func:`load_state`) at
-    ``t0`` (``resume``: with the contact modes ``ws`` holds from the run before, a segment of a controlled run).
+    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (9N + 2,)) at ``t0``
+    (``resume``: with the contact modes ``ws`` holds from the run before, a segment of a controlled run); the
+    state where the run stopped is written into ``y_end`` (the same shape; :func:`load_state`, :func:`store_state`
+    in the one call, which saves a controlled run two calls with the workspace per piece).
 
     Every ``out_every``-th state (from step 0, and the last) is written into ``out_y`` (shape
     (S, 9N + 2)) and its modes into ``out_mode`` (S, N); ``out_every = 0`` and empty arrays for metrics
-    only.  The state where the run stopped stays in ``ws`` (:func:`store_state`).  Every figure of the
+    only.  Every figure of the
     summary is taken at every step.  ``order`` 2: BDF2 after steps without mode changes, else implicit
     Euler; 1: Euler throughout.
     """
-    return run_steps(
+    load_state(ws, y0)
+    summary = run_steps(
         ws,
         masses,
         1.0 / masses,
@@ -1280,6 +1285,8 @@ def spatial_run(
         t0,
         resume,
     )
+    store_state(ws, y_end)
+    return summary
 
 
 @njit(**INTERNAL_KERNEL)
@@ -1463,14 +1470,24 @@ def run_fast_spatial(
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0)
-        load_state(ws, y0)
         seed_demands(ws.demands, start_torque[0], start_rate[0])
         args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
-        summary = spatial_run(
-            ws, *args, step, steps, settings.order, window_start, model.heading, every, into_y, into_mode, 0.0, False
+        return spatial_run(
+            ws,
+            y0,
+            *args,
+            step,
+            steps,
+            settings.order,
+            window_start,
+            model.heading,
+            every,
+            into_y,
+            into_mode,
+            end,
+            0.0,
+            False,
         )
-        store_state(ws, end)
-        return summary
 
     velocity = lambda res: tuple(window_velocity(res, span))  # noqa: E731
     checked = step_doubling(

@@ -18,13 +18,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, COULOMB, STICK
+from wormsim.contact import AIR, COULOMB, STICK, node_contact_states
 from wormsim.dynamics import solve_tridiagonal
 from wormsim.forces import ANGLE, actuator_torques, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.selfcontact import self_contact_forces
 from wormsim.spatial.friction import body_tangent, friction_force, static_excess
-from wormsim.spatial.geometry import bending_gradients, memory_rate
+from wormsim.spatial.geometry import bending_gradients, joint_bending, memory_rate
 
 N_QUADRATURES = 5
 """Works after the directors: actuator, joint damping, ground normal, friction; actuators' positive work."""
@@ -490,17 +490,31 @@ def joint_state(y: np.ndarray, n: int) -> np.ndarray:
     :mod:`wormsim.control`; the angles of :func:`spatial_motion`, without its forces)."""
     pos, vel, directors = unpack_state(y, n)
     out = np.empty((4, max(n - 2, 0)))
+    rods = np.empty((3, max(n - 1, 0)))
+    for a in range(n - 1):
+        for d in range(3):
+            rods[d, a] = pos[d, a + 1] - pos[d, a]
+    grad = np.empty((4, 3))
     for j in range(n - 2):
-        ra = pos[:, j + 1] - pos[:, j]
-        rb = pos[:, j + 2] - pos[:, j + 1]
-        va = vel[:, j + 1] - vel[:, j]
-        vb = vel[:, j + 2] - vel[:, j + 1]
-        pv, pl, dva, dvb, dla, dlb = bending_gradients(ra, rb, directors[:, j])
-        out[0, j] = pv
-        out[1, j] = pl
-        out[2, j] = np.sum(dva * va) + np.sum(dvb * vb)
-        out[3, j] = np.sum(dla * va) + np.sum(dlb * vb)
+        out[0, j], out[1, j] = joint_bending(rods, directors, j, grad)
+        rate_v = rate_l = 0.0
+        for d in range(3):
+            va = vel[d, j + 1] - vel[d, j]
+            vb = vel[d, j + 2] - vel[d, j + 1]
+            rate_v += grad[0, d] * va + grad[1, d] * vb
+            rate_l += grad[2, d] * va + grad[3, d] * vb
+        out[2, j], out[3, j] = rate_v, rate_l
     return out
+
+
+@njit(cache=True)
+def spatial_state(y: np.ndarray, n: int, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What a controller sees of the state ``y`` (:class:`wormsim.control.ControlState`), in one compiled call:
+    the node positions and velocities (3, N), the joints' angles and rates (4, N-2, :func:`joint_state`) and the
+    contact states of the ``modes`` (N,) int8 (:func:`~wormsim.contact.node_contact_states`)."""
+    positions = y[: 3 * n].copy().reshape(3, n)
+    velocities = y[3 * n : 6 * n].copy().reshape(3, n)
+    return positions, velocities, joint_state(y, n), node_contact_states(modes)
 
 
 @njit(cache=True)
