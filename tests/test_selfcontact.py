@@ -17,8 +17,10 @@ from wormsim import Params, simulate
 from wormsim.cli import main
 from wormsim.forces import NO_HARMONICS, travelling_wave
 from wormsim.selfcontact import (
+    TOUCH_ROWS,
     add_self_contact,
     candidate_pairs,
+    correct_self_contact,
     pair_capacity,
     rod_bounds,
     segment_closest_points,
@@ -114,7 +116,7 @@ def test_contact_forces_keep_momentum_and_angular_momentum_and_damp_the_approach
         pos = _folded_chain(rng, 12)
         vel = rng.normal(0.0, 0.5, pos.shape)
         force = np.zeros_like(pos)
-        energy, power, closest = self_contact_forces(pos, vel, radius, k, b, force)
+        energy, power, closest, _ = self_contact_forces(pos, vel, radius, k, b, force)
         if energy == 0.0:
             assert np.all(force == 0.0)
             continue
@@ -136,7 +138,8 @@ def test_two_crossing_rods_pushed_together_feel_the_kelvin_voigt_force():
     vel[2, 2] = vel[2, 3] = -0.1
     force = np.zeros_like(pos)
     k, b = 2e4, 30.0
-    energy, power, closest = self_contact_forces(pos, vel, 0.004, k, b, force)
+    energy, power, closest, touching = self_contact_forces(pos, vel, 0.004, k, b, force)
+    assert touching == 1
     push = k * 0.003 + b * 0.1
     assert closest == pytest.approx(0.005, abs=1e-15)
     np.testing.assert_allclose(force[2], [-push / 2, -push / 2, push / 2, push / 2], rtol=1e-12)
@@ -159,7 +162,9 @@ def test_the_fast_form_is_the_pairs_own_implicit_step_and_keeps_no_state_but_the
     inv_mass = np.full(4, 1 / m)
     force = np.zeros_like(pos)
     bounds, order, pairs = np.empty((6, 3)), np.array([2, 1, 0]), np.empty((2, pair_capacity(4)), dtype=np.int64)
-    add_self_contact(pos, vel, inv_mass, 0.004, k, b, c, bounds, order, np.full(1, -1), pairs, force)
+    touching = np.empty((TOUCH_ROWS, pair_capacity(4)))
+    sums = add_self_contact(pos, vel, inv_mass, 0.004, k, b, c, bounds, order, np.full(1, -1), pairs, touching, force)
+    assert sums.touching == 1
     push = (k * 0.003 + b * 0.1) / (1 + c * (b + c * k) * 1 / m)
     np.testing.assert_allclose(force[2], [-push / 2, -push / 2, push / 2, push / 2], rtol=1e-12)
     rate_after = -0.1 + c * push / m  # the gap's rate: the approach slowed by the push on w
@@ -175,13 +180,47 @@ def test_the_fast_form_is_the_pairs_own_implicit_step_and_keeps_no_state_but_the
         bounds = np.empty((6, 14))
         pairs = np.empty((2, pair_capacity(15)), dtype=np.int64)
         axis = np.array([rng.integers(-1, 2)])
-        add_self_contact(pos, vel, np.ones(15), 0.04, 5e3, 20.0, 0.0, bounds, order, axis, pairs, stale)
+        touching = np.empty((TOUCH_ROWS, pair_capacity(15)))
+        add_self_contact(pos, vel, np.ones(15), 0.04, 5e3, 20.0, 0.0, bounds, order, axis, pairs, touching, stale)
         np.testing.assert_allclose(stale, fresh, rtol=1e-13, atol=1e-13)
         rod_bounds(pos, bounds)
         assert np.all(np.diff(bounds[axis[0], order]) >= 0)
         reversed_order = order[::-1].copy()
         sort_along(bounds, 1 - axis[0], reversed_order)
         assert np.all(np.diff(bounds[1 - axis[0], reversed_order]) >= 0)
+
+
+@pytest.mark.parametrize("heavier", [1.0, 3.0])
+def test_corrections_at_the_solved_state_converge_to_the_implicit_push(heavier):
+    """The crossing rods' four nodes free, of mass ``heavier`` times the mass the push was made with: a step's
+    solve (``v+ = vh + c F / m``, ``q+ = qh + c v+``) and corrections (:func:`correct_self_contact`) repeated
+    converge to the push implicit with the true inertia, ``(k d + b v) / (1 + c (b + c k) w_true)``, from below and
+    without overshoot; with the inertia the push was made with it is that push at once."""
+    a0, a1 = np.array([-0.05, 0.0, 0.0]), np.array([0.05, 0.0, 0.0])
+    b0, b1 = np.array([0.0, -0.05, 0.005]), np.array([0.0, 0.05, 0.005])
+    pos = np.stack([a0, a1, b0, b1], axis=1)  # the step's landing without forces, qh + c vh
+    vel = np.zeros_like(pos)
+    vel[2, 2] = vel[2, 3] = -0.1  # vh
+    k, b, c, m, radius = 2e4, 30.0, 2e-3, 0.2, 0.004
+    force = np.zeros_like(pos)
+    bounds, pairs = np.empty((6, 3)), np.empty((2, pair_capacity(4)), dtype=np.int64)
+    touching = np.empty((TOUCH_ROWS, pair_capacity(4)))
+    add_self_contact(
+        pos, vel, np.full(4, 1 / m), radius, k, b, c, bounds, np.arange(3), np.full(1, -1), pairs, touching, force
+    )
+    true_mass = heavier * m
+    exact = (k * 0.003 + b * 0.1) / (1 + c * (b + c * k) * 1 / true_mass)
+    pushes = [touching[3, 0]]
+    for _ in range(60):
+        v_new = vel + c * force / true_mass
+        change = correct_self_contact(pos + c * (v_new - vel), v_new, radius, k, b, c, pairs, touching, 1, force)
+        pushes.append(touching[3, 0])
+        if change < 1e-12:
+            break
+    assert pushes[-1] == pytest.approx(exact, rel=1e-10)
+    assert np.all(np.diff(pushes) >= -1e-12 * exact)  # heavier: the push rises to it monotonically, from below
+    assert max(pushes) <= exact * (1 + 1e-12)
+    assert len(pushes) <= (2 if heavier == 1.0 else 60)
 
 
 def test_the_sweep_runs_along_the_body_s_longer_extent_with_hysteresis(rng):
@@ -348,8 +387,9 @@ def _balance_residual(r) -> float:
 @pytest.mark.parametrize("updates", GAITS, ids=["planar folding worm", "spatial curling snake"])
 def test_the_fast_integrators_keep_a_thick_body_apart_and_approach_the_reference(updates):
     """The fast integrators (planar, spatial) on the gaits above: the capsules kept apart, the mean speed within
-    1e-3 m/s of the reference integrator's at the default check of its step (measured: 5.4e-4 and 5.3e-4 m/s),
-    the error falling to under a half at a sixteenth of the step, and
+    1e-3 m/s of the reference integrator's at the default check of its step (measured: 1.6e-4 and 4.7e-4 m/s),
+    the error falling to under a half at a sixteenth of the step, the smallest distance within 0.5 mm of the
+    reference's (measured: 0.04 mm), and
     the energy balance closing to the steps' own error."""
     key = tuple(updates.items())
     reference = _thick_run(key, "reference").metrics.mean_speed
@@ -358,7 +398,9 @@ def test_the_fast_integrators_keep_a_thick_body_apart_and_approach_the_reference
     error = abs(fast.metrics.mean_speed - reference)
     assert error < 1e-3
     fine = _thick_run(key, "fast", 2.5e-4)
-    assert abs(fine.metrics.mean_speed - reference) < 0.5 * error  # measured: 0.36 (worm), 0.12 (snake)
+    assert abs(fine.metrics.mean_speed - reference) < 0.5 * error  # measured: 0.10 (worm), 0.12 (snake)
+    # the contact implicit with the rest of the step: the capsules as deep in each other as in the reference
+    assert _min_distance(fast) == pytest.approx(_min_distance(_thick_run(key, "reference")), abs=5e-4)
     assert _balance_residual(fast) < 3e-4  # measured: 6e-5, 1.0e-4
 
 

@@ -96,6 +96,14 @@ class ContactSums(NamedTuple):
     """Power of their dampers at the state, ``-b sum g'^2``, W."""
     closest: float
     """Smallest distance between the candidate rods, m (inf without candidates)."""
+    touching: int
+    """How many pairs touch (their records in ``touching``'s first columns, :func:`add_self_contact`)."""
+
+
+TOUCH_ROWS = 8
+"""Rows of a touching pair's record (:func:`add_self_contact`, :func:`correct_self_contact`): its closest points'
+``s, t``, its weight ``w``, its push ``F``, the normal (3 rows), and its column in ``pairs``."""
+S_ROW, T_ROW, WEIGHT_ROW, PUSH_ROW, NORMAL_ROW, PAIR_ROW = 0, 1, 2, 3, 4, 7
 
 
 @njit(**LAW_OPTIONS)
@@ -188,12 +196,14 @@ def add_self_contact(
     order: np.ndarray,
     axis: np.ndarray,
     pairs: np.ndarray,
+    touching: np.ndarray,
     force: np.ndarray,
 ) -> ContactSums:
     """The capsules' contact forces at ``pos, vel`` (shape (3, N)) added into ``force`` (3, N); allocates
     nothing: ``bounds`` (6, N-1), ``order`` (N-1,) int, ``axis`` (1,) int and ``pairs`` (2, P) int are the broad
     phase's (:func:`sweep_pairs`; ``order`` a permutation of the rods and ``axis`` the sweep's, kept from call to
-    call: -1 at first).
+    call: -1 at first); each touching pair's record goes into a column of ``touching`` (:data:`TOUCH_ROWS`, P), for
+    :func:`correct_self_contact`.
 
     Each touching pair pushes with ``F = (-k g - b g') / (1 + c (b + c k) w)``, ``w = sum_i w_i^2 / m_i`` over its
     four nodes (``inv_mass`` (N,), the weights ``1 - s, s, 1 - t, t``): with ``implicit_c = 0`` (the reference
@@ -211,6 +221,7 @@ def add_self_contact(
     energy = 0.0
     power = 0.0
     closest = math.inf
+    count_touching = 0
     implicit = implicit_c * (damping + implicit_c * stiffness)
     for m in range(count):
         a, b = pairs[0, m], pairs[1, m]
@@ -233,15 +244,72 @@ def add_self_contact(
             continue
         energy += 0.5 * stiffness * gap * gap
         power -= damping * gap_rate * gap_rate
+        record = touching[:, count_touching]
+        record[S_ROW], record[T_ROW], record[WEIGHT_ROW], record[PUSH_ROW], record[PAIR_ROW] = s, t, weight, push, m
         for k in range(3):
             x_a = pos[k, a] + s * (pos[k, a + 1] - pos[k, a])
             x_b = pos[k, b] + t * (pos[k, b + 1] - pos[k, b])
-            f = push * (x_a - x_b) / distance
-            force[k, a] += (1.0 - s) * f
-            force[k, a + 1] += s * f
-            force[k, b] -= (1.0 - t) * f
-            force[k, b + 1] -= t * f
-    return ContactSums(energy, power, closest)
+            record[NORMAL_ROW + k] = (x_a - x_b) / distance
+        _push_pair(force, a, b, s, t, push, record)
+        count_touching += 1
+    return ContactSums(energy, power, closest, count_touching)
+
+
+@njit(**LAW_OPTIONS)
+def _push_pair(force: np.ndarray, a: int, b: int, s: float, t: float, push: float, record: np.ndarray) -> None:
+    """A push ``push`` along the record's normal, shared by rod ``a``'s nodes as ``1 - s, s`` and (against it) rod
+    ``b``'s as ``1 - t, t``, added into ``force`` (3, N)."""
+    for k in range(3):
+        f = push * record[NORMAL_ROW + k]
+        force[k, a] += (1.0 - s) * f
+        force[k, a + 1] += s * f
+        force[k, b] -= (1.0 - t) * f
+        force[k, b + 1] -= t * f
+
+
+@njit(**LAW_OPTIONS)
+def correct_self_contact(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    radius: float,
+    stiffness: float,
+    damping: float,
+    implicit_c: float,
+    pairs: np.ndarray,
+    touching: np.ndarray,
+    count: int,
+    force: np.ndarray,
+) -> float:
+    """One correction of the touching pairs' pushes (records from :func:`add_self_contact`) at the state the step
+    reached, ``pos, vel`` (3, N): each push moves by its residual against the Kelvin-Voigt law there, ``F +=
+    (-k g - b g' - F) / (1 + c (b + c k) w)``, with the gap and its rate along the pair's normal at its closest
+    points (both linear in the state, as the step's other laws are), and never below zero (a pair that lets go);
+    the change goes into ``force`` (3, N).  The step's solve and this correction repeated converge to the contact
+    taken implicitly with everything else (each correction a Newton step whose slope counts the pair's own
+    inertia only, so it undershoots and never overshoots on a pair alone); returns the largest change relative to
+    the largest push (0 without pairs)."""
+    implicit = implicit_c * (damping + implicit_c * stiffness)
+    largest_change = 0.0
+    largest_push = 0.0
+    for m in range(count):
+        record = touching[:, m]
+        column = int(record[PAIR_ROW])
+        a, b = pairs[0, column], pairs[1, column]
+        s, t = record[S_ROW], record[T_ROW]
+        gap = -2.0 * radius
+        gap_rate = 0.0
+        for k in range(3):
+            n_k = record[NORMAL_ROW + k]
+            gap += n_k * (pos[k, a] + s * (pos[k, a + 1] - pos[k, a]) - pos[k, b] - t * (pos[k, b + 1] - pos[k, b]))
+            gap_rate += n_k * ((1.0 - s) * vel[k, a] + s * vel[k, a + 1] - (1.0 - t) * vel[k, b] - t * vel[k, b + 1])
+        push = record[PUSH_ROW]
+        new = push + (kelvin_voigt(gap, gap_rate, stiffness, damping) - push) / (1.0 + implicit * record[WEIGHT_ROW])
+        new = max(new, 0.0)
+        record[PUSH_ROW] = new
+        _push_pair(force, a, b, s, t, new - push, record)
+        largest_change = max(largest_change, abs(new - push))
+        largest_push = max(largest_push, new, push)
+    return largest_change / largest_push if largest_push > 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -271,6 +339,12 @@ def sweep_block(n: int, self_contact: bool) -> np.ndarray:
     return block
 
 
+def touch_block(n: int, self_contact: bool) -> np.ndarray:
+    """The fast workspaces' block of touching pairs' records for ``n`` nodes (:data:`TOUCH_ROWS`, P), or
+    (:data:`TOUCH_ROWS`, 1) without self-contact."""
+    return np.zeros((TOUCH_ROWS, pair_capacity(n) if self_contact else 1))
+
+
 @njit(cache=True)
 def candidate_pairs(pos: np.ndarray, reach: float) -> np.ndarray:
     """Pairs of rods ``(a, b)``, ``b >= a + 2``, whose bounding boxes widened by ``reach`` (``2 r``) overlap
@@ -291,7 +365,10 @@ def self_contact_forces(
     bounds, axis, order = sorted_rods(pos)
     n = pos.shape[1]
     pairs = np.empty((2, pair_capacity(n)), dtype=np.int64)
-    return add_self_contact(pos, vel, np.zeros(n), radius, stiffness, damping, 0.0, bounds, order, axis, pairs, force)
+    touching = np.empty((TOUCH_ROWS, pair_capacity(n)))
+    return add_self_contact(
+        pos, vel, np.zeros(n), radius, stiffness, damping, 0.0, bounds, order, axis, pairs, touching, force
+    )
 
 
 @njit(cache=True)

@@ -18,9 +18,11 @@ throughout), with
   steps where the linearisation is off;
 * the rods rigid: ``|rh + c r'+|^2 = L(t+h)^2`` linearised about the midpoint of
   ``rh`` and the predicted ``r+``, so each step lands on the constraint to O(h^3);
-* the self-contact of a body with thickness (``body.radius > 0``) explicit, at the
-  state the step lands on without forces, each pair with its own implicit part
-  (:func:`~wormsim.selfcontact.add_self_contact`): stable at any step, first order.
+* the self-contact of a body with thickness (``body.radius > 0``): the touching pairs
+  found at the state the step lands on without forces, each push implicit for its
+  pair alone (:func:`~wormsim.selfcontact.add_self_contact`: stable at any step),
+  then corrected at the solved state until it is implicit with the rest of the step
+  (:func:`correct_contact`, :data:`CONTACT_TOL`).
 
 Then ``q+ = qh + c v+``, and positions and velocities are projected onto the
 rods (one Gauss-Newton step each, as in RATTLE), so no drift accumulates and no
@@ -73,7 +75,7 @@ from wormsim.forces import (
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel, actuator_outputs_at
 from wormsim.params import Params
-from wormsim.selfcontact import add_self_contact, sweep_block
+from wormsim.selfcontact import add_self_contact, correct_self_contact, sweep_block, touch_block
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
 
@@ -359,8 +361,12 @@ INV_PIVOT, SOLUTION = range(2)
 INV_M, M_C1, W_FREE1, W_GROUND1, M_C2, W_FREE2, W_GROUND2 = range(7)
 # small: the banded solve's scratch; the dampers', ground's and friction's powers at t
 BAND_TMP, LAST_POWERS = range(2)
-# contact: the self-contact's state (the step's landing without forces, y = 0), its forces, the rods' bounds
-CONTACT_POS, CONTACT_VEL, CONTACT_FORCE, CONTACT_BOUNDS = 0, 3, 6, 9
+# contact: the self-contact's state (the step's landing without forces, y = 0), its forces, the rods' bounds, a
+# correction's change of the forces
+CONTACT_POS, CONTACT_VEL, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE = 0, 3, 6, 9, 15
+CONTACT_TOL = 1e-2
+"""Largest change of a touching pair's push, relative to the largest push, at which the corrections of the
+self-contact (:func:`correct_contact`) stop: the contact is then implicit with the rest of the step."""
 
 
 class PlanarWorkspace(NamedTuple):
@@ -402,7 +408,10 @@ class PlanarWorkspace(NamedTuple):
     contact: np.ndarray
     """The self-contact's (:func:`self_contact`): the state it is taken at (x, y, z from ``CONTACT_POS``, their
     rates from ``CONTACT_VEL``), its forces (``CONTACT_FORCE``, 3 rows), the rods' bounding boxes
-    (``CONTACT_BOUNDS``, 6 rows) (15, N); (15, 1) without self-contact."""
+    (``CONTACT_BOUNDS``, 6 rows), a correction's change of its forces (``CONTACT_CHANGE``, 3 rows) (18, N); (18, 1)
+    without self-contact."""
+    touching: np.ndarray
+    """The touching pairs' records (:func:`~wormsim.selfcontact.touch_block`)."""
     sweep: np.ndarray
     """The broad phase's (:mod:`wormsim.selfcontact`): the rods in their order along the sweep's axis (row 0) and
     that axis (row 3, first column), both kept from step to step, and the candidate pairs (rows 1, 2)
@@ -479,8 +488,9 @@ def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
         small=np.zeros((2, 8)),
         identity=np.zeros((1, size), dtype=np.int64),
         coefficients=np.zeros((7, n)),
-        contact=np.zeros((15, n if self_contact else 1)),
+        contact=np.zeros((18, n if self_contact else 1)),
         sweep=sweep_block(n, self_contact),
+        touching=touch_block(n, self_contact),
     )
 
 
@@ -636,10 +646,11 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
 
 
 @njit(**PHASE)
-def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> None:
+def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``qh + c vh`` and ``vh``, into the explicit forces ``FX, FZ`` and
-    ``CONTACT_FORCE`` (whose power :func:`advance` counts with the ground's)."""
+    ``CONTACT_FORCE`` (whose power :func:`advance` counts with the ground's); returns how many pairs touch (their
+    records in ``ws.touching``, for :func:`correct_contact`)."""
     nd, sc = ws.nodes, ws.contact
     n = nd.shape[1]
     for p in range(n):
@@ -649,7 +660,7 @@ def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> None:
         sc[CONTACT_VEL + 2, p] = nd[VHZ, p]
         for k in range(3):
             sc[CONTACT_FORCE + k, p] = 0.0
-    add_self_contact(
+    sums = add_self_contact(
         sc[CONTACT_POS : CONTACT_POS + 3],
         sc[CONTACT_VEL : CONTACT_VEL + 3],
         ws.coefficients[INV_M],
@@ -661,11 +672,49 @@ def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> None:
         ws.sweep[0, : n - 1],
         ws.sweep[3, :1],
         ws.sweep[1:3],
+        ws.touching,
         sc[CONTACT_FORCE : CONTACT_FORCE + 3],
     )
     for p in range(n):
         nd[FX, p] += sc[CONTACT_FORCE, p]
         nd[FZ, p] += sc[CONTACT_FORCE + 2, p]
+    return sums.touching
+
+
+@njit(**PHASE)
+def correct_contact(ws: PlanarWorkspace, const: ModelConstants, c: float, touching: int) -> bool:
+    """The touching pairs' pushes corrected at the state the solve reached, ``qh + c v+`` and ``v+``
+    (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to the explicit forces and ``m vh / c``
+    plus them (``MVX, MVZ``); True while a push changed by more than :data:`CONTACT_TOL` (solve again)."""
+    nd, sc = ws.nodes, ws.contact
+    n = nd.shape[1]
+    for p in range(n):
+        sc[CONTACT_POS, p] = nd[XH, p] + c * nd[VXN, p]
+        sc[CONTACT_POS + 2, p] = nd[ZH, p] + c * nd[VZN, p]
+        sc[CONTACT_VEL, p] = nd[VXN, p]
+        sc[CONTACT_VEL + 2, p] = nd[VZN, p]
+        for k in range(3):
+            sc[CONTACT_CHANGE + k, p] = 0.0
+    change = correct_self_contact(
+        sc[CONTACT_POS : CONTACT_POS + 3],
+        sc[CONTACT_VEL : CONTACT_VEL + 3],
+        const.contact_radius,
+        const.contact_stiffness,
+        const.contact_damping,
+        c,
+        ws.sweep[1:3],
+        ws.touching,
+        touching,
+        sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
+    )
+    for p in range(n):
+        for k in (0, 2):
+            sc[CONTACT_FORCE + k, p] += sc[CONTACT_CHANGE + k, p]
+        nd[FX, p] += sc[CONTACT_CHANGE, p]
+        nd[FZ, p] += sc[CONTACT_CHANGE + 2, p]
+        nd[MVX, p] += sc[CONTACT_CHANGE, p]
+        nd[MVZ, p] += sc[CONTACT_CHANGE + 2, p]
+    return change > CONTACT_TOL
 
 
 @njit(**PHASE, forceinline=True)
@@ -1049,8 +1098,7 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
     predict(ws, f.history, f.extrapolation)
     linearise_rods(ws, f.c, f.predicted)
     joint_forces(ws, masses, const, f.c * f.predicted, f.joint if f.has_joints else 0.0)
-    if const.contact_radius > 0.0:
-        self_contact(ws, const, f.c)
+    touching = self_contact(ws, const, f.c) if const.contact_radius > 0.0 else 0
     unknown_directions(ws, 1.0 if f.has_joints else 0.0, const.torque_limit < math.inf)
     start_modes(ws, const, m_c, f.ground)
     settled = False
@@ -1062,9 +1110,12 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
         if not solve(ws):
             return StepReport(STATUS_SINGULAR, solves, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         new_velocities(ws, const)
-        if not settle_modes(ws, const, f):
-            settled = True
-            break
+        if settle_modes(ws, const, f):
+            continue
+        if touching > 0 and correct_contact(ws, const, f.c, touching):
+            continue  # the modes settled, the self-contact's pushes not yet
+        settled = True
+        break
     p_damp, p_ground, p_fric, power, positive = advance(ws, const, f)
     err, rate_err, rod_cos = project(ws, const)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED

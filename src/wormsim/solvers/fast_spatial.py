@@ -15,8 +15,9 @@ after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) oth
   about ``v+`` (a Newton step) where that is off by more than :data:`~wormsim.solvers.fast.NEWTON_TOL`
   of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the last step's ``v+`` (Coulomb);
 * the rods rigid, linearised about the midpoint of the step;
-* the self-contact (``body.radius > 0``) explicit, at the state the step lands on without forces, each pair
-  with its own implicit part (:func:`~wormsim.selfcontact.add_self_contact`), as in the planar step.
+* the self-contact (``body.radius > 0``) as in the planar step: pairs found and pushed at the state the step
+  lands on without forces (:func:`~wormsim.selfcontact.add_self_contact`), the pushes corrected at the solved
+  state until implicit with the rest (:func:`correct_contact`).
 
 Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a 2x2 block in
 the ground plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the two joint torque
@@ -52,12 +53,13 @@ from wormsim.forces import (
     travelling_wave_rotation_into,
 )
 from wormsim.kinematics import rod_length_wave_into
-from wormsim.selfcontact import add_self_contact, sweep_block
+from wormsim.selfcontact import add_self_contact, correct_self_contact, sweep_block, touch_block
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row
 from wormsim.solvers.base import Trajectory
 from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.solvers.fast import (
+    CONTACT_TOL,
     FASTMATH,
     MAX_CHANGES,
     MAX_LENGTH_ERROR,
@@ -189,7 +191,10 @@ class SpatialWorkspace(NamedTuple):
     (:data:`wormsim.demands.SUM_ROWS`, 2 (N-2))."""
     contact: np.ndarray
     """The self-contact's (:func:`self_contact`): the positions it is taken at (rows 0..2), its forces (3..5), the
-    rods' bounding boxes (6..11) (12, N); (12, 1) without self-contact."""
+    rods' bounding boxes (6..11), a correction's change of its forces (12..14) (15, N); (15, 1) without
+    self-contact."""
+    touching: np.ndarray
+    """The touching pairs' records (:func:`~wormsim.selfcontact.touch_block`)."""
     sweep: np.ndarray
     """The broad phase's (:mod:`wormsim.selfcontact`): the rods in their order along the sweep's axis (row 0) and
     that axis (row 3, first column), both kept from step to step, and the candidate pairs (rows 1, 2)
@@ -234,8 +239,9 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         work=np.zeros(N_QUADRATURES),
         wave_rotation=np.zeros(4),
         demands=np.zeros((SUM_ROWS, 2 * nj)),
-        contact=np.zeros((12, n if self_contact else 1)),
+        contact=np.zeros((15, n if self_contact else 1)),
         sweep=sweep_block(n, self_contact),
+        touching=touch_block(n, self_contact),
     )
 
 
@@ -401,17 +407,18 @@ def joint_forces(
 
 
 @njit(**INTERNAL_KERNEL)
-def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> None:
+def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
-    ``ws.contact[3:6]`` (whose power :func:`advance` counts with the ground's)."""
+    ``ws.contact[3:6]`` (whose power :func:`advance` counts with the ground's); returns how many pairs touch (their
+    records in ``ws.touching``, for :func:`correct_contact`)."""
     sc = ws.contact
     n = ws.pos.shape[1]
     for d in range(3):
         for p in range(n):
             sc[d, p] = ws.pos_h[d, p] + c * ws.vel_h[d, p]
             sc[3 + d, p] = 0.0
-    add_self_contact(
+    sums = add_self_contact(
         sc[0:3],
         ws.vel_h,
         inv_mass,
@@ -423,11 +430,43 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
         ws.sweep[0, : n - 1],
         ws.sweep[3, :1],
         ws.sweep[1:3],
+        ws.touching,
         sc[3:6],
     )
     for d in range(3):
         for p in range(n):
             ws.momentum[d, p] += sc[3 + d, p]
+    return sums.touching
+
+
+@njit(**INTERNAL_KERNEL)
+def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, touching: int) -> bool:
+    """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
+    (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and ``ws.contact[3:6]``;
+    True while a push changed by more than :data:`~wormsim.solvers.fast.CONTACT_TOL` (solve again)."""
+    sc = ws.contact
+    n = ws.pos.shape[1]
+    for d in range(3):
+        for p in range(n):
+            sc[d, p] = ws.pos_h[d, p] + c * ws.vel_new[d, p]
+            sc[12 + d, p] = 0.0
+    change = correct_self_contact(
+        sc[0:3],
+        ws.vel_new,
+        const.contact_radius,
+        const.contact_stiffness,
+        const.contact_damping,
+        c,
+        ws.sweep[1:3],
+        ws.touching,
+        touching,
+        sc[12:15],
+    )
+    for d in range(3):
+        for p in range(n):
+            sc[3 + d, p] += sc[12 + d, p]
+            ws.momentum[d, p] += sc[12 + d, p]
+    return change > CONTACT_TOL
 
 
 @njit(**INTERNAL_KERNEL)
@@ -1021,8 +1060,7 @@ def spatial_step(
     predict(ws, coef.history, coef.extrapolation)
     linearise_rods(ws, coef.c, coef.predicted)
     largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted, coef.joint, coef.joint_lateral)
-    if const.contact_radius > 0.0:
-        self_contact(ws, inv_mass, const, coef.c)
+    touching = self_contact(ws, inv_mass, const, coef.c) if const.contact_radius > 0.0 else 0
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
@@ -1044,9 +1082,12 @@ def spatial_step(
         if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch):
             return StepReport(STATUS_SINGULAR, solves, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         new_velocities(ws)
-        if not settle_modes(ws, const, coef):
-            settled = True
-            break
+        if settle_modes(ws, const, coef):
+            continue
+        if touching > 0 and correct_contact(ws, const, coef.c, touching):
+            continue  # the modes settled, the self-contact's pushes not yet
+        settled = True
+        break
     p_damp, p_ground, p_fric, power, positive = advance(ws, const, coef, bdf2)
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
     update_directors(ws)
