@@ -230,13 +230,15 @@ def add_self_contact(
         gap = distance - 2.0 * radius
         if gap >= 0.0 or distance == 0.0:
             continue
+        record = touching[:, count_touching]  # filled here, kept only if the pair touches
         gap_rate = 0.0
         for k in range(3):
             x_a = pos[k, a] + s * (pos[k, a + 1] - pos[k, a])
             x_b = pos[k, b] + t * (pos[k, b + 1] - pos[k, b])
             v_a = (1.0 - s) * vel[k, a] + s * vel[k, a + 1]
             v_b = (1.0 - t) * vel[k, b] + t * vel[k, b + 1]
-            gap_rate += (x_a - x_b) * (v_a - v_b) / distance
+            record[NORMAL_ROW + k] = (x_a - x_b) / distance
+            gap_rate += record[NORMAL_ROW + k] * (v_a - v_b)
         weight = (1.0 - s) ** 2 * inv_mass[a] + s * s * inv_mass[a + 1]
         weight += (1.0 - t) ** 2 * inv_mass[b] + t * t * inv_mass[b + 1]
         push = kelvin_voigt(gap, gap_rate, stiffness, damping) / (1.0 + implicit * weight)
@@ -244,12 +246,7 @@ def add_self_contact(
             continue
         energy += 0.5 * stiffness * gap * gap
         power -= damping * gap_rate * gap_rate
-        record = touching[:, count_touching]
         record[S_ROW], record[T_ROW], record[WEIGHT_ROW], record[PUSH_ROW], record[PAIR_ROW] = s, t, weight, push, m
-        for k in range(3):
-            x_a = pos[k, a] + s * (pos[k, a + 1] - pos[k, a])
-            x_b = pos[k, b] + t * (pos[k, b + 1] - pos[k, b])
-            record[NORMAL_ROW + k] = (x_a - x_b) / distance
         _push_pair(force, a, b, s, t, push, record)
         count_touching += 1
     return ContactSums(energy, power, closest, count_touching)

@@ -645,6 +645,21 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
         nd[FZ, j + 2] -= tau * grz[j + 1]
 
 
+@njit(**PHASE, forceinline=True)
+def contact_state(ws: PlanarWorkspace, c: float, vx_row: int, vz_row: int, cleared: int) -> None:
+    """The state the self-contact is taken at into ``CONTACT_POS, CONTACT_VEL`` (y = 0): positions ``qh + c v``
+    and velocities ``v``, ``v`` the node rows ``vx_row, vz_row`` (``VHX, VHZ``: the landing without forces;
+    ``VXN, VZN``: the solved state); the three rows from ``cleared`` zeroed (the forces to come)."""
+    nd, sc = ws.nodes, ws.contact
+    for p in range(nd.shape[1]):
+        sc[CONTACT_POS, p] = nd[XH, p] + c * nd[vx_row, p]
+        sc[CONTACT_POS + 2, p] = nd[ZH, p] + c * nd[vz_row, p]
+        sc[CONTACT_VEL, p] = nd[vx_row, p]
+        sc[CONTACT_VEL + 2, p] = nd[vz_row, p]
+        for k in range(3):
+            sc[cleared + k, p] = 0.0
+
+
 @njit(**PHASE)
 def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
@@ -653,13 +668,7 @@ def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> int:
     records in ``ws.touching``, for :func:`correct_contact`)."""
     nd, sc = ws.nodes, ws.contact
     n = nd.shape[1]
-    for p in range(n):
-        sc[CONTACT_POS, p] = nd[XH, p] + c * nd[VHX, p]
-        sc[CONTACT_POS + 2, p] = nd[ZH, p] + c * nd[VHZ, p]
-        sc[CONTACT_VEL, p] = nd[VHX, p]
-        sc[CONTACT_VEL + 2, p] = nd[VHZ, p]
-        for k in range(3):
-            sc[CONTACT_FORCE + k, p] = 0.0
+    contact_state(ws, c, VHX, VHZ, CONTACT_FORCE)
     sums = add_self_contact(
         sc[CONTACT_POS : CONTACT_POS + 3],
         sc[CONTACT_VEL : CONTACT_VEL + 3],
@@ -688,13 +697,7 @@ def correct_contact(ws: PlanarWorkspace, const: ModelConstants, c: float, touchi
     plus them (``MVX, MVZ``); True while a push changed by more than :data:`CONTACT_TOL` (solve again)."""
     nd, sc = ws.nodes, ws.contact
     n = nd.shape[1]
-    for p in range(n):
-        sc[CONTACT_POS, p] = nd[XH, p] + c * nd[VXN, p]
-        sc[CONTACT_POS + 2, p] = nd[ZH, p] + c * nd[VZN, p]
-        sc[CONTACT_VEL, p] = nd[VXN, p]
-        sc[CONTACT_VEL + 2, p] = nd[VZN, p]
-        for k in range(3):
-            sc[CONTACT_CHANGE + k, p] = 0.0
+    contact_state(ws, c, VXN, VZN, CONTACT_CHANGE)
     change = correct_self_contact(
         sc[CONTACT_POS : CONTACT_POS + 3],
         sc[CONTACT_VEL : CONTACT_VEL + 3],

@@ -407,6 +407,16 @@ def joint_forces(
 
 
 @njit(**INTERNAL_KERNEL)
+def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: int) -> None:
+    """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
+    or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
+    for d in range(3):
+        for p in range(ws.pos.shape[1]):
+            ws.contact[d, p] = ws.pos_h[d, p] + c * vel[d, p]
+            ws.contact[cleared + d, p] = 0.0
+
+
+@njit(**INTERNAL_KERNEL)
 def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
@@ -414,10 +424,7 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
     records in ``ws.touching``, for :func:`correct_contact`)."""
     sc = ws.contact
     n = ws.pos.shape[1]
-    for d in range(3):
-        for p in range(n):
-            sc[d, p] = ws.pos_h[d, p] + c * ws.vel_h[d, p]
-            sc[3 + d, p] = 0.0
+    contact_positions(ws, c, ws.vel_h, 3)
     sums = add_self_contact(
         sc[0:3],
         ws.vel_h,
@@ -446,10 +453,7 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
     True while a push changed by more than :data:`~wormsim.solvers.fast.CONTACT_TOL` (solve again)."""
     sc = ws.contact
     n = ws.pos.shape[1]
-    for d in range(3):
-        for p in range(n):
-            sc[d, p] = ws.pos_h[d, p] + c * ws.vel_new[d, p]
-            sc[12 + d, p] = 0.0
+    contact_positions(ws, c, ws.vel_new, 12)
     change = correct_self_contact(
         sc[0:3],
         ws.vel_new,
