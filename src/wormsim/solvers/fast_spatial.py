@@ -297,7 +297,7 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: 
     return True
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
     """``Ph``, ``vh`` and the predicted velocity (increments, so that ``P == P_old`` gives ``Ph == P`` exactly)."""
     for d in range(3):
@@ -307,7 +307,7 @@ def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
             ws.vel_p[d, p] = ws.vel[d, p] + extrapolation * (ws.vel[d, p] - ws.vel_old[d, p])
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
     """Rods at ``Ph``, their midpoints over the predicted step, the joints' linearisation rods and the targets
     ``(L(t+h)^2 - |r_h|^2) / c`` of the linearised constraints ``2 m . r'+ = target``."""
@@ -339,7 +339,7 @@ def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float
     return rate_v, rate_l
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def joint_forces(
     ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, joint_v: float, joint_l: float
 ) -> float:
@@ -406,7 +406,7 @@ def joint_forces(
     return largest
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: int) -> None:
     """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
     or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
@@ -416,7 +416,7 @@ def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: 
             ws.contact[cleared + d, p] = 0.0
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
@@ -446,7 +446,7 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
     return sums.touching
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, touching: int) -> bool:
     """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
     (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and ``ws.contact[3:6]``;
@@ -473,7 +473,7 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
     return change > CONTACT_TOL
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def unknown_directions(ws: SpatialWorkspace) -> None:
     """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
     increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for a
@@ -504,7 +504,7 @@ def unknown_directions(ws: SpatialWorkspace) -> None:
             u[p, 7, d] = -g[p, 2, d] * w0 if p < nj else 0.0
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def body_tangents(ws: SpatialWorkspace) -> bool:
     """Unit ground-plane body tangents at the nodes from the linearisation rods (``P_{i+1} - P_{i-1}``; the end
     rods at the ends); False if one is undefined (a vertical chord)."""
@@ -557,7 +557,7 @@ def linearise_friction(
     lin[6, p] = dyy
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
     linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
@@ -589,7 +589,7 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
             ws.lin[8, p] = vy
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
     """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
     for p in range(masses.shape[0]):
@@ -621,7 +621,7 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
         ws.weight[2, p] = axx / det
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: node ``p`` adds an 8x8 block at
     row ``3p``; the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the diagonal."""
@@ -665,7 +665,7 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
             sol[i] = 0.0
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def new_velocities(ws: SpatialWorkspace) -> None:
     """``v+ = W (b - U s)`` per node, and the holding force ``U s - b`` of the stuck nodes."""
     w = ws.weight
@@ -706,7 +706,7 @@ def linearisation_error(
     return math.sqrt((fx - applied_x) ** 2 + (fy - applied_y) ** 2) / scale
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
     """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
     mode = ws.modes[0]
@@ -789,7 +789,7 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
     return changed
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     """Whether a node slid through the whole step under Coulomb friction but ends it linearised against the
     direction it started with (it left the ground and landed again the other way): a jump in its friction, as
@@ -803,7 +803,7 @@ def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     return False
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def advance(
     ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients, bdf2: bool
 ) -> tuple[float, float, float, float, float]:
@@ -874,7 +874,7 @@ def advance(
     return p_damp, p_ground, p_fric, power, positive
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def actuator_demands(
     ws: SpatialWorkspace,
     const: SpatialConstants,
@@ -920,7 +920,7 @@ def actuator_demands(
     ws.angles[13, j] = torque_l * rate_l
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float]:
     """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
     ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE.
@@ -993,7 +993,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
     return err, rate_err
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def update_directors(ws: SpatialWorkspace) -> None:
     """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives."""
     pos, m = ws.pos, ws.directors
@@ -1004,7 +1004,7 @@ def update_directors(ws: SpatialWorkspace) -> None:
         m[0, a], m[1, a], m[2, a] = nx, ny, nz
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> float:
     """Smallest cosine of a rod's angle from the start heading (shape (3, N) positions)."""
     least = 1.0
@@ -1026,7 +1026,7 @@ def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
     return cx / total, cy / total
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoefficients:
     """:class:`StepCoefficients` of an Euler (``bdf2`` False) or a BDF2 step of size ``h``."""
     c = 2.0 * h / 3.0 if bdf2 else h
