@@ -81,7 +81,7 @@ from wormsim.spatial.friction import (
     slip_direction,
     static_excess,
 )
-from wormsim.spatial.geometry import MAX_LATERAL_BEND, joint_bending, rod_axis
+from wormsim.spatial.geometry import FRAME_ROWS, MAX_LATERAL_BEND, bend_joints, rod_frame
 from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
 
 if TYPE_CHECKING:
@@ -156,7 +156,11 @@ class SpatialWorkspace(NamedTuple):
     directors: np.ndarray
     """The rods' lateral-axis memories (3, N-1)."""
     grad: np.ndarray
-    """Gradients of each joint's angles in its two rods (:func:`joint_bending`) (N-2, 4, 3)."""
+    """Gradients of each joint's angles in its two rods (:func:`~wormsim.spatial.geometry.bend_joints`)
+    (N-2, 4, 3)."""
+    frames: np.ndarray
+    """The rods' frames and the joints' angle arguments (:func:`~wormsim.spatial.geometry.bend_joints`'s scratch)
+    (FRAME_ROWS, N-1)."""
     angles: np.ndarray
     """Per joint, vertical then lateral: the angles at the linearisation point (rows 0, 1); what the servos' limits
     add to the torques this step, ``excess + excess_slope psi'`` (rows 2, 3 and 4, 5;
@@ -226,6 +230,7 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         rod_scalars=np.zeros((5, nr)),
         directors=np.zeros((3, nr)),
         grad=np.zeros((nj, 4, 3)),
+        frames=np.zeros((FRAME_ROWS, nr)),
         angles=np.zeros((14, nj)),
         rest=np.zeros((8, nj)),
         directions=np.zeros((n, 8, 3)),
@@ -365,11 +370,10 @@ def joint_forces(
     inv_l = 1.0 / joint_l if joint_l > 0.0 else 0.0
     on_v = 1.0 if joint_v > 0.0 else 0.0
     on_l = 1.0 if joint_l > 0.0 else 0.0
+    bend_joints(lin_rods, ws.directors, ws.frames, ws.grad, ws.angles[0:2])
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
-        psi, lat = joint_bending(lin_rods, ws.directors, j, g)
-        ws.angles[0, j] = psi
-        ws.angles[1, j] = lat
+        psi, lat = ws.angles[0, j], ws.angles[1, j]
         largest = max(largest, abs(lat))
         rate_v, rate_l = joint_rates(g, ws.vel_p, j)
         tau_v = joint_torque(psi - c_gvp * rate_v, 0.0, ws.rest[4, j], const.stiffness, 0.0, const.drive_law)
@@ -999,9 +1003,7 @@ def update_directors(ws: SpatialWorkspace) -> None:
     pos, m = ws.pos, ws.directors
     for a in range(m.shape[1]):
         rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
-        size = math.sqrt(rx * rx + ry * ry + rz * rz)
-        nx, ny, nz, _, _ = rod_axis(rx / size, ry / size, rz / size, m[0, a], m[1, a], m[2, a])
-        m[0, a], m[1, a], m[2, a] = nx, ny, nz
+        _, _, _, m[0, a], m[1, a], m[2, a], _, _, _, _ = rod_frame(rx, ry, rz, m[0, a], m[1, a], m[2, a])
 
 
 @njit(**INTERNAL_KERNEL, inline="always")

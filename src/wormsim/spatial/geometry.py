@@ -64,15 +64,6 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(**ARRAY_LAW_OPTIONS)
-def orthonormal_director(n: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, float]:
-    """``n`` made perpendicular to the unit vector ``t`` and of unit length: ``(p / |p|, |p|)``, ``p = n - (n.t) t``."""
-    nt = dot(n, t)
-    p = n - nt * t
-    size = math.sqrt(dot(p, p))
-    return p / size, size
-
-
-@njit(**ARRAY_LAW_OPTIONS)
 def lateral_axis(t: np.ndarray, memory: np.ndarray) -> tuple[np.ndarray, float, float]:
     """A rod's lateral axis ``n = s (z x t) / |z x t|`` with the sign of its memory (see the module docstring).
 
@@ -92,17 +83,9 @@ def lateral_axis(t: np.ndarray, memory: np.ndarray) -> tuple[np.ndarray, float, 
     s : float
         The sign, +1 or -1.
     """
-    h = math.sqrt(t[0] * t[0] + t[1] * t[1])
-    if not h > 0.0:
-        nn, _ = orthonormal_director(memory, t)
-        return nn, 0.0, 1.0
+    _, _, _, nx, ny, nz, _, h, s, _ = rod_frame(t[0], t[1], t[2], memory[0], memory[1], memory[2])
     n = np.empty(3)
-    n[0] = -t[1] / h
-    n[1] = t[0] / h
-    n[2] = 0.0
-    s = 1.0 if n[0] * memory[0] + n[1] * memory[1] + n[2] * memory[2] >= 0.0 else -1.0
-    if s < 0.0:
-        n = -n
+    n[0], n[1], n[2] = nx, ny, nz
     return n, h, s
 
 
@@ -160,40 +143,101 @@ def bending_gradients(
 
 
 @njit(**LAW_OPTIONS, inline="always")
-def _through_t(gx: float, gy: float, gz: float, tx: float, ty: float, tz: float, inv_la: float):
-    """``(g - (g . t) t) / |r_a|``: the gradient in ``r_a`` of a function whose gradient in ``t = r_a / |r_a|`` is g
-    (``inv_la = 1 / |r_a|``)."""
-    gt = gx * tx + gy * ty + gz * tz
-    return (gx - gt * tx) * inv_la, (gy - gt * ty) * inv_la, (gz - gt * tz) * inv_la
+def rod_frame(ax: float, ay: float, az: float, mx: float, my: float, mz: float):
+    """The frame quantities of the rod ``r = (ax, ay, az)`` with axis memory ``m``: ``(tx, ty, tz, nx, ny, nz,
+    inv_len, h, s, f)``.
+
+    ``t = r / |r|``, ``inv_len = 1 / |r|``; the lateral axis ``n = s (z x t) / h`` with ``h = |z x t|`` and the sign
+    ``s`` of ``n . m`` (:func:`lateral_axis`); ``f = s / h``, the factor of the axis's gradient in ``t``
+    (:func:`joint_gradients`).  A vertical rod (``h = 0``) takes the memory made perpendicular to ``t`` as its
+    axis, with ``s = 1`` and ``f = 0`` (its axis does not turn with ``t`` to first order).
+
+    Scalars in and out, and inlined (``inline="always"``: with the caller's flags): the fast step calls it in a
+    loop over the rods that the compiler vectorises (:func:`bend_joints`).
+    """
+    inv_len = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
+    tx, ty, tz = ax * inv_len, ay * inv_len, az * inv_len
+    h = math.sqrt(tx * tx + ty * ty)
+    if h > 0.0:  # divided, not multiplied by 1 / h: a rod in the x-z plane has n = (0, +-1, 0) exactly
+        nx, ny = -ty / h, tx / h
+        s = 1.0 if nx * mx + ny * my >= 0.0 else -1.0
+        return tx, ty, tz, s * nx, s * ny, 0.0, inv_len, h, s, s / h
+    mt = mx * tx + my * ty + mz * tz  # vertical: the memory made perpendicular to t
+    px, py, pz = mx - mt * tx, my - mt * ty, mz - mt * tz
+    size = math.sqrt(px * px + py * py + pz * pz)
+    return tx, ty, tz, px / size, py / size, pz / size, inv_len, 0.0, 1.0, 0.0
 
 
 @njit(**LAW_OPTIONS, inline="always")
-def _axis_gradient(ux: float, uy: float, uz: float, nx: float, ny: float, nz: float, h: float, s: float):
-    """Gradient in ``t`` of ``u . n`` (``u`` held) for the axis ``n = s (z x t) / |z x t|``: zero at a vertical rod."""
-    if not h > 0.0:
-        return 0.0, 0.0, 0.0
-    un = ux * nx + uy * ny + uz * nz
-    f = s / h
-    return f * (uy - un * ny), -f * (ux - un * nx), 0.0
+def joint_gradients(
+    tx: float,
+    ty: float,
+    tz: float,
+    nx: float,
+    ny: float,
+    nz: float,
+    inv_len: float,
+    f: float,
+    bx: float,
+    by: float,
+    bz: float,
+    grad: np.ndarray,
+) -> tuple[float, float, float, float]:
+    """The arguments of a joint's two bending angles and their gradients, from its first rod's frame
+    (:func:`rod_frame`: ``t``, ``n``, ``inv_len``, ``f``) and its second rod ``r_b = (bx, by, bz)``.
 
+    Returns ``(alpha, beta, gamma, rho)``, ``r_b``'s components in the frame ``(t, n, b = t x n)`` and
+    ``rho = hypot(alpha, gamma)``: ``psi = atan2(gamma, alpha)``, ``psi_lat = atan2(beta, rho)``.  Writes into
+    ``grad`` (shape (4, 3)) ``d psi / d r_a``, ``d psi / d r_b``, ``d psi_lat / d r_a``, ``d psi_lat / d r_b``.
 
-@njit(**LAW_OPTIONS)
-def rod_axis(tx: float, ty: float, tz: float, mx: float, my: float, mz: float):
-    """:func:`lateral_axis` on scalars: ``(nx, ny, nz, h, s)`` of the unit rod direction ``t`` and axis memory ``m``."""
-    h = math.sqrt(tx * tx + ty * ty)
-    if not h > 0.0:  # vertical: the memory made perpendicular to t
-        mt = mx * tx + my * ty + mz * tz
-        px, py, pz = mx - mt * tx, my - mt * ty, mz - mt * tz
-        size = math.sqrt(px * px + py * py + pz * pz)
-        return px / size, py / size, pz / size, 0.0, 1.0
-    nx, ny = -ty / h, tx / h
-    s = 1.0 if nx * mx + ny * my >= 0.0 else -1.0
-    return s * nx, s * ny, 0.0, h, s
+    The lateral axis is a function of ``r_a`` (given its sign): ``d (u . n) / d t = f (u_y - (u . n) n_y, -(u_x - (u
+    . n) n_x), 0)`` for a vector ``u`` held, mapped to ``r_a`` by ``(g - (g . t) t) / |r_a|``; with ``u = r_b`` that
+    is ``beta``'s gradient, and ``gamma = r_b . (t x n)`` varies by ``dt . (n x r_b) + dn . (r_b x t)``, where
+    ``(r_b x t) . n = gamma``.
+    """
+    ux, uy, uz = ty * nz - tz * ny, tz * nx - tx * nz, tx * ny - ty * nx  # b = t x n
+    alpha = bx * tx + by * ty + bz * tz
+    beta = bx * nx + by * ny + bz * nz
+    gamma = bx * ux + by * uy + bz * uz
+    # d alpha / d r_a
+    gt = bx * tx + by * ty + bz * tz
+    aax, aay, aaz = (bx - gt * tx) * inv_len, (by - gt * ty) * inv_len, (bz - gt * tz) * inv_len
+    # d beta / d r_a
+    wx, wy = f * (by - beta * ny), -f * (bx - beta * nx)
+    gt = wx * tx + wy * ty
+    bax, bay, baz = (wx - gt * tx) * inv_len, (wy - gt * ty) * inv_len, -gt * tz * inv_len
+    # d gamma / d r_a: the axis's part with c = r_b x t, then n x r_b
+    cx, cy = by * tz - bz * ty, bz * tx - bx * tz
+    wx = f * (cy - gamma * ny) + ny * bz - nz * by
+    wy = -f * (cx - gamma * nx) + nz * bx - nx * bz
+    wz = nx * by - ny * bx
+    gt = wx * tx + wy * ty + wz * tz
+    gax, gay, gaz = (wx - gt * tx) * inv_len, (wy - gt * ty) * inv_len, (wz - gt * tz) * inv_len
+    rho2 = alpha * alpha + gamma * gamma
+    rho = math.sqrt(rho2)
+    inv_rho2 = 1.0 / rho2
+    grad[0, 0] = (alpha * gax - gamma * aax) * inv_rho2
+    grad[0, 1] = (alpha * gay - gamma * aay) * inv_rho2
+    grad[0, 2] = (alpha * gaz - gamma * aaz) * inv_rho2
+    grad[1, 0] = (alpha * ux - gamma * tx) * inv_rho2
+    grad[1, 1] = (alpha * uy - gamma * ty) * inv_rho2
+    grad[1, 2] = (alpha * uz - gamma * tz) * inv_rho2
+    # d psi_lat = (rho d beta - beta d rho) / (rho^2 + beta^2), d rho = (alpha d alpha + gamma d gamma) / rho
+    inv_den = 1.0 / (rho2 + beta * beta)
+    q = beta * inv_rho2 * rho
+    grad[2, 0] = (rho * bax - q * (alpha * aax + gamma * gax)) * inv_den
+    grad[2, 1] = (rho * bay - q * (alpha * aay + gamma * gay)) * inv_den
+    grad[2, 2] = (rho * baz - q * (alpha * aaz + gamma * gaz)) * inv_den
+    grad[3, 0] = (rho * nx - q * (alpha * tx + gamma * ux)) * inv_den
+    grad[3, 1] = (rho * ny - q * (alpha * ty + gamma * uy)) * inv_den
+    grad[3, 2] = (rho * nz - q * (alpha * tz + gamma * uz)) * inv_den
+    return alpha, beta, gamma, rho
 
 
 @njit(**LAW_OPTIONS)
 def joint_bending(rods: np.ndarray, memories: np.ndarray, j: int, grad: np.ndarray) -> tuple[float, float]:
-    """Bending angles of joint ``j`` (between rods ``j`` and ``j + 1``) and their gradients, without allocating.
+    """Bending angles of joint ``j`` (between rods ``j`` and ``j + 1``) and their gradients, without allocating
+    (:func:`rod_frame`, :func:`joint_gradients`; :func:`bend_joints` does every joint at once).
 
     Parameters
     ----------
@@ -212,46 +256,49 @@ def joint_bending(rods: np.ndarray, memories: np.ndarray, j: int, grad: np.ndarr
     psi, psi_lat : float
         rad; see the module docstring.
     """
-    ax, ay, az = rods[0, j], rods[1, j], rods[2, j]
-    bx, by, bz = rods[0, j + 1], rods[1, j + 1], rods[2, j + 1]
-    la = math.sqrt(ax * ax + ay * ay + az * az)
-    inv_la = 1.0 / la  # reciprocals: multiplications are several times cheaper than divisions
-    tx, ty, tz = ax * inv_la, ay * inv_la, az * inv_la
-    nx, ny, nz, h, s = rod_axis(tx, ty, tz, memories[0, j], memories[1, j], memories[2, j])
-    ux, uy, uz = ty * nz - tz * ny, tz * nx - tx * nz, tx * ny - ty * nx  # b = t x n
-    alpha = bx * tx + by * ty + bz * tz
-    beta = bx * nx + by * ny + bz * nz
-    gamma = bx * ux + by * uy + bz * uz
-    # d alpha / d ra, d beta / d ra; gamma = rb . (t x n): d gamma = dt . (n x rb) + dn . (rb x t)
-    aax, aay, aaz = _through_t(bx, by, bz, tx, ty, tz, inv_la)
-    wx, wy, wz = _axis_gradient(bx, by, bz, nx, ny, nz, h, s)
-    bax, bay, baz = _through_t(wx, wy, wz, tx, ty, tz, inv_la)
-    cx, cy, cz = by * tz - bz * ty, bz * tx - bx * tz, bx * ty - by * tx  # rb x t
-    wx, wy, wz = _axis_gradient(cx, cy, cz, nx, ny, nz, h, s)
-    wx += ny * bz - nz * by  # + n x rb
-    wy += nz * bx - nx * bz
-    wz += nx * by - ny * bx
-    gax, gay, gaz = _through_t(wx, wy, wz, tx, ty, tz, inv_la)
-    rho2 = alpha * alpha + gamma * gamma
-    rho = math.sqrt(rho2)
-    inv_rho2 = 1.0 / rho2
-    grad[0, 0] = (alpha * gax - gamma * aax) * inv_rho2
-    grad[0, 1] = (alpha * gay - gamma * aay) * inv_rho2
-    grad[0, 2] = (alpha * gaz - gamma * aaz) * inv_rho2
-    grad[1, 0] = (alpha * ux - gamma * tx) * inv_rho2
-    grad[1, 1] = (alpha * uy - gamma * ty) * inv_rho2
-    grad[1, 2] = (alpha * uz - gamma * tz) * inv_rho2
-    inv_den = 1.0 / (rho2 + beta * beta)
-    q = (
-        beta / rho
-    )  # d psi_lat = (rho d beta - beta d rho) / (rho^2 + beta^2), d rho = (alpha d alpha + gamma d gamma) / rho
-    grad[2, 0] = (rho * bax - q * (alpha * aax + gamma * gax)) * inv_den
-    grad[2, 1] = (rho * bay - q * (alpha * aay + gamma * gay)) * inv_den
-    grad[2, 2] = (rho * baz - q * (alpha * aaz + gamma * gaz)) * inv_den
-    grad[3, 0] = (rho * nx - q * (alpha * tx + gamma * ux)) * inv_den
-    grad[3, 1] = (rho * ny - q * (alpha * ty + gamma * uy)) * inv_den
-    grad[3, 2] = (rho * nz - q * (alpha * tz + gamma * uz)) * inv_den
+    tx, ty, tz, nx, ny, nz, inv_len, _, _, f = rod_frame(
+        rods[0, j], rods[1, j], rods[2, j], memories[0, j], memories[1, j], memories[2, j]
+    )
+    alpha, beta, gamma, rho = joint_gradients(
+        tx, ty, tz, nx, ny, nz, inv_len, f, rods[0, j + 1], rods[1, j + 1], rods[2, j + 1], grad
+    )
     return math.atan2(gamma, alpha), math.atan2(beta, rho)
+
+
+FRAME_ROWS = 12
+"""Rows of :func:`bend_joints`'s scratch: a rod's ``t``, ``n``, ``inv_len``, ``f`` (rows 0..7), then a joint's
+``alpha, beta, gamma, rho`` (rows 8..11)."""
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def bend_joints(rods: np.ndarray, memories: np.ndarray, frames: np.ndarray, grad: np.ndarray, angles: np.ndarray) -> None:
+    """:func:`joint_bending` of every joint at once, in three loops the compiler can overlap or vectorise: the
+    rods' frames, the joints' gradients, the angles (the two ``atan2`` of each joint).
+
+    Parameters
+    ----------
+    rods, memories : ndarray, shape (3, N-1)
+    frames : ndarray, shape (FRAME_ROWS, N-1)
+        Scratch (:data:`FRAME_ROWS`).
+    grad : ndarray, shape (N-2, 4, 3)
+        Out: each joint's gradients, as :func:`joint_bending` writes them.
+    angles : ndarray, shape (2, N-2)
+        Out: ``psi``, ``psi_lat`` of every joint, rad.
+    """
+    nj = grad.shape[0]
+    for a in range(nj):  # the first rod of every joint
+        frame = rod_frame(rods[0, a], rods[1, a], rods[2, a], memories[0, a], memories[1, a], memories[2, a])
+        for k in range(7):
+            frames[k, a] = frame[k]
+        frames[7, a] = frame[9]
+    for j in range(nj):
+        fr = frames[:, j]
+        frames[8, j], frames[9, j], frames[10, j], frames[11, j] = joint_gradients(
+            fr[0], fr[1], fr[2], fr[3], fr[4], fr[5], fr[6], fr[7], rods[0, j + 1], rods[1, j + 1], rods[2, j + 1], grad[j]
+        )
+    for j in range(nj):
+        angles[0, j] = math.atan2(frames[10, j], frames[8, j])
+        angles[1, j] = math.atan2(frames[9, j], frames[11, j])
 
 
 MEMORY_RATE = 50.0
@@ -262,9 +309,10 @@ sign can flip only where an axis turns by 90 deg within about 1 / MEMORY_RATE, i
 @njit(**ARRAY_LAW_OPTIONS)
 def memory_rate(memory: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Time derivative of a rod's axis memory, ``m' = MEMORY_RATE (n - m)``, shape (3,); zero when they agree."""
-    size = math.sqrt(dot(r, r))
-    n, _, _ = lateral_axis(r / size, memory)
-    return MEMORY_RATE * (n - memory)
+    _, _, _, nx, ny, nz, _, _, _, _ = rod_frame(r[0], r[1], r[2], memory[0], memory[1], memory[2])
+    out = np.empty(3)
+    out[0], out[1], out[2] = nx - memory[0], ny - memory[1], nz - memory[2]
+    return MEMORY_RATE * out
 
 
 @njit(**ARRAY_LAW_OPTIONS)
