@@ -271,7 +271,9 @@ FRAME_ROWS = 12
 
 
 @njit(**LAW_OPTIONS, inline="always")
-def bend_joints(rods: np.ndarray, memories: np.ndarray, frames: np.ndarray, grad: np.ndarray, angles: np.ndarray) -> None:
+def bend_joints(
+    rods: np.ndarray, memories: np.ndarray, frames: np.ndarray, grad: np.ndarray, angles: np.ndarray
+) -> None:
     """:func:`joint_bending` of every joint at once, in three loops the compiler can overlap or vectorise: the
     rods' frames, the joints' gradients, the angles (the two ``atan2`` of each joint).
 
@@ -294,7 +296,18 @@ def bend_joints(rods: np.ndarray, memories: np.ndarray, frames: np.ndarray, grad
     for j in range(nj):
         fr = frames[:, j]
         frames[8, j], frames[9, j], frames[10, j], frames[11, j] = joint_gradients(
-            fr[0], fr[1], fr[2], fr[3], fr[4], fr[5], fr[6], fr[7], rods[0, j + 1], rods[1, j + 1], rods[2, j + 1], grad[j]
+            fr[0],
+            fr[1],
+            fr[2],
+            fr[3],
+            fr[4],
+            fr[5],
+            fr[6],
+            fr[7],
+            rods[0, j + 1],
+            rods[1, j + 1],
+            rods[2, j + 1],
+            grad[j],
         )
     for j in range(nj):
         angles[0, j] = math.atan2(frames[10, j], frames[8, j])
