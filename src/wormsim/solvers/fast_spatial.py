@@ -11,7 +11,7 @@ after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) oth
 * the Kelvin-Voigt ground implicit in ``z``;
 * friction implicit: a stuck node holds its ground-plane velocity at zero (the friction force is the
   multiplier); a sliding one feels the anisotropic law linearised about ``v_lin``,
-  ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_damping`), re-linearised
+  ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_linearised`), re-linearised
   about ``v+`` (a Newton step) where that is off by more than :data:`~wormsim.solvers.fast.NEWTON_TOL`
   of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the last step's ``v+`` (Coulomb);
 * the rods rigid, linearised about the midpoint of the step;
@@ -76,8 +76,8 @@ from wormsim.solvers.fast import (
     step_doubling,
 )
 from wormsim.spatial.friction import (
-    friction_damping,
     friction_force,
+    friction_linearised,
     slip_direction,
     static_excess,
 )
@@ -548,10 +548,18 @@ def linearise_friction(
     tangent : ndarray, shape (2, N)
     normal : ndarray, shape (N,)
     """
-    tx, ty = tangent[0, p], tangent[1, p]
-    args = (normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
-    fx, fy = friction_force(vx, vy, tx, ty, *args)
-    dxx, dxy, dyy = friction_damping(vx, vy, tx, ty, *args)
+    fx, fy, dxx, dxy, dyy = friction_linearised(
+        vx,
+        vy,
+        tangent[0, p],
+        tangent[1, p],
+        normal[p],
+        const.mu_forward,
+        const.mu_backward,
+        const.mu_lateral,
+        const.law,
+        const.v_eps,
+    )
     lin[0, p] = vx
     lin[1, p] = vy
     lin[2, p] = fx
@@ -701,9 +709,18 @@ def linearisation_error(
     ey = vy - lin[1, p]
     applied_x = lin[2, p] - lin[4, p] * ex - lin[5, p] * ey
     applied_y = lin[3, p] - lin[5, p] * ex - lin[6, p] * ey
-    tx, ty = tangent[0, p], tangent[1, p]
-    args = (normal[p], const.mu_forward, const.mu_backward, const.mu_lateral, const.law, const.v_eps)
-    fx, fy = friction_force(vx, vy, tx, ty, *args)
+    fx, fy = friction_force(
+        vx,
+        vy,
+        tangent[0, p],
+        tangent[1, p],
+        normal[p],
+        const.mu_forward,
+        const.mu_backward,
+        const.mu_lateral,
+        const.law,
+        const.v_eps,
+    )
     scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * normal[p]
     if not scale > 0.0:
         return 0.0

@@ -41,7 +41,51 @@ def body_tangent(prev_x: float, prev_y: float, next_x: float, next_y: float) -> 
     return dx / size, dy / size, True
 
 
-@njit(**LAW_OPTIONS)
+@njit(**LAW_OPTIONS, inline="always")
+def sliding(vx: float, vy: float, law: int, v_eps: float) -> tuple[float, float, float, float, float, float]:
+    """What both the force and its damping take of a sliding velocity ``(vx, vy)``: ``(speed, ux, uy, phi, slope,
+    g)``, the speed ``|v|``, the unit velocity (0 at rest), ``phi(|v|) = tanh(|v| / v_eps)`` (smooth; 1 from
+    ``|v| / v_eps = 20`` on, where tanh is 1 to the last bit) or 1 (Coulomb), ``phi'`` and ``g = phi / |v|`` (at rest:
+    ``phi'`` for the smooth law, ``|v|`` taken at least 1e-12 m/s for Coulomb's).
+
+    Inlined (``inline="always"``, with the caller's flags), as are :func:`kinetic_force` and
+    :func:`damping_matrix`: the fast step takes force and damping at once (:func:`friction_linearised`).
+    """
+    speed = math.sqrt(vx * vx + vy * vy)
+    ux, uy = (vx / speed, vy / speed) if speed > 0.0 else (0.0, 0.0)
+    if law == SMOOTH:
+        x = speed / v_eps
+        phi = math.tanh(x) if x < 20.0 else 1.0
+        slope = (1.0 - phi * phi) / v_eps
+        return speed, ux, uy, phi, slope, phi / speed if speed > 0.0 else slope
+    return speed, ux, uy, 1.0, 0.0, 1.0 / max(speed, 1e-12)
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def kinetic_force(
+    ux: float,
+    uy: float,
+    phi: float,
+    tx: float,
+    ty: float,
+    normal: float,
+    mu_forward: float,
+    mu_backward: float,
+    mu_lateral: float,
+) -> tuple[float, float]:
+    """The law of :func:`friction_force` for the unit sliding direction ``(ux, uy)`` and ``phi`` (:func:`sliding`)."""
+    if mu_forward == mu_backward and mu_forward == mu_lateral:
+        # in this order, along x it is the planar law to the last bit: -mu F_n tanh(x'/v_eps) or -mu F_n sgn(x')
+        return -mu_forward * normal * (phi * ux), -mu_forward * normal * (phi * uy)
+    along = ux * tx + uy * ty
+    across = -ux * ty + uy * tx  # u . n with n = z x t = (-ty, tx)
+    mu_dir = mu_forward if along >= 0.0 else mu_backward
+    f_along = -mu_dir * normal * (phi * along)
+    f_across = -mu_lateral * normal * (phi * across)
+    return f_along * tx - f_across * ty, f_along * ty + f_across * tx
+
+
+@njit(**LAW_OPTIONS, inline="always")
 def friction_force(
     vx: float,
     vy: float,
@@ -72,20 +116,10 @@ def friction_force(
     v_eps : float
         Velocity scale of the smooth law, m/s.
     """
-    speed = math.sqrt(vx * vx + vy * vy)
+    speed, ux, uy, phi, _, _ = sliding(vx, vy, law, v_eps)
     if speed == 0.0:
         return 0.0, 0.0
-    ux, uy = vx / speed, vy / speed
-    s = math.tanh(speed / v_eps) if law == SMOOTH else 1.0
-    if mu_forward == mu_backward and mu_forward == mu_lateral:
-        # in this order, along x it is the planar law to the last bit: -mu F_n tanh(x'/v_eps) or -mu F_n sgn(x')
-        return -mu_forward * normal * (s * ux), -mu_forward * normal * (s * uy)
-    along = ux * tx + uy * ty
-    across = -ux * ty + uy * tx  # u . n with n = z x t = (-ty, tx)
-    mu_dir = mu_forward if along >= 0.0 else mu_backward
-    f_along = -mu_dir * normal * (s * along)
-    f_across = -mu_lateral * normal * (s * across)
-    return f_along * tx - f_across * ty, f_along * ty + f_across * tx
+    return kinetic_force(ux, uy, phi, tx, ty, normal, mu_forward, mu_backward, mu_lateral)
 
 
 @njit(**LAW_OPTIONS)
@@ -165,25 +199,36 @@ def friction_damping(
     it converge quadratically, otherwise linearly).  At rest (smooth law) ``D = F_n M / v_eps``; a Coulomb node
     at rest has no linearisation (it sticks), and ``|v|`` is taken at least 1e-12 m/s there.
     """
-    speed = math.sqrt(vx * vx + vy * vy)
-    if law == SMOOTH:
-        x = speed / v_eps
-        th = math.tanh(x) if x < 20.0 else 1.0
-        slope = (1.0 - th * th) / v_eps
-        if speed > 0.0:
-            g = th / speed
-            ua = (vx * tx + vy * ty) / speed
-            un = (-vx * ty + vy * tx) / speed
-        else:  # the limit at rest: phi' = g
-            g = slope
-            ua, un = 1.0, 0.0
-    else:
-        speed = max(speed, 1e-12)
-        g = 1.0 / speed
-        slope = 0.0
-        ua = (vx * tx + vy * ty) / speed
-        un = (-vx * ty + vy * tx) / speed
-    md = mu_forward if vx * tx + vy * ty >= 0.0 else mu_backward
+    speed, ux, uy, _, slope, g = sliding(vx, vy, law, v_eps)
+    ua, un = rest_direction(speed, ux, uy, tx, ty, law)
+    return damping_matrix(ua, un, g, slope, tx, ty, normal, mu_forward, mu_backward, mu_lateral)
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def rest_direction(speed: float, ux: float, uy: float, tx: float, ty: float, law: int) -> tuple[float, float]:
+    """The sliding direction in the body's frame, ``(u . t, u . n)``; at rest ``(1, 0)`` under the smooth law (its
+    damping is then ``F_n M / v_eps`` in every direction) and ``(0, 0)`` under Coulomb's."""
+    if speed > 0.0:
+        return ux * tx + uy * ty, -ux * ty + uy * tx
+    return (1.0, 0.0) if law == SMOOTH else (0.0, 0.0)
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def damping_matrix(
+    ua: float,
+    un: float,
+    g: float,
+    slope: float,
+    tx: float,
+    ty: float,
+    normal: float,
+    mu_forward: float,
+    mu_backward: float,
+    mu_lateral: float,
+) -> tuple[float, float, float]:
+    """The damping of :func:`friction_damping` for the sliding direction ``(ua, un)`` in the body's frame
+    (:func:`rest_direction`) and ``g``, ``phi'`` (:func:`sliding`)."""
+    md = mu_forward if ua >= 0.0 else mu_backward
     ml = mu_lateral
     # in the (t, n) frame
     # g M + (phi' - g) M u u^T with 1 - ua^2 = un^2 written out: no cancellation where g is large (slow slides)
@@ -201,3 +246,27 @@ def friction_damping(
     d_xy = s_tt * tx * ty + s_tn * (tx * tx - ty * ty) - s_nn * tx * ty
     d_yy = s_tt * ty * ty + 2.0 * s_tn * tx * ty + s_nn * tx * tx
     return d_xx, d_xy, d_yy
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def friction_linearised(
+    vx: float,
+    vy: float,
+    tx: float,
+    ty: float,
+    normal: float,
+    mu_forward: float,
+    mu_backward: float,
+    mu_lateral: float,
+    law: int,
+    v_eps: float,
+) -> tuple[float, float, float, float, float]:
+    """:func:`friction_force` and :func:`friction_damping` at once, ``(fx, fy, D_xx, D_xy, D_yy)``, from one
+    :func:`sliding` (the fast step's linearisation)."""
+    speed, ux, uy, phi, slope, g = sliding(vx, vy, law, v_eps)
+    fx, fy = (
+        (0.0, 0.0) if speed == 0.0 else kinetic_force(ux, uy, phi, tx, ty, normal, mu_forward, mu_backward, mu_lateral)
+    )
+    ua, un = rest_direction(speed, ux, uy, tx, ty, law)
+    dxx, dxy, dyy = damping_matrix(ua, un, g, slope, tx, ty, normal, mu_forward, mu_backward, mu_lateral)
+    return fx, fy, dxx, dxy, dyy
