@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import math
 
+import mpmath
 import numpy as np
 import pytest
+from numba import njit
 
 from wormsim.kinematics import joint_angles
+from wormsim.solvers.fast_spatial import KERNEL
 from wormsim.spatial.geometry import (
+    FRAME_ROWS,
+    bend_joints,
     bending_angles,
     bending_gradients,
+    joint_bending,
     lateral_axis,
     memory_rate,
+    polynomial_atan2,
     start_director,
 )
 
@@ -102,3 +109,55 @@ def test_a_rod_turning_in_the_vertical_plane_keeps_its_axis_exactly():
         assert np.array_equal(memory_rate(memory, 0.1 * t), np.zeros(3))
     vertical = np.array([0.0, 0.0, 1.0])
     assert np.array_equal(lateral_axis(vertical, Y)[0], Y)  # a vertical rod in the plane: the memory
+
+
+@njit(**KERNEL)
+def _atan2_all(y: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """:func:`polynomial_atan2` in a loop compiled as the fast step compiles it."""
+    for i in range(y.shape[0]):
+        out[i] = polynomial_atan2(y[i], x[i])
+
+
+def test_the_polynomial_atan2_is_within_a_few_units_in_the_last_place_of_the_exact_value(rng):
+    """Against mpmath's atan2 at 50 digits: every quadrant and octant, both sides of the reduction at tan(pi/8),
+    the axes and 16 decades of scale; and the values a run meets at the axes exactly."""
+    mpmath.mp.dps = 50
+    n = 3000
+    angle = rng.uniform(-math.pi, math.pi, n)
+    radius = 10.0 ** rng.uniform(-8, 8, n)
+    near = np.array([math.atan(math.tan(math.pi / 8) * (1 + e)) for e in (-1e-15, 0.0, 1e-15)])  # the reduction
+    angle = np.concatenate([angle, near, near + math.pi / 2, -near, math.pi - near, [0.0, math.pi / 2, math.pi]])
+    radius = np.concatenate([radius, np.ones(angle.size - n)])
+    y, x = radius * np.sin(angle), radius * np.cos(angle)
+    out = np.empty_like(y)
+    _atan2_all(y, x, out)
+    exact = np.array([float(mpmath.atan2(mpmath.mpf(a), mpmath.mpf(b))) for a, b in zip(y, x, strict=True)])
+    ulps = np.abs(out - exact) / np.spacing(np.abs(exact))
+    assert ulps.max() <= 2.5
+    assert np.mean(out == exact) > 0.7  # mostly the correctly rounded value
+    axes = np.array([0.0, 1.0, 0.0, -1.0, 1.0]), np.array([1.0, 0.0, -1.0, 0.0, 1.0])
+    _atan2_all(axes[0], axes[1], out[:5])
+    assert out[:5].tolist() == [0.0, math.pi / 2, math.pi, -math.pi / 2, math.pi / 4]
+
+
+def test_every_joint_at_once_gives_each_joints_angles_and_gradients(rng):
+    """:func:`bend_joints` (the fast step's) against :func:`joint_bending` joint by joint, on a random 3-D chain
+    with memories of either sign."""
+    n = 12
+    rods = rng.normal(size=(3, n - 1)) * np.array([[0.1], [0.05], [0.03]]) + np.array([[0.1], [0.0], [0.0]])
+    memories = np.zeros((3, n - 1))
+    memories[1] = rng.choice([-1.0, 1.0], n - 1)
+    grad = np.empty((n - 2, 4, 3))
+    angles = np.empty((2, n - 2))
+    _bend_all(rods, memories, np.empty((FRAME_ROWS, n - 1)), grad, angles)
+    one = np.empty((4, 3))
+    for j in range(n - 2):
+        psi, lat = joint_bending(rods, memories, j, one)
+        assert angles[:, j] == pytest.approx([psi, lat], abs=1e-15)
+        np.testing.assert_allclose(grad[j], one, rtol=1e-13, atol=1e-13)
+
+
+@njit(**KERNEL)
+def _bend_all(rods: np.ndarray, memories: np.ndarray, frames: np.ndarray, grad: np.ndarray, angles: np.ndarray) -> None:
+    """:func:`bend_joints` compiled as the fast step compiles it."""
+    bend_joints(rods, memories, frames, grad, angles)

@@ -265,6 +265,58 @@ def joint_bending(rods: np.ndarray, memories: np.ndarray, j: int, grad: np.ndarr
     return math.atan2(gamma, alpha), math.atan2(beta, rho)
 
 
+ATAN_COEFFICIENTS = (
+    -0.01917688711906226,
+    0.03923165829558719,
+    -0.0508544973794026,
+    0.0585814891280221,
+    -0.06664511447381948,
+    0.07692183190826087,
+    -0.09090904578123903,
+    0.11111111015256361,
+    -0.14285714284666542,
+    0.1999999999999552,
+    -0.3333333333333333,
+)
+"""``(atan(z) - z) / z^3`` as a polynomial in ``w = z^2`` on ``0 <= w <= tan(pi/8)^2``, highest power first: the
+Chebyshev fit of degree 10 (``mpmath.chebyfit`` at 50 digits; its error 3.2e-17 moves ``atan`` by 5e-18 of its
+value), for :func:`polynomial_atan2`."""
+TAN_PI_8 = 0.41421356237309503
+_PI_4 = (0.7853981633974483, 3.061616997868383e-17)  # pi / 4, pi / 2 and pi as the sums of two doubles
+_PI_2 = (1.5707963267948966, 6.123233995736766e-17)
+_PI = (3.141592653589793, 1.2246467991473532e-16)
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def polynomial_atan2(y: float, x: float) -> float:
+    """``atan2(y, x)`` without a library call, so that a loop of them vectorises (4 at once in AVX2: 3.2 against
+    13.8-22 ns each for libm's, measured on this machine); within 2.2 units in the last place of the exact value
+    (``tests/spatial/test_geometry.py`` checks it against mpmath), where libm is within 1.
+
+    The octant's ratio ``a = min(|x|, |y|) / max(|x|, |y|)``, above ``tan(pi/8)`` taken as ``pi/4 + atan((a - 1) /
+    (a + 1))`` (one division either way), then ``atan`` by :data:`ATAN_COEFFICIENTS` and the octant's reflections,
+    all as selects.  ``atan2(0, 0) = 0``.
+    """
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    reduced = small > TAN_PI_8 * big
+    z = (small - big) / (small + big) if reduced else small / big
+    w = z * z
+    p = ATAN_COEFFICIENTS[0]
+    for k in range(1, len(ATAN_COEFFICIENTS)):
+        p = p * w + ATAN_COEFFICIENTS[k]
+    r = z + z * (w * p)
+    if reduced:
+        r = _PI_4[0] + (r + _PI_4[1])
+    if ay > ax:
+        r = _PI_2[0] - (r - _PI_2[1])
+    if x < 0.0:
+        r = _PI[0] - (r - _PI[1])
+    if not big > 0.0:
+        r = 0.0
+    return math.copysign(r, y)
+
+
 FRAME_ROWS = 12
 """Rows of :func:`bend_joints`'s scratch: a rod's ``t``, ``n``, ``inv_len``, ``f`` (rows 0..7), then a joint's
 ``alpha, beta, gamma, rho`` (rows 8..11)."""
@@ -275,7 +327,8 @@ def bend_joints(
     rods: np.ndarray, memories: np.ndarray, frames: np.ndarray, grad: np.ndarray, angles: np.ndarray
 ) -> None:
     """:func:`joint_bending` of every joint at once, in three loops the compiler can overlap or vectorise: the
-    rods' frames, the joints' gradients, the angles (the two ``atan2`` of each joint).
+    rods' frames, the joints' gradients, the angles (the two ``atan2`` of each joint, by :func:`polynomial_atan2`:
+    within 2.2 units in the last place, where :func:`joint_bending`'s libm ``atan2`` is within 1).
 
     Parameters
     ----------
@@ -310,8 +363,8 @@ def bend_joints(
             grad[j],
         )
     for j in range(nj):
-        angles[0, j] = math.atan2(frames[10, j], frames[8, j])
-        angles[1, j] = math.atan2(frames[9, j], frames[11, j])
+        angles[0, j] = polynomial_atan2(frames[10, j], frames[8, j])
+        angles[1, j] = polynomial_atan2(frames[9, j], frames[11, j])
 
 
 MEMORY_RATE = 50.0
