@@ -167,7 +167,8 @@ class SpatialWorkspace(NamedTuple):
     :func:`~wormsim.forces.servo_linearisation`); the inverses of the torques' implicit coefficients in the angles'
     rates (rows 6, 7: ``1 / (b + c k)`` without limits; 0 where there is none: that unknown is an identity row);
     and 1 where there is one, 0 where not (rows 8, 9); the torques the actuators deliver at the step's sample
-    time (rows 10, 11) and their powers ``tau psi'`` (rows 12, 13; :mod:`wormsim.demands`) (14, N-2)."""
+    time (rows 10, 11) and their powers ``tau psi'`` (rows 12, 13; :mod:`wormsim.demands`); the angles' rates
+    ``G vp`` at the predicted velocities (rows 14, 15) (16, N-2)."""
     rest: np.ndarray
     """Rest angles and rates at ``t``: ``psi0, psi0', lat0, lat0'`` (4, N-2); rows 4..7 the same at ``t + h``."""
     directions: np.ndarray
@@ -231,7 +232,7 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         directors=np.zeros((3, nr)),
         grad=np.zeros((nj, 4, 3)),
         frames=np.zeros((FRAME_ROWS, nr)),
-        angles=np.zeros((14, nj)),
+        angles=np.zeros((16, nj)),
         rest=np.zeros((8, nj)),
         directions=np.zeros((n, 8, 3)),
         band=np.zeros((size, BAND + 1)),
@@ -376,6 +377,7 @@ def joint_forces(
         psi, lat = ws.angles[0, j], ws.angles[1, j]
         largest = max(largest, abs(lat))
         rate_v, rate_l = joint_rates(g, ws.vel_p, j)
+        ws.angles[14, j], ws.angles[15, j] = rate_v, rate_l
         tau_v = joint_torque(psi - c_gvp * rate_v, 0.0, ws.rest[4, j], const.stiffness, 0.0, const.drive_law)
         tau_l = joint_torque(
             lat - c_gvp * rate_l, 0.0, ws.rest[6, j], const.stiffness_lateral, 0.0, const.drive_law_lateral
@@ -874,7 +876,7 @@ def advance(
         rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
         p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
         if not bdf2:
-            rate_v, rate_l = joint_rates(ws.grad[j], ws.vel_p, j)
+            rate_v, rate_l = ws.angles[14, j], ws.angles[15, j]  # Euler: the predicted velocity is v
         power_v = muscle_power(
             ws.angles[0, j], rate_v, rest[row, j], rest[row + 1, j], const.stiffness, const.drive_law
         )
@@ -912,7 +914,7 @@ def actuator_demands(
     row = 4 if bdf2 else 0
     psi, lat = ws.angles[0, j], ws.angles[1, j]
     if bdf2:
-        pred_v, pred_l = joint_rates(ws.grad[j], ws.vel_p, j)
+        pred_v, pred_l = ws.angles[14, j], ws.angles[15, j]
         psi += coef.c * (rate_v - coef.predicted * pred_v)
         lat += coef.c * (rate_l - coef.predicted * pred_l)
     torque_v = actuator_torque(
