@@ -571,6 +571,15 @@ def linearise_friction(
     lin[6, p] = dyy
 
 
+@njit(**INTERNAL_KERNEL)
+def relinearise_friction(
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+) -> None:
+    """:func:`linearise_friction` as a call of its own, for the mode rules' rarer cases (a landing, a Newton step, a
+    release): inlined at each of them, the law's code made the step's compile 60 % longer."""
+    linearise_friction(lin, tangent, normal, p, vx, vy, const)
+
+
 @njit(**INTERNAL_KERNEL, inline="always")
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
@@ -754,9 +763,9 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
                 else:  # about its last linearisation point (smooth law) or the velocity it lands with (Coulomb)
                     mode[p] = SLIP_FORWARD
                     if smooth:
-                        linearise_friction(ws.lin, ws.tangent, ws.normal, p, ws.lin[0, p], ws.lin[1, p], const)
+                        relinearise_friction(ws.lin, ws.tangent, ws.normal, p, ws.lin[0, p], ws.lin[1, p], const)
                     else:
-                        linearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
+                        relinearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
         elif not touches(zn, fnn):
             changed = True
             changes[p] += 1
@@ -785,9 +794,9 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             vlx, vly = ws.lin[0, p], ws.lin[1, p]
             far = math.sqrt(vlx * vlx + vly * vly) > const.v_eps and vx * vlx + vy * vly < 0.0
             if smooth and far:  # from the far side of zero: restart at rest, where the law is steepest
-                linearise_friction(ws.lin, ws.tangent, ws.normal, p, 0.0, 0.0, const)
+                relinearise_friction(ws.lin, ws.tangent, ws.normal, p, 0.0, 0.0, const)
             else:
-                linearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
+                relinearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
     if worst >= 0 and not changed:
         changed = True
         changes[worst] += 1
@@ -808,7 +817,7 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
         # a lever of its slope (thousands of N on a nearly level rod), a creep of nanometres relieves it, and a
         # release linearised at demand * c / m (metres per second) chattered between stick and slip (the random
         # gait of tests/spatial: mean speed 20 % off the reference's, 10x its stick events)
-        linearise_friction(ws.lin, ws.tangent, ws.normal, worst, STOP_SPEED * ux, STOP_SPEED * uy, const)
+        relinearise_friction(ws.lin, ws.tangent, ws.normal, worst, STOP_SPEED * ux, STOP_SPEED * uy, const)
     return changed
 
 
@@ -1017,12 +1026,17 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def update_directors(ws: SpatialWorkspace) -> None:
-    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives."""
+def update_directors(ws: SpatialWorkspace, cos_heading: float, sin_heading: float) -> float:
+    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives;
+    returns the smallest cosine of a rod's angle from the start heading (:func:`heading_cosine`, from the same
+    rod directions)."""
     pos, m = ws.pos, ws.directors
+    least = 1.0
     for a in range(m.shape[1]):
         rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
-        _, _, _, m[0, a], m[1, a], m[2, a], _, _, _, _ = rod_frame(rx, ry, rz, m[0, a], m[1, a], m[2, a])
+        tx, ty, _, m[0, a], m[1, a], m[2, a], _, _, _, _ = rod_frame(rx, ry, rz, m[0, a], m[1, a], m[2, a])
+        least = min(least, cos_heading * tx + sin_heading * ty)
+    return least
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -1115,9 +1129,8 @@ def spatial_step(
         break
     p_damp, p_ground, p_fric, power, positive = advance(ws, const, coef, bdf2)
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
-    update_directors(ws)
+    rod_cos = update_directors(ws, cos_heading, sin_heading)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
-    rod_cos = heading_cosine(ws.pos, cos_heading, sin_heading)
     return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)
 
 
