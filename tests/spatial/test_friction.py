@@ -10,7 +10,9 @@ import pytest
 from wormsim.contact import COULOMB, SLIP_FORWARD, SMOOTH, ground_forces
 from wormsim.spatial.friction import (
     body_tangent,
+    friction_damping,
     friction_force,
+    friction_linearised,
     slip_direction,
     static_excess,
 )
@@ -95,3 +97,36 @@ def test_a_released_node_slides_where_its_kinetic_force_opposes_the_demand(rng):
 def test_body_tangent_points_from_tail_to_head_and_reports_a_vertical_chord():
     assert body_tangent(0.0, 0.0, 3.0, 4.0) == pytest.approx((0.6, 0.8, True))
     assert body_tangent(1.0, 2.0, 1.0, 2.0)[2] is False
+
+
+@pytest.mark.parametrize("law", [SMOOTH, COULOMB])
+@pytest.mark.parametrize("mus", [(0.3, 0.3, 0.3), MU])
+def test_the_linearisation_is_the_force_and_the_clipped_symmetric_part_of_its_jacobian(law, mus):
+    """friction_linearised against friction_force and a central-difference Jacobian J = dF/dv: its damping D is
+    -J exactly for isotropic coefficients, and otherwise symmetric, positive semi-definite and equal to the
+    symmetric part of -J wherever that part is itself semi-definite; friction_damping gives the same D."""
+    rng = np.random.default_rng(11)
+    v_eps = 1e-3
+    for _ in range(40):
+        speed = 10.0 ** rng.uniform(-3.5, -0.5)  # below and above the smooth law's v_eps
+        angle, heading = rng.uniform(-math.pi, math.pi, 2)
+        vx, vy, tx, ty = speed * math.cos(angle), speed * math.sin(angle), math.cos(heading), math.sin(heading)
+        args = (tx, ty, 20.0, *mus, law, v_eps)
+        fx, fy, dxx, dxy, dyy = friction_linearised(vx, vy, *args)
+        assert (fx, fy) == friction_force(vx, vy, *args)
+        assert (dxx, dxy, dyy) == pytest.approx(friction_damping(vx, vy, *args), rel=1e-13, abs=1e-9)
+        step = 1e-6 * speed
+        jac = np.empty((2, 2))
+        for k, (ex, ey) in enumerate(((step, 0.0), (0.0, step))):
+            plus = friction_force(vx + ex, vy + ey, *args)
+            minus = friction_force(vx - ex, vy - ey, *args)
+            jac[:, k] = (np.array(plus) - np.array(minus)) / (2 * step)
+        damping = np.array([[dxx, dxy], [dxy, dyy]])
+        scale = np.abs(jac).max()
+        if len(set(mus)) == 1:
+            np.testing.assert_allclose(damping, -jac, atol=1e-6 * scale)
+        else:
+            assert np.linalg.eigvalsh(damping).min() >= -1e-9 * scale
+            sym = -0.5 * (jac + jac.T)
+            if np.linalg.eigvalsh(sym).min() >= 1e-6 * scale:
+                np.testing.assert_allclose(damping, sym, atol=1e-6 * scale)
