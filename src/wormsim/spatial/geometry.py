@@ -30,7 +30,8 @@ Conventions (the planar model of the paper is the special case ``y = 0``):
   jumps by 2 pi where ``gamma`` changes sign with ``alpha < 0``), and a rod standing vertical off the vertical
   plane of the body (``z x t = 0``: its lateral axis is undefined).
 
-All functions are numba-compiled and work on 3-vectors (arrays of shape (3,)).
+All functions are numba-compiled; the array forms work on 3-vectors (arrays of shape (3,)), the forms the fast step
+inlines (`rod_frame`, `joint_gradients`, `polynomial_atan2`) on scalars, and `bend_joints` on every joint at once.
 """
 
 from __future__ import annotations
