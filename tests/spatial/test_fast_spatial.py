@@ -328,3 +328,46 @@ def test_fast_and_reference_agree_on_a_driven_stick_slip_snake():
     for name in ("mean_speed", "mean_lateral_speed", "mean_ground_speed"):
         expected = getattr(ref, name)
         assert abs(getattr(fast, name) - expected) <= max(0.01 * abs(expected), 1e-3), name
+
+
+def test_the_vectorised_smooth_friction_is_the_law_node_by_node():
+    """linearise_smooth_friction (every node by the saturated law, tanh taken as 1, then the slow nodes by the full
+    law) gives friction_linearised's smooth law to the last bit on every node: at rest, below, at and above the
+    saturation |v| = 20 v_eps, in the air (no normal force), for isotropic and Hu's anisotropic coefficients."""
+    from numba import njit
+
+    from wormsim.contact import SMOOTH
+    from wormsim.solvers import fast_spatial as fs
+    from wormsim.spatial.friction import SATURATION, friction_linearised
+
+    @njit(cache=False)
+    def linearise(lin, velocity, tangent, normal, const):
+        fs.linearise_smooth_friction(lin, velocity, tangent, normal, const)
+
+    rng = np.random.default_rng(7)
+    v_eps = 1e-4
+    speeds = np.concatenate(
+        [
+            [0.0, SATURATION * v_eps, SATURATION * v_eps * (1 - 1e-15), SATURATION * v_eps * (1 + 1e-15)],
+            10.0 ** rng.uniform(-7, 0, 60),
+        ]
+    )
+    n = speeds.size
+    angle, heading = rng.uniform(-math.pi, math.pi, (2, n))
+    velocity = np.zeros((3, n))
+    velocity[0], velocity[1], velocity[2] = speeds * np.cos(angle), speeds * np.sin(angle), rng.normal(size=n)
+    tangent = np.array([np.cos(heading), np.sin(heading)])
+    normal = rng.uniform(0.0, 20.0, n)
+    normal[::5] = 0.0  # in the air
+    for mus in ((0.3, 0.3, 0.3), (0.11, 0.14, 0.19)):
+        keys = {"ground.mu": mus[0], "ground.mu_backward": mus[1], "ground.mu_lateral": mus[2]}
+        params = Params().updated({**keys, "body.N": n, "ground.friction": "smooth", "ground.v_eps": v_eps})
+        const = SpatialWorm.from_params(params).const
+        lin = np.full((9, n), np.nan)
+        linearise(lin, velocity, tangent, normal, const)
+        for p in range(n):
+            expected = friction_linearised(
+                velocity[0, p], velocity[1, p], tangent[0, p], tangent[1, p], normal[p], *mus, SMOOTH, v_eps
+            )
+            assert tuple(lin[2:7, p]) == expected, (mus, p, speeds[p])
+            assert (lin[0, p], lin[1, p]) == (velocity[0, p], velocity[1, p])

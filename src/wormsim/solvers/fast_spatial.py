@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
+from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
 from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
 from wormsim.forces import (
     actuator_torque,
@@ -76,6 +76,7 @@ from wormsim.solvers.fast import (
     step_doubling,
 )
 from wormsim.spatial.friction import (
+    SATURATION,
     friction_force,
     friction_linearised,
     slip_direction,
@@ -95,6 +96,12 @@ INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": Tru
 """Options of the functions only compiled code calls: without Python and C wrappers (which took a fifth of the
 cold compile) and without reference counting (``_nrt=False``: they may not allocate; the atomic reference counts on
 the workspace's 30 arrays at every access and call took a third of the step's time)."""
+EXACT_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
+""":data:`INTERNAL_KERNEL` without fastmath, for a loop LLVM vectorises (:func:`linearise_smooth_friction`).  Inlined
+into the step with the step's fastmath, that loop gave results 1e-12 apart in a process that had just compiled it
+and in one that loaded it from numba's cache, from the first step on (the gym snake's random episode then diverged
+at 0.9 s in the second only); the rest of the step, and this loop compiled without fastmath, give the same bits
+both ways.  Why is not known."""
 
 BAND = 7
 """Half-bandwidth of the interleaved (rods, joints) system."""
@@ -580,6 +587,54 @@ def relinearise_friction(
     linearise_friction(lin, tangent, normal, p, vx, vy, const)
 
 
+@njit(**EXACT_INTERNAL_KERNEL)
+def linearise_smooth_friction(
+    lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: SpatialConstants
+) -> None:
+    """Every node's smooth friction linearised about its ground-plane velocity, into ``lin[:7]`` (as
+    :func:`linearise_friction`), in two passes: all nodes by the saturated law, then the nodes slower than the
+    saturation (``|v| < SATURATION v_eps``) again by the full one.
+
+    Saturated (``tanh(|v| / v_eps) = 1`` to the last bit), the smooth law is Coulomb's: the same force, ``phi' = 0``
+    and ``g = 1 / |v|``.  Without tanh and the law's branches the first pass vectorises (the nodes mostly slide
+    fast: 0.35 us of the reference snake's 6.9 us per step went to this linearisation node by node).  Compiled on
+    its own, without fastmath (:data:`EXACT_INTERNAL_KERNEL`).
+
+    Parameters
+    ----------
+    lin : ndarray, shape (9, N)
+    velocity : ndarray, shape (3, N)
+    tangent : ndarray, shape (2, N)
+    normal : ndarray, shape (N,)
+    """
+    for p in range(normal.shape[0]):
+        vx, vy = velocity[0, p], velocity[1, p]
+        fx, fy, dxx, dxy, dyy = friction_linearised(
+            vx,
+            vy,
+            tangent[0, p],
+            tangent[1, p],
+            normal[p],
+            const.mu_forward,
+            const.mu_backward,
+            const.mu_lateral,
+            COULOMB,
+            const.v_eps,
+        )
+        lin[0, p] = vx
+        lin[1, p] = vy
+        lin[2, p] = fx
+        lin[3, p] = fy
+        lin[4, p] = dxx
+        lin[5, p] = dxy
+        lin[6, p] = dyy
+    slow = SATURATION * const.v_eps
+    for p in range(normal.shape[0]):
+        vx, vy = velocity[0, p], velocity[1, p]
+        if vx * vx + vy * vy < slow * slow:
+            linearise_friction(lin, tangent, normal, p, vx, vy, const)
+
+
 @njit(**INTERNAL_KERNEL, inline="always")
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
@@ -591,13 +646,11 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
             ws.normal[p] = max(0.0, kelvin_voigt(ws.pos_h[2, p], ws.vel_p[2, p], const.k_ground, ground))
         else:
             ws.normal[p] = 0.0
-        if const.law == SMOOTH:  # every node has its point, so that one landing within the step has it too
-            if mode == AIR:
-                ws.lin[0, p] = ws.vel_p[0, p]
-                ws.lin[1, p] = ws.vel_p[1, p]
-            else:
-                linearise_friction(ws.lin, ws.tangent, ws.normal, p, ws.vel_p[0, p], ws.vel_p[1, p], const)
-            continue
+    if const.law == SMOOTH:  # every node has its point (of no force in the air), so that a landing has it too
+        linearise_smooth_friction(ws.lin, ws.vel_p, ws.tangent, ws.normal, const)
+        return
+    for p in range(ws.normal.shape[0]):
+        mode = ws.modes[0, p]
         if mode == AIR or mode == STICK:
             continue
         else:

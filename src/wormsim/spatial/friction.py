@@ -41,6 +41,10 @@ def body_tangent(prev_x: float, prev_y: float, next_x: float, next_y: float) -> 
     return dx / size, dy / size, True
 
 
+SATURATION = 20.0
+"""``|v| / v_eps`` from which the smooth law takes ``tanh`` as 1 (``tanh(20) = 1 - 8.5e-18``, 1 to the last bit)."""
+
+
 @njit(**LAW_OPTIONS, inline="always")
 def sliding(vx: float, vy: float, law: int, v_eps: float) -> tuple[float, float, float, float, float, float]:
     """What both the force and its damping take of a sliding velocity ``(vx, vy)``: ``(speed, ux, uy, phi, slope,
@@ -55,7 +59,7 @@ def sliding(vx: float, vy: float, law: int, v_eps: float) -> tuple[float, float,
     ux, uy = (vx / speed, vy / speed) if speed > 0.0 else (0.0, 0.0)
     if law == SMOOTH:
         x = speed / v_eps
-        phi = math.tanh(x) if x < 20.0 else 1.0
+        phi = math.tanh(x) if x < SATURATION else 1.0
         slope = (1.0 - phi * phi) / v_eps
         return speed, ux, uy, phi, slope, phi / speed if speed > 0.0 else slope
     return speed, ux, uy, 1.0, 0.0, 1.0 / max(speed, 1e-12)
