@@ -83,7 +83,13 @@ def test_episodes_are_deterministic():
     runs = []
     for _ in range(2):
         env.reset(seed=3)
-        runs.append(np.array([env.step(a)[0] for a in actions]))
+        observations = []
+        for action in actions:  # up to the episode's end: a diverged episode ends early, and takes no more steps
+            observation, _, terminated, truncated, _ = env.step(action)
+            observations.append(observation)
+            if terminated or truncated:
+                break
+        runs.append(np.array(observations))
     np.testing.assert_array_equal(runs[0], runs[1])
     assert np.abs(runs[0][-1]).max() > 0.0
 
