@@ -557,6 +557,21 @@ def linearise_friction(
     tangent : ndarray, shape (2, N)
     normal : ndarray, shape (N,)
     """
+    linearise_friction_by(lin, tangent, normal, p, vx, vy, const, const.law)
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def linearise_friction_by(
+    lin: np.ndarray,
+    tangent: np.ndarray,
+    normal: np.ndarray,
+    p: int,
+    vx: float,
+    vy: float,
+    const: SpatialConstants,
+    law: int,
+) -> None:
+    """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or ``SMOOTH``)."""
     fx, fy, dxx, dxy, dyy = friction_linearised(
         vx,
         vy,
@@ -566,7 +581,7 @@ def linearise_friction(
         const.mu_forward,
         const.mu_backward,
         const.mu_lateral,
-        const.law,
+        law,
         const.v_eps,
     )
     lin[0, p] = vx
@@ -608,26 +623,7 @@ def linearise_smooth_friction(
     normal : ndarray, shape (N,)
     """
     for p in range(normal.shape[0]):
-        vx, vy = velocity[0, p], velocity[1, p]
-        fx, fy, dxx, dxy, dyy = friction_linearised(
-            vx,
-            vy,
-            tangent[0, p],
-            tangent[1, p],
-            normal[p],
-            const.mu_forward,
-            const.mu_backward,
-            const.mu_lateral,
-            COULOMB,
-            const.v_eps,
-        )
-        lin[0, p] = vx
-        lin[1, p] = vy
-        lin[2, p] = fx
-        lin[3, p] = fy
-        lin[4, p] = dxx
-        lin[5, p] = dxy
-        lin[6, p] = dyy
+        linearise_friction_by(lin, tangent, normal, p, velocity[0, p], velocity[1, p], const, COULOMB)
     slow = SATURATION * const.v_eps
     for p in range(normal.shape[0]):
         vx, vy = velocity[0, p], velocity[1, p]
