@@ -29,8 +29,9 @@ def test_cli_default_runs_the_reference_scenario_and_the_worm_moves_forward():
 def test_smooth_friction_converges_to_stickslip_with_equal_static_and_kinetic_coefficients():
     """tanh(v / v_eps) -> sgn(v) as v_eps -> 0, and with mu0 = mu that is the Coulomb law exactly.
 
-    At rtol 1e-4 (a third of the default 1e-6's cost) the three speeds are within 1.3e-7 of the default's, relative,
-    against a gap from Coulomb's of 1.2e-4 at v_eps = 1e-4 (its ratio to the gap at 1e-3: 0.1190 against 0.1188)."""
+    At rtol 1e-4, atol 1e-7 (a third of the cost of the default 1e-6, 1e-9) the three speeds are within 1.3e-7 of
+    the default's, relative, against a gap from Coulomb's of 1.2e-4 at v_eps = 1e-4 (its ratio to the gap at 1e-3:
+    0.1190 against 0.1188)."""
     reference = Params().updated({"solver.integrator": "reference", "solver.rtol": 1e-4, "solver.atol": 1e-7})
     coulomb = simulate(reference.updated({"ground.mu0": 0.5})).metrics.mean_speed
     smooth = {

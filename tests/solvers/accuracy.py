@@ -12,7 +12,7 @@ SHORT = {"run.t_end": 14.0, "run.t_settle": 4.0}
 REFERENCE = {"solver.integrator": "reference", "solver.rtol": 1e-4, "solver.atol": 1e-7}
 """Tight enough for a bar of 1 %: on the reference scenario (stick-slip) rtol 1e-4 is within 1.7e-7 (relative) of
 rtol 1e-7, and on eight of the random gaits (both friction laws) within 5.7e-6 of rtol 1e-5 (relative to the larger
-of the speed and 1e-3 m/s), at two thirds of its cost."""
+of the speed and 1e-3 m/s): two thirds of its cost per run, three quarters of the four tests' time."""
 
 
 def bar(reference: float) -> float:

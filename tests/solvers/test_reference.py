@@ -40,8 +40,8 @@ def _bent_chain(n: int, rng: np.random.Generator, height: float) -> tuple[np.nda
 def test_energy_is_conserved_for_an_undamped_unactuated_bent_chain_in_flight(rng):
     n = 6
     q, v = _bent_chain(n, rng, height=20.0)
-    # the drift (3.8e-8 of the energy, 4.8e-7 of the internal) is the same to 3 digits at rtol 1e-8, 1e-9 and 1e-10:
-    # not the integration's error (rtol 1e-10 took four times as long)
+    # the drift (3.8e-8 of the energy, 4.8e-7 of the internal) is the same to four digits at rtol 1e-8, 1e-9 and
+    # 1e-10: not the integration's error (rtol 1e-10 took three to four times as long)
     p = _flight(n, **{"joints.b": 0.0, "drive.A": 0.0, "run.t_end": 1.0, "solver.rtol": 1e-8, "solver.atol": 1e-11})
     r = simulate(p, y0=np.concatenate([q, v]))
     assert np.all(r.state == 0)  # never touched the ground

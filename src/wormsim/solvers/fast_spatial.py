@@ -96,7 +96,7 @@ INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": Tru
 """Options of the functions only compiled code calls: without Python and C wrappers (which took a fifth of the
 cold compile) and without reference counting (``_nrt=False``: they may not allocate; the atomic reference counts on
 the workspace's 30 arrays at every access and call took a third of the step's time)."""
-EXACT_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
+NO_FASTMATH_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
 """:data:`INTERNAL_KERNEL` without fastmath, for a loop LLVM vectorises (:func:`linearise_smooth_friction`).  Inlined
 into the step with the step's fastmath, that loop gave results 1e-12 apart in a process that had just compiled it
 and in one that loaded it from numba's cache, from the first step on (the gym snake's random episode then diverged
@@ -557,11 +557,11 @@ def linearise_friction(
     tangent : ndarray, shape (2, N)
     normal : ndarray, shape (N,)
     """
-    linearise_friction_by(lin, tangent, normal, p, vx, vy, const, const.law)
+    linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, const.law)
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def linearise_friction_by(
+def linearise_friction_with_law(
     lin: np.ndarray,
     tangent: np.ndarray,
     normal: np.ndarray,
@@ -602,7 +602,7 @@ def relinearise_friction(
     linearise_friction(lin, tangent, normal, p, vx, vy, const)
 
 
-@njit(**EXACT_INTERNAL_KERNEL)
+@njit(**NO_FASTMATH_INTERNAL_KERNEL)
 def linearise_smooth_friction(
     lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: SpatialConstants
 ) -> None:
@@ -612,8 +612,9 @@ def linearise_smooth_friction(
 
     Saturated (``tanh(|v| / v_eps) = 1`` to the last bit), the smooth law is Coulomb's: the same force, ``phi' = 0``
     and ``g = 1 / |v|``.  Without tanh and the law's branches the first pass vectorises (the nodes mostly slide
-    fast: 0.35 us of the reference snake's 6.9 us per step went to this linearisation node by node).  Compiled on
-    its own, without fastmath (:data:`EXACT_INTERNAL_KERNEL`).
+    fast: node by node it took 0.60 us, in these passes 0.24 us, of the reference snake's step).  Coulomb's ``g``
+    takes ``|v|`` at least 1e-12 m/s, hence the second pass from at least that speed.  Compiled on its own, without
+    fastmath (:data:`NO_FASTMATH_INTERNAL_KERNEL`).
 
     Parameters
     ----------
@@ -623,12 +624,12 @@ def linearise_smooth_friction(
     normal : ndarray, shape (N,)
     """
     for p in range(normal.shape[0]):
-        linearise_friction_by(lin, tangent, normal, p, velocity[0, p], velocity[1, p], const, COULOMB)
-    slow = SATURATION * const.v_eps
+        linearise_friction_with_law(lin, tangent, normal, p, velocity[0, p], velocity[1, p], const, COULOMB)
+    slow = max(SATURATION * const.v_eps, 1e-12)
     for p in range(normal.shape[0]):
         vx, vy = velocity[0, p], velocity[1, p]
         if vx * vx + vy * vy < slow * slow:
-            linearise_friction(lin, tangent, normal, p, vx, vy, const)
+            linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, SMOOTH)
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
