@@ -11,6 +11,7 @@ from wormsim.batch import simulate_batch
 from wormsim.contact import STICK
 from wormsim.gaits import GAIT_RANGES, random_gaits
 from wormsim.kinematics import constraint_jacobian
+from wormsim.model import WormModel
 from wormsim.solvers import fast
 from wormsim.solvers.fast import _project_rods, step_count
 
@@ -19,6 +20,12 @@ from wormsim.solvers.fast import _project_rods, step_count
 def banded_solve(*args):
     """The kernel's banded solve, called from Python (the kernel's own functions have no Python wrapper)."""
     return fast.banded_solve(*args)
+
+
+@njit
+def assemble(ws, const, h, bdf2):
+    """The kernel's assembly of the step's system, called from Python."""
+    fast.assemble(ws, const, fast.step_formula(h, bdf2, const))
 
 
 @njit
@@ -69,6 +76,63 @@ def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints):
         bad[:, 0] = 1.0
         bad[row, 0] = -1.0
         assert not banded_solve(bad, np.zeros(size), np.zeros(size), np.zeros(5))
+
+
+@pytest.mark.parametrize("n", [2, 3, 7, 20])
+def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n):
+    """The assembly writes each band entry once, gathered from the nodes whose unknowns meet there; against the
+    definition, ``A = sum_p E_p^T u_p^T W_p u_p E_p + C`` and ``rhs = sum_p E_p^T u_p^T W_p b_p - e`` built densely
+    node by node (node p's unknown a is row 2p + 1 + a), with random weights, directions and right-hand sides, a
+    joint without an implicit part (its unknown an identity row, its directions zero) and identity rows where a node
+    has no such unknown."""
+    model = WormModel.from_params(_fast(**{"body.N": n}))
+    const = model.const
+    ws = fast.make_workspace(n)
+    size = 2 * n + 4
+    nj = n - 2
+    joint_c = rng.uniform(0.5, 2.0, max(nj, 1))
+    if nj >= 3:
+        joint_c[1] = 0.0
+    ws.joints[fast.INV_JOINT_C] = joint_c
+    ws.rods[fast.LENGTH] = rng.uniform(0.05, 0.15, n - 1)
+    ws.rods[fast.TARGET] = rng.normal(size=n - 1)
+    for row in (fast.WX, fast.WZ):
+        ws.nodes[row] = rng.uniform(0.1, 2.0, n)
+    ws.nodes[fast.WX, 0] = 0.0  # a stuck node
+    for row in (fast.BX, fast.BZ):
+        ws.nodes[row] = rng.normal(size=n)
+
+    def exists(p: int, a: int) -> bool:
+        joint = [p - 2, None, p - 1, None, p][a]
+        if joint is not None:
+            return 0 <= joint < nj and joint_c[joint] > 0.0
+        return p >= 1 if a == 1 else p <= n - 2
+
+    dense = np.zeros((size, size))
+    rhs = np.zeros(size)
+    for p in range(n):
+        u = np.array([rng.normal(size=2) if exists(p, a) else np.zeros(2) for a in range(5)])
+        ws.directions[p], ws.directions[n + p] = u[:, 0], u[:, 1]
+        weight = np.diag(ws.nodes[[fast.WX, fast.WZ], p])
+        rows = slice(2 * p + 1, 2 * p + 6)
+        dense[rows, rows] += u @ weight @ u.T
+        rhs[rows] += u @ weight @ ws.nodes[[fast.BX, fast.BZ], p]
+    unknowns = {2 * k + 4 for k in range(n - 1)} | {2 * j + 5 for j in range(nj) if joint_c[j] > 0.0}
+    for k in range(n - 1):
+        dense[2 * k + 4, 2 * k + 4] += (
+            const.compliance * 4.0 * ws.rods[fast.LENGTH, k] ** 2 * (ws.nodes[fast.WZ, k] + ws.nodes[fast.WZ, k + 1])
+        )
+        rhs[2 * k + 4] -= ws.rods[fast.TARGET, k]
+    for j in range(nj):
+        dense[2 * j + 5, 2 * j + 5] += joint_c[j]
+    for i in set(range(size)) - unknowns:
+        assert not dense[i].any()  # nothing couples to a row without an unknown
+        dense[i, :], dense[:, i], dense[i, i], rhs[i] = 0.0, 0.0, 1.0, 0.0
+    ws.band[:] = np.nan  # every entry must be written
+    assemble(ws, const, 4e-3, True)
+    lower = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(5)] for i in range(size)])
+    np.testing.assert_allclose(ws.band, lower, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(ws.system[fast.SOLUTION], rhs, rtol=1e-14, atol=1e-15)
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):
