@@ -252,7 +252,6 @@ def _one_fast_step(worm: SpatialWorm, y: np.ndarray, t: float, h: float) -> tupl
     n = worm.n_nodes
     ws = fs.make_workspace(n)
     fs.load_state(ws, y)
-    fs.mark_identity_rows(ws, worm.const)
     fs.initial_modes(ws, worm.const)
     mode = ws.modes[0].copy()
     fs.python_prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
@@ -371,3 +370,72 @@ def test_the_vectorised_smooth_friction_is_the_law_node_by_node():
             )
             assert tuple(lin[2:7, p]) == expected, (mus, p, speeds[p])
             assert (lin[0, p], lin[1, p]) == (velocity[0, p], velocity[1, p])
+
+
+@pytest.mark.parametrize("n", [2, 3, 8])
+def test_the_gathered_spatial_system_is_the_dense_sum_of_the_node_blocks(rng, n):
+    """The spatial assembly writes each band entry once, gathered from the nodes whose unknowns meet there; against
+    the definition, ``A = sum_p E_p^T U_p^T W_p U_p E_p + C`` and ``rhs = sum_p E_p^T U_p^T W_p b_p - e`` built
+    densely node by node (node p's unknown a is row ``3p + NODE_ROW + a``), with random SPD weights, directions and
+    right-hand sides, a stuck node, joint angles without an implicit part and identity rows where there is no
+    unknown."""
+    from numba import njit
+
+    from wormsim.solvers import fast_spatial as fs
+
+    @njit
+    def assemble(ws, const, h):
+        fs.assemble(ws, const, fs.step_coefficients(h, True, const))
+
+    worm = SpatialWorm.from_params(Params().updated({"body.N": n, "drive_lateral.A": 0.3}))
+    ws = fs.make_workspace(n)
+    size = ws.solution.shape[0]
+    nj = n - 2
+    implicit = rng.uniform(0.5, 2.0, (2, max(nj, 1)))
+    if nj >= 2:
+        implicit[0, 1] = implicit[1, 0] = 0.0  # a vertical and a lateral angle without an implicit part
+    ws.angles[6:8] = implicit[:, : ws.angles.shape[1]]
+    ws.rod_scalars[0] = rng.uniform(0.05, 0.15, n - 1)
+    ws.rod_scalars[4] = rng.normal(size=n - 1)
+    ws.rhs[:] = rng.normal(size=(3, n))
+    weights = []
+    for p in range(n):
+        half = rng.normal(size=(2, 2))
+        plane = half @ half.T + 0.1 * np.eye(2) if p != 1 else np.zeros((2, 2))  # node 1 stuck
+        ws.weight[:, p] = plane[0, 0], plane[0, 1], plane[1, 1], rng.uniform(0.1, 2.0)
+        weights.append(np.block([[plane, np.zeros((2, 1))], [np.zeros((1, 2)), ws.weight[3, p]]]))
+
+    def exists(p: int, a: int) -> bool:
+        if a in (2, 5):
+            return p >= 1 if a == 2 else p <= n - 2
+        joint = p - 2 + (a + 1) // 3  # a = 0, 1: joint p - 2's angles; 3, 4: p - 1's; 6, 7: p's
+        return 0 <= joint < nj and implicit[0 if a in (0, 3, 6) else 1, joint] > 0.0
+
+    dense = np.zeros((size, size))
+    rhs = np.zeros(size)
+    for p in range(n):
+        u = np.array([rng.normal(size=3) if exists(p, a) else np.zeros(3) for a in range(8)])
+        ws.directions[p] = u
+        rows = slice(3 * p + fs.NODE_ROW, 3 * p + fs.NODE_ROW + 8)
+        dense[rows, rows] += u @ weights[p] @ u.T
+        rhs[rows] += u @ weights[p] @ ws.rhs[:, p]
+    unknowns = {3 * k + fs.OFFSET for k in range(n - 1)}
+    for j in range(nj):
+        for s in range(2):
+            if implicit[s, j] > 0.0:
+                unknowns.add(3 * j + fs.OFFSET + 1 + s)
+                dense[3 * j + fs.OFFSET + 1 + s, 3 * j + fs.OFFSET + 1 + s] += implicit[s, j]
+    for k in range(n - 1):
+        row = 3 * k + fs.OFFSET
+        dense[row, row] += (
+            worm.const.compliance * 4.0 * ws.rod_scalars[0, k] ** 2 * (ws.weight[3, k] + ws.weight[3, k + 1])
+        )
+        rhs[row] -= ws.rod_scalars[4, k]
+    for i in set(range(size)) - unknowns:
+        assert not dense[i].any()  # nothing couples to a row without an unknown
+        dense[i, i], rhs[i] = 1.0, 0.0
+    ws.band[:] = np.nan  # every entry must be written
+    assemble(ws, worm.const, 4e-3)
+    lower = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(fs.BAND + 1)] for i in range(size)])
+    np.testing.assert_allclose(ws.band, lower, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(ws.solution, rhs, rtol=1e-14, atol=1e-15)

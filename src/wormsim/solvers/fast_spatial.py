@@ -186,8 +186,6 @@ class SpatialWorkspace(NamedTuple):
     """Right-hand side, then solution (S,)."""
     inv_pivot: np.ndarray
     """``1 / D`` of the factorisation (S,)."""
-    identity_rows: np.ndarray
-    """Rows of the system that stand for no unknown (S,) bool."""
     band_scratch: np.ndarray
     """Scratch of :func:`banded_solve` (BAND + 1,)."""
     modes: np.ndarray
@@ -245,7 +243,6 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         band=np.zeros((size, BAND + 1)),
         solution=np.zeros(size),
         inv_pivot=np.ones(size),
-        identity_rows=np.zeros(size, dtype=np.bool_),
         band_scratch=np.zeros(BAND + 1),
         modes=np.zeros((3, n), dtype=np.int64),
         projection=np.zeros((4, nr)),
@@ -287,7 +284,7 @@ row ``3k + NODE_ROW``).  The factor ``L`` stays within this profile (no fill out
 def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray) -> bool:
     """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble`: half-bandwidth :data:`BAND`, given by
     its lower band ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)), the first :data:`BAND` rows identity rows
-    (the padding of :func:`mark_identity_rows`), then ``N`` triples of rows (a rod's, a joint's two), each
+    (the padding, :func:`assemble`), then ``N`` triples of rows (a rod's, a joint's two), each
     within its :data:`ROW_REACH` profile.
 
     ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the band,
@@ -695,47 +692,104 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
+def weighted_direction(w: np.ndarray, u: np.ndarray, p: int, a: int) -> tuple[float, float, float]:
+    """``W u``: node ``p``'s ``W`` (``w[:, p]``: ``W_xx, W_xy, W_yy, W_zz``) times the direction of its unknown
+    ``a``."""
+    wxx, wxy, wyy, wzz = w[0, p], w[1, p], w[2, p], w[3, p]
+    return wxx * u[p, a, 0] + wxy * u[p, a, 1], wxy * u[p, a, 0] + wyy * u[p, a, 1], wzz * u[p, a, 2]
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def block_entry(wu: tuple[float, float, float], u: np.ndarray, p: int, c: int) -> float:
+    """``u_a^T W u_c`` of node ``p``, from its weighted direction ``wu = W u_a`` (:func:`weighted_direction`)."""
+    return wu[0] * u[p, c, 0] + wu[1] * u[p, c, 1] + wu[2] * u[p, c, 2]
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int) -> float:
+    """``u_a^T W b`` of node ``p`` (``b``: the nodes' right-hand sides, (3, N))."""
+    return wu[0] * b[0, p] + wu[1] * b[1, p] + wu[2] * b[2, p]
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def identity_row(band: np.ndarray, sol: np.ndarray, i: int) -> None:
+    """Row ``i`` of the system an identity row (an unknown that does not exist)."""
+    band[i, 0] = 1.0
+    for d in range(1, BAND + 1):
+        band[i, d] = 0.0
+    sol[i] = 0.0
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def gathered_row(
+    band: np.ndarray, sol: np.ndarray, i: int, u: np.ndarray, b: np.ndarray, k: int, wu: tuple, reach: tuple
+) -> None:
+    """Row ``i`` of the system from the nodes ``k, k + 1, ..`` that hold its unknown, as their unknowns ``reach[q]``
+    (``wu[q]``: :func:`weighted_direction` of each), entry ``d`` the sum of their terms ``u_a^T W u_{a - d}`` in
+    node order (as a scatter of their blocks into a zeroed band adds them: the same bits)."""
+    for d in range(BAND + 1):
+        v = 0.0
+        for q in range(len(reach)):
+            if d <= reach[q]:
+                v += block_entry(wu[q], u, k + q, reach[q] - d)
+        band[i, d] = v
+    r = 0.0
+    for q in range(len(reach)):
+        r += block_rhs(wu[q], b, k + q)
+    sol[i] = r
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
 def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> None:
-    """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: node ``p`` adds an 8x8 block at
-    row ``3p``; the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the diagonal."""
+    """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
+    8x8 blocks ``u_a^T W u_c`` at row ``3p + NODE_ROW``, the rods' compliance and targets, the joints' ``1 / (b + c
+    k)`` on the diagonal, identity rows where there is no unknown (the padding, the missing joints at the ends, a
+    joint's angle without an implicit part this step).
+
+    Gathered row by row, each entry written once (:func:`gathered_row`): rod ``k``'s row ``3k + OFFSET`` holds node
+    ``k``'s unknown 5 and node ``k + 1``'s 2; joint ``k``'s vertical row (``+ 1``) node ``k``'s 6, ``k + 1``'s 3 and
+    ``k + 2``'s 0; its lateral row (``+ 2``) 7, 4 and 1.  (No zeroing pass and no read-modify-write of the band:
+    0.91 of a scatter's time, measured.)
+    """
     band, sol = ws.band, ws.solution
-    band[:, :] = 0.0
-    sol[:] = 0.0
-    w = ws.weight
-    for p in range(ws.directions.shape[0]):
-        u = ws.directions[p]
-        wxx, wxy, wyy, wzz = w[0, p], w[1, p], w[2, p], w[3, p]
-        bx, by, bz = ws.rhs[0, p], ws.rhs[1, p], ws.rhs[2, p]
-        o = 3 * p + NODE_ROW
-        for a in range(8):
-            wux = wxx * u[a, 0] + wxy * u[a, 1]
-            wuy = wxy * u[a, 0] + wyy * u[a, 1]
-            wuz = wzz * u[a, 2]
-            sol[o + a] += wux * bx + wuy * by + wuz * bz
-            for c2 in range(a + 1):
-                band[o + a, a - c2] += wux * u[c2, 0] + wuy * u[c2, 1] + wuz * u[c2, 2]
+    w, u, b = ws.weight, ws.directions, ws.rhs
+    n = u.shape[0]
     lengths = ws.rod_scalars[0]
-    for a in range(lengths.shape[0]):
-        row = 3 * a + OFFSET
-        band[row, 0] += const.compliance * 4.0 * lengths[a] ** 2 * (w[3, a] + w[3, a + 1])
-        sol[row] -= ws.rod_scalars[4, a]
-    for j in range(ws.grad.shape[0]):
-        for k in range(2):
-            row = 3 * j + OFFSET + 1 + k
-            inverse = ws.angles[6 + k, j]
-            if inverse > 0.0:
-                band[row, 0] += inverse
-            else:  # no implicit part this step: no unknown
-                for d in range(BAND + 1):
-                    band[row, d] = 0.0
-                band[row, 0] = 1.0
-                sol[row] = 0.0
-    for i in range(sol.shape[0]):
-        if ws.identity_rows[i]:
-            for d in range(BAND + 1):
-                band[i, d] = 0.0
-            band[i, 0] = 1.0
-            sol[i] = 0.0
+    for i in range(OFFSET):
+        identity_row(band, sol, i)
+    for k in range(n - 1):
+        i = 3 * k + OFFSET
+        gathered_row(
+            band, sol, i, u, b, k, (weighted_direction(w, u, k, 5), weighted_direction(w, u, k + 1, 2)), (5, 2)
+        )
+        band[i, 0] += const.compliance * 4.0 * lengths[k] ** 2 * (w[3, k] + w[3, k + 1])
+        sol[i] -= ws.rod_scalars[4, k]
+        if k >= n - 2:  # no joint
+            identity_row(band, sol, i + 1)
+            identity_row(band, sol, i + 2)
+            continue
+        if ws.angles[6, k] > 0.0:  # joint k's vertical increment (none without an implicit part)
+            wu = (
+                weighted_direction(w, u, k, 6),
+                weighted_direction(w, u, k + 1, 3),
+                weighted_direction(w, u, k + 2, 0),
+            )
+            gathered_row(band, sol, i + 1, u, b, k, wu, (6, 3, 0))
+            band[i + 1, 0] += ws.angles[6, k]
+        else:
+            identity_row(band, sol, i + 1)
+        if ws.angles[7, k] > 0.0:  # its lateral increment
+            wu = (
+                weighted_direction(w, u, k, 7),
+                weighted_direction(w, u, k + 1, 4),
+                weighted_direction(w, u, k + 2, 1),
+            )
+            gathered_row(band, sol, i + 2, u, b, k, wu, (7, 4, 1))
+            band[i + 2, 0] += ws.angles[7, k]
+        else:
+            identity_row(band, sol, i + 2)
+    for i in range(3 * (n - 1) + OFFSET, sol.shape[0]):  # past the last rod
+        identity_row(band, sol, i)
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -1276,19 +1330,6 @@ def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
         row[6 * n + 3 * nr + w] = ws.work[w]
 
 
-@njit(**KERNEL)
-def mark_identity_rows(ws: SpatialWorkspace, const: SpatialConstants) -> None:
-    """Rows standing for no unknown: the missing neighbours of the end nodes (the joints' rows follow their
-    implicit coefficients step by step, in :func:`assemble`)."""
-    n = ws.pos.shape[1]
-    ws.identity_rows[:] = True
-    for a in range(n - 1):
-        ws.identity_rows[3 * a + OFFSET] = False
-    for j in range(n - 2):  # the joints' rows follow their implicit coefficients, step by step (assemble)
-        ws.identity_rows[3 * j + OFFSET + 1] = False
-        ws.identity_rows[3 * j + OFFSET + 2] = False
-
-
 @njit(**INTERNAL_KERNEL)
 def set_wave_rotation(ws: SpatialWorkspace, vertical: np.ndarray, lateral: np.ndarray) -> None:
     """The rotation from joint to joint of both waves (``sin, cos`` of their ``theta``) into ``ws``, once per
@@ -1445,7 +1486,6 @@ def run_steps(
     work_row = 6 * n + 3 * (n - 1)
     h = dt
     cos_h, sin_h = math.cos(heading), math.sin(heading)
-    mark_identity_rows(ws, const)
     if not resume:
         initial_modes(ws, const)
     set_wave_rotation(ws, vertical, lateral)
