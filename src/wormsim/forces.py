@@ -238,6 +238,8 @@ def servo_branch(
 ) -> tuple[float, float]:
     """:func:`servo_torque` and its derivative in the rate on the branch active at ``rate``: ``demand_slope``
     (the demand's own) within the limits, ``-T_s / omega_0`` on the motor's line, 0 on the current limit."""
+    if stall == math.inf and inv_no_load == 0.0:  # no limits (what the lines below give then, without their work)
+        return demand, demand_slope
     hi = stall * min(1.0, 1.0 - rate * inv_no_load)
     hi_slope = -stall * inv_no_load if rate > 0.0 else 0.0
     if hi < -stall:  # past twice the no-load speed: the current limit
