@@ -768,6 +768,8 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
             identity_row(band, sol, i + 1)
             identity_row(band, sol, i + 2)
             continue
+        # joint k's two increments, written out: through a helper taking the reach as an argument the assembly took
+        # 3x as long (2262 against 721 ns in a harness)
         if ws.angles[6, k] > 0.0:  # joint k's vertical increment (none without an implicit part)
             wu = (
                 weighted_direction(w, u, k, 6),
