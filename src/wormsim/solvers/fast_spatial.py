@@ -817,11 +817,13 @@ def new_velocities(ws: SpatialWorkspace) -> None:
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def linearisation_error(
+def linearisation_off(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
-) -> float:
-    """How far the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is from the law at its
-    new velocity ``(vx, vy)``, relative to ``mu F_n`` (arrays as :func:`linearise_friction` takes them)."""
+) -> bool:
+    """Whether the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is off the law at its new
+    velocity ``(vx, vy)`` by more than :data:`~wormsim.solvers.fast.NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
+    coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: without a square root and a
+    division per node the mode rules took 473 instead of 547 ns (a harness, the reference snake)."""
     ex = vx - lin[0, p]
     ey = vy - lin[1, p]
     applied_x = lin[2, p] - lin[4, p] * ex - lin[5, p] * ey
@@ -839,9 +841,8 @@ def linearisation_error(
         const.v_eps,
     )
     scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * normal[p]
-    if not scale > 0.0:
-        return 0.0
-    return math.sqrt((fx - applied_x) ** 2 + (fy - applied_y) ** 2) / scale
+    bound = NEWTON_TOL * scale
+    return scale > 0.0 and (fx - applied_x) ** 2 + (fy - applied_y) ** 2 > bound * bound
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -894,7 +895,7 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             changed = True  # the slide ran out within the step
             changes[p] += 1
             mode[p] = STICK
-        elif linearisation_error(ws.lin, ws.tangent, ws.normal, p, vx, vy, const) > NEWTON_TOL:
+        elif linearisation_off(ws.lin, ws.tangent, ws.normal, p, vx, vy, const):
             changed = True  # a Newton step on the friction law
             changes[p] += 1
             vlx, vly = ws.lin[0, p], ws.lin[1, p]
@@ -1126,7 +1127,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
         e = abs(size2 - lengths[a] * lengths[a]) * inv_2l2[a]
         if not e <= err:  # also catches NaN
             err = e
-        er = abs(stretch / lengths[a] - rates[a])
+        er = abs(stretch * (2.0 * lengths[a] * inv_2l2[a]) - rates[a])  # 1 / L_a without a division, as the planar step
         if er > rate_err:
             rate_err = er
     return err, rate_err
