@@ -78,6 +78,16 @@ def factor_row(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np
 
 
 @njit(**ROW_OPTIONS)
+def identity_row(band: np.ndarray, rhs: np.ndarray, i: int) -> None:
+    """Row ``i`` of a system an identity row, for an unknown that does not exist: 1 on the diagonal, 0 left of it
+    (``band``, shape (S, width + 1)) and in the right-hand side ``rhs`` (S,)."""
+    band[i, 0] = 1.0
+    for d in range(1, band.shape[1]):
+        band[i, d] = 0.0
+    rhs[i] = 0.0
+
+
+@njit(**ROW_OPTIONS)
 def back_substitute(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, size: int, width: int) -> None:
     """``rhs <- L^-T D^-1 rhs`` for the first ``size`` rows, after :func:`factor_row` on every row (the identity
     rows in front included, with ``inv_pivot = 1`` there); ``width`` is the half-bandwidth (``band`` has

@@ -76,7 +76,7 @@ from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_tur
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel, actuator_outputs_at
 from wormsim.params import Params
 from wormsim.selfcontact import add_self_contact, correct_self_contact, sweep_block, touch_block
-from wormsim.solvers.banded import back_substitute, factor_row
+from wormsim.solvers.banded import back_substitute, factor_row, identity_row
 from wormsim.solvers.base import Trajectory
 
 STATUS_OK = 0
@@ -805,15 +805,6 @@ def block_entry(wu: tuple, x: float, z: float) -> float:
     """``u_a^T W v``: a weighted direction (:func:`weighted_direction`) against ``v = (x, z)`` (another
     direction of the node's, or its right-hand side ``b``)."""
     return wu[0] * x + wu[1] * z
-
-
-@njit(**PHASE, forceinline=True)
-def identity_row(band: np.ndarray, sol: np.ndarray, i: int) -> None:
-    """Row ``i`` of the system an identity row (an unknown that does not exist)."""
-    band[i, 0] = 1.0
-    for d in range(1, BAND + 1):
-        band[i, d] = 0.0
-    sol[i] = 0.0
 
 
 @njit(**PHASE)

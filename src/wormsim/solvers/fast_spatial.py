@@ -55,7 +55,7 @@ from wormsim.forces import (
 from wormsim.kinematics import rod_length_wave_into
 from wormsim.selfcontact import add_self_contact, correct_self_contact, sweep_block, touch_block
 from wormsim.solvers import fast
-from wormsim.solvers.banded import back_substitute, factor_row
+from wormsim.solvers.banded import back_substitute, factor_row, identity_row
 from wormsim.solvers.base import Trajectory
 from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.solvers.fast import (
@@ -709,15 +709,6 @@ def block_entry(wu: tuple[float, float, float], u: np.ndarray, p: int, c: int) -
 def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int) -> float:
     """``u_a^T W b`` of node ``p`` (``b``: the nodes' right-hand sides, (3, N))."""
     return wu[0] * b[0, p] + wu[1] * b[1, p] + wu[2] * b[2, p]
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
-def identity_row(band: np.ndarray, sol: np.ndarray, i: int) -> None:
-    """Row ``i`` of the system an identity row (an unknown that does not exist)."""
-    band[i, 0] = 1.0
-    for d in range(1, BAND + 1):
-        band[i, d] = 0.0
-    sol[i] = 0.0
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
