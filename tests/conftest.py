@@ -35,3 +35,14 @@ SNAKE = {
     "run.t_settle": 1.0,
 }
 """The spatial tests' snake: 8 nodes, a lateral wave alone, direction-dependent stick-slip friction, 4 s."""
+
+
+def pushed(worm, push: tuple[float, float]):
+    """``worm`` (a :class:`~wormsim.spatial.worm.SpatialWorm` of equal node masses) with a uniform horizontal force
+    ``push`` (N) on every node, as a horizontal part of gravity's acceleration (``push / m``)."""
+    import dataclasses
+
+    m = float(worm.masses[0])
+    assert np.all(worm.masses == m)
+    gravity = (push[0] / m, push[1] / m, worm.const.gravity[2])
+    return dataclasses.replace(worm, const=worm.const._replace(gravity=gravity))

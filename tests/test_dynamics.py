@@ -29,7 +29,7 @@ from wormsim.model import DEFAULT_COMPLIANCE
 CONST = ModelConstants(
     stiffness=500.0,
     damping=50.0,
-    gravity=9.81,
+    gravity=(0.0, -9.81),
     k_ground=1e5,
     b_ground=1e3,
     mu=0.5,
@@ -112,7 +112,7 @@ def test_static_friction_of_stuck_nodes_is_the_multiplier_of_the_hold(rng):
     tau = joint_torques(
         joint_angles(q), joint_angle_rates(q, v), psi0, CONST.stiffness, CONST.damping, ANGLE, math.inf, 0.0
     )
-    force = joint_forces(q, tau) + np.concatenate([sliding, normal - masses * CONST.gravity])
+    force = joint_forces(q, tau) + np.concatenate([sliding, normal + masses * CONST.gravity[1]])
     inv_mass = np.concatenate([1 / masses, 1 / masses])
     acc_ref, mult = _dense_kkt(q, v, force, inv_mass, lengths, zeros, zeros, CONST.alpha, CONST.beta, stuck)
     np.testing.assert_allclose(motion.acceleration, acc_ref, rtol=1e-9, atol=1e-8)

@@ -166,7 +166,7 @@ class ControlSession:
             self.modes = self.ws.modes[0]
         else:
             self.ws = fast.make_workspace(n, model.const.contact_radius > 0.0)
-            fast.python_load(self.ws, self.y, model.masses, model.const, self.dt)
+            fast.load_workspace(self.ws, self.y, model.masses, model.const, self.dt)
             self.modes = self.ws.modes[fast.MODE]
         start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])
         seed_demands(self.ws.demands, start_torque[0], start_rate[0])  # the demands' first sample, at t = 0

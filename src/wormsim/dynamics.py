@@ -46,7 +46,8 @@ class ModelConstants(NamedTuple):
 
     stiffness: float
     damping: float
-    gravity: float
+    gravity: tuple[float, float]
+    """Gravity's acceleration ``(g_x, g_z)`` in the ground's frame, m/s^2 (flat ground: ``(0, -g)``)."""
     k_ground: float
     b_ground: float
     mu: float
@@ -274,7 +275,8 @@ def equations_of_motion(
     inv_mass = np.empty(2 * n)
     for i in range(n):
         force[i] += friction[i]
-        force[n + i] += normal[i] - masses[i] * const.gravity
+        force[i] += masses[i] * const.gravity[0]
+        force[n + i] += normal[i] + masses[i] * const.gravity[1]
         inv_mass[i] = 0.0 if mode[i] == STICK else 1.0 / masses[i]
         inv_mass[n + i] = 1.0 / masses[i]
     acc, lam = constrained_accelerations(

@@ -119,7 +119,8 @@ def applied_forces(
     friction = ground_forces(v[:n], normal, mode, const.mu, const.v_eps, const.law)
     for i in range(n):
         force[i] += friction[i]
-        force[n + i] += normal[i] - masses[i] * const.gravity
+        force[i] += masses[i] * const.gravity[0]
+        force[n + i] += normal[i] + masses[i] * const.gravity[1]
     return force
 
 

@@ -20,6 +20,7 @@ from numba import njit
 from wormsim.contact import FRICTION_LAWS, STICK
 from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
 from wormsim.forces import DRIVE_LAWS, actuator_torque, actuator_torques, drive_angles, spring_energy
+from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
 from wormsim.kinematics import (
     constraint_jacobian,
@@ -190,7 +191,7 @@ class WormModel:
         const = ModelConstants(
             stiffness=j.k,
             damping=j.b,
-            gravity=params.run.g,
+            gravity=flat_ground_gravity(params.run.g, 2),
             k_ground=g.k_g,
             b_ground=g.b_g,
             mu=g.mu,
@@ -331,7 +332,7 @@ class WormModel:
             lengths, rates = self.prescribed_at(0.0)[:2]
         y = np.zeros(self.state_size)
         y[1:n] = np.cumsum(lengths)
-        y[n : 2 * n] = -self.masses * self.const.gravity / self.const.k_ground
+        y[n : 2 * n] = self.masses * self.const.gravity[1] / self.const.k_ground
         if np.any(rates != 0.0):
             jac = interpreted(constraint_jacobian)(y[: 2 * n])
             inv_mass = np.concatenate([1.0 / self.masses, 1.0 / self.masses])

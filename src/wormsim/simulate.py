@@ -13,6 +13,7 @@ from wormsim.contact import AIR, contact_state
 from wormsim.control import Controller, check_control, run_controlled, run_controlled_reference
 from wormsim.demands import ActuatorDemands
 from wormsim.errors import ConfigError
+from wormsim.gravity import gravitational_energy
 from wormsim.model import N_WORK, POSITIVE_WORK, ControlFunction, RodLengthFunction, WormModel, sample_series
 from wormsim.params import Params
 from wormsim.progress import Progress
@@ -341,7 +342,7 @@ def run_summary_metrics(
 ) -> Metrics:
     """The :class:`Metrics` of a run from its integrator's summaries (not from its samples)."""
     m = model.masses
-    g = model.const.gravity
+    g = params.run.g
     actuator_work = float(traj.work_end[0])
     mean_speed, distance, cot = run_metrics(
         traj.com_start, traj.com_window_start, traj.com_end, actuator_work, float(m.sum()), g, params.run.t_end, ws
@@ -392,9 +393,8 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     q = traj.y[:, : 2 * n]
     qd = traj.y[:, 2 * n : 4 * n]
     m = model.masses
-    g = model.const.gravity
     kinetic = 0.5 * (qd[:, :n] ** 2 + qd[:, n:] ** 2) @ m
-    gravitational = g * q[:, n:] @ m
+    gravitational = gravitational_energy(np.stack([q[:, :n], q[:, n:]], axis=1), m, model.const.gravity)
     z = q[:, n:]
     ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * z**2, 0.0).sum(axis=1)
     work = traj.y[:, 4 * n : 4 * n + N_WORK]
@@ -447,7 +447,6 @@ def assemble_spatial_result(
     pos = traj.y[:, : 3 * n].reshape(-1, 3, n)
     vel = traj.y[:, 3 * n : 6 * n].reshape(-1, 3, n)
     m = model.masses
-    g = model.const.gravity
     ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * pos[:, 2] ** 2, 0.0).sum(axis=1)
     q0 = model.quadrature_start
     vertical, lateral = run_demands(traj).split(2)
@@ -465,7 +464,7 @@ def assemble_spatial_result(
         multipliers=series.multipliers,
         actuator_torque=series.actuator_torque,
         kinetic_energy=0.5 * np.sum(vel**2, axis=1) @ m,
-        gravitational_energy=g * pos[:, 2] @ m,
+        gravitational_energy=gravitational_energy(pos, m, model.const.gravity),
         spring_energy=series.spring_energy,
         ground_energy=ground,
         work=traj.y[:, q0 : q0 + N_WORK],

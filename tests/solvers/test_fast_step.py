@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import kernel_hooks
 import numpy as np
 import pytest
 
@@ -19,9 +20,9 @@ def _model(**updates: object) -> WormModel:
 
 def _loaded(model: WormModel, y: np.ndarray, h: float, t: float = 0.0) -> fast.PlanarWorkspace:
     ws = fast.make_workspace(model.n_nodes)
-    fast.python_load(ws, y, model.masses, model.const, h)
-    fast.python_prescribe(ws, t, model.base_lengths, model.prescribed, fast.PSI0)
-    fast.python_prescribe(ws, t + h, model.base_lengths, model.prescribed, fast.PSI0N)
+    fast.load_workspace(ws, y, model.masses, model.const, h)
+    kernel_hooks.planar_prescribe(ws, t, model.base_lengths, model.prescribed, fast.PSI0)
+    kernel_hooks.planar_prescribe(ws, t + h, model.base_lengths, model.prescribed, fast.PSI0N)
     return ws
 
 
@@ -39,7 +40,7 @@ def test_a_worm_resting_at_its_static_sinkage_stays_at_rest(bdf2):
     n = model.n_nodes
     ws = _loaded(model, y, 4e-3)
     assert np.all(ws.modes[fast.MODE] == STICK)
-    report = fast.python_step(ws, model.masses, model.const, 4e-3, bdf2)
+    report = kernel_hooks.planar_step(ws, model.masses, model.const, 4e-3, bdf2)
     assert report.status == fast.STATUS_OK and report.settled and report.solves == 1
     np.testing.assert_allclose(_state(ws, n)[: 2 * n], y[: 2 * n], rtol=0.0, atol=1e-15)
     np.testing.assert_allclose(_state(ws, n)[2 * n :], 0.0, atol=1e-13)
@@ -62,12 +63,12 @@ def test_the_euler_steps_explicit_forces_are_the_reference_models_at_the_same_st
     y = np.concatenate([x, z, rng.normal(0, 0.2, n), rng.normal(0, 0.2, n), np.zeros(5)])
     h, t = 4e-3, 1.3
     ws = _loaded(model, y, h, t)
-    fast.python_step(ws, model.masses, model.const, h, False)
+    kernel_hooks.planar_step(ws, model.masses, model.const, h, False)
     q = np.concatenate([x, z])
     psi0 = model.prescribed_at(t + h)[3]
     torques = model.const.stiffness * (joint_angles(q) - psi0)
     expected = joint_forces(q, torques)
-    expected[n:] -= model.masses * model.const.gravity
+    expected[n:] += model.masses * model.const.gravity[1]
     np.testing.assert_allclose(ws.nodes[fast.FX], expected[:n], rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(ws.nodes[fast.FZ], expected[n:], rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(ws.joints[fast.PSI, : n - 2], joint_angles(q), rtol=0.0, atol=1e-14)
@@ -111,10 +112,10 @@ def test_the_run_is_its_steps(friction, order):
     bdf2_steps = 0
     for step in range(steps):
         t = step * h
-        fast.python_prescribe(ws, t + h, model.base_lengths, model.prescribed, fast.PSI0N)
+        kernel_hooks.planar_prescribe(ws, t + h, model.base_lengths, model.prescribed, fast.PSI0N)
         bdf2 = order == 2 and not restart
         bdf2_steps += bdf2
-        report = fast.python_step(ws, model.masses, model.const, h, bdf2)
+        report = kernel_hooks.planar_step(ws, model.masses, model.const, h, bdf2)
         restart = bool(np.any(ws.modes[fast.MODE_START] != ws.modes[fast.MODE]))
         solves += report.solves
         if (step + 1) % 50 == 0:

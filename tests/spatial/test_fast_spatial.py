@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import math
 
+import kernel_hooks
 import numpy as np
 import pytest
 from conftest import SNAKE as SNAKE_GAIT
+from conftest import pushed
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
@@ -188,7 +190,7 @@ def test_a_pushed_body_sticks_below_its_static_threshold_and_slides_as_the_close
     n, m, g = 6, 2.0, 9.81
     for share, moves in ((0.97 * static, False), (1.03 * static, True)):
         push = (share * m * g * direction[0], share * m * g * direction[1])
-        worm = SpatialWorm.from_params(params, push=push)
+        worm = pushed(SpatialWorm.from_params(params), push)
         outcome, t, y, _, _ = run_fast_spatial(worm, worm.initial_state(), 1.0, 0.0, FastSettings(check=False), 0.1)
         assert outcome.status == STATUS_OK
         v = y[:, 3 * n : 5 * n]
@@ -254,9 +256,9 @@ def _one_fast_step(worm: SpatialWorm, y: np.ndarray, t: float, h: float) -> tupl
     fs.load_state(ws, y)
     fs.initial_modes(ws, worm.const)
     mode = ws.modes[0].copy()
-    fs.python_prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
-    fs.python_prescribe(ws, t + h, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 4)
-    report = fs.python_step(ws, worm.masses, 1.0 / worm.masses, worm.const, h, False)
+    kernel_hooks.spatial_prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
+    kernel_hooks.spatial_prescribe(ws, t + h, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 4)
+    report = kernel_hooks.spatial_step(ws, worm.masses, 1.0 / worm.masses, worm.const, h, False)
     assert report.status == fs.STATUS_OK
     return (ws.vel - y[3 * n : 6 * n].reshape(3, n)) / h, mode, ws.modes[0].copy()
 

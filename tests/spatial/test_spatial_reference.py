@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import pushed
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.model import WormModel
@@ -127,7 +128,7 @@ def test_a_straight_body_pushed_sticks_below_its_static_threshold_and_slides_as_
     n, m, g = 6, 2.0, 9.81
     for share, moves in ((0.97 * static, False), (1.03 * static, True)):
         push = (share * m * g * direction[0], share * m * g * direction[1])
-        worm = SpatialWorm.from_params(p, push=push)
+        worm = pushed(SpatialWorm.from_params(p), push)
         traj = integrate(worm, worm.initial_state(), 1.0, np.linspace(0.0, 1.0, 11), 0.0, rtol=1e-10, atol=1e-12)
         v = traj.y[:, 3 * n : 5 * n]
         kinetic_energy = 0.5 * m * np.sum(v**2, axis=1)

@@ -612,8 +612,8 @@ def joint_forces(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants,
     inv_joint_c = 1.0 / joint_c if joint_c > 0.0 else 0.0
     on = 1.0 if joint_c > 0.0 else 0.0
     for p in range(nd.shape[1]):
-        nd[FX, p] = 0.0
-        nd[FZ, p] = -masses[p] * const.gravity
+        nd[FX, p] = masses[p] * const.gravity[0]
+        nd[FZ, p] = masses[p] * const.gravity[1]
     grx, grz, vpx, vpz = r[GRX], r[GRZ], nd[VPX], nd[VPZ]
     for j in range(nd.shape[1] - 2):
         psi = wrap_angle(r[ROD_ANGLE, j + 1] - r[ROD_ANGLE, j])  # = rod_turn(r_j, r_j+1)
@@ -1339,27 +1339,15 @@ def planar_run(
 
 
 @njit(**KERNEL)
-def python_load(ws: PlanarWorkspace, y: np.ndarray, masses: np.ndarray, const: ModelConstants, dt: float) -> None:
-    """:func:`fill_coefficients` for the step ``dt``, the state ``y`` and its initial modes into ``ws``, callable
-    from Python (for the tests of the step on its own)."""
+def load_workspace(ws: PlanarWorkspace, y: np.ndarray, masses: np.ndarray, const: ModelConstants, dt: float) -> None:
+    """:func:`fill_coefficients` for the step ``dt``, the state ``y`` and its initial modes into ``ws``: a workspace
+    ready for :func:`planar_run` (or one step) from ``y``, made from Python (:mod:`wormsim.control` runs piece by
+    piece on it)."""
     fill_coefficients(ws, dt, masses, const)
     load_state(ws, y)
     n = masses.shape[0]
     s = ws.state
     _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, ws.modes[MODE])
-
-
-@njit(**KERNEL)
-def python_prescribe(ws: PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Prescribed, row: int) -> None:
-    """:func:`prescribe` at ``t`` into ``row`` (``PSI0`` or ``PSI0N``), callable from Python."""
-    wave = wave_arguments(pres)
-    prescribe(ws, t, base_lengths, pres, wave, row)
-
-
-@njit(**KERNEL)
-def python_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, h: float, bdf2: bool) -> StepReport:
-    """:func:`planar_step`, callable from Python (in the run it is inlined into the loop)."""
-    return planar_step(ws, masses, const, h, bdf2)
 
 
 STATUS_INACCURATE = 3

@@ -89,9 +89,7 @@ if TYPE_CHECKING:
     from wormsim.spatial.worm import SpatialWorm
 
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
-"""numba options of the functions Python calls (the run, the state's loading and storing, and the shims
-:func:`python_step`, :func:`python_prescribe` through which the tests call the step on its own): the planar
-kernel's."""
+"""numba options of the functions Python calls (the run, the state's loading and storing): the planar kernel's."""
 INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True, "_nrt": False}
 """Options of the functions only compiled code calls: without Python and C wrappers (which took a fifth of the
 cold compile) and without reference counting (``_nrt=False``: they may not allocate; the atomic reference counts on
@@ -353,7 +351,7 @@ def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float
 def joint_forces(
     ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, joint_v: float, joint_l: float
 ) -> float:
-    """Gravity, the pushes and the joints' explicit spring torques into ``ws.momentum``'s force part.
+    """Gravity and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
     ``k (psi - psi0(t+h) - c_gvp G vp)`` under the angle law, ``k (psi - c_gvp G vp) - tau_act(t+h)`` under the
@@ -365,9 +363,8 @@ def joint_forces(
     n = masses.shape[0]
     force = ws.momentum
     for p in range(n):
-        force[0, p] = const.push_x
-        force[1, p] = const.push_y
-        force[2, p] = -masses[p] * const.gravity
+        for d in range(3):
+            force[d, p] = masses[p] * const.gravity[d]
     lin_rods = ws.rods[2]
     largest = 0.0
     limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
@@ -1233,22 +1230,6 @@ def spatial_step(
     return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)
 
 
-@njit(**KERNEL)
-def python_step(
-    ws: SpatialWorkspace,
-    masses: np.ndarray,
-    inv_mass: np.ndarray,
-    const: SpatialConstants,
-    h: float,
-    bdf2: bool,
-    cos_heading: float = 1.0,
-    sin_heading: float = 0.0,
-) -> StepReport:
-    """:func:`spatial_step`, callable from Python (the step itself is compiled without Python wrapper and without
-    reference counting, which took a third of its time)."""
-    return spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_heading, sin_heading)
-
-
 class SpatialRunSummary(NamedTuple):
     """What one fixed-step spatial run (:func:`spatial_run`) yields besides its samples."""
 
@@ -1379,21 +1360,6 @@ def prescribe(
         r[row + 2],
         r[row + 3],
     )
-
-
-@njit(**KERNEL)
-def python_prescribe(
-    ws: SpatialWorkspace,
-    t: float,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
-    row: int,
-) -> None:
-    """:func:`prescribe` (with :func:`set_wave_rotation`), callable from Python."""
-    set_wave_rotation(ws, vertical, lateral)
-    prescribe(ws, t, base_lengths, vertical, lateral, stretch, row)
 
 
 @njit(**KERNEL, nogil=True)

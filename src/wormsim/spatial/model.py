@@ -45,7 +45,8 @@ class SpatialConstants(NamedTuple):
     damping: float
     stiffness_lateral: float
     damping_lateral: float
-    gravity: float
+    gravity: tuple[float, float, float]
+    """Gravity's acceleration ``(g_x, g_y, g_z)`` in the ground's frame, m/s^2 (flat ground: ``(0, 0, -g)``)."""
     k_ground: float
     b_ground: float
     mu_forward: float
@@ -60,10 +61,6 @@ class SpatialConstants(NamedTuple):
     alpha: float
     beta: float
     compliance: float
-    push_x: float = 0.0
-    """A uniform horizontal force on every node along x, N (0 in the model; for tests of sliding)."""
-    push_y: float = 0.0
-    """The same along y, N."""
     drive_law: int = ANGLE
     """Law of the vertical wave: :data:`~wormsim.forces.ANGLE` (rest angles) or :data:`~wormsim.forces.TORQUE`
     (actuator torques, N m)."""
@@ -396,9 +393,8 @@ def spatial_motion(
     friction = np.zeros((2, n))
     inv_mass = np.empty((3, n))
     for i in range(n):
-        force[2, i] -= masses[i] * const.gravity
-        force[0, i] += const.push_x
-        force[1, i] += const.push_y
+        for d in range(3):
+            force[d, i] += masses[i] * const.gravity[d]
         w = 1.0 / masses[i]
         inv_mass[0, i] = w
         inv_mass[1, i] = w

@@ -16,6 +16,7 @@ from numba import njit
 
 from wormsim.contact import AIR, FRICTION_LAWS, SLIP_FORWARD, SMOOTH, STICK
 from wormsim.forces import DRIVE_LAWS, travelling_wave
+from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
 from wormsim.kinematics import rod_length_wave
 from wormsim.model import DEFAULT_COMPLIANCE
@@ -109,10 +110,8 @@ class SpatialWorm:
         return factor, solve_newton
 
     @classmethod
-    def from_params(
-        cls, params: Params, compliance: float | None = None, push: tuple[float, float] = (0.0, 0.0)
-    ) -> SpatialWorm:
-        """The worm of ``params``; ``push`` is a uniform horizontal force on every node (N), 0 in the model."""
+    def from_params(cls, params: Params, compliance: float | None = None) -> SpatialWorm:
+        """The worm of ``params``."""
         b, j, d, lat = params.body, params.joints, params.drive, params.drive_lateral
         g, s = params.ground, params.solver
         mu, static = g.kinetic, g.static
@@ -121,7 +120,7 @@ class SpatialWorm:
             damping=j.b,
             stiffness_lateral=j.stiffness_lateral,
             damping_lateral=j.damping_lateral,
-            gravity=params.run.g,
+            gravity=flat_ground_gravity(params.run.g, 3),
             k_ground=g.k_g,
             b_ground=g.b_g,
             mu_forward=mu[0],
@@ -135,8 +134,6 @@ class SpatialWorm:
             alpha=s.alpha,
             beta=s.beta,
             compliance=DEFAULT_COMPLIANCE if compliance is None else compliance,
-            push_x=float(push[0]),
-            push_y=float(push[1]),
             drive_law=DRIVE_LAWS[d.law],
             drive_law_lateral=DRIVE_LAWS[params.lateral_law],
             torque_limit=j.servo[0],
@@ -221,7 +218,7 @@ class SpatialWorm:
         y = np.zeros(self.state_size)
         pos, vel, directors = (a.copy() for a in interpreted(unpack_state)(y, n))
         pos[0], pos[1] = c * along, s * along
-        pos[2] = -self.masses * self.const.gravity / self.const.k_ground
+        pos[2] = self.masses * self.const.gravity[2] / self.const.k_ground
         vel[0], vel[1] = c * speed, s * speed
         directors[:] = interpreted(start_director)(self.heading)[:, None]
         y[: 3 * n] = pos.ravel()
