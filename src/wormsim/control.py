@@ -227,8 +227,15 @@ class ControlSession:
             out_mode = np.empty((out_y.shape[0], n), dtype=np.int64)
         else:
             out_y, out_mode = self._no_samples
-        resume = self.pieces > 0
-        order, t0 = self.settings.order, self.t
+        t0 = self.t
+        plan = fast.RunPlan(
+            dt=self.dt,
+            n_steps=steps,
+            order=self.settings.order,
+            window_start=self.window_start,
+            t0=t0,
+            resume=self.pieces > 0,
+        )
         entered = time.perf_counter()
         if self.spatial:
             from wormsim.solvers import fast_spatial
@@ -236,49 +243,16 @@ class ControlSession:
             vertical, lateral = self._waves
             vertical[self._constant] = commands[0]
             lateral[self._constant] = commands[1]
-            args = (model.masses, model.base_lengths, vertical, lateral, model.stretch, model.const)
+            body = fast_spatial.spatial_body(model, vertical, lateral)
+            samples = fast.Samples(every, out_y, out_mode)
             summary = self._call(
-                fast_spatial.spatial_run,
-                (
-                    self.ws,
-                    self.y,
-                    *args,
-                    self.dt,
-                    steps,
-                    order,
-                    self.window_start,
-                    model.heading,
-                    every,
-                    out_y,
-                    out_mode,
-                    self._y_end,
-                    t0,
-                    resume,
-                ),
+                fast_spatial.spatial_run, (self.ws, self.y, body, model.const, plan, samples, self._y_end)
             )
         else:
             self._wave[self._constant] = commands
-            summary = self._call(
-                fast.planar_run,
-                (
-                    self.ws,
-                    self.y,
-                    model.masses,
-                    model.base_lengths,
-                    self._prescribed,
-                    model.const,
-                    self.dt,
-                    steps,
-                    order,
-                    self.window_start,
-                    every,
-                    out_y,
-                    out_mode,
-                    self._y_end,
-                    t0,
-                    resume,
-                ),
-            )
+            body = fast.PlanarBody(model.masses, model.base_lengths, self._prescribed)
+            samples = fast.Samples(every, out_y, out_mode)
+            summary = self._call(fast.planar_run, (self.ws, self.y, body, model.const, plan, samples, self._y_end))
         self.y, self._y_end = self._y_end, self.y
         self.compiled_seconds += time.perf_counter() - entered
         times = _NO_TIMES

@@ -325,14 +325,20 @@ def pair_capacity(n: int) -> int:
     return max((n - 2) * (n - 3) // 2, 1)
 
 
+SWEEP_ORDER, SWEEP_PAIRS, SWEEP_AXIS, SWEEP_ROWS = 0, 1, 3, 4
+"""Rows of :func:`sweep_block`: the rods in their order along the sweep's axis, the candidate pairs (two rows),
+the sweep's axis (first cell)."""
+
+
 def sweep_block(n: int, self_contact: bool) -> np.ndarray:
     """The fast workspaces' broad-phase block for ``n`` nodes (:func:`add_self_contact`'s ``order``, ``pairs``,
-    ``axis``): row 0 the rods in order (the identity at first), rows 1, 2 the pairs, row 3's first cell the
-    sweep's axis (-1: none yet); (4, max(N-1, P)) int, or (4, 1) without self-contact."""
+    ``axis``): row ``SWEEP_ORDER`` the rods in order (the identity at first), rows ``SWEEP_PAIRS`` and the next the
+    pairs, row ``SWEEP_AXIS``'s first cell the sweep's axis (-1: none yet); (4, max(N-1, P)) int, or (4, 1)
+    without self-contact."""
     rods = n - 1 if self_contact else 1
-    block = np.zeros((4, max(rods, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
-    block[0, :rods] = np.arange(rods)
-    block[3, 0] = -1
+    block = np.zeros((SWEEP_ROWS, max(rods, pair_capacity(n)) if self_contact else 1), dtype=np.int64)
+    block[SWEEP_ORDER, :rods] = np.arange(rods)
+    block[SWEEP_AXIS, 0] = -1
     return block
 
 

@@ -90,20 +90,11 @@ def test_the_run_is_its_steps(friction, order):
     summary = fast.planar_run(
         fast.make_workspace(n),
         y0,
-        model.masses,
-        model.base_lengths,
-        model.prescribed,
+        fast.PlanarBody(model.masses, model.base_lengths, model.prescribed),
         model.const,
-        h,
-        steps,
-        order,
-        0.0,
-        50,
-        out_y,
-        out_mode,
+        fast.RunPlan(dt=h, n_steps=steps, order=order, window_start=0.0),
+        fast.Samples(50, out_y, out_mode),
         np.zeros(y0.size),
-        0.0,
-        False,
     )
     assert summary.status == fast.STATUS_OK
     ws = _loaded(model, y0, h)

@@ -75,7 +75,15 @@ from wormsim.forces import (
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import N_QUADRATURES, POSITIVE_WORK, Prescribed, WormModel, actuator_outputs_at
 from wormsim.params import Params
-from wormsim.selfcontact import add_self_contact, correct_self_contact, sweep_block, touch_block
+from wormsim.selfcontact import (
+    SWEEP_AXIS,
+    SWEEP_ORDER,
+    SWEEP_PAIRS,
+    add_self_contact,
+    correct_self_contact,
+    sweep_block,
+    touch_block,
+)
 from wormsim.solvers.banded import back_substitute, factor_row, identity_row
 from wormsim.solvers.base import Trajectory
 
@@ -141,34 +149,22 @@ def _lengths(
 
 @njit(**PHASE)
 def _project_rods(
-    x: np.ndarray,
-    z: np.ndarray,
-    vx: np.ndarray,
-    vz: np.ndarray,
-    inv_m: np.ndarray,
-    mode: np.ndarray,
-    lengths: np.ndarray,
-    rates: np.ndarray,
-    inv_2l2: np.ndarray,
-    compliance: float,
-    rx: np.ndarray,
-    rz: np.ndarray,
-    lam: np.ndarray,
-    lam_v: np.ndarray,
-    diag: np.ndarray,
-    off: np.ndarray,
+    state: np.ndarray, rods: np.ndarray, inv_m: np.ndarray, mode: np.ndarray, compliance: float
 ) -> tuple[float, float, float]:
     """Project positions onto ``|r_i| = L_i`` and velocities onto ``d|r_i|/dt = L_i'`` (stuck x held).
 
     One mass-weighted Gauss-Newton step for each: the tridiagonal
     ``J W J^T`` is factorised once and solved for both right-hand sides, and
-    ``q -= W J^T dl``, ``q' -= W J^T dl'`` (as in RATTLE).  ``rx .. off``
-    (shape (N-1,)) are workspace.  Returns the largest relative rod-length
+    ``q -= W J^T dl``, ``q' -= W J^T dl'`` (as in RATTLE), on the workspace's ``state`` and ``rods`` blocks
+    (the rods' ``RX, RZ, PLAM .. POFF`` rows are scratch).  Returns the largest relative rod-length
     error ``|phi_i| / (2 L_i^2)`` after the projection, the largest stretching-rate
     error ``|r_i . r_i' / L_i - L_i'|`` (m/s; ``L_i`` stands for ``|r_i|``, equal to it
     within the length error) and the smallest ``cos`` of a rod's angle from +x
     (``(x_{i+1} - x_i) / L_i``; below 0 a rod points backwards).
     """
+    x, z, vx, vz = state[X], state[Z], state[VX], state[VZ]
+    lengths, rates, inv_2l2 = rods[LENGTH], rods[RATE], rods[INV_2L2]
+    rx, rz, lam, lam_v, diag, off = rods[RX], rods[RZ], rods[PLAM], rods[PLAM_V], rods[PDIAG], rods[POFF]
     nr = lengths.shape[0]
     for i in range(nr):
         rx[i] = x[i + 1] - x[i]
@@ -285,6 +281,42 @@ def count_mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int
     return changed, contacts, sticks, slips
 
 
+class RunPlan(NamedTuple):
+    """How a fixed-step run goes (:func:`planar_run`, :func:`~wormsim.solvers.fast_spatial.spatial_run`)."""
+
+    dt: float
+    """The step, s."""
+    n_steps: int
+    order: int
+    """2: BDF2 after steps without mode changes, else implicit Euler; 1: implicit Euler throughout."""
+    window_start: float
+    """Start of the mean-speed window, s."""
+    t0: float = 0.0
+    """Time of the start state, s."""
+    resume: bool = False
+    """Whether the workspace holds the contact modes at the start state from the run before (a segment of a
+    controlled run, :mod:`wormsim.control`); the first step is an Euler step either way."""
+
+
+class Samples(NamedTuple):
+    """Where a run writes its samples: every ``every``-th state (from step 0, and the last) into ``states``
+    (S, state size) and its contact modes into ``modes`` (S, N) int; ``every = 0`` and empty arrays for metrics
+    only."""
+
+    every: int
+    states: np.ndarray
+    modes: np.ndarray
+
+
+class PlanarBody(NamedTuple):
+    """What a planar run takes of the model besides its constants: the node masses (N,), kg, the rods' base
+    lengths (N-1,), m, and the prescribed motion (:class:`~wormsim.model.Prescribed`)."""
+
+    masses: np.ndarray
+    base_lengths: np.ndarray
+    prescribed: Prescribed
+
+
 class RunSummary(NamedTuple):
     """What one fixed-step run (:func:`planar_run`) yields besides its samples."""
 
@@ -319,6 +351,8 @@ class RunSummary(NamedTuple):
 # ---- rows of the workspace's blocks (PlanarWorkspace); named so that the phases read as the formulas ----
 # state: the state and the state one step back, the works
 X, Z, VX, VZ, X_OLD, Z_OLD, VX_OLD, VZ_OLD, WORK = range(9)
+ACTUATOR_WORK, DAMPING_WORK, GROUND_WORK, FRICTION_WORK = range(4)
+"""Entries of the works (``ws.state[WORK]``, with :data:`~wormsim.model.POSITIVE_WORK`): the energy balance's."""
 # nodes: the step's history part, the predicted velocity, m vh / c plus the explicit forces, the explicit forces,
 # each node's right-hand side b and diagonal W, the normal force, v+, the friction force, and the smooth law's
 # linearisation (about x_lin: tanh and its slope 1 - tanh^2), tanh at v+
@@ -361,6 +395,8 @@ INV_PIVOT, SOLUTION = range(2)
 INV_M, M_C1, W_FREE1, W_GROUND1, M_C2, W_FREE2, W_GROUND2 = range(7)
 # small: the banded solve's scratch; the dampers', ground's and friction's powers at t
 BAND_TMP, LAST_POWERS = range(2)
+LAST_DAMPING, LAST_GROUND, LAST_FRICTION = range(3)
+"""Entries of ``ws.small[LAST_POWERS]``: the dampers', the ground's and the friction's power at ``t``."""
 # contact: the self-contact's state (the step's landing without forces, y = 0), its forces, the rods' bounds, a
 # correction's change of the forces
 CONTACT_POS, CONTACT_VEL, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE = 0, 3, 6, 9, 15
@@ -461,6 +497,25 @@ class StepReport(NamedTuple):
     """Largest stretching-rate error after the projection, m/s."""
     min_rod_cos: float
     """Smallest cosine of a rod's angle from the body's start heading after the step (+x in the plane)."""
+
+
+@njit(**PHASE, inline="always")
+def failed_step(status: int, solves: int, settled: bool) -> StepReport:
+    """The :class:`StepReport` of a step that stopped with ``status`` (a singular system or configuration): no
+    powers, no errors, the state left where the failure found it."""
+    return StepReport(
+        status=status,
+        solves=solves,
+        settled=settled,
+        actuator_power=0.0,
+        positive_power=0.0,
+        damping_power=0.0,
+        ground_power=0.0,
+        friction_power=0.0,
+        length_error=0.0,
+        rate_error=0.0,
+        min_rod_cos=1.0,
+    )
 
 
 def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
@@ -671,9 +726,9 @@ def self_contact(ws: PlanarWorkspace, const: ModelConstants, c: float) -> int:
         const.contact_damping,
         c,
         sc[CONTACT_BOUNDS : CONTACT_BOUNDS + 6],
-        ws.sweep[0, : n - 1],
-        ws.sweep[3, :1],
-        ws.sweep[1:3],
+        ws.sweep[SWEEP_ORDER, : n - 1],
+        ws.sweep[SWEEP_AXIS, :1],
+        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
         ws.touching,
         sc[CONTACT_FORCE : CONTACT_FORCE + 3],
     )
@@ -698,7 +753,7 @@ def correct_contact(ws: PlanarWorkspace, const: ModelConstants, c: float, touchi
         const.contact_stiffness,
         const.contact_damping,
         c,
-        ws.sweep[1:3],
+        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
         ws.touching,
         touching,
         sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
@@ -1089,25 +1144,7 @@ def advance(
 def project(ws: PlanarWorkspace, const: ModelConstants) -> tuple[float, float, float]:
     """Positions and velocities projected onto the rods (:func:`_project_rods`); returns its length error,
     rate error and smallest rod cosine."""
-    s, r = ws.state, ws.rods
-    return _project_rods(
-        s[X],
-        s[Z],
-        s[VX],
-        s[VZ],
-        ws.coefficients[INV_M],
-        ws.modes[MODE],
-        r[LENGTH],
-        r[RATE],
-        r[INV_2L2],
-        const.compliance,
-        r[RX],
-        r[RZ],
-        r[PLAM],
-        r[PLAM_V],
-        r[PDIAG],
-        r[POFF],
-    )
+    return _project_rods(ws.state, ws.rods, ws.coefficients[INV_M], ws.modes[MODE], const.compliance)
 
 
 @njit(**PHASE, inline="always")
@@ -1136,7 +1173,7 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
         node_systems(ws, const, m_c, w_free, w_ground)
         assemble(ws, const, f)
         if not solve(ws):
-            return StepReport(STATUS_SINGULAR, solves, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+            return failed_step(STATUS_SINGULAR, solves, False)
         new_velocities(ws, const)
         if settle_modes(ws, const, f):
             continue
@@ -1147,7 +1184,19 @@ def planar_step(ws: PlanarWorkspace, masses: np.ndarray, const: ModelConstants, 
     p_damp, p_ground, p_fric, power, positive = advance(ws, const, f)
     err, rate_err, rod_cos = project(ws, const)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
-    return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)
+    return StepReport(
+        status=status,
+        solves=solves,
+        settled=settled,
+        actuator_power=power,
+        positive_power=positive,
+        damping_power=p_damp,
+        ground_power=p_ground,
+        friction_power=p_fric,
+        length_error=err,
+        rate_error=rate_err,
+        min_rod_cos=rod_cos,
+    )
 
 
 @njit(**PHASE, inline="always")
@@ -1194,36 +1243,24 @@ def write_state(ws: PlanarWorkspace, row: np.ndarray) -> None:
 def planar_run(
     ws: PlanarWorkspace,
     y0: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    pres: Prescribed,
+    body: PlanarBody,
     const: ModelConstants,
-    dt: float,
-    n_steps: int,
-    order: int,
-    window_start: float,
-    out_every: int,
-    out_y: np.ndarray,
-    out_mode: np.ndarray,
+    plan: RunPlan,
+    samples: Samples,
     y_end: np.ndarray,
-    t0: float,
-    resume: bool,
 ) -> RunSummary:
-    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (4N+5,)) at ``t0``.
+    """Integrate ``plan.n_steps`` fixed steps of size ``plan.dt`` from the state ``y0`` (shape (4N+5,)) at
+    ``plan.t0``, with the samples of ``samples`` (states of shape (S, 4N+5)); the state where the run stopped is
+    written into ``y_end`` (shape (4N+5,)).  Every figure of the returned :class:`RunSummary` is taken at every
+    step, so none depends on the output spacing.
 
-    Every ``out_every``-th state (from step 0) is written into ``out_y``
-    (shape (S, 4N+5)) and its modes into ``out_mode`` (shape (S, N)); pass
-    ``out_every = 0`` and empty arrays for metrics only.  The state where the
-    run stopped is written into ``y_end`` (shape (4N+5,)).  Every figure of the
-    returned :class:`RunSummary` is taken at every step, so none depends on the
-    output spacing.  ``order`` 2: BDF2 after steps without mode changes, else
-    implicit Euler; 1: Euler throughout.
-
-    ``ws`` is a fresh workspace (:func:`make_workspace`): the run allocates nothing, so it is compiled without
-    reference counting; the step (:func:`planar_step`) is apart from this loop.  ``resume``: ``ws`` holds the
-    contact modes at ``y0`` from the run before (a segment of a controlled run, :mod:`wormsim.control`); the first
-    step is an Euler step either way (the commands may have jumped).
+    ``ws`` is a fresh workspace (:func:`make_workspace`), or the one of the run before with ``plan.resume``: the
+    run allocates nothing, so it is compiled without reference counting; the step (:func:`planar_step`) is apart
+    from this loop.
     """
+    masses, base_lengths, pres = body.masses, body.base_lengths, body.prescribed
+    dt, n_steps, order, window_start, t0, resume = plan
+    out_every, out_y, out_mode = samples
     n = masses.shape[0]
     h = dt
     s, md = ws.state, ws.modes
@@ -1274,7 +1311,7 @@ def planar_run(
         report = planar_step(ws, masses, const, h, bdf2)
         solves += report.solves
         t_sample = t_next if bdf2 else t  # where the actuator power was sampled
-        work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
+        work[ACTUATOR_WORK] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
         work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         if report.status != STATUS_SINGULAR:
             # the demands, sampled with the actuator power (t_demand: their last sample; the run's start state's
@@ -1295,10 +1332,12 @@ def planar_run(
         # the dissipated powers at t + h: by the trapezoidal rule with those at t in BDF2 steps, times h in
         # Euler steps (the rule implicit Euler's dissipation follows; the balance closes best so)
         w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
-        work[1] += w_new * report.damping_power + w_old * p_last[0]
-        work[2] += w_new * report.ground_power + w_old * p_last[1]
-        work[3] += w_new * report.friction_power + w_old * p_last[2]
-        p_last[0], p_last[1], p_last[2] = report.damping_power, report.ground_power, report.friction_power
+        work[DAMPING_WORK] += w_new * report.damping_power + w_old * p_last[LAST_DAMPING]
+        work[GROUND_WORK] += w_new * report.ground_power + w_old * p_last[LAST_GROUND]
+        work[FRICTION_WORK] += w_new * report.friction_power + w_old * p_last[LAST_FRICTION]
+        p_last[LAST_DAMPING] = report.damping_power
+        p_last[LAST_GROUND] = report.ground_power
+        p_last[LAST_FRICTION] = report.friction_power
         if report.min_rod_cos < min_cos:
             min_cos = report.min_rod_cos
         if report.rate_error > max_rate_err:
@@ -1315,26 +1354,26 @@ def planar_run(
             break
         if err > max_err:
             max_err = err
-    work[0] += (t - t_power) * power_last  # the tail after the last power sample
+    work[ACTUATOR_WORK] += (t - t_power) * power_last  # the tail after the last power sample
     work[POSITIVE_WORK] += (t - t_power) * positive_last
     close_demands(ws.demands, t - t_demand)
     write_state(ws, y_end)
     return RunSummary(
-        status,
-        t,
-        com_ws,
-        com_start,
-        com,
-        max_err,
-        max_rate_err,
-        work[0],
-        work[POSITIVE_WORK],
-        stick_events,
-        slip_events,
-        contact_switches,
-        unsettled,
-        solves,
-        min_cos,
+        status=status,
+        t_stop=t,
+        com_window_start=com_ws,
+        com_start=com_start,
+        com_end=com,
+        max_length_error=max_err,
+        max_rate_error=max_rate_err,
+        actuator_work=work[ACTUATOR_WORK],
+        actuator_positive_work=work[POSITIVE_WORK],
+        stick_events=stick_events,
+        slip_events=slip_events,
+        contact_switches=contact_switches,
+        unsettled_steps=unsettled,
+        linear_solves=solves,
+        min_rod_cos=min_cos,
     )
 
 
@@ -1419,6 +1458,7 @@ def fast_simulation(
     microseconds, and compiling it with the kernel inlined three times took 2.6 s of the first run.
     """
     span = n_steps * dt - window_start
+    body = PlanarBody(masses, base_lengths, pres)
     workspaces: dict[float, PlanarWorkspace] = {}  # by step: the finest run's holds the demands
     start_torque, start_rate = actuator_outputs_at(
         np.zeros(1), np.ascontiguousarray(y0[None, :]), base_lengths, pres, const
@@ -1427,24 +1467,8 @@ def fast_simulation(
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         workspaces[step] = ws = make_workspace(masses.shape[0], const.contact_radius > 0.0)
         seed_demands(ws.demands, start_torque[0], start_rate[0])
-        return planar_run(
-            ws,
-            y0,
-            masses,
-            base_lengths,
-            pres,
-            const,
-            step,
-            steps,
-            settings.order,
-            window_start,
-            every,
-            into_y,
-            into_mode,
-            end,
-            0.0,
-            False,
-        )
+        plan = RunPlan(dt=step, n_steps=steps, order=settings.order, window_start=window_start)
+        return planar_run(ws, y0, body, const, plan, Samples(every, into_y, into_mode), end)
 
     def velocity(res: RunSummary) -> tuple[float, ...]:
         return ((res.com_end - res.com_window_start) / span,)

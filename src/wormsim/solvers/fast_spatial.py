@@ -53,7 +53,16 @@ from wormsim.forces import (
     travelling_wave_rotation_into,
 )
 from wormsim.kinematics import rod_length_wave_into
-from wormsim.selfcontact import add_self_contact, correct_self_contact, sweep_block, touch_block
+from wormsim.model import POSITIVE_WORK
+from wormsim.selfcontact import (
+    SWEEP_AXIS,
+    SWEEP_ORDER,
+    SWEEP_PAIRS,
+    add_self_contact,
+    correct_self_contact,
+    sweep_block,
+    touch_block,
+)
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row, identity_row
 from wormsim.solvers.base import Trajectory
@@ -69,8 +78,11 @@ from wormsim.solvers.fast import (
     STATUS_OK,
     STATUS_SINGULAR,
     FastSettings,
+    RunPlan,
+    Samples,
     StepReport,
     count_mode_changes,
+    failed_step,
     output_plan,
     sample_times,
     step_doubling,
@@ -108,6 +120,72 @@ OFFSET = BAND
 so that every other row has a full band (:func:`banded_solve`)."""
 NODE_ROW = OFFSET - 5
 """Node ``p``'s 8 unknowns are the rows ``3p + NODE_ROW .. 3p + NODE_ROW + 7``."""
+NODE_UNKNOWNS = 8
+"""The unknowns in a node's equation, in the order of their rows (:func:`unknown_directions`): joint ``p - 2``'s
+vertical and lateral increments, rod ``p - 1``'s multiplier, joint ``p - 1``'s two, rod ``p``'s, joint ``p``'s two.
+A slot's index is also how far left of the first of these rows it lies (:func:`gathered_row`'s reach)."""
+U_J2_V, U_J2_L, U_ROD1, U_J1_V, U_J1_L, U_ROD0, U_J0_V, U_J0_L = range(NODE_UNKNOWNS)
+
+X, Y, NORMAL = 0, 1, 2
+"""Rows of the node arrays (3, N): the ground plane's axes and its normal (the ground is ``z = 0``)."""
+W_XX, W_XY, W_YY, W_NORMAL, WEIGHT_ROWS = 0, 1, 2, 3, 4
+"""Rows of ``ws.weight``: ``W``'s ground-plane block (symmetric) and its normal part."""
+LIN_VX, LIN_VY, LIN_FX, LIN_FY, LIN_DXX, LIN_DXY, LIN_DYY, LIN_START_X, LIN_START_Y, LIN_ROWS = range(10)
+"""Rows of ``ws.lin``: the point ``v_lin`` the friction is linearised about, its force there, its damping
+``D`` (symmetric), and the point at the step's start."""
+ROD_H, ROD_MID, ROD_LIN, ROD_ROWS = range(4)
+"""Blocks of ``ws.rods``: the rods at ``Ph``, at the midpoint of the predicted step, and at the joints'
+linearisation point."""
+LENGTH, LENGTH_RATE, LENGTH_ACCEL, INV_2L2, TARGET, ROD_SCALAR_ROWS = range(6)
+"""Rows of ``ws.rod_scalars``: the rod lengths at ``t + h`` and their first two derivatives (eq. 10), ``1 / (2
+L^2)``, and the targets of the linearised constraints."""
+(
+    ANGLE_V,
+    ANGLE_L,
+    EXCESS_V,
+    EXCESS_L,
+    EXCESS_SLOPE_V,
+    EXCESS_SLOPE_L,
+    INV_JOINT_C_V,
+    INV_JOINT_C_L,
+    JOINT_ON_V,
+    JOINT_ON_L,
+    ACT_TORQUE_V,
+    ACT_TORQUE_L,
+    ACT_POWER_V,
+    ACT_POWER_L,
+    RATE_P_V,
+    RATE_P_L,
+    ANGLE_ROWS,
+) = range(17)
+"""Rows of ``ws.angles``, each for the vertical (``_V``) and the lateral (``_L``) angle of every joint: the angle
+at the linearisation point; what the servo's limits add to the torque this step, ``EXCESS + EXCESS_SLOPE psi'``
+(:func:`~wormsim.forces.servo_linearisation`); the inverse of the torque's implicit coefficient in the angle's
+rate (``1 / (b + c k)`` without limits; 0 where there is none: that unknown is an identity row) and 1 where there
+is one (``JOINT_ON``); the torque the actuator delivers and its power ``tau psi'`` at the step's sample time
+(:mod:`wormsim.demands`); the angle's rate ``G vp`` at the predicted velocities."""
+PSI0_V, PSI0_RATE_V, PSI0_L, PSI0_RATE_L = range(4)
+"""Rows of ``ws.rest`` from ``REST_NOW`` (at ``t``) or ``REST_NEXT`` (at ``t + h``): the rest angle (or the
+torque command) of the vertical and the lateral wave and their rates."""
+REST_NOW, REST_NEXT = 0, 4
+GRAD_A_V, GRAD_B_V, GRAD_A_L, GRAD_B_L = range(4)
+"""Rows of a joint's gradients ``ws.grad[j]`` (4, 3): its vertical angle's in its first and its second rod, then
+its lateral angle's (:func:`~wormsim.spatial.geometry.bend_joints`)."""
+MODE, MODE_START, CHANGES, MODE_ROWS = range(4)
+"""Rows of ``ws.modes``: each node's mode at ``t + h``, at ``t``, and its changes within the step."""
+CONTACT_POS, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE, CONTACT_ROWS = 0, 3, 6, 12, 15
+"""First rows of ``ws.contact``'s blocks: the positions the self-contact is taken at (3 rows), its forces (3),
+the rods' bounding boxes (6), a correction's change of its forces (3)."""
+LAM, LAM_RATE, DIAG, OFF_DIAG, PROJECTION_ROWS = range(5)
+"""Rows of ``ws.projection``: the position and the velocity projection's multipliers, and the inverted diagonal
+and the off-diagonal of their tridiagonal system."""
+SIN_V, COS_V, SIN_L, COS_L, ROTATION_ROWS = range(5)
+"""Entries of ``ws.wave_rotation``: ``sin, cos`` of the vertical and of the lateral wave's ``theta``."""
+ACTUATOR_WORK, DAMPING_WORK, GROUND_WORK, FRICTION_WORK = range(4)
+"""Entries of ``ws.work`` (with :data:`~wormsim.model.POSITIVE_WORK`): the works of the energy balance."""
+WAVE_AMPLITUDE, WAVE_OMEGA, WAVE_THETA, WAVE_PHASE, WAVE_OFFSET, WAVE_SOFT_START, WAVE_SHAPE = range(7)
+"""Entries of a wave's parameter array (``SpatialWorm.vertical``, ``.lateral``): amplitude, angular frequency,
+phase step per joint, phase, offset, soft-start rate, then the shape's terms."""
 STATUS_SINGULAR_CONFIGURATION = 4
 """A lateral bend of :data:`MAX_LATERAL_BEND` or more, or a vertical body tangent of a node in contact under
 direction-dependent friction."""
@@ -144,10 +222,9 @@ class SpatialWorkspace(NamedTuple):
     vel_new: np.ndarray
     """``v+`` (3, N)."""
     weight: np.ndarray
-    """``W`` per node: ``W_xx, W_xy, W_yy, W_zz`` (4, N)."""
+    """``W`` per node, rows ``W_XX .. W_NORMAL`` (4, N)."""
     lin: np.ndarray
-    """Friction linearisation per node: ``v_lin`` (x, y), ``F(v_lin)`` (x, y), ``D_xx, D_xy, D_yy``, and ``v_lin``
-    at the step's start (x, y) (9, N)."""
+    """Friction linearisation per node, rows ``LIN_VX .. LIN_START_Y`` (9, N)."""
     tangent: np.ndarray
     """Unit ground-plane body tangents (2, N)."""
     normal: np.ndarray
@@ -155,9 +232,9 @@ class SpatialWorkspace(NamedTuple):
     holding: np.ndarray
     """Friction force of each node after the step (static for stuck nodes) (2, N)."""
     rods: np.ndarray
-    """Rods at ``Ph``, their midpoints over the step, and at the joints' linearisation point (3, 3, N-1)."""
+    """Rod vectors, blocks ``ROD_H, ROD_MID, ROD_LIN`` (3, 3, N-1)."""
     rod_scalars: np.ndarray
-    """Lengths, rates, accelerations, ``1 / (2 L^2)`` and the constraint targets (5, N-1)."""
+    """Rows ``LENGTH .. TARGET`` (5, N-1)."""
     directors: np.ndarray
     """The rods' lateral-axis memories (3, N-1)."""
     grad: np.ndarray
@@ -167,15 +244,10 @@ class SpatialWorkspace(NamedTuple):
     """The rods' frames and the joints' angle arguments (:func:`~wormsim.spatial.geometry.bend_joints`'s scratch)
     (FRAME_ROWS, N-1)."""
     angles: np.ndarray
-    """Per joint, vertical then lateral: the angles at the linearisation point (rows 0, 1); what the servos' limits
-    add to the torques this step, ``excess + excess_slope psi'`` (rows 2, 3 and 4, 5;
-    :func:`~wormsim.forces.servo_linearisation`); the inverses of the torques' implicit coefficients in the angles'
-    rates (rows 6, 7: ``1 / (b + c k)`` without limits; 0 where there is none: that unknown is an identity row);
-    and 1 where there is one, 0 where not (rows 8, 9); the torques the actuators deliver at the step's sample
-    time (rows 10, 11) and their powers ``tau psi'`` (rows 12, 13; :mod:`wormsim.demands`); the angles' rates
-    ``G vp`` at the predicted velocities (rows 14, 15) (16, N-2)."""
+    """Per joint, rows ``ANGLE_V .. RATE_P_L`` (16, N-2)."""
     rest: np.ndarray
-    """Rest angles and rates at ``t``: ``psi0, psi0', lat0, lat0'`` (4, N-2); rows 4..7 the same at ``t + h``."""
+    """Rest angles (or torque commands) and their rates, rows ``PSI0_V .. PSI0_RATE_L`` from ``REST_NOW`` at ``t``
+    and from ``REST_NEXT`` at ``t + h`` (8, N-2)."""
     directions: np.ndarray
     """Direction of each of a node's 8 unknowns in its equation (N, 8, 3)."""
     band: np.ndarray
@@ -187,26 +259,24 @@ class SpatialWorkspace(NamedTuple):
     band_scratch: np.ndarray
     """Scratch of :func:`banded_solve` (BAND + 1,)."""
     modes: np.ndarray
-    """Mode at ``t + h``, at ``t``, and changes within the step (3, N) int."""
+    """Rows ``MODE, MODE_START, CHANGES`` (3, N) int."""
     projection: np.ndarray
-    """Projection scratch (4, N-1)."""
+    """Projection scratch, rows ``LAM .. OFF_DIAG`` (4, N-1)."""
     work: np.ndarray
-    """The works of the balance and the positive actuator work (5,)."""
+    """The works of the balance, ``ACTUATOR_WORK .. FRICTION_WORK``, and the positive actuator work (5,)."""
     wave_rotation: np.ndarray
-    """``sin, cos`` of the vertical and of the lateral wave's ``theta`` (4,) (:func:`set_wave_rotation`)."""
+    """``SIN_V .. COS_L`` (4,) (:func:`set_wave_rotation`)."""
     demands: np.ndarray
     """The actuators' demands so far, the vertical angles' then the lateral's
     (:data:`wormsim.demands.SUM_ROWS`, 2 (N-2))."""
     contact: np.ndarray
-    """The self-contact's (:func:`self_contact`): the positions it is taken at (rows 0..2), its forces (3..5), the
-    rods' bounding boxes (6..11), a correction's change of its forces (12..14) (15, N); (15, 1) without
-    self-contact."""
+    """The self-contact's (:func:`self_contact`), blocks from ``CONTACT_POS .. CONTACT_CHANGE`` (15, N); (15, 1)
+    without self-contact."""
     touching: np.ndarray
     """The touching pairs' records (:func:`~wormsim.selfcontact.touch_block`)."""
     sweep: np.ndarray
-    """The broad phase's (:mod:`wormsim.selfcontact`): the rods in their order along the sweep's axis (row 0) and
-    that axis (row 3, first column), both kept from step to step, and the candidate pairs (rows 1, 2)
-    (4, max(N-1, P)) int; (4, 1) without self-contact."""
+    """The broad phase's (:func:`~wormsim.selfcontact.sweep_block`), kept from step to step (4, max(N-1, P)) int;
+    (4, 1) without self-contact."""
 
 
 def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
@@ -225,29 +295,29 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         momentum=nodes(3),
         rhs=nodes(3),
         vel_new=nodes(3),
-        weight=nodes(4),
-        lin=nodes(9),
+        weight=nodes(WEIGHT_ROWS),
+        lin=nodes(LIN_ROWS),
         tangent=nodes(2),
         normal=np.zeros(n),
         holding=nodes(2),
-        rods=np.zeros((3, 3, nr)),
-        rod_scalars=np.zeros((5, nr)),
+        rods=np.zeros((ROD_ROWS, 3, nr)),
+        rod_scalars=np.zeros((ROD_SCALAR_ROWS, nr)),
         directors=np.zeros((3, nr)),
         grad=np.zeros((nj, 4, 3)),
         frames=np.zeros((FRAME_ROWS, nr)),
-        angles=np.zeros((16, nj)),
-        rest=np.zeros((8, nj)),
-        directions=np.zeros((n, 8, 3)),
+        angles=np.zeros((ANGLE_ROWS, nj)),
+        rest=np.zeros((2 * REST_NEXT, nj)),
+        directions=np.zeros((n, NODE_UNKNOWNS, 3)),
         band=np.zeros((size, BAND + 1)),
         solution=np.zeros(size),
         inv_pivot=np.ones(size),
         band_scratch=np.zeros(BAND + 1),
-        modes=np.zeros((3, n), dtype=np.int64),
-        projection=np.zeros((4, nr)),
+        modes=np.zeros((MODE_ROWS, n), dtype=np.int64),
+        projection=np.zeros((PROJECTION_ROWS, nr)),
         work=np.zeros(N_QUADRATURES),
-        wave_rotation=np.zeros(4),
+        wave_rotation=np.zeros(ROTATION_ROWS),
         demands=np.zeros((SUM_ROWS, 2 * nj)),
-        contact=np.zeros((15, n if self_contact else 1)),
+        contact=np.zeros((CONTACT_ROWS, n if self_contact else 1)),
         sweep=sweep_block(n, self_contact),
         touching=touch_block(n, self_contact),
     )
@@ -319,16 +389,16 @@ def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
 def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
     """Rods at ``Ph``, their midpoints over the predicted step, the joints' linearisation rods and the targets
     ``(L(t+h)^2 - |r_h|^2) / c`` of the linearised constraints ``2 m . r'+ = target``."""
-    lengths = ws.rod_scalars[0]
-    target = ws.rod_scalars[4]
+    lengths = ws.rod_scalars[LENGTH]
+    target = ws.rod_scalars[TARGET]
     for a in range(ws.rods.shape[2]):
         size2 = 0.0
         for d in range(3):
             r = ws.pos_h[d, a + 1] - ws.pos_h[d, a]
             dp = c * (ws.vel_p[d, a + 1] - ws.vel_p[d, a])
-            ws.rods[0, d, a] = r
-            ws.rods[1, d, a] = r + 0.5 * dp
-            ws.rods[2, d, a] = r + predicted * dp
+            ws.rods[ROD_H, d, a] = r
+            ws.rods[ROD_MID, d, a] = r + 0.5 * dp
+            ws.rods[ROD_LIN, d, a] = r + predicted * dp
             size2 += r * r
         target[a] = (lengths[a] * lengths[a] - size2) / c
 
@@ -342,8 +412,8 @@ def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float
     for d in range(3):
         dva = vel[d, j + 1] - vel[d, j]
         dvb = vel[d, j + 2] - vel[d, j + 1]
-        rate_v += grad[0, d] * dva + grad[1, d] * dvb
-        rate_l += grad[2, d] * dva + grad[3, d] * dvb
+        rate_v += grad[GRAD_A_V, d] * dva + grad[GRAD_B_V, d] * dvb
+        rate_l += grad[GRAD_A_L, d] * dva + grad[GRAD_B_L, d] * dvb
     return rate_v, rate_l
 
 
@@ -365,48 +435,61 @@ def joint_forces(
     for p in range(n):
         for d in range(3):
             force[d, p] = masses[p] * const.gravity[d]
-    lin_rods = ws.rods[2]
+    lin_rods = ws.rods[ROD_LIN]
     largest = 0.0
     limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
     inv_v = 1.0 / joint_v if joint_v > 0.0 else 0.0
     inv_l = 1.0 / joint_l if joint_l > 0.0 else 0.0
     on_v = 1.0 if joint_v > 0.0 else 0.0
     on_l = 1.0 if joint_l > 0.0 else 0.0
-    bend_joints(lin_rods, ws.directors, ws.frames, ws.grad, ws.angles[0:2])
+    bend_joints(lin_rods, ws.directors, ws.frames, ws.grad, ws.angles[ANGLE_V : ANGLE_L + 1])
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
-        psi, lat = ws.angles[0, j], ws.angles[1, j]
+        psi, lat = ws.angles[ANGLE_V, j], ws.angles[ANGLE_L, j]
         largest = max(largest, abs(lat))
         rate_v, rate_l = joint_rates(g, ws.vel_p, j)
-        ws.angles[14, j], ws.angles[15, j] = rate_v, rate_l
-        tau_v = joint_torque(psi - c_gvp * rate_v, 0.0, ws.rest[4, j], const.stiffness, 0.0, const.drive_law)
-        tau_l = joint_torque(
-            lat - c_gvp * rate_l, 0.0, ws.rest[6, j], const.stiffness_lateral, 0.0, const.drive_law_lateral
+        ws.angles[RATE_P_V, j], ws.angles[RATE_P_L, j] = rate_v, rate_l
+        tau_v = joint_torque(
+            psi - c_gvp * rate_v, 0.0, ws.rest[REST_NEXT + PSI0_V, j], const.stiffness, 0.0, const.drive_law
         )
-        ws.angles[6, j] = inv_v
-        ws.angles[7, j] = inv_l
-        ws.angles[8, j] = on_v
-        ws.angles[9, j] = on_l
+        tau_l = joint_torque(
+            lat - c_gvp * rate_l,
+            0.0,
+            ws.rest[REST_NEXT + PSI0_L, j],
+            const.stiffness_lateral,
+            0.0,
+            const.drive_law_lateral,
+        )
+        ws.angles[INV_JOINT_C_V, j] = inv_v
+        ws.angles[INV_JOINT_C_L, j] = inv_l
+        ws.angles[JOINT_ON_V, j] = on_v
+        ws.angles[JOINT_ON_L, j] = on_l
         if limited:  # on the servos' branches at the predicted rates
-            tau_v, implicit_v, ws.angles[2, j], ws.angles[4, j] = servo_linearisation(
-                tau_v, joint_v, rate_v, ws.rest[4, j], const.drive_law, const.torque_limit, const.inv_speed_limit
+            tau_v, implicit_v, ws.angles[EXCESS_V, j], ws.angles[EXCESS_SLOPE_V, j] = servo_linearisation(
+                tau_v,
+                joint_v,
+                rate_v,
+                ws.rest[REST_NEXT + PSI0_V, j],
+                const.drive_law,
+                const.torque_limit,
+                const.inv_speed_limit,
             )
-            tau_l, implicit_l, ws.angles[3, j], ws.angles[5, j] = servo_linearisation(
+            tau_l, implicit_l, ws.angles[EXCESS_L, j], ws.angles[EXCESS_SLOPE_L, j] = servo_linearisation(
                 tau_l,
                 joint_l,
                 rate_l,
-                ws.rest[6, j],
+                ws.rest[REST_NEXT + PSI0_L, j],
                 const.drive_law_lateral,
                 const.torque_limit_lateral,
                 const.inv_speed_limit_lateral,
             )
-            ws.angles[6, j] = 1.0 / implicit_v if implicit_v > 0.0 else 0.0
-            ws.angles[7, j] = 1.0 / implicit_l if implicit_l > 0.0 else 0.0
-            ws.angles[8, j] = 1.0 if implicit_v > 0.0 else 0.0
-            ws.angles[9, j] = 1.0 if implicit_l > 0.0 else 0.0
+            ws.angles[INV_JOINT_C_V, j] = 1.0 / implicit_v if implicit_v > 0.0 else 0.0
+            ws.angles[INV_JOINT_C_L, j] = 1.0 / implicit_l if implicit_l > 0.0 else 0.0
+            ws.angles[JOINT_ON_V, j] = 1.0 if implicit_v > 0.0 else 0.0
+            ws.angles[JOINT_ON_L, j] = 1.0 if implicit_l > 0.0 else 0.0
         for d in range(3):
-            ga = tau_v * g[0, d] + tau_l * g[2, d]
-            gb = tau_v * g[1, d] + tau_l * g[3, d]
+            ga = tau_v * g[GRAD_A_V, d] + tau_l * g[GRAD_A_L, d]
+            gb = tau_v * g[GRAD_B_V, d] + tau_l * g[GRAD_B_L, d]
             force[d, j] += ga
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
@@ -419,7 +502,7 @@ def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: 
     or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
     for d in range(3):
         for p in range(ws.pos.shape[1]):
-            ws.contact[d, p] = ws.pos_h[d, p] + c * vel[d, p]
+            ws.contact[CONTACT_POS + d, p] = ws.pos_h[d, p] + c * vel[d, p]
             ws.contact[cleared + d, p] = 0.0
 
 
@@ -431,25 +514,25 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
     records in ``ws.touching``, for :func:`correct_contact`)."""
     sc = ws.contact
     n = ws.pos.shape[1]
-    contact_positions(ws, c, ws.vel_h, 3)
+    contact_positions(ws, c, ws.vel_h, CONTACT_FORCE)
     sums = add_self_contact(
-        sc[0:3],
+        sc[CONTACT_POS : CONTACT_POS + 3],
         ws.vel_h,
         inv_mass,
         const.contact_radius,
         const.contact_stiffness,
         const.contact_damping,
         c,
-        sc[6:12],
-        ws.sweep[0, : n - 1],
-        ws.sweep[3, :1],
-        ws.sweep[1:3],
+        sc[CONTACT_BOUNDS : CONTACT_BOUNDS + 6],
+        ws.sweep[SWEEP_ORDER, : n - 1],
+        ws.sweep[SWEEP_AXIS, :1],
+        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
         ws.touching,
-        sc[3:6],
+        sc[CONTACT_FORCE : CONTACT_FORCE + 3],
     )
     for d in range(3):
         for p in range(n):
-            ws.momentum[d, p] += sc[3 + d, p]
+            ws.momentum[d, p] += sc[CONTACT_FORCE + d, p]
     return sums.touching
 
 
@@ -460,23 +543,23 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
     True while a push changed by more than :data:`~wormsim.solvers.fast.CONTACT_TOL` (solve again)."""
     sc = ws.contact
     n = ws.pos.shape[1]
-    contact_positions(ws, c, ws.vel_new, 12)
+    contact_positions(ws, c, ws.vel_new, CONTACT_CHANGE)
     change = correct_self_contact(
-        sc[0:3],
+        sc[CONTACT_POS : CONTACT_POS + 3],
         ws.vel_new,
         const.contact_radius,
         const.contact_stiffness,
         const.contact_damping,
         c,
-        ws.sweep[1:3],
+        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
         ws.touching,
         touching,
-        sc[12:15],
+        sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
     )
     for d in range(3):
         for p in range(n):
-            sc[3 + d, p] += sc[12 + d, p]
-            ws.momentum[d, p] += sc[12 + d, p]
+            sc[CONTACT_FORCE + d, p] += sc[CONTACT_CHANGE + d, p]
+            ws.momentum[d, p] += sc[CONTACT_CHANGE + d, p]
     return change > CONTACT_TOL
 
 
@@ -488,27 +571,27 @@ def unknown_directions(ws: SpatialWorkspace) -> None:
     n = ws.directions.shape[0]
     nr = n - 1
     nj = ws.grad.shape[0]
-    mid = ws.rods[1]
+    mid = ws.rods[ROD_MID]
     u, g, on = ws.directions, ws.grad, ws.angles
     for p in range(n):  # every entry written (a zero where its unknown does not exist): no pass to clear them
-        v2 = on[8, p - 2] if p >= 2 else 0.0
-        w2 = on[9, p - 2] if p >= 2 else 0.0
-        v1 = on[8, p - 1] if 1 <= p <= nj else 0.0
-        w1 = on[9, p - 1] if 1 <= p <= nj else 0.0
-        v0 = on[8, p] if p < nj else 0.0
-        w0 = on[9, p] if p < nj else 0.0
+        v2 = on[JOINT_ON_V, p - 2] if p >= 2 else 0.0
+        w2 = on[JOINT_ON_L, p - 2] if p >= 2 else 0.0
+        v1 = on[JOINT_ON_V, p - 1] if 1 <= p <= nj else 0.0
+        w1 = on[JOINT_ON_L, p - 1] if 1 <= p <= nj else 0.0
+        v0 = on[JOINT_ON_V, p] if p < nj else 0.0
+        w0 = on[JOINT_ON_L, p] if p < nj else 0.0
         for d in range(3):
             # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
-            u[p, 0, d] = g[p - 2, 1, d] * v2 if p >= 2 else 0.0
-            u[p, 1, d] = g[p - 2, 3, d] * w2 if p >= 2 else 0.0
-            u[p, 2, d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
+            u[p, U_J2_V, d] = g[p - 2, GRAD_B_V, d] * v2 if p >= 2 else 0.0
+            u[p, U_J2_L, d] = g[p - 2, GRAD_B_L, d] * w2 if p >= 2 else 0.0
+            u[p, U_ROD1, d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
             # P_{j+1} of joint j = p - 1: d/dr_a - d/dr_b
-            u[p, 3, d] = (g[p - 1, 0, d] - g[p - 1, 1, d]) * v1 if 1 <= p <= nj else 0.0
-            u[p, 4, d] = (g[p - 1, 2, d] - g[p - 1, 3, d]) * w1 if 1 <= p <= nj else 0.0
-            u[p, 5, d] = -2.0 * mid[d, p] if p < nr else 0.0
+            u[p, U_J1_V, d] = (g[p - 1, GRAD_A_V, d] - g[p - 1, GRAD_B_V, d]) * v1 if 1 <= p <= nj else 0.0
+            u[p, U_J1_L, d] = (g[p - 1, GRAD_A_L, d] - g[p - 1, GRAD_B_L, d]) * w1 if 1 <= p <= nj else 0.0
+            u[p, U_ROD0, d] = -2.0 * mid[d, p] if p < nr else 0.0
             # P_j of joint j = p: -d/dr_a
-            u[p, 6, d] = -g[p, 0, d] * v0 if p < nj else 0.0
-            u[p, 7, d] = -g[p, 2, d] * w0 if p < nj else 0.0
+            u[p, U_J0_V, d] = -g[p, GRAD_A_V, d] * v0 if p < nj else 0.0
+            u[p, U_J0_L, d] = -g[p, GRAD_A_L, d] * w0 if p < nj else 0.0
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -516,24 +599,24 @@ def body_tangents(ws: SpatialWorkspace) -> bool:
     """Unit ground-plane body tangents at the nodes from the linearisation rods (``P_{i+1} - P_{i-1}``; the end
     rods at the ends); False if one is undefined (a vertical chord)."""
     n = ws.tangent.shape[1]
-    lin_rods = ws.rods[2]
+    lin_rods = ws.rods[ROD_LIN]
     ok = True
     for p in range(n):
         tx = 0.0
         ty = 0.0
         if p >= 1:
-            tx += lin_rods[0, p - 1]
-            ty += lin_rods[1, p - 1]
+            tx += lin_rods[X, p - 1]
+            ty += lin_rods[Y, p - 1]
         if p < n - 1:
-            tx += lin_rods[0, p]
-            ty += lin_rods[1, p]
+            tx += lin_rods[X, p]
+            ty += lin_rods[Y, p]
         size = math.sqrt(tx * tx + ty * ty)
         if size > 0.0:
-            ws.tangent[0, p] = tx / size
-            ws.tangent[1, p] = ty / size
+            ws.tangent[X, p] = tx / size
+            ws.tangent[Y, p] = ty / size
         else:
-            ws.tangent[0, p] = 1.0
-            ws.tangent[1, p] = 0.0
+            ws.tangent[X, p] = 1.0
+            ws.tangent[Y, p] = 0.0
             ok = False
     return ok
 
@@ -569,8 +652,8 @@ def linearise_friction_with_law(
     fx, fy, dxx, dxy, dyy = friction_linearised(
         vx,
         vy,
-        tangent[0, p],
-        tangent[1, p],
+        tangent[X, p],
+        tangent[Y, p],
         normal[p],
         const.mu_forward,
         const.mu_backward,
@@ -578,13 +661,13 @@ def linearise_friction_with_law(
         law,
         const.v_eps,
     )
-    lin[0, p] = vx
-    lin[1, p] = vy
-    lin[2, p] = fx
-    lin[3, p] = fy
-    lin[4, p] = dxx
-    lin[5, p] = dxy
-    lin[6, p] = dyy
+    lin[LIN_VX, p] = vx
+    lin[LIN_VY, p] = vy
+    lin[LIN_FX, p] = fx
+    lin[LIN_FY, p] = fy
+    lin[LIN_DXX, p] = dxx
+    lin[LIN_DXY, p] = dxy
+    lin[LIN_DYY, p] = dyy
 
 
 @njit(**INTERNAL_KERNEL)
@@ -618,10 +701,10 @@ def linearise_smooth_friction(
     normal : ndarray, shape (N,)
     """
     for p in range(normal.shape[0]):
-        linearise_friction_with_law(lin, tangent, normal, p, velocity[0, p], velocity[1, p], const, COULOMB)
+        linearise_friction_with_law(lin, tangent, normal, p, velocity[X, p], velocity[Y, p], const, COULOMB)
     slow = max(SATURATION * const.v_eps, 1e-12)
     for p in range(normal.shape[0]):
-        vx, vy = velocity[0, p], velocity[1, p]
+        vx, vy = velocity[X, p], velocity[Y, p]
         if vx * vx + vy * vy < slow * slow:
             linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, SMOOTH)
 
@@ -632,28 +715,28 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
     linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
     step (Coulomb)."""
     for p in range(ws.normal.shape[0]):
-        mode = ws.modes[0, p]
+        mode = ws.modes[MODE, p]
         if mode != AIR:
-            ws.normal[p] = max(0.0, kelvin_voigt(ws.pos_h[2, p], ws.vel_p[2, p], const.k_ground, ground))
+            ws.normal[p] = max(0.0, kelvin_voigt(ws.pos_h[NORMAL, p], ws.vel_p[NORMAL, p], const.k_ground, ground))
         else:
             ws.normal[p] = 0.0
     if const.law == SMOOTH:  # every node has its point (of no force in the air), so that a landing has it too
         linearise_smooth_friction(ws.lin, ws.vel_p, ws.tangent, ws.normal, const)
         return
     for p in range(ws.normal.shape[0]):
-        mode = ws.modes[0, p]
+        mode = ws.modes[MODE, p]
         if mode == AIR or mode == STICK:
             continue
         else:
             # along the velocity the last step solved for (before its projection, which may turn a slow node's
             # velocity around), unless that runs against the direction its friction was applied with: a node
             # out of mode changes (MAX_CHANGES) keeps its slide's direction, and sticks in this step's first pass
-            vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
-            if not vx * ws.lin[0, p] + vy * ws.lin[1, p] > 0.0:
-                vx, vy = ws.lin[0, p], ws.lin[1, p]
+            vx, vy = ws.vel_new[X, p], ws.vel_new[Y, p]
+            if not vx * ws.lin[LIN_VX, p] + vy * ws.lin[LIN_VY, p] > 0.0:
+                vx, vy = ws.lin[LIN_VX, p], ws.lin[LIN_VY, p]
             linearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
-            ws.lin[7, p] = vx
-            ws.lin[8, p] = vy
+            ws.lin[LIN_START_X, p] = vx
+            ws.lin[LIN_START_Y, p] = vy
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -661,51 +744,52 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
     """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
     for p in range(masses.shape[0]):
         m_c = masses[p] / c
-        mode = ws.modes[0, p]
+        mode = ws.modes[MODE, p]
         for d in range(3):
             ws.rhs[d, p] = ws.momentum[d, p]
         if mode == AIR:
-            ws.weight[0, p] = 1.0 / m_c
-            ws.weight[1, p] = 0.0
-            ws.weight[2, p] = 1.0 / m_c
-            ws.weight[3, p] = 1.0 / m_c
+            ws.weight[W_XX, p] = 1.0 / m_c
+            ws.weight[W_XY, p] = 0.0
+            ws.weight[W_YY, p] = 1.0 / m_c
+            ws.weight[W_NORMAL, p] = 1.0 / m_c
             continue
-        ws.weight[3, p] = 1.0 / (m_c + ground)
-        ws.rhs[2, p] -= const.k_ground * ws.pos_h[2, p]
+        ws.weight[W_NORMAL, p] = 1.0 / (m_c + ground)
+        ws.rhs[NORMAL, p] -= const.k_ground * ws.pos_h[NORMAL, p]
         if mode == STICK:
-            ws.weight[0, p] = 0.0
-            ws.weight[1, p] = 0.0
-            ws.weight[2, p] = 0.0
+            ws.weight[W_XX, p] = 0.0
+            ws.weight[W_XY, p] = 0.0
+            ws.weight[W_YY, p] = 0.0
             continue
-        vx, vy, fx, fy = ws.lin[0, p], ws.lin[1, p], ws.lin[2, p], ws.lin[3, p]
-        dxx, dxy, dyy = ws.lin[4, p], ws.lin[5, p], ws.lin[6, p]
-        ws.rhs[0, p] += fx + dxx * vx + dxy * vy
-        ws.rhs[1, p] += fy + dxy * vx + dyy * vy
+        vx, vy, fx, fy = ws.lin[LIN_VX, p], ws.lin[LIN_VY, p], ws.lin[LIN_FX, p], ws.lin[LIN_FY, p]
+        dxx, dxy, dyy = ws.lin[LIN_DXX, p], ws.lin[LIN_DXY, p], ws.lin[LIN_DYY, p]
+        ws.rhs[X, p] += fx + dxx * vx + dxy * vy
+        ws.rhs[Y, p] += fy + dxy * vx + dyy * vy
         axx, ayy = m_c + dxx, m_c + dyy
         det = axx * ayy - dxy * dxy
-        ws.weight[0, p] = ayy / det
-        ws.weight[1, p] = -dxy / det
-        ws.weight[2, p] = axx / det
+        ws.weight[W_XX, p] = ayy / det
+        ws.weight[W_XY, p] = -dxy / det
+        ws.weight[W_YY, p] = axx / det
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def weighted_direction(w: np.ndarray, u: np.ndarray, p: int, a: int) -> tuple[float, float, float]:
     """``W u``: node ``p``'s ``W`` (``w[:, p]``: ``W_xx, W_xy, W_yy, W_zz``) times the direction of its unknown
     ``a``."""
-    wxx, wxy, wyy, wzz = w[0, p], w[1, p], w[2, p], w[3, p]
-    return wxx * u[p, a, 0] + wxy * u[p, a, 1], wxy * u[p, a, 0] + wyy * u[p, a, 1], wzz * u[p, a, 2]
+    wxx, wxy, wyy, wzz = w[W_XX, p], w[W_XY, p], w[W_YY, p], w[W_NORMAL, p]
+    ux, uy, uz = u[p, a, X], u[p, a, Y], u[p, a, NORMAL]
+    return wxx * ux + wxy * uy, wxy * ux + wyy * uy, wzz * uz
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def block_entry(wu: tuple[float, float, float], u: np.ndarray, p: int, c: int) -> float:
     """``u_a^T W u_c`` of node ``p``, from its weighted direction ``wu = W u_a`` (:func:`weighted_direction`)."""
-    return wu[0] * u[p, c, 0] + wu[1] * u[p, c, 1] + wu[2] * u[p, c, 2]
+    return wu[X] * u[p, c, X] + wu[Y] * u[p, c, Y] + wu[NORMAL] * u[p, c, NORMAL]
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int) -> float:
     """``u_a^T W b`` of node ``p`` (``b``: the nodes' right-hand sides, (3, N))."""
-    return wu[0] * b[0, p] + wu[1] * b[1, p] + wu[2] * b[2, p]
+    return wu[X] * b[X, p] + wu[Y] * b[Y, p] + wu[NORMAL] * b[NORMAL, p]
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -742,40 +826,47 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
     band, sol = ws.band, ws.solution
     w, u, b = ws.weight, ws.directions, ws.rhs
     n = u.shape[0]
-    lengths = ws.rod_scalars[0]
+    lengths = ws.rod_scalars[LENGTH]
     for i in range(OFFSET):
         identity_row(band, sol, i)
     for k in range(n - 1):
         i = 3 * k + OFFSET
         gathered_row(
-            band, sol, i, u, b, k, (weighted_direction(w, u, k, 5), weighted_direction(w, u, k + 1, 2)), (5, 2)
+            band,
+            sol,
+            i,
+            u,
+            b,
+            k,
+            (weighted_direction(w, u, k, U_ROD0), weighted_direction(w, u, k + 1, U_ROD1)),
+            (U_ROD0, U_ROD1),
         )
-        band[i, 0] += const.compliance * 4.0 * lengths[k] ** 2 * (w[3, k] + w[3, k + 1])
-        sol[i] -= ws.rod_scalars[4, k]
+        band[i, 0] += const.compliance * 4.0 * lengths[k] ** 2 * (w[W_NORMAL, k] + w[W_NORMAL, k + 1])
+        sol[i] -= ws.rod_scalars[TARGET, k]
         if k >= n - 2:  # no joint
             identity_row(band, sol, i + 1)
             identity_row(band, sol, i + 2)
             continue
         # joint k's two increments, written out: through a helper taking the reach as an argument the assembly took
         # 3x as long (2262 against 721 ns in a harness)
-        if ws.angles[6, k] > 0.0:  # joint k's vertical increment (none without an implicit part)
+        if ws.angles[INV_JOINT_C_V, k] > 0.0:  # joint k's vertical increment (none without an implicit part)
             wu = (
-                weighted_direction(w, u, k, 6),
-                weighted_direction(w, u, k + 1, 3),
-                weighted_direction(w, u, k + 2, 0),
+                weighted_direction(w, u, k, U_J0_V),
+                weighted_direction(w, u, k + 1, U_J1_V),
+                weighted_direction(w, u, k + 2, U_J2_V),
             )
-            gathered_row(band, sol, i + 1, u, b, k, wu, (6, 3, 0))
-            band[i + 1, 0] += ws.angles[6, k]
+            gathered_row(band, sol, i + 1, u, b, k, wu, (U_J0_V, U_J1_V, U_J2_V))
+            band[i + 1, 0] += ws.angles[INV_JOINT_C_V, k]
         else:
             identity_row(band, sol, i + 1)
-        if ws.angles[7, k] > 0.0:  # its lateral increment
+        if ws.angles[INV_JOINT_C_L, k] > 0.0:  # its lateral increment
             wu = (
-                weighted_direction(w, u, k, 7),
-                weighted_direction(w, u, k + 1, 4),
-                weighted_direction(w, u, k + 2, 1),
+                weighted_direction(w, u, k, U_J0_L),
+                weighted_direction(w, u, k + 1, U_J1_L),
+                weighted_direction(w, u, k + 2, U_J2_L),
             )
-            gathered_row(band, sol, i + 2, u, b, k, wu, (7, 4, 1))
-            band[i + 2, 0] += ws.angles[7, k]
+            gathered_row(band, sol, i + 2, u, b, k, wu, (U_J0_L, U_J1_L, U_J2_L))
+            band[i + 2, 0] += ws.angles[INV_JOINT_C_L, k]
         else:
             identity_row(band, sol, i + 2)
     for i in range(3 * (n - 1) + OFFSET, sol.shape[0]):  # past the last rod
@@ -791,17 +882,17 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         sx = 0.0
         sy = 0.0
         sz = 0.0
-        for a in range(8):
+        for a in range(NODE_UNKNOWNS):
             s = ws.solution[3 * p + NODE_ROW + a]
             sx += u[a, 0] * s
             sy += u[a, 1] * s
             sz += u[a, 2] * s
-        rx, ry, rz = ws.rhs[0, p] - sx, ws.rhs[1, p] - sy, ws.rhs[2, p] - sz
-        ws.vel_new[0, p] = w[0, p] * rx + w[1, p] * ry
-        ws.vel_new[1, p] = w[1, p] * rx + w[2, p] * ry
-        ws.vel_new[2, p] = w[3, p] * rz
-        ws.holding[0, p] = -rx
-        ws.holding[1, p] = -ry
+        rx, ry, rz = ws.rhs[X, p] - sx, ws.rhs[Y, p] - sy, ws.rhs[NORMAL, p] - sz
+        ws.vel_new[X, p] = w[W_XX, p] * rx + w[W_XY, p] * ry
+        ws.vel_new[Y, p] = w[W_XY, p] * rx + w[W_YY, p] * ry
+        ws.vel_new[NORMAL, p] = w[W_NORMAL, p] * rz
+        ws.holding[X, p] = -rx
+        ws.holding[Y, p] = -ry
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -812,15 +903,15 @@ def linearisation_off(
     velocity ``(vx, vy)`` by more than :data:`~wormsim.solvers.fast.NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
     coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: without a square root and a
     division per node the mode rules took 473 instead of 547 ns (a harness, the reference snake)."""
-    ex = vx - lin[0, p]
-    ey = vy - lin[1, p]
-    applied_x = lin[2, p] - lin[4, p] * ex - lin[5, p] * ey
-    applied_y = lin[3, p] - lin[5, p] * ex - lin[6, p] * ey
+    ex = vx - lin[LIN_VX, p]
+    ey = vy - lin[LIN_VY, p]
+    applied_x = lin[LIN_FX, p] - lin[LIN_DXX, p] * ex - lin[LIN_DXY, p] * ey
+    applied_y = lin[LIN_FY, p] - lin[LIN_DXY, p] * ex - lin[LIN_DYY, p] * ey
     fx, fy = friction_force(
         vx,
         vy,
-        tangent[0, p],
-        tangent[1, p],
+        tangent[X, p],
+        tangent[Y, p],
         normal[p],
         const.mu_forward,
         const.mu_backward,
@@ -836,8 +927,8 @@ def linearisation_off(
 @njit(**INTERNAL_KERNEL, inline="always")
 def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
     """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
-    mode = ws.modes[0]
-    changes = ws.modes[2]
+    mode = ws.modes[MODE]
+    changes = ws.modes[CHANGES]
     changed = False
     worst = -1
     worst_excess = 0.0
@@ -845,9 +936,9 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
     for p in range(mode.shape[0]):
         if changes[p] >= MAX_CHANGES:
             continue  # a node that keeps flipping keeps its last mode for this step
-        zn = ws.pos_h[2, p] + coef.c * ws.vel_new[2, p]
-        fnn = kelvin_voigt(ws.pos_h[2, p], ws.vel_new[2, p], const.k_ground, coef.ground)
-        vx, vy = ws.vel_new[0, p], ws.vel_new[1, p]
+        zn = ws.pos_h[NORMAL, p] + coef.c * ws.vel_new[NORMAL, p]
+        fnn = kelvin_voigt(ws.pos_h[NORMAL, p], ws.vel_new[NORMAL, p], const.k_ground, coef.ground)
+        vx, vy = ws.vel_new[X, p], ws.vel_new[Y, p]
         if mode[p] == AIR:
             if touches(zn, fnn):
                 changed = True
@@ -858,7 +949,9 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
                 else:  # about its last linearisation point (smooth law) or the velocity it lands with (Coulomb)
                     mode[p] = SLIP_FORWARD
                     if smooth:
-                        relinearise_friction(ws.lin, ws.tangent, ws.normal, p, ws.lin[0, p], ws.lin[1, p], const)
+                        relinearise_friction(
+                            ws.lin, ws.tangent, ws.normal, p, ws.lin[LIN_VX, p], ws.lin[LIN_VY, p], const
+                        )
                     else:
                         relinearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
         elif not touches(zn, fnn):
@@ -867,10 +960,10 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             mode[p] = AIR
         elif mode[p] == STICK:
             excess = static_excess(
-                ws.holding[0, p],
-                ws.holding[1, p],
-                ws.tangent[0, p],
-                ws.tangent[1, p],
+                ws.holding[X, p],
+                ws.holding[Y, p],
+                ws.tangent[X, p],
+                ws.tangent[Y, p],
                 ws.normal[p],
                 const.mu0_forward,
                 const.mu0_backward,
@@ -879,14 +972,14 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             if excess > worst_excess:
                 worst_excess = excess
                 worst = p
-        elif not smooth and vx * ws.lin[0, p] + vy * ws.lin[1, p] < 0.0:
+        elif not smooth and vx * ws.lin[LIN_VX, p] + vy * ws.lin[LIN_VY, p] < 0.0:
             changed = True  # the slide ran out within the step
             changes[p] += 1
             mode[p] = STICK
         elif linearisation_off(ws.lin, ws.tangent, ws.normal, p, vx, vy, const):
             changed = True  # a Newton step on the friction law
             changes[p] += 1
-            vlx, vly = ws.lin[0, p], ws.lin[1, p]
+            vlx, vly = ws.lin[LIN_VX, p], ws.lin[LIN_VY, p]
             far = math.sqrt(vlx * vlx + vly * vly) > const.v_eps and vx * vlx + vy * vly < 0.0
             if smooth and far:  # from the far side of zero: restart at rest, where the law is steepest
                 relinearise_friction(ws.lin, ws.tangent, ws.normal, p, 0.0, 0.0, const)
@@ -897,10 +990,10 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
         changes[worst] += 1
         mode[worst] = SLIP_FORWARD
         ux, uy = slip_direction(
-            -ws.holding[0, worst],
-            -ws.holding[1, worst],
-            ws.tangent[0, worst],
-            ws.tangent[1, worst],
+            -ws.holding[X, worst],
+            -ws.holding[Y, worst],
+            ws.tangent[X, worst],
+            ws.tangent[Y, worst],
             const.mu_forward,
             const.mu_backward,
             const.mu_lateral,
@@ -924,8 +1017,8 @@ def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     if const.law == SMOOTH:
         return False
     for p in range(ws.normal.shape[0]):
-        if ws.modes[0, p] == SLIP_FORWARD and ws.modes[1, p] == SLIP_FORWARD:
-            if ws.lin[0, p] * ws.lin[7, p] + ws.lin[1, p] * ws.lin[8, p] < 0.0:
+        if ws.modes[MODE, p] == SLIP_FORWARD and ws.modes[MODE_START, p] == SLIP_FORWARD:
+            if ws.lin[LIN_VX, p] * ws.lin[LIN_START_X, p] + ws.lin[LIN_VY, p] * ws.lin[LIN_START_Y, p] < 0.0:
                 return True
     return False
 
@@ -943,21 +1036,24 @@ def advance(
     p_ground = 0.0
     p_fric = 0.0
     for p in range(n):
-        mode = ws.modes[0, p]
+        mode = ws.modes[MODE, p]
         if mode == STICK:
-            ws.vel_new[0, p] = 0.0
-            ws.vel_new[1, p] = 0.0
+            ws.vel_new[X, p] = 0.0
+            ws.vel_new[Y, p] = 0.0
         elif mode == AIR:
-            ws.holding[0, p] = 0.0
-            ws.holding[1, p] = 0.0
+            ws.holding[X, p] = 0.0
+            ws.holding[Y, p] = 0.0
         else:  # the linearised law the step applied
-            ex = ws.vel_new[0, p] - ws.lin[0, p]
-            ey = ws.vel_new[1, p] - ws.lin[1, p]
-            ws.holding[0, p] = ws.lin[2, p] - ws.lin[4, p] * ex - ws.lin[5, p] * ey
-            ws.holding[1, p] = ws.lin[3, p] - ws.lin[5, p] * ex - ws.lin[6, p] * ey
+            ex = ws.vel_new[X, p] - ws.lin[LIN_VX, p]
+            ey = ws.vel_new[Y, p] - ws.lin[LIN_VY, p]
+            ws.holding[X, p] = ws.lin[LIN_FX, p] - ws.lin[LIN_DXX, p] * ex - ws.lin[LIN_DXY, p] * ey
+            ws.holding[Y, p] = ws.lin[LIN_FY, p] - ws.lin[LIN_DXY, p] * ex - ws.lin[LIN_DYY, p] * ey
         if mode != AIR:
-            p_ground += kelvin_voigt(ws.pos_h[2, p], ws.vel_new[2, p], const.k_ground, coef.ground) * ws.vel_new[2, p]
-        p_fric += ws.holding[0, p] * ws.vel_new[0, p] + ws.holding[1, p] * ws.vel_new[1, p]
+            p_ground += (
+                kelvin_voigt(ws.pos_h[NORMAL, p], ws.vel_new[NORMAL, p], const.k_ground, coef.ground)
+                * ws.vel_new[NORMAL, p]
+            )
+        p_fric += ws.holding[X, p] * ws.vel_new[X, p] + ws.holding[Y, p] * ws.vel_new[Y, p]
     for d in range(3):  # the state moves on in a loop of its own, without the modes' branches (35 ns less)
         for p in range(n):
             ws.pos_old[d, p] = ws.pos[d, p]
@@ -967,13 +1063,13 @@ def advance(
     if const.contact_radius > 0.0:  # the self-contact's forces, counted with the ground's (both contact forces)
         for d in range(3):
             for p in range(n):
-                p_ground += ws.contact[3 + d, p] * ws.vel[d, p]
+                p_ground += ws.contact[CONTACT_FORCE + d, p] * ws.vel[d, p]
     p_damp = 0.0
     # the actuators' power at the step's sample time: at t + h with the solved rates G v+ (BDF2), at t with the
     # rates G v there (Euler, where the predicted velocity is v); the angle law's does not depend on the rates, the
     # torque law's tau_act psi' does, and rates predicted for t + h miss what an event within the step does to them
     rest = ws.rest
-    row = 4 if bdf2 else 0
+    row = REST_NEXT if bdf2 else REST_NOW
     power = 0.0
     positive = 0.0
     limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
@@ -981,21 +1077,26 @@ def advance(
         rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
         p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
         if not bdf2:
-            rate_v, rate_l = ws.angles[14, j], ws.angles[15, j]  # Euler: the predicted velocity is v
+            rate_v, rate_l = ws.angles[RATE_P_V, j], ws.angles[RATE_P_L, j]  # Euler: the predicted velocity is v
         power_v = muscle_power(
-            ws.angles[0, j], rate_v, rest[row, j], rest[row + 1, j], const.stiffness, const.drive_law
+            ws.angles[ANGLE_V, j],
+            rate_v,
+            rest[row + PSI0_V, j],
+            rest[row + PSI0_RATE_V, j],
+            const.stiffness,
+            const.drive_law,
         )
         power_l = muscle_power(
-            ws.angles[1, j],
+            ws.angles[ANGLE_L, j],
             rate_l,
-            rest[row + 2, j],
-            rest[row + 3, j],
+            rest[row + PSI0_L, j],
+            rest[row + PSI0_RATE_L, j],
             const.stiffness_lateral,
             const.drive_law_lateral,
         )
         if limited:  # the servos' torques fell short of the laws' by the excesses
-            power_v -= (ws.angles[2, j] + ws.angles[4, j] * rate_v) * rate_v
-            power_l -= (ws.angles[3, j] + ws.angles[5, j] * rate_l) * rate_l
+            power_v -= (ws.angles[EXCESS_V, j] + ws.angles[EXCESS_SLOPE_V, j] * rate_v) * rate_v
+            power_l -= (ws.angles[EXCESS_L, j] + ws.angles[EXCESS_SLOPE_L, j] * rate_l) * rate_l
         actuator_demands(ws, const, coef, j, bdf2, rate_v, rate_l)
         power += power_v + power_l
         positive += max(power_v, 0.0) + max(power_l, 0.0)
@@ -1016,16 +1117,16 @@ def actuator_demands(
     ``ws.angles[10:14]``, by the clipped laws (:func:`~wormsim.forces.actuator_torque`) at the state there: in
     BDF2 steps the end (the angles the step's linearisation gives, ``psi + G (P+ - Pp)``, the solved rates), in
     Euler steps the start; ``rate_v``, ``rate_l`` the rates there, with the commands there."""
-    row = 4 if bdf2 else 0
-    psi, lat = ws.angles[0, j], ws.angles[1, j]
+    row = REST_NEXT if bdf2 else REST_NOW
+    psi, lat = ws.angles[ANGLE_V, j], ws.angles[ANGLE_L, j]
     if bdf2:
-        pred_v, pred_l = ws.angles[14, j], ws.angles[15, j]
+        pred_v, pred_l = ws.angles[RATE_P_V, j], ws.angles[RATE_P_L, j]
         psi += coef.c * (rate_v - coef.predicted * pred_v)
         lat += coef.c * (rate_l - coef.predicted * pred_l)
     torque_v = actuator_torque(
         psi,
         rate_v,
-        ws.rest[row, j],
+        ws.rest[row + PSI0_V, j],
         const.stiffness,
         const.damping,
         const.drive_law,
@@ -1035,17 +1136,17 @@ def actuator_demands(
     torque_l = actuator_torque(
         lat,
         rate_l,
-        ws.rest[row + 2, j],
+        ws.rest[row + PSI0_L, j],
         const.stiffness_lateral,
         const.damping_lateral,
         const.drive_law_lateral,
         const.torque_limit_lateral,
         const.inv_speed_limit_lateral,
     )
-    ws.angles[10, j] = torque_v
-    ws.angles[11, j] = torque_l
-    ws.angles[12, j] = torque_v * rate_v
-    ws.angles[13, j] = torque_l * rate_l
+    ws.angles[ACT_TORQUE_V, j] = torque_v
+    ws.angles[ACT_TORQUE_L, j] = torque_l
+    ws.angles[ACT_POWER_V, j] = torque_v * rate_v
+    ws.angles[ACT_POWER_L, j] = torque_l * rate_l
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -1055,10 +1156,11 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
 
     Returns the largest relative length error ``|phi_a| / (2 L_a^2)`` and stretching-rate error (m/s) after it.
     """
-    pos, vel, mode = ws.pos, ws.vel, ws.modes[0]
-    lengths, rates, inv_2l2 = ws.rod_scalars[0], ws.rod_scalars[1], ws.rod_scalars[3]
-    lam, lam_v, diag, off = ws.projection[0], ws.projection[1], ws.projection[2], ws.projection[3]
-    r = ws.rods[0]  # scratch: the rods at the new positions
+    pos, vel, mode = ws.pos, ws.vel, ws.modes[MODE]
+    lengths, rates, inv_2l2 = ws.rod_scalars[LENGTH], ws.rod_scalars[LENGTH_RATE], ws.rod_scalars[INV_2L2]
+    lam, lam_v = ws.projection[LAM], ws.projection[LAM_RATE]
+    diag, off = ws.projection[DIAG], ws.projection[OFF_DIAG]
+    r = ws.rods[ROD_H]  # scratch: the rods at the new positions
     nr = lengths.shape[0]
     for a in range(nr):
         for d in range(3):
@@ -1067,10 +1169,12 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
         wa, wb = inv_mass[a], inv_mass[a + 1]
         ha = 0.0 if mode[a] == STICK else wa  # the ground-plane weights
         hb = 0.0 if mode[a + 1] == STICK else wb
-        plane2 = r[0, a] * r[0, a] + r[1, a] * r[1, a]
-        diag[a] = 4.0 * (plane2 * (ha + hb) + r[2, a] * r[2, a] * (wa + wb) + compliance * lengths[a] ** 2 * (wa + wb))
+        plane2 = r[X, a] * r[X, a] + r[Y, a] * r[Y, a]
+        normal2 = r[NORMAL, a] * r[NORMAL, a]
+        diag[a] = 4.0 * (plane2 * (ha + hb) + normal2 * (wa + wb) + compliance * lengths[a] ** 2 * (wa + wb))
         if a + 1 < nr:
-            off[a] = -4.0 * ((r[0, a] * r[0, a + 1] + r[1, a] * r[1, a + 1]) * hb + r[2, a] * r[2, a + 1] * wb)
+            plane = r[X, a] * r[X, a + 1] + r[Y, a] * r[Y, a + 1]
+            off[a] = -4.0 * (plane * hb + r[NORMAL, a] * r[NORMAL, a + 1] * wb)
         phi = -lengths[a] * lengths[a]
         phid = -lengths[a] * rates[a]
         for d in range(3):
@@ -1100,7 +1204,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
             if p < nr:
                 cp -= r[d, p] * lam[p]
                 cv -= r[d, p] * lam_v[p]
-            if d == 2 or mode[p] != STICK:
+            if d == NORMAL or mode[p] != STICK:
                 pos[d, p] -= cp * w
                 vel[d, p] -= cv * w
     err = 0.0
@@ -1129,8 +1233,8 @@ def update_directors(ws: SpatialWorkspace, cos_heading: float, sin_heading: floa
     pos, m = ws.pos, ws.directors
     least = 1.0
     for a in range(m.shape[1]):
-        rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
-        tx, ty, _, m[0, a], m[1, a], m[2, a], _, _, _, _ = rod_frame(rx, ry, rz, m[0, a], m[1, a], m[2, a])
+        rx, ry, rz = pos[X, a + 1] - pos[X, a], pos[Y, a + 1] - pos[Y, a], pos[NORMAL, a + 1] - pos[NORMAL, a]
+        tx, ty, _, m[X, a], m[Y, a], m[NORMAL, a], _, _, _, _ = rod_frame(rx, ry, rz, m[X, a], m[Y, a], m[NORMAL, a])
         least = min(least, cos_heading * tx + sin_heading * ty)
     return least
 
@@ -1140,7 +1244,7 @@ def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> f
     """Smallest cosine of a rod's angle from the start heading (shape (3, N) positions)."""
     least = 1.0
     for a in range(pos.shape[1] - 1):
-        rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
+        rx, ry, rz = pos[X, a + 1] - pos[X, a], pos[Y, a + 1] - pos[Y, a], pos[NORMAL, a + 1] - pos[NORMAL, a]
         least = min(least, (cos_heading * rx + sin_heading * ry) / math.sqrt(rx * rx + ry * ry + rz * rz))
     return least
 
@@ -1151,8 +1255,8 @@ def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
     cx = 0.0
     cy = 0.0
     for p in range(masses.shape[0]):
-        cx += masses[p] * pos[0, p]
-        cy += masses[p] * pos[1, p]
+        cx += masses[p] * pos[X, p]
+        cy += masses[p] * pos[Y, p]
     total = masses.sum()
     return cx / total, cy / total
 
@@ -1199,14 +1303,14 @@ def spatial_step(
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
-        return StepReport(STATUS_SINGULAR_CONFIGURATION, 0, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        return failed_step(STATUS_SINGULAR_CONFIGURATION, 0, True)
     unknown_directions(ws)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
         for d in range(3):
             ws.momentum[d, p] += m_c * ws.vel_h[d, p]
-        ws.modes[1, p] = ws.modes[0, p]
-        ws.modes[2, p] = 0
+        ws.modes[MODE_START, p] = ws.modes[MODE, p]
+        ws.modes[CHANGES, p] = 0
     start_friction(ws, const, coef.ground)
     settled = False
     solves = 0
@@ -1215,7 +1319,7 @@ def spatial_step(
         node_systems(ws, masses, const, coef.c, coef.ground)
         assemble(ws, const, coef)
         if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch):
-            return StepReport(STATUS_SINGULAR, solves, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+            return failed_step(STATUS_SINGULAR, solves, False)
         new_velocities(ws)
         if settle_modes(ws, const, coef):
             continue
@@ -1227,7 +1331,19 @@ def spatial_step(
     err, rate_err = project_rods(ws, inv_mass, const.compliance)
     rod_cos = update_directors(ws, cos_heading, sin_heading)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
-    return StepReport(status, solves, settled, power, positive, p_damp, p_ground, p_fric, err, rate_err, rod_cos)
+    return StepReport(
+        status=status,
+        solves=solves,
+        settled=settled,
+        actuator_power=power,
+        positive_power=positive,
+        damping_power=p_damp,
+        ground_power=p_ground,
+        friction_power=p_fric,
+        length_error=err,
+        rate_error=rate_err,
+        min_rod_cos=rod_cos,
+    )
 
 
 class SpatialRunSummary(NamedTuple):
@@ -1261,16 +1377,16 @@ class SpatialRunSummary(NamedTuple):
 def initial_modes(ws: SpatialWorkspace, const: SpatialConstants) -> None:
     """Contact modes at the start: contact by the indicator of eq. (13); at rest under Coulomb friction, stuck."""
     for p in range(ws.pos.shape[1]):
-        z, z_rate = ws.pos[2, p], ws.vel[2, p]
+        z, z_rate = ws.pos[NORMAL, p], ws.vel[NORMAL, p]
         if touches(z, kelvin_voigt(z, z_rate, const.k_ground, const.b_ground)):
-            if const.law != SMOOTH and ws.vel[0, p] == 0.0 and ws.vel[1, p] == 0.0:
-                ws.modes[0, p] = STICK
+            if const.law != SMOOTH and ws.vel[X, p] == 0.0 and ws.vel[Y, p] == 0.0:
+                ws.modes[MODE, p] = STICK
             else:
-                ws.modes[0, p] = SLIP_FORWARD
-                ws.lin[0, p] = ws.vel[0, p]
-                ws.lin[1, p] = ws.vel[1, p]
+                ws.modes[MODE, p] = SLIP_FORWARD
+                ws.lin[LIN_VX, p] = ws.vel[X, p]
+                ws.lin[LIN_VY, p] = ws.vel[Y, p]
         else:
-            ws.modes[0, p] = AIR
+            ws.modes[MODE, p] = AIR
 
 
 @njit(**KERNEL)
@@ -1310,8 +1426,9 @@ def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
 def set_wave_rotation(ws: SpatialWorkspace, vertical: np.ndarray, lateral: np.ndarray) -> None:
     """The rotation from joint to joint of both waves (``sin, cos`` of their ``theta``) into ``ws``, once per
     run: :func:`prescribe` reads it."""
-    ws.wave_rotation[0], ws.wave_rotation[1] = math.sin(vertical[2]), math.cos(vertical[2])
-    ws.wave_rotation[2], ws.wave_rotation[3] = math.sin(lateral[2]), math.cos(lateral[2])
+    rot = ws.wave_rotation
+    rot[SIN_V], rot[COS_V] = math.sin(vertical[WAVE_THETA]), math.cos(vertical[WAVE_THETA])
+    rot[SIN_L], rot[COS_L] = math.sin(lateral[WAVE_THETA]), math.cos(lateral[WAVE_THETA])
 
 
 @njit(**INTERNAL_KERNEL)
@@ -1327,95 +1444,73 @@ def prescribe(
     """Rod lengths (eq. 10) at ``t`` into ``ws.rod_scalars``, and the rest angles of both waves (eqs. 12, 19)
     at ``t`` into ``ws.rest[row : row + 4]`` (their rotations set by :func:`set_wave_rotation`)."""
     s = ws.rod_scalars
-    if stretch[0] != 0.0 or not s[0, 0] > 0.0:  # constant rods: filled once (a length is never 0)
-        rod_length_wave_into(t, base_lengths, stretch[0], stretch[1], stretch[2], s[0], s[1], s[2])
+    amplitude, omega, phase = stretch[0], stretch[1], stretch[2]  # the peristaltic wave (eq. 10)
+    if amplitude != 0.0 or not s[LENGTH, 0] > 0.0:  # constant rods: filled once (a length is never 0)
+        rod_length_wave_into(t, base_lengths, amplitude, omega, phase, s[LENGTH], s[LENGTH_RATE], s[LENGTH_ACCEL])
         for a in range(base_lengths.shape[0]):
-            s[3, a] = 0.5 / (s[0, a] * s[0, a])
+            s[INV_2L2, a] = 0.5 / (s[LENGTH, a] * s[LENGTH, a])
     r, rot = ws.rest, ws.wave_rotation
     travelling_wave_rotation_into(
         t,
-        vertical[0],
-        vertical[1],
-        vertical[2],
-        rot[0],
-        rot[1],
-        vertical[3],
-        vertical[4],
-        vertical[5],
-        vertical[6:],
-        r[row],
-        r[row + 1],
+        vertical[WAVE_AMPLITUDE],
+        vertical[WAVE_OMEGA],
+        vertical[WAVE_THETA],
+        rot[SIN_V],
+        rot[COS_V],
+        vertical[WAVE_PHASE],
+        vertical[WAVE_OFFSET],
+        vertical[WAVE_SOFT_START],
+        vertical[WAVE_SHAPE:],
+        r[row + PSI0_V],
+        r[row + PSI0_RATE_V],
     )
     travelling_wave_rotation_into(
         t,
-        lateral[0],
-        lateral[1],
-        lateral[2],
-        rot[2],
-        rot[3],
-        lateral[3],
-        lateral[4],
-        lateral[5],
-        lateral[6:],
-        r[row + 2],
-        r[row + 3],
+        lateral[WAVE_AMPLITUDE],
+        lateral[WAVE_OMEGA],
+        lateral[WAVE_THETA],
+        rot[SIN_L],
+        rot[COS_L],
+        lateral[WAVE_PHASE],
+        lateral[WAVE_OFFSET],
+        lateral[WAVE_SOFT_START],
+        lateral[WAVE_SHAPE:],
+        r[row + PSI0_L],
+        r[row + PSI0_RATE_L],
     )
+
+
+class SpatialBody(NamedTuple):
+    """What a spatial run takes of the model besides its constants (:class:`~wormsim.spatial.worm.SpatialWorm`'s
+    fields of the same names): the node masses (N,), kg, the rods' base lengths (N-1,), m, the vertical and the
+    lateral wave's parameters (``WAVE_AMPLITUDE ..``), the peristaltic wave's ``(eps, omega, phase)``, and the
+    body's start heading, rad."""
+
+    masses: np.ndarray
+    base_lengths: np.ndarray
+    vertical: np.ndarray
+    lateral: np.ndarray
+    stretch: np.ndarray
+    heading: float
 
 
 @njit(**KERNEL, nogil=True)
 def spatial_run(
     ws: SpatialWorkspace,
     y0: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: SpatialBody,
     const: SpatialConstants,
-    dt: float,
-    n_steps: int,
-    order: int,
-    window_start: float,
-    heading: float,
-    out_every: int,
-    out_y: np.ndarray,
-    out_mode: np.ndarray,
+    plan: RunPlan,
+    samples: Samples,
     y_end: np.ndarray,
-    t0: float,
-    resume: bool,
 ) -> SpatialRunSummary:
-    """Integrate ``n_steps`` fixed steps of size ``dt`` from the state ``y0`` (shape (9N + 2,)) at ``t0``
-    (``resume``: with the contact modes ``ws`` holds from the run before, a segment of a controlled run); the
-    state where the run stopped is written into ``y_end`` (the same shape; :func:`load_state`, :func:`store_state`
-    in the one call, which saves a controlled run two calls with the workspace per piece).
-
-    Every ``out_every``-th state (from step 0, and the last) is written into ``out_y`` (shape
-    (S, 9N + 2)) and its modes into ``out_mode`` (S, N); ``out_every = 0`` and empty arrays for metrics
-    only.  Every figure of the
-    summary is taken at every step.  ``order`` 2: BDF2 after steps without mode changes, else implicit
-    Euler; 1: Euler throughout.
+    """Integrate ``plan.n_steps`` fixed steps of size ``plan.dt`` from the state ``y0`` (shape (9N + 2,)) at
+    ``plan.t0``, with the samples of ``samples`` (states of shape (S, 9N + 2)); the state where the run stopped is
+    written into ``y_end`` (the same shape; :func:`load_state`, :func:`store_state` in the one call, which saves a
+    controlled run two calls with the workspace per piece).  Every figure of the summary is taken at every step.
     """
     load_state(ws, y0)
-    summary = run_steps(
-        ws,
-        masses,
-        1.0 / masses,
-        base_lengths,
-        vertical,
-        lateral,
-        stretch,
-        const,
-        dt,
-        n_steps,
-        order,
-        window_start,
-        heading,
-        out_every,
-        out_y,
-        out_mode,
-        t0,
-        resume,
-    )
+    summary = run_steps(ws, body, 1.0 / body.masses, const, plan, samples)
     store_state(ws, y_end)
     return summary
 
@@ -1423,26 +1518,16 @@ def spatial_run(
 @njit(**INTERNAL_KERNEL)
 def run_steps(
     ws: SpatialWorkspace,
-    masses: np.ndarray,
+    body: SpatialBody,
     inv_mass: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
     const: SpatialConstants,
-    dt: float,
-    n_steps: int,
-    order: int,
-    window_start: float,
-    heading: float,
-    out_every: int,
-    out_y: np.ndarray,
-    out_mode: np.ndarray,
-    t0: float,
-    resume: bool,
+    plan: RunPlan,
+    samples: Samples,
 ) -> SpatialRunSummary:
-    """The loop of :func:`spatial_run` (compiled without reference counting; ``inv_mass = 1 / masses``)."""
-
+    """The loop of :func:`spatial_run` (compiled without reference counting; ``inv_mass = 1 / body.masses``)."""
+    masses, base_lengths, vertical, lateral, stretch, heading = body
+    dt, n_steps, order, window_start, t0, resume = plan
+    out_every, out_y, out_mode = samples
     n = masses.shape[0]
     work_row = 6 * n + 3 * (n - 1)
     h = dt
@@ -1450,7 +1535,7 @@ def run_steps(
     if not resume:
         initial_modes(ws, const)
     set_wave_rotation(ws, vertical, lateral)
-    prescribe(ws, t0, base_lengths, vertical, lateral, stretch, 0)
+    prescribe(ws, t0, base_lengths, vertical, lateral, stretch, REST_NOW)
     t = t0
     com_start = centre_of_mass(ws.pos, masses)
     com_prev = com_start
@@ -1466,20 +1551,20 @@ def run_steps(
     t_demand = t0  # the actuators' demands: the same
     power_last = 0.0
     positive_last = 0.0
-    dissipated_last = (0.0, 0.0, 0.0)
+    dissipated_last = (0.0, 0.0, 0.0)  # damping, ground, friction
     com = com_start
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
             store_state(ws, out_y[i_out])
             for p in range(n):
-                out_mode[i_out, p] = ws.modes[0, p]
+                out_mode[i_out, p] = ws.modes[MODE, p]
             out_y[i_out, work_row] += (t - t_power) * power_last  # actuator work up to t
-            out_y[i_out, work_row + 4] += (t - t_power) * positive_last
+            out_y[i_out, work_row + POSITIVE_WORK] += (t - t_power) * positive_last
             i_out += 1
         if step == n_steps:
             break
         t_next = t0 + (step + 1) * h
-        prescribe(ws, t_next, base_lengths, vertical, lateral, stretch, 4)
+        prescribe(ws, t_next, base_lengths, vertical, lateral, stretch, REST_NEXT)
         bdf2 = order == 2 and not restart
         report = spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_h, sin_h)
         solves += report.solves
@@ -1489,26 +1574,26 @@ def run_steps(
         unsettled += 0 if report.settled else 1
         t_sample = t_next if bdf2 else t
         half_span = 0.5 * (t_sample - t_demand)  # the demands, sampled with the actuator power
-        record_demands(ws.demands, ws.angles[10], ws.angles[12], half_span, 0)
-        record_demands(ws.demands, ws.angles[11], ws.angles[13], half_span, ws.angles.shape[1])
+        record_demands(ws.demands, ws.angles[ACT_TORQUE_V], ws.angles[ACT_POWER_V], half_span, 0)
+        record_demands(ws.demands, ws.angles[ACT_TORQUE_L], ws.angles[ACT_POWER_L], half_span, ws.angles.shape[1])
         t_demand = t_sample
-        ws.work[0] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
-        ws.work[4] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+        ws.work[ACTUATOR_WORK] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
+        ws.work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
-        restart, c_switch, c_stick, c_slip = count_mode_changes(ws.modes[1], ws.modes[0])
+        restart, c_switch, c_stick, c_slip = count_mode_changes(ws.modes[MODE_START], ws.modes[MODE])
         restart = restart or reversed_slides(ws, const)  # the next step is an Euler step after a jump
         contacts += c_switch
         sticks += c_stick
         slips += c_slip
         # dissipated powers at t + h: trapezoidal with those at t in BDF2 steps, times h in Euler steps
         w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
-        ws.work[1] += w_new * report.damping_power + w_old * dissipated_last[0]
-        ws.work[2] += w_new * report.ground_power + w_old * dissipated_last[1]
-        ws.work[3] += w_new * report.friction_power + w_old * dissipated_last[2]
+        ws.work[DAMPING_WORK] += w_new * report.damping_power + w_old * dissipated_last[0]
+        ws.work[GROUND_WORK] += w_new * report.ground_power + w_old * dissipated_last[1]
+        ws.work[FRICTION_WORK] += w_new * report.friction_power + w_old * dissipated_last[2]
         dissipated_last = (report.damping_power, report.ground_power, report.friction_power)
-        for row in range(4):
+        for row in range(REST_NEXT - REST_NOW):
             for j in range(ws.rest.shape[1]):
-                ws.rest[row, j] = ws.rest[row + 4, j]
+                ws.rest[REST_NOW + row, j] = ws.rest[REST_NEXT + row, j]
         max_rate_err = max(max_rate_err, report.rate_error)
         min_cos = min(min_cos, report.min_rod_cos)
         com = centre_of_mass(ws.pos, masses)
@@ -1523,25 +1608,40 @@ def run_steps(
             max_err = max(max_err, err) if math.isfinite(err) else math.inf
             break
         max_err = max(max_err, err)
-    ws.work[0] += (t - t_power) * power_last  # the tail after the last power sample
-    ws.work[4] += (t - t_power) * positive_last
+    ws.work[ACTUATOR_WORK] += (t - t_power) * power_last  # the tail after the last power sample
+    ws.work[POSITIVE_WORK] += (t - t_power) * positive_last
     close_demands(ws.demands, t - t_demand)
     return SpatialRunSummary(
-        status,
-        t,
-        com_start,
-        com_ws,
-        com,
-        max_err,
-        max_rate_err,
-        ws.work[0],
-        ws.work[4],
-        sticks,
-        slips,
-        contacts,
-        unsettled,
-        solves,
-        min_cos,
+        status=status,
+        t_stop=t,
+        com_start=com_start,
+        com_window_start=com_ws,
+        com_end=com,
+        max_length_error=max_err,
+        max_rate_error=max_rate_err,
+        actuator_work=ws.work[ACTUATOR_WORK],
+        actuator_positive_work=ws.work[POSITIVE_WORK],
+        stick_events=sticks,
+        slip_events=slips,
+        contact_switches=contacts,
+        unsettled_steps=unsettled,
+        linear_solves=solves,
+        min_heading_cos=min_cos,
+    )
+
+
+def spatial_body(
+    model: SpatialWorm, vertical: np.ndarray | None = None, lateral: np.ndarray | None = None
+) -> SpatialBody:
+    """The :class:`SpatialBody` of ``model``, with other wave parameter arrays where given (a controlled run's
+    held commands)."""
+    return SpatialBody(
+        masses=model.masses,
+        base_lengths=model.base_lengths,
+        vertical=model.vertical if vertical is None else vertical,
+        lateral=model.lateral if lateral is None else lateral,
+        stretch=model.stretch,
+        heading=float(model.heading),
     )
 
 
@@ -1595,29 +1695,15 @@ def run_fast_spatial(
     span = t_end - window_start
 
     workspaces: dict[float, SpatialWorkspace] = {}  # by step: the finest run's holds the demands
+    body = spatial_body(model)
 
     start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0)
         seed_demands(ws.demands, start_torque[0], start_rate[0])
-        args = (model.masses, model.base_lengths, model.vertical, model.lateral, model.stretch, model.const)
-        return spatial_run(
-            ws,
-            y0,
-            *args,
-            step,
-            steps,
-            settings.order,
-            window_start,
-            model.heading,
-            every,
-            into_y,
-            into_mode,
-            end,
-            0.0,
-            False,
-        )
+        plan = RunPlan(dt=step, n_steps=steps, order=settings.order, window_start=window_start)
+        return spatial_run(ws, y0, body, model.const, plan, Samples(every, into_y, into_mode), end)
 
     velocity = lambda res: tuple(window_velocity(res, span))  # noqa: E731
     checked = step_doubling(
