@@ -13,10 +13,10 @@ explicitly.
 numba lets a compiled callee inherit the flags its caller sets and it does not, and caches that variant under the
 callee's own key: a law first compiled from the fast kernel (fastmath, and no reference counting) would then give
 other last bits in the reference integrator, or take references in the kernel, depending on which ran first.  Set
-explicitly, every law compiles alike whoever calls it first (measured: ``friction_force`` moved by one unit in the
-last place).  Without reference counting a law may not allocate (numba refuses to compile it), and the fast
-kernels, compiled so too, call it without taking a reference on each array (a third of the spatial step's time
-when they did)."""
+explicitly, every law compiles alike whoever calls it first (inherited, ``friction_force`` moves by one unit in
+the last place).  Without reference counting a law may not allocate (numba refuses to compile it), and the fast
+kernels, compiled so too, call it without taking a reference on each array (which would cost a third of the spatial
+step's time)."""
 ARRAY_LAW_OPTIONS = {**LAW_OPTIONS, "_nrt": True}
 """Options of the laws that return new arrays (the reference model's vector forms): :data:`LAW_OPTIONS` with
 reference counting."""

@@ -1,5 +1,5 @@
 """Self-contact of a body with thickness: the rods as capsules of radius ``r`` that may not pass through each
-other (issue 13, item 2).
+other.
 
 Rod ``a`` is the segment ``P_a + s (P_{a+1} - P_a)``, ``s in [0, 1]``; its capsule is every point within ``r`` of
 it.  Two rods that share no node (``|a - b| >= 2``) touch where the distance ``d`` between their closest points

@@ -117,13 +117,15 @@ INTERNAL = {
     "_nrt": False,
 }
 """Options of the kernel's own functions: called from compiled code only, so they get neither a Python nor a C
-wrapper (making those took 1.5 s of the 11 s first compile, measured in CPU time; tests call them through small
-compiled shims), and they allocate nothing, so they are compiled without reference counting (``_nrt=False``)."""
+wrapper (wrappers lengthen the first compile by about a seventh; the tests call these functions through small
+compiled shims of their own), and they allocate nothing, so they are compiled without reference counting
+(``_nrt=False``)."""
 PHASE = {**INTERNAL, "cache": False}
 """Options of the planar step's phases and helpers (:func:`planar_step`): :data:`INTERNAL`, not cached on their own
-(the cached run carries their code; saving each took 0.2 s of the first compile)."""
+(the cached run carries their code, and saving each on its own would lengthen the first compile)."""
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy", "no_cfunc_wrapper": True}
-"""Options of the test shims of the step, which Python calls."""
+"""Options of the functions Python calls into the kernel with (:func:`load_workspace`, the tests' shims of the
+step)."""
 RUN = {**KERNEL, "nogil": True, "_nrt": False}
 """Options of the run (:func:`planar_run`): called from Python, releasing the GIL, allocating nothing."""
 
@@ -871,7 +873,7 @@ def assemble(ws: PlanarWorkspace, const: ModelConstants, formula: StepFormula) -
     Gathered row by row, each entry written once: rod ``k``'s row ``2k + 4`` holds node ``k``'s unknown 3 and node
     ``k + 1``'s unknown 1, joint ``k``'s row ``2k + 5`` node ``k``'s 4, ``k + 1``'s 2 and ``k + 2``'s 0, so each
     entry is the sum of those nodes' terms in node order, as a scatter of the blocks into a zeroed band adds them
-    (the same bits, in 0.6 of the time, measured).
+    (the same bits, without a zeroing pass and a read-modify-write of the band).
     """
     nd, r = ws.nodes, ws.rods
     n = nd.shape[1]
@@ -1455,7 +1457,7 @@ def fast_simulation(
     (:func:`step_doubling`, if ``settings.check``).
 
     Plain Python around the compiled :func:`planar_run` (which releases the GIL): the loop costs
-    microseconds, and compiling it with the kernel inlined three times took 2.6 s of the first run.
+    microseconds, where compiling it with the kernel inlined three times would lengthen the first run's compile.
     """
     span = n_steps * dt - window_start
     body = PlanarBody(masses, base_lengths, pres)

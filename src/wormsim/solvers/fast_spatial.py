@@ -103,9 +103,9 @@ if TYPE_CHECKING:
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 """numba options of the functions Python calls (the run, the state's loading and storing): the planar kernel's."""
 INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True, "_nrt": False}
-"""Options of the functions only compiled code calls: without Python and C wrappers (which took a fifth of the
-cold compile) and without reference counting (``_nrt=False``: they may not allocate; the atomic reference counts on
-the workspace's 30 arrays at every access and call took a third of the step's time)."""
+"""Options of the functions only compiled code calls: without Python and C wrappers (which would lengthen the cold
+compile by a fifth) and without reference counting (``_nrt=False``: they may not allocate; atomic reference counts
+on the workspace's arrays at every access and call would cost a third of the step's time)."""
 NO_FASTMATH_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
 """:data:`INTERNAL_KERNEL` without fastmath, for a loop LLVM vectorises (:func:`linearise_smooth_friction`).  Inlined
 into the step with the step's fastmath, that loop gave results 1e-12 apart in a process that had just compiled it
@@ -689,7 +689,7 @@ def linearise_smooth_friction(
 
     Saturated (``tanh(|v| / v_eps) = 1`` to the last bit), the smooth law is Coulomb's: the same force, ``phi' = 0``
     and ``g = 1 / |v|``.  Without tanh and the law's branches the first pass vectorises (the nodes mostly slide
-    fast: node by node it took 0.60 us, in these passes 0.24 us, of the reference snake's step).  Coulomb's ``g``
+    fast, and the two passes cost less than half of a pass node by node).  Coulomb's ``g``
     takes ``|v|`` at least 1e-12 m/s, hence the second pass from at least that speed.  Compiled on its own, without
     fastmath (:data:`NO_FASTMATH_INTERNAL_KERNEL`).
 
@@ -820,8 +820,8 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
 
     Gathered row by row, each entry written once (:func:`gathered_row`): rod ``k``'s row ``3k + OFFSET`` holds node
     ``k``'s unknown 5 and node ``k + 1``'s 2; joint ``k``'s vertical row (``+ 1``) node ``k``'s 6, ``k + 1``'s 3 and
-    ``k + 2``'s 0; its lateral row (``+ 2``) 7, 4 and 1.  (No zeroing pass and no read-modify-write of the band:
-    0.91 of a scatter's time, measured.)
+    ``k + 2``'s 0; its lateral row (``+ 2``) 7, 4 and 1 (the slots ``U_ROD0, U_ROD1`` and ``U_J0_*, U_J1_*,
+    U_J2_*``).  No zeroing pass and no read-modify-write of the band.
     """
     band, sol = ws.band, ws.solution
     w, u, b = ws.weight, ws.directions, ws.rhs
@@ -847,8 +847,8 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficien
             identity_row(band, sol, i + 1)
             identity_row(band, sol, i + 2)
             continue
-        # joint k's two increments, written out: through a helper taking the reach as an argument the assembly took
-        # 3x as long (2262 against 721 ns in a harness)
+        # joint k's two increments, written out: through a helper taking the reach as an argument the assembly
+        # costs three times as much
         if ws.angles[INV_JOINT_C_V, k] > 0.0:  # joint k's vertical increment (none without an implicit part)
             wu = (
                 weighted_direction(w, u, k, U_J0_V),
@@ -901,8 +901,8 @@ def linearisation_off(
 ) -> bool:
     """Whether the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is off the law at its new
     velocity ``(vx, vy)`` by more than :data:`~wormsim.solvers.fast.NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
-    coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: without a square root and a
-    division per node the mode rules took 473 instead of 547 ns (a harness, the reference snake)."""
+    coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: no square root and no division
+    per node."""
     ex = vx - lin[LIN_VX, p]
     ey = vy - lin[LIN_VY, p]
     applied_x = lin[LIN_FX, p] - lin[LIN_DXX, p] * ex - lin[LIN_DXY, p] * ey
@@ -1054,7 +1054,7 @@ def advance(
                 * ws.vel_new[NORMAL, p]
             )
         p_fric += ws.holding[X, p] * ws.vel_new[X, p] + ws.holding[Y, p] * ws.vel_new[Y, p]
-    for d in range(3):  # the state moves on in a loop of its own, without the modes' branches (35 ns less)
+    for d in range(3):  # the state moves on in a loop of its own, without the modes' branches
         for p in range(n):
             ws.pos_old[d, p] = ws.pos[d, p]
             ws.vel_old[d, p] = ws.vel[d, p]

@@ -290,8 +290,8 @@ _PI = (3.141592653589793, 1.2246467991473532e-16)
 
 @njit(**LAW_OPTIONS, inline="always")
 def polynomial_atan2(y: float, x: float) -> float:
-    """``atan2(y, x)`` without a library call, so that a loop of them vectorises (4 at once in AVX2: 3.2 against
-    13.8-22 ns each for libm's, measured on this machine); within 2.2 units in the last place of the exact value
+    """``atan2(y, x)`` without a library call, so that a loop of them vectorises (4 at once in AVX2, several times
+    faster than libm's calls); within 2.2 units in the last place of the exact value
     (``tests/spatial/test_geometry.py`` checks it against mpmath), where libm is within 1.
 
     The octant's ratio ``a = min(|x|, |y|) / max(|x|, |y|)``, above ``tan(pi/8)`` taken as ``pi/4 + atan((a - 1) /

@@ -34,8 +34,8 @@ STOP_SPEED = 1e-7
 and a released node starts with this speed in its slip direction (the direction of Coulomb friction is that of
 the velocity, undefined at rest; its kinetic energy, ~1e-14 J, is far below the integrator's tolerance).  The
 friction's stiffness across the slide is mu F_n / |v|: at 1e-9 m/s the reference integrator's Newton
-iterations failed step after step while a released node crept (a 1 s driven gait took 125 s, 124 s of it in
-the releases of the first 0.1 s); at 1e-7 m/s it takes 1.1 s, with the mean speed unchanged to 3e-8 m/s."""
+iterations fail step after step while a released node creeps (a 1 s driven gait takes a hundred times as long,
+nearly all of it in the releases of the first 0.1 s); at 1e-7 m/s the mean speed is the same to 3e-8 m/s."""
 
 
 class SpatialConstants(NamedTuple):
