@@ -46,6 +46,32 @@ def kelvin_voigt(z: float, z_rate: float, k_ground: float, b_ground: float) -> f
 
 
 @njit(**LAW_OPTIONS)
+def ground_indicator(z: float, z_rate: float, k_ground: float, b_ground: float) -> float:
+    """A node's contact indicator ``c = min(-k_g z, -k_g z - b_g z')`` in newtons (eq. 13): positive exactly where
+    the node is below the surface and the Kelvin-Voigt force pushes (the ground never pulls)."""
+    return min(-k_ground * z, kelvin_voigt(z, z_rate, k_ground, b_ground))
+
+
+def ground_spring_energy(z: np.ndarray, mode: np.ndarray, k_ground: float) -> np.ndarray:
+    """The energy stored in the ground's springs, ``sum_i k_g z_i^2 / 2`` over the nodes in contact, J.
+
+    Parameters
+    ----------
+    z : ndarray, shape (T, N)
+        Node heights of ``T`` samples, m.
+    mode : ndarray of int, shape (T, N)
+        Their contact modes (:data:`AIR`: no spring).
+    k_ground : float
+        The ground's stiffness, N/m.
+
+    Returns
+    -------
+    ndarray, shape (T,)
+    """
+    return np.where(mode != AIR, 0.5 * k_ground * z**2, 0.0).sum(axis=1)
+
+
+@njit(**LAW_OPTIONS)
 def touches(z: float, normal: float) -> bool:
     """Whether a node is in contact: below the surface and pushed by the ground (``z < 0``, ``F_n > 0``), the
     sign of eq. (13)'s contact indicator."""
@@ -115,7 +141,7 @@ def contact_indicator(z: np.ndarray, z_rate: np.ndarray, k_ground: float, b_grou
     """
     out = np.empty(z.shape[0])
     for i in range(z.shape[0]):
-        out[i] = min(-k_ground * z[i], kelvin_voigt(z[i], z_rate[i], k_ground, b_ground))
+        out[i] = ground_indicator(z[i], z_rate[i], k_ground, b_ground)
     return out
 
 

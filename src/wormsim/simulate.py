@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wormsim.contact import AIR, contact_state
+from wormsim.contact import contact_state, ground_spring_energy
 from wormsim.control import Controller, check_control, run_controlled, run_controlled_reference
 from wormsim.demands import ActuatorDemands
 from wormsim.errors import ConfigError
@@ -396,7 +396,7 @@ def assemble_result(params: Params, model: WormModel, traj: Trajectory, ws: floa
     kinetic = 0.5 * (qd[:, :n] ** 2 + qd[:, n:] ** 2) @ m
     gravitational = gravitational_energy(np.stack([q[:, :n], q[:, n:]], axis=1), m, model.const.gravity)
     z = q[:, n:]
-    ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * z**2, 0.0).sum(axis=1)
+    ground = ground_spring_energy(z, traj.mode, model.const.k_ground)
     work = traj.y[:, 4 * n : 4 * n + N_WORK]
     return Result(
         params=params,
@@ -447,7 +447,7 @@ def assemble_spatial_result(
     pos = traj.y[:, : 3 * n].reshape(-1, 3, n)
     vel = traj.y[:, 3 * n : 6 * n].reshape(-1, 3, n)
     m = model.masses
-    ground = np.where(traj.mode != AIR, 0.5 * model.const.k_ground * pos[:, 2] ** 2, 0.0).sum(axis=1)
+    ground = ground_spring_energy(pos[:, 2], traj.mode, model.const.k_ground)
     q0 = model.quadrature_start
     vertical, lateral = run_demands(traj).split(2)
     return Result(

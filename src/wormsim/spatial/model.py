@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, COULOMB, STICK, node_contact_states
+from wormsim.contact import AIR, COULOMB, STICK, ground_indicator, kelvin_voigt, node_contact_states
 from wormsim.dynamics import solve_tridiagonal
 from wormsim.forces import ANGLE, actuator_torques, servo_joint, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
@@ -401,7 +401,7 @@ def spatial_motion(
         inv_mass[2, i] = w
         if mode[i] == AIR:
             continue
-        normal[i] = -const.k_ground * pos[2, i] - const.b_ground * vel[2, i]
+        normal[i] = kelvin_voigt(pos[2, i], vel[2, i], const.k_ground, const.b_ground)
         force[2, i] += normal[i]
         if mode[i] == STICK:
             inv_mass[0, i] = 0.0
@@ -449,8 +449,7 @@ def spatial_motion(
     power[4] = p_pos
     events = np.empty(2 * n)
     for i in range(n):
-        spring = -const.k_ground * pos[2, i]
-        indicator = min(spring, spring - const.b_ground * vel[2, i])
+        indicator = ground_indicator(pos[2, i], vel[2, i], const.k_ground, const.b_ground)
         events[i] = -indicator if mode[i] == AIR else indicator
         events[n + i] = 1.0  # a slide's end needs the slide's start direction: see slide_events
         if mode[i] == STICK:

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, FRICTION_LAWS, SLIP_FORWARD, SMOOTH, STICK
+from wormsim.contact import AIR, FRICTION_LAWS, SLIP_FORWARD, SMOOTH, STICK, contact_indicator
 from wormsim.forces import DRIVE_LAWS, travelling_wave
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
@@ -268,8 +268,7 @@ class SpatialWorm:
         n = self.n_nodes
         y = y.copy()
         pos, vel, _ = interpreted(unpack_state)(y, n)
-        spring = -self.const.k_ground * pos[2]
-        contact = np.minimum(spring, spring - self.const.b_ground * vel[2]) > 0.0
+        contact = contact_indicator(pos[2], vel[2], self.const.k_ground, self.const.b_ground) > 0.0
         if self.const.law == SMOOTH:
             return np.where(contact, SLIP_FORWARD, AIR).astype(np.int64), y
         speed = np.hypot(vel[0], vel[1])
