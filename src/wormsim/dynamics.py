@@ -125,6 +125,88 @@ def solve_tridiagonal(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rh
 
 
 @njit(cache=True)
+def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """Diagonal of ``W = M^-1``, shape (2N,): zero along x on stuck nodes (the hold of their static friction)."""
+    n = masses.shape[0]
+    inv_mass = np.empty(2 * n)
+    for i in range(n):
+        inv_mass[i] = 0.0 if mode[i] == STICK else 1.0 / masses[i]
+        inv_mass[n + i] = 1.0 / masses[i]
+    return inv_mass
+
+
+@njit(cache=True)
+def schur_complement(
+    r: np.ndarray, inv_mass: np.ndarray, lengths: np.ndarray, compliance: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tridiagonal ``S = phi_q W phi_q^T`` (eq. 18's multipliers' matrix) with the relative compliance.
+
+    Parameters
+    ----------
+    r : ndarray, shape (N-1, 2)
+        Rod vectors (:func:`~wormsim.kinematics.rod_vectors`).
+    inv_mass : ndarray, shape (2N,)
+        Diagonal of ``W`` (:func:`inverse_masses`).
+    lengths : ndarray, shape (N-1,)
+    compliance : float
+        Relative regularisation added to the diagonal (see :func:`constrained_accelerations`).
+
+    Returns
+    -------
+    lower, diag, upper : ndarray, shape (N-1,)
+        ``lower[i]`` multiplies ``lam[i-1]`` in row ``i``, ``upper[i]`` multiplies ``lam[i+1]``.
+    """
+    nr = r.shape[0]
+    n = nr + 1
+    lower = np.zeros(nr)
+    diag = np.empty(nr)
+    upper = np.zeros(nr)
+    for i in range(nr):
+        wxa, wxb = inv_mass[i], inv_mass[i + 1]
+        wza, wzb = inv_mass[n + i], inv_mass[n + i + 1]
+        rx, rz = r[i, 0], r[i, 1]
+        diag[i] = 4.0 * (rx * rx * (wxa + wxb) + rz * rz * (wza + wzb))
+        diag[i] += compliance * 4.0 * lengths[i] ** 2 * (wza + wzb)
+        if i + 1 < nr:
+            off = -4.0 * (rx * r[i + 1, 0] * wxb + rz * r[i + 1, 1] * wzb)
+            upper[i] = off
+            lower[i + 1] = off
+    return lower, diag, upper
+
+
+@njit(cache=True)
+def multiplier_rhs(
+    q: np.ndarray,
+    v: np.ndarray,
+    r: np.ndarray,
+    force: np.ndarray,
+    inv_mass: np.ndarray,
+    lengths: np.ndarray,
+    length_rates: np.ndarray,
+    length_accels: np.ndarray,
+    alpha: float,
+    beta: float,
+) -> np.ndarray:
+    """Right-hand side ``phi_q W F + eta`` of the multipliers' equation ``S lam = phi_q W F + eta`` (eq. 18 with
+    ``q''`` eliminated; ``eta = bias + 2 alpha phi' + beta^2 phi``, eq. 17), shape (N-1,); ``r`` the rod vectors
+    of ``q``."""
+    n = q.shape[0] // 2
+    nr = n - 1
+    phi = constraint_violation(q, lengths)
+    phid = constraint_rates(q, v, lengths, length_rates)
+    bias = constraint_bias(v, lengths, length_rates, length_accels)
+    rhs = np.empty(nr)
+    for i in range(nr):
+        wxa, wxb = inv_mass[i], inv_mass[i + 1]
+        wza, wzb = inv_mass[n + i], inv_mass[n + i + 1]
+        rx, rz = r[i, 0], r[i, 1]
+        jwf = 2.0 * (rx * (wxb * force[i + 1] - wxa * force[i]) + rz * (wzb * force[n + i + 1] - wza * force[n + i]))
+        eta = -bias[i] - 2.0 * alpha * phid[i] - beta * beta * phi[i]
+        rhs[i] = jwf - eta
+    return rhs
+
+
+@njit(cache=True)
 def constrained_accelerations(
     q: np.ndarray,
     v: np.ndarray,
@@ -164,26 +246,8 @@ def constrained_accelerations(
     n = q.shape[0] // 2
     nr = n - 1
     r = rod_vectors(q)
-    phi = constraint_violation(q, lengths)
-    phid = constraint_rates(q, v, lengths, length_rates)
-    bias = constraint_bias(v, lengths, length_rates, length_accels)
-    lower = np.zeros(nr)
-    diag = np.empty(nr)
-    upper = np.zeros(nr)
-    rhs = np.empty(nr)
-    for i in range(nr):
-        wxa, wxb = inv_mass[i], inv_mass[i + 1]
-        wza, wzb = inv_mass[n + i], inv_mass[n + i + 1]
-        rx, rz = r[i, 0], r[i, 1]
-        diag[i] = 4.0 * (rx * rx * (wxa + wxb) + rz * rz * (wza + wzb))
-        diag[i] += compliance * 4.0 * lengths[i] ** 2 * (wza + wzb)
-        if i + 1 < nr:
-            off = -4.0 * (rx * r[i + 1, 0] * wxb + rz * r[i + 1, 1] * wzb)
-            upper[i] = off
-            lower[i + 1] = off
-        jwf = 2.0 * (rx * (wxb * force[i + 1] - wxa * force[i]) + rz * (wzb * force[n + i + 1] - wza * force[n + i]))
-        eta = -bias[i] - 2.0 * alpha * phid[i] - beta * beta * phi[i]
-        rhs[i] = jwf - eta
+    lower, diag, upper = schur_complement(r, inv_mass, lengths, compliance)
+    rhs = multiplier_rhs(q, v, r, force, inv_mass, lengths, length_rates, length_accels, alpha, beta)
     lam = solve_tridiagonal(lower, diag, upper, rhs)
     acc = np.empty(2 * n)
     for k in range(n):
@@ -212,6 +276,84 @@ def constraint_forces(q: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
         out[n + i] -= 2.0 * r[i, 1] * multipliers[i]
         out[n + i + 1] += 2.0 * r[i, 1] * multipliers[i]
     return out
+
+
+class AppliedForces(NamedTuple):
+    """The applied generalized forces of a state in one contact mode, and the quantities they are made of."""
+
+    force: np.ndarray
+    """``Q - C``: the joints' torques as force pairs, the self-contact's forces, gravity, the ground's normal and
+    kinetic friction forces (2N,), N."""
+    psi: np.ndarray
+    """Joint angles (N-2,), rad."""
+    psi_rate: np.ndarray
+    """Their rates (N-2,), rad/s."""
+    normal: np.ndarray
+    """Normal ground forces (N,), N (eq. 13; zero in the air)."""
+    friction: np.ndarray
+    """Kinetic friction forces along x (N,), N (zero in the air and on stuck nodes)."""
+
+
+@njit(cache=True)
+def applied_forces(
+    q: np.ndarray,
+    v: np.ndarray,
+    masses: np.ndarray,
+    psi0: np.ndarray,
+    mode: np.ndarray,
+    const: ModelConstants,
+    contact: np.ndarray,
+) -> AppliedForces:
+    """The applied forces of eq. (18)'s right-hand side in one contact/friction mode.
+
+    Parameters
+    ----------
+    q, v : ndarray, shape (2N,)
+    masses : ndarray, shape (N,)
+    psi0 : ndarray, shape (N-2,)
+        Muscle rest angles (or torque commands) at this instant.
+    mode : ndarray of int, shape (N,)
+    const : ModelConstants
+    contact : ndarray, shape (3, N)
+        The self-contact's forces (x, y, z rows; :func:`~wormsim.selfcontact.self_contact_forces`), zeros where
+        there is none.
+    """
+    n = masses.shape[0]
+    psi = joint_angles(q)
+    psi_rate = joint_angle_rates(q, v)
+    tau = joint_torques(
+        psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
+    )
+    force = joint_forces(q, tau)
+    for i in range(n):
+        force[i] += contact[0, i]
+        force[n + i] += contact[2, i]
+    normal = normal_forces(q[n:], v[n:], mode, const.k_ground, const.b_ground)
+    friction = ground_forces(v[:n], normal, mode, const.mu, const.v_eps, const.law)
+    for i in range(n):
+        force[i] += friction[i]
+        force[i] += masses[i] * const.gravity[0]
+        force[n + i] += normal[i] + masses[i] * const.gravity[1]
+    return AppliedForces(force, psi, psi_rate, normal, friction)
+
+
+@njit(cache=True)
+def self_contact_state(q: np.ndarray, v: np.ndarray, const: ModelConstants) -> tuple[np.ndarray, float]:
+    """The self-contact's forces (3, N) at the planar state ``q, v`` (in the plane ``y = 0``) and their power, W;
+    zeros and 0 without self-contact (``const.contact_radius == 0``)."""
+    n = q.shape[0] // 2
+    contact = np.zeros((3, n))
+    power = 0.0
+    if const.contact_radius > 0.0:
+        pos = np.zeros((3, n))
+        vel = np.zeros((3, n))
+        for i in range(n):
+            pos[0, i], pos[2, i] = q[i], q[n + i]
+            vel[0, i], vel[2, i] = v[i], v[n + i]
+        self_contact_forces(pos, vel, const.contact_radius, const.contact_stiffness, const.contact_damping, contact)
+        for i in range(n):
+            power += contact[0, i] * v[i] + contact[2, i] * v[n + i]
+    return contact, power
 
 
 @njit(cache=True)
@@ -251,34 +393,11 @@ def equations_of_motion(
     x_rate = v[:n]
     z = q[n:]
     z_rate = v[n:]
-    psi = joint_angles(q)
-    psi_rate = joint_angle_rates(q, v)
-    tau = joint_torques(
-        psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
-    )
-    force = joint_forces(q, tau)
-    contact_power = 0.0  # the self-contact's power, counted with the ground's normal forces' (both contact forces)
-    if const.contact_radius > 0.0:
-        pos = np.zeros((3, n))
-        vel = np.zeros((3, n))
-        for i in range(n):
-            pos[0, i], pos[2, i] = q[i], q[n + i]
-            vel[0, i], vel[2, i] = v[i], v[n + i]
-        contact = np.zeros((3, n))
-        self_contact_forces(pos, vel, const.contact_radius, const.contact_stiffness, const.contact_damping, contact)
-        for i in range(n):
-            force[i] += contact[0, i]
-            force[n + i] += contact[2, i]
-            contact_power += contact[0, i] * v[i] + contact[2, i] * v[n + i]
-    normal = normal_forces(z, z_rate, mode, const.k_ground, const.b_ground)
-    friction = ground_forces(x_rate, normal, mode, const.mu, const.v_eps, const.law)
-    inv_mass = np.empty(2 * n)
-    for i in range(n):
-        force[i] += friction[i]
-        force[i] += masses[i] * const.gravity[0]
-        force[n + i] += normal[i] + masses[i] * const.gravity[1]
-        inv_mass[i] = 0.0 if mode[i] == STICK else 1.0 / masses[i]
-        inv_mass[n + i] = 1.0 / masses[i]
+    # the self-contact's power is counted with the ground's normal forces' (both contact forces)
+    contact, contact_power = self_contact_state(q, v, const)
+    applied = applied_forces(q, v, masses, psi0, mode, const, contact)
+    force, psi, psi_rate, normal, friction = applied
+    inv_mass = inverse_masses(masses, mode)
     acc, lam = constrained_accelerations(
         q, v, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta, const.compliance
     )

@@ -28,6 +28,9 @@ their Newton corrections are ``r_w / a``.
 
 Node ``k`` of ``h`` depends on the nodes ``k-2..k+2`` (three joints) and rod ``i`` of ``g`` on the
 nodes ``i-2..i+3``.
+``F`` is :func:`wormsim.dynamics.applied_forces` without the self-contact's forces: the Newton matrix leaves
+their derivatives out (an approximation of the Jacobian, which changes how fast the iterations converge where
+capsules touch, not what they converge to).
 """
 
 from __future__ import annotations
@@ -35,15 +38,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wormsim.contact import STICK, ground_forces, normal_forces
-from wormsim.dynamics import ModelConstants, constraint_forces
-from wormsim.forces import joint_forces, joint_torques
+from wormsim.contact import STICK
+from wormsim.dynamics import (
+    ModelConstants,
+    applied_forces,
+    constraint_forces,
+    inverse_masses,
+    multiplier_rhs,
+    schur_complement,
+)
 from wormsim.kinematics import (
-    constraint_bias,
-    constraint_rates,
-    constraint_violation,
-    joint_angle_rates,
-    joint_angles,
     rod_vectors,
 )
 
@@ -55,73 +59,6 @@ LOWER = 8
 """Lower bandwidth of the reduced Newton matrix."""
 UPPER = 8
 """Upper bandwidth of the reduced Newton matrix."""
-
-
-@njit(cache=True)
-def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
-    """Diagonal of ``W = M^-1``, shape (2N,): zero along x on stuck nodes."""
-    n = masses.shape[0]
-    inv_mass = np.empty(2 * n)
-    for i in range(n):
-        inv_mass[i] = 0.0 if mode[i] == STICK else 1.0 / masses[i]
-        inv_mass[n + i] = 1.0 / masses[i]
-    return inv_mass
-
-
-@njit(cache=True)
-def schur_complement(
-    q: np.ndarray, inv_mass: np.ndarray, lengths: np.ndarray, compliance: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Tridiagonal ``S = phi_q W phi_q^T`` with the relative compliance, as the multipliers solve it.
-
-    Returns
-    -------
-    lower, diag, upper : ndarray, shape (N-1,)
-        ``lower[i]`` multiplies ``lam[i-1]`` in row ``i``, ``upper[i]`` multiplies ``lam[i+1]``.
-    """
-    n = q.shape[0] // 2
-    nr = n - 1
-    r = rod_vectors(q)
-    lower = np.zeros(nr)
-    diag = np.empty(nr)
-    upper = np.zeros(nr)
-    for i in range(nr):
-        wxa, wxb = inv_mass[i], inv_mass[i + 1]
-        wza, wzb = inv_mass[n + i], inv_mass[n + i + 1]
-        rx, rz = r[i, 0], r[i, 1]
-        diag[i] = 4.0 * (rx * rx * (wxa + wxb) + rz * rz * (wza + wzb))
-        diag[i] += compliance * 4.0 * lengths[i] ** 2 * (wza + wzb)
-        if i + 1 < nr:
-            off = -4.0 * (rx * r[i + 1, 0] * wxb + rz * r[i + 1, 1] * wzb)
-            upper[i] = off
-            lower[i + 1] = off
-    return lower, diag, upper
-
-
-@njit(cache=True)
-def applied_forces(
-    q: np.ndarray, v: np.ndarray, masses: np.ndarray, psi0: np.ndarray, mode: np.ndarray, const: ModelConstants
-) -> np.ndarray:
-    """Applied generalized forces ``F`` (joints, gravity, ground, kinetic friction), shape (2N,)."""
-    n = masses.shape[0]
-    tau = joint_torques(
-        joint_angles(q),
-        joint_angle_rates(q, v),
-        psi0,
-        const.stiffness,
-        const.damping,
-        const.drive_law,
-        const.torque_limit,
-        const.inv_speed_limit,
-    )
-    force = joint_forces(q, tau)
-    normal = normal_forces(q[n:], v[n:], mode, const.k_ground, const.b_ground)
-    friction = ground_forces(v[:n], normal, mode, const.mu, const.v_eps, const.law)
-    for i in range(n):
-        force[i] += friction[i]
-        force[i] += masses[i] * const.gravity[0]
-        force[n + i] += normal[i] + masses[i] * const.gravity[1]
-    return force
 
 
 @njit(cache=True)
@@ -144,14 +81,12 @@ def local_residuals(
     """
     n = masses.shape[0]
     inv_mass = inverse_masses(masses, mode)
-    force = applied_forces(q, v, masses, psi0, mode, const)
+    force = applied_forces(q, v, masses, psi0, mode, const, np.zeros((3, n))).force
     reaction = constraint_forces(q, lam)
     h = inv_mass * (force - reaction)
-    lower, diag, upper = schur_complement(q, inv_mass, lengths, const.compliance)
     r = rod_vectors(q)
-    phi = constraint_violation(q, lengths)
-    phid = constraint_rates(q, v, lengths, length_rates)
-    bias = constraint_bias(v, lengths, length_rates, length_accels)
+    lower, diag, upper = schur_complement(r, inv_mass, lengths, const.compliance)
+    rhs = multiplier_rhs(q, v, r, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta)
     nr = n - 1
     g = np.empty(nr)
     for i in range(nr):
@@ -160,11 +95,7 @@ def local_residuals(
             s_lam += lower[i] * lam[i - 1]
         if i + 1 < nr:
             s_lam += upper[i] * lam[i + 1]
-        wa_fx, wb_fx = inv_mass[i] * force[i], inv_mass[i + 1] * force[i + 1]
-        wa_fz, wb_fz = inv_mass[n + i] * force[n + i], inv_mass[n + i + 1] * force[n + i + 1]
-        jwf = 2.0 * (r[i, 0] * (wb_fx - wa_fx) + r[i, 1] * (wb_fz - wa_fz))
-        eta = -bias[i] - 2.0 * const.alpha * phid[i] - const.beta * const.beta * phi[i]
-        g[i] = s_lam - (jwf - eta)
+        g[i] = s_lam - rhs[i]
     return h, g
 
 
@@ -230,7 +161,7 @@ def banded_blocks(
                 h_lam[k, a, 0] = -2.0 * inv_mass[a * n + k] * r[k - 1, a]
             if k < nr:
                 h_lam[k, a, 1] = 2.0 * inv_mass[a * n + k] * r[k, a]
-    s_lower, s_diag, s_upper = schur_complement(q0, inv_mass, lengths, const.compliance)
+    s_lower, s_diag, s_upper = schur_complement(r, inv_mass, lengths, const.compliance)
     held = np.zeros(n, dtype=np.bool_)
     for k in range(n):
         held[k] = mode[k] == STICK
