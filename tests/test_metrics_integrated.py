@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import subprocess
@@ -19,7 +20,7 @@ from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast, sample_steps, speed_tolerance
 
 SHORT = {"run.t_end": 3.0, "run.t_settle": 1.0}
-TIMING = {"wall_time_s"}
+TIMING = {"wall_time_s", "load_time_s"}
 
 
 def _numbers(metrics) -> dict:
@@ -167,16 +168,36 @@ def test_cli_refuses_a_series_too_large_and_writes_nothing(tmp_path):
     assert "Traceback" not in done.stderr and not out.exists()
 
 
-def test_first_run_says_it_compiles_and_keeps_the_compile_out_of_its_wall_time(tmp_path):
+TWO_RUNS = """
+import json
+from wormsim import Params, simulate_metrics
+p = Params().updated({"run.t_end": 2.0, "run.t_settle": 0.0, "solver.check": False})
+print(json.dumps([simulate_metrics(p).to_dict() for _ in range(2)]))
+"""
+
+
+def test_first_run_says_it_compiles_and_reports_its_loading_apart_from_its_wall_time(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     args = ("simulate", "--t-end", "0.2", "--set", "run.t_settle=0")
     first = _wormsim(*args, env=env)
     assert first.returncode == 0, first.stderr
-    assert "compiling the fast integrator's kernels" in first.stderr and "compiled in" in first.stderr
-    wall = float(first.stdout.split("wall time")[1].split()[0])
-    assert wall < 1.0  # the run alone; the compile took seconds
-    second = _wormsim(*args, env=env)
+    assert "compiling the fast integrator (planar) (about " in first.stderr and "compiled in" in first.stderr
+    assert "(loading the compiled code: " in first.stdout  # the compile is reported, apart from the wall time
+    second = _wormsim(*args, "--json", env=env)
     assert second.returncode == 0 and "compiling" not in second.stderr
+    record = json.loads(second.stdout)
+    assert record["load_time_s"] > 0.0 and record["units"]["load_time_s"] == "s"  # loaded from the cache
+    # two runs in one process: the first loads the machine code (apart), then both run alike
+    done = subprocess.run([sys.executable, "-c", TWO_RUNS], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    once, again = json.loads(done.stdout)
+    assert once["load_time_s"] > 0.0 and again["load_time_s"] == 0.0
+    assert _numbers_of(once) == _numbers_of(again)
+    assert once["wall_time_s"] < 5 * again["wall_time_s"]  # not the load time of the first (10 times the run, before)
+
+
+def _numbers_of(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in TIMING}
 
 
 @pytest.mark.parametrize(
@@ -211,3 +232,23 @@ def test_an_inaccurate_run_says_it_finished():
     strict = {"solver.max_refinements": 0, "solver.check_atol": 1e-9, "solver.check_rtol": 1e-6}
     with pytest.raises(InaccurateError, match=r"^simulation finished \(t = 2 s\), but inaccurate"):
         simulate(Params().updated({"run.t_end": 2.0, "run.t_settle": 0.0, **strict}))
+
+
+def test_a_python_run_that_compiles_says_so_once_per_path(monkeypatch):
+    """simulate() and simulate_metrics() warn (CompilationWarning) with the estimate before a path compiles, once
+    per process and path (the estimate is faked here: this process has the machine code already)."""
+    import warnings
+
+    from wormsim import compilation
+
+    monkeypatch.setattr(compilation, "_ANNOUNCED", set())
+    monkeypatch.setattr(compilation, "compile_estimate", lambda params, series=False: 30.0 + 25.0 * series)
+    p = Params().updated({"body.N": 4, "run.t_end": 0.1, "run.t_settle": 0.0})
+    with pytest.warns(compilation.CompilationWarning, match=r"fast integrator \(planar\) \(about 30 s"):
+        simulate_metrics(p)
+    with pytest.warns(compilation.CompilationWarning, match=r"with its time series \(about 55 s"):
+        simulate(p)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", compilation.CompilationWarning)
+        simulate_metrics(p)
+        simulate(p)

@@ -1,64 +1,200 @@
-"""Numba compilation ahead of a run: whether it is needed, and doing it on a tiny problem.
+"""Numba compilation around a run: whether it is needed, saying so, timing it, and doing it on a tiny problem.
 
 The compiled functions are cached on disk (``cache=True``; numba's cache lives in ``__pycache__`` beside the
-sources, or in ``NUMBA_CACHE_DIR``).  The first run after an install or an upgrade compiles them once; a caller
-that wants to say so, and to keep the compile out of the run's own wall time, asks :func:`is_cached` and calls
-:func:`warm_up` first.
+sources, or in ``NUMBA_CACHE_DIR``).  The first run of each path (planar or spatial, fast or reference, with or
+without a time series) after an install or an upgrade compiles that path's functions once; every later process
+loads them from the cache, which still takes a fraction of a second on its first run.
+
+- :func:`announce` says once per process and path, as a :class:`CompilationWarning` with an estimate, that a run
+  is about to compile (:func:`~wormsim.simulate.simulate` and :func:`~wormsim.simulate.simulate_metrics` call it);
+  the command line prints :func:`compile_notice` itself instead.
+- :func:`loading_time` measures the time numba spends loading and compiling machine code within a block, which the
+  runs report apart from their own wall time (``Metrics.load_time_s``).
+- :func:`is_cached` tells whether a path is cached; :func:`warm_up` compiles (or loads) it on a tiny problem.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from wormsim.params import Params
+
+
+class CompilationWarning(UserWarning):
+    """A run is about to compile numba's machine code (once per path after an install or an upgrade).
+
+    Silence it with ``warnings.filterwarnings("ignore", category=wormsim.compilation.CompilationWarning)``.
+    """
+
+
+COMPILE_SECONDS: dict[str, float] = {
+    "planar_run": 30.0,
+    "planar series": 25.0,
+    "spatial_run": 80.0,
+    "spatial series": 20.0,
+    "planar reference": 40.0,
+    "spatial reference": 60.0,
+}
+"""About how long each piece of a path takes to compile, s, on one core of a current laptop (measured on the
+development machine; others differ by a factor of two either way).  A path's estimate is the sum of its pieces
+that are not cached yet (:func:`compile_estimate`)."""
 
 WARM_UP_OVERRIDES = {"body.N": 4, "run.t_end": 0.02, "run.t_settle": 0.0, "run.output_dt": 0.01}
 """The tiny run that compiles (or loads) an integrator's functions: every argument has the types a real run's has."""
 
 
-def _key_functions(params: Params, series: bool) -> list[Any]:
-    """The compiled functions (the outermost of each call tree) a run of ``params`` needs."""
-    functions: list[Any] = []
+def _key_pieces(params: Params, series: bool) -> dict[str, list[Any]]:
+    """The compiled functions (the outermost of each call tree) a run of ``params`` needs, by piece of
+    :data:`COMPILE_SECONDS`."""
+    pieces: dict[str, list[Any]] = {}
     if params.is_spatial:
         from wormsim.spatial import model as spatial_model
-        from wormsim.spatial.worm import spatial_jacobian
+        from wormsim.spatial.jacobian import banded_blocks
 
         if params.solver.integrator == "fast":
             from wormsim.solvers.fast_spatial import spatial_run
 
-            functions.append(spatial_run)
+            pieces["spatial_run"] = [spatial_run]
         else:
-            functions += [spatial_model.spatial_derivative, spatial_model.motion_at, spatial_jacobian]
+            pieces["spatial reference"] = [spatial_model.spatial_derivative, spatial_model.motion_at, banded_blocks]
         if series:
-            functions.append(spatial_model.spatial_sample_series)
-        return functions
+            pieces["spatial series"] = [spatial_model.spatial_sample_series]
+        return pieces
     from wormsim import model
 
     if params.solver.integrator == "fast":
         from wormsim.solvers.fast import planar_run
 
-        functions.append(planar_run)
+        pieces["planar_run"] = [planar_run]
     else:
         from wormsim import jacobians
 
-        functions += [model.state_derivative, model.motion_at, jacobians.banded_blocks]
+        pieces["planar reference"] = [model.state_derivative, model.motion_at, jacobians.banded_blocks]
     if series:
-        functions += [model.sample_series, model.prescribed_series]
-    return functions
+        pieces["planar series"] = [model.sample_series, model.prescribed_series]
+    return pieces
+
+
+def _key_functions(params: Params, series: bool) -> list[Any]:
+    """The compiled functions (the outermost of each call tree) a run of ``params`` needs."""
+    return [f for functions in _key_pieces(params, series).values() for f in functions]
+
+
+def _ready(function: Any) -> bool:
+    """Whether ``function`` has machine code in this process already, or an up-to-date entry in the disk cache
+    (an index whose source has changed since it was written, after an upgrade, counts as not cached, as numba
+    counts it)."""
+    return bool(function.overloads) or bool(function._cache._cache_file._load_index())
 
 
 def is_cached(params: Params, series: bool = False) -> bool | None:
-    """Whether numba's on-disk cache holds up-to-date compiled functions for a run of ``params``.
+    """Whether numba's on-disk cache (or this process) holds up-to-date compiled functions for a run of ``params``.
 
-    ``series``: whether the run saves its time series (which compiles their post-processing too).  An index
-    whose source has changed since it was written (an upgrade) counts as not cached, as numba counts it.
+    ``series``: whether the run saves its time series (which compiles their post-processing too).
     ``None`` where it cannot tell (numba's cache layout is not public; a change of it makes this unknown).
     """
     try:
-        return all(bool(f._cache._cache_file._load_index()) for f in _key_functions(params, series))
+        return all(_ready(f) for f in _key_functions(params, series))
     except (AttributeError, ImportError, OSError, ValueError, EOFError):
         return None
+
+
+def compile_estimate(params: Params, series: bool = False) -> float | None:
+    """About how long a run of ``params`` will compile before it starts, s (:data:`COMPILE_SECONDS` of the pieces
+    not cached); 0 where everything is cached, ``None`` where that cannot be told (see :func:`is_cached`)."""
+    try:
+        pieces = _key_pieces(params, series)
+        return sum(COMPILE_SECONDS[name] for name, functions in pieces.items() if not all(map(_ready, functions)))
+    except (AttributeError, ImportError, OSError, ValueError, EOFError):
+        return None
+
+
+def path_name(params: Params, series: bool = False) -> str:
+    """The path a run of ``params`` takes, in words: ``"the fast integrator (spatial) with its time series"``."""
+    kind = "spatial" if params.is_spatial else "planar"
+    return f"the {params.solver.integrator} integrator ({kind}){' with its time series' if series else ''}"
+
+
+def compile_notice(params: Params, series: bool = False) -> str | None:
+    """The sentence that says a run of ``params`` compiles first, with an estimate; ``None`` where nothing needs
+    compiling (or that cannot be told)."""
+    seconds = compile_estimate(params, series)
+    if not seconds:
+        return None
+    return (
+        f"compiling {path_name(params, series)} (about {seconds:.0f} s; once after an install or an upgrade, "
+        "then cached for every later run) ..."
+    )
+
+
+_ANNOUNCED: set[tuple[bool, str, bool]] = set()
+"""The paths announced (or warmed up) in this process: (spatial, integrator, series)."""
+_LOADED: set[tuple[bool, str, bool]] = set()
+"""The paths warmed up in this process (:func:`ensure_loaded`)."""
+
+
+def _path(params: Params, series: bool) -> tuple[bool, str, bool]:
+    return (params.is_spatial, params.solver.integrator, series)
+
+
+def announce(params: Params, series: bool = False) -> None:
+    """Warn (:class:`CompilationWarning`), once per process and path, that a run of ``params`` compiles first."""
+    key = _path(params, series)
+    if key in _ANNOUNCED:
+        return
+    _ANNOUNCED.add(key)
+    notice = compile_notice(params, series)
+    if notice is not None:
+        warnings.warn(notice, CompilationWarning, stacklevel=3)
+
+
+class LoadingTime:
+    """The seconds numba spent within its compiler's lock (loading cached machine code, or compiling) while
+    :func:`loading_time` listened, summed over the outermost holds."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._depth = 0
+        self._start = 0.0
+
+    def on_start(self, event: Any) -> None:
+        if self._depth == 0:
+            self._start = time.perf_counter()
+        self._depth += 1
+
+    def on_end(self, event: Any) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            self.seconds += time.perf_counter() - self._start
+
+
+@contextmanager
+def loading_time() -> Iterator[LoadingTime]:
+    """Within the block, measure the wall time numba spends loading cached machine code and compiling, s (the
+    yielded :class:`LoadingTime`'s ``seconds``, read at any time).
+
+    It is the time spent in numba's compiler lock (its ``numba:compiler_lock`` events), in any thread; calls of
+    machine code already loaded never take the lock.  Where numba's event API is missing, it stays 0.
+    """
+    try:
+        from numba.core import event
+    except ImportError:  # pragma: no cover - a numba without its event API
+        yield LoadingTime()
+        return
+
+    class Listener(LoadingTime, event.Listener):
+        pass
+
+    timer = Listener()
+    event.register("numba:compiler_lock", timer)
+    try:
+        yield timer
+    finally:
+        event.unregister("numba:compiler_lock", timer)
 
 
 def warm_up(params: Params, series: bool = False) -> float:
@@ -70,6 +206,8 @@ def warm_up(params: Params, series: bool = False) -> float:
     from wormsim.errors import SimulationError
     from wormsim.simulate import simulate, simulate_metrics
 
+    _ANNOUNCED.add(_path(params, series))  # the caller says it compiles, if it wants to
+    _LOADED.add(_path(params, series))
     tiny = params.updated({**WARM_UP_OVERRIDES, "body.m": float(params.body.masses()[0])})
     start = time.perf_counter()
     try:
@@ -77,3 +215,22 @@ def warm_up(params: Params, series: bool = False) -> float:
     except SimulationError:  # a tiny run that fails has compiled all the same
         pass
     return time.perf_counter() - start
+
+
+def ensure_loaded(params: Params, series: bool = False) -> float:
+    """Load (or compile) what a run of ``params`` needs by :func:`warm_up`, once per process and path; returns the
+    seconds that took (0 after the first time).
+
+    A run that calls it before starting its clock keeps out of its own wall time what only its process's first run
+    of that path pays: loading the machine code from the cache (or compiling it) and numba's first dispatch on the
+    arguments' types.  Parameters the tiny run cannot take (a command table for another number of joints) skip it.
+    """
+    from wormsim.errors import ConfigError
+
+    if _path(params, series) in _LOADED:
+        return 0.0
+    try:
+        return warm_up(params, series)
+    except ConfigError:
+        _LOADED.add(_path(params, series))
+        return 0.0

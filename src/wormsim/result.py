@@ -87,7 +87,8 @@ class Metrics:
     speed_error_estimate: float
     """Step-doubling estimate of the mean speed's error (fast integrator with ``solver.check``), m/s."""
     wall_time_s: float
-    """Wall time of the integration alone (no post-processing), s."""
+    """Wall time of the integration alone (no post-processing, no loading or compiling of machine code), s: the
+    same for the first run in a process as for the next."""
     n_steps: int
     """Accepted steps of the finest run."""
     n_rhs: int
@@ -105,6 +106,10 @@ class Metrics:
     """Largest ``|tau psi'|`` of any actuator over the run, W."""
     joint_positive_work: float = 0.0
     """Largest positive work ``int max(tau psi', 0) dt`` of an actuator over the run, J."""
+    load_time_s: float = 0.0
+    """Wall time numba spent loading the run's compiled functions from its cache, or compiling them, s: a fraction
+    of a second on the first run of each path in a process (tens of seconds where that path compiles), 0 on the
+    next (:func:`wormsim.compilation.loading_time`).  Apart from :attr:`wall_time_s`."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -9,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wormsim.compilation import announce, ensure_loaded, loading_time
 from wormsim.contact import AIR, contact_state
 from wormsim.control import Controller, check_control, run_controlled, run_controlled_reference
 from wormsim.demands import ActuatorDemands
@@ -201,10 +203,35 @@ def _integrate(
     control_dt: float = 0.0,
 ) -> tuple[Trajectory, float]:
     """Run the integrator ``params`` choose (with ``controller`` every ``control_dt``, if given); returns the
-    trajectory and the wall time of the integration."""
+    trajectory and the wall time of the integration, s, less what numba spent loading and compiling in it (the
+    first call of each compiled function in a process; :func:`~wormsim.compilation.loading_time`)."""
+    import importlib
+
+    # the modules a run imports where it uses them (scipy.integrate, the spatial kernels), imported before the clock
+    if params.solver.integrator == "reference":
+        importlib.import_module("wormsim.solvers.reference")
+    elif params.is_spatial:
+        importlib.import_module("wormsim.solvers.fast_spatial")
+    with loading_time() as loading:
+        wall = time.perf_counter()
+        traj = _run_integrator(params, model, y_start, ws, series, progress, controller, control_dt)
+        wall = time.perf_counter() - wall
+    return traj, max(0.0, wall - loading.seconds)
+
+
+def _run_integrator(
+    params: Params,
+    model: WormModel | SpatialWorm,
+    y_start: np.ndarray,
+    ws: float,
+    series: bool,
+    progress: bool,
+    controller: Controller | None,
+    control_dt: float,
+) -> Trajectory:
+    """The body of :func:`_integrate`: the trajectory of the integrator ``params`` choose."""
     run = params.run
     solver = params.solver
-    wall = time.perf_counter()
     if controller is not None and solver.integrator == "reference":
         times = output_times(run.t_end, run.output_dt) if series else np.zeros(0)
         traj, _ = run_controlled_reference(
@@ -245,7 +272,7 @@ def _integrate(
                 method=solver.method,
                 on_output=lambda filled: bar.update(filled - bar.done),
             )
-    return traj, time.perf_counter() - wall
+    return traj
 
 
 def simulate(
@@ -297,12 +324,16 @@ def simulate(
     check_series_memory(params)
     if controller is not None:
         check_control(params, control_dt)
-    model = build_model(params, control, rod_lengths)
-    ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
-    traj, wall = _integrate(params, model, _initial_state(model, y0), ws, True, progress, controller, control_dt)
-    if params.is_spatial:
-        return assemble_spatial_result(params, model, traj, ws, wall)
-    return assemble_result(params, model, traj, ws, wall)
+    announce(params, series=True)
+    loaded = ensure_loaded(params, series=True)
+    with loading_time() as loading:
+        model = build_model(params, control, rod_lengths)
+        ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
+        traj, wall = _integrate(params, model, _initial_state(model, y0), ws, True, progress, controller, control_dt)
+        assemble = assemble_spatial_result if params.is_spatial else assemble_result
+        result = assemble(params, model, traj, ws, wall)
+    metrics = dataclasses.replace(result.metrics, load_time_s=loaded + loading.seconds)
+    return dataclasses.replace(result, metrics=metrics)
 
 
 def simulate_metrics(
@@ -330,10 +361,14 @@ def simulate_metrics(
     check_run_memory(params)
     if controller is not None:
         check_control(params, control_dt)
-    model = build_model(params, control, rod_lengths)
-    ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
-    traj, wall = _integrate(params, model, _initial_state(model, y0), ws, False, progress, controller, control_dt)
-    return run_summary_metrics(params, model, traj, ws, wall)
+    announce(params, series=False)
+    loaded = ensure_loaded(params, series=False)
+    with loading_time() as loading:
+        model = build_model(params, control, rod_lengths)
+        ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
+        traj, wall = _integrate(params, model, _initial_state(model, y0), ws, False, progress, controller, control_dt)
+        metrics = run_summary_metrics(params, model, traj, ws, wall)
+    return dataclasses.replace(metrics, load_time_s=loaded + loading.seconds)
 
 
 def run_summary_metrics(

@@ -36,6 +36,7 @@ METRIC_UNITS: dict[str, str] = {
     "dt": "s",
     "speed_error_estimate": "m/s",
     "wall_time_s": "s",
+    "load_time_s": "s",
     "n_steps": "1",
     "n_rhs": "1",
 }

@@ -96,7 +96,8 @@ def test_the_energy_balance_closes_in_three_dimensions():
     assert m.actuator_positive_work >= m.actuator_work
     assert m.mean_ground_speed == pytest.approx(math.hypot(m.mean_speed, m.mean_lateral_speed))
     bare = simulate_metrics(Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT}))
-    assert dataclasses.replace(bare, wall_time_s=0.0) == dataclasses.replace(m, wall_time_s=0.0)
+    untimed = {"wall_time_s": 0.0, "load_time_s": 0.0}
+    assert dataclasses.replace(bare, **untimed) == dataclasses.replace(m, **untimed)
 
 
 SLIDE = {

@@ -95,7 +95,11 @@ def _format_metrics(metrics: dict[str, object]) -> str:
             + (f" (dt = {metrics['dt']:.3g} s, {_error_estimate(metrics)})" if metrics["integrator"] == "fast" else ""),
         ),
         ("steps, rhs calls / solves", f"{metrics['n_steps']}, {metrics['n_rhs']}"),
-        ("wall time", f"{metrics['wall_time_s']:.3g} s"),
+        (
+            "wall time",
+            f"{metrics['wall_time_s']:.3g} s"
+            + (f"  (loading the compiled code: {metrics['load_time_s']:.3g} s more)" if metrics["load_time_s"] else ""),
+        ),
     ]
     width = max(len(name) for name, _ in rows)
     return "\n".join(f"{name:<{width}}  {value}" for name, value in rows)
@@ -123,7 +127,7 @@ def _json_safe(value: object) -> object:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from wormsim.compilation import is_cached, warm_up  # imported late: keeps --help fast
+    from wormsim.compilation import compile_notice, warm_up  # imported late: keeps --help fast
     from wormsim.simulate import check_run_memory, check_series_memory, check_supported, simulate, simulate_metrics
 
     overrides = config_overrides(args)
@@ -156,16 +160,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     integrator = params.solver.integrator
-    if is_cached(params, series) is False:  # the first run after an install: say so, keep it out of the wall time
+    compiled = 0.0
+    notice = compile_notice(params, series)
+    if notice is not None:  # the first run of this path after an install: say so, keep it out of the wall time
         if not args.json:
-            print(
-                f"compiling the {integrator} integrator's kernels (once after an install or an upgrade, "
-                "then cached; this takes a while) ...",
-                file=sys.stderr,
-            )
-        seconds = warm_up(params, series)
+            print(notice, file=sys.stderr)
+        compiled = warm_up(params, series)
         if not args.json:
-            print(f"compiled in {seconds:.1f} s", file=sys.stderr)
+            print(f"compiled in {compiled:.1f} s", file=sys.stderr)
     progress = not args.json and integrator == "reference"
     if not series:  # metrics only: no time series is made
         metrics = simulate_metrics(params, progress=progress).to_dict()
@@ -173,6 +175,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         result = simulate(params, progress=progress)
         metrics = result.metrics.to_dict()
+    metrics["load_time_s"] += compiled  # the compile before the run is its loading too
     if args.out is not None:
         nc, toml = result.save(args.out)
         metrics["output"] = str(args.out)
