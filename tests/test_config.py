@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
@@ -17,7 +18,7 @@ def test_defaults_are_the_reference_scenario():
     assert (p.body.L, p.run.g, p.ground.k_g, p.ground.b_g) == (0.1, 9.81, 1e5, 1e3)
     assert (p.ground.mu, p.ground.mu0, p.ground.v_eps, p.ground.friction) == (0.5, 0.6, 1e-3, "stickslip")
     assert (p.solver.alpha, p.solver.beta, p.drive.soft_start) == (10.0, 10.0, 1.0)
-    assert (p.run.t_end, p.run.t_settle, p.solver.integrator) == (30.0, 10.0, "fast")
+    assert (p.run.t_end, p.run.settling_time, p.solver.integrator) == (30.0, 10.0, "fast")
     assert (p.solver.dt, p.solver.order, p.solver.check) == (4e-3, 2, True)
 
 
@@ -198,3 +199,26 @@ def test_wormsim_config_bad_input_is_the_same_one_line_error_as_simulate(args, m
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err.startswith("wormsim: error: ") and message in captured.err and captured.err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("t_end", "settle"), [(30.0, 10.0), (120.0, 10.0), (29.0, 29.0 / 3), (5.0, 5.0 / 3), (0.3, 0.1)]
+)
+def test_an_unset_settling_time_adapts_to_the_run_s_length(t_end, settle):
+    """Unset, run.t_settle is 10 s for runs of 30 s or more and a third of t_end below; set, it is itself."""
+    p = Params().updated({"run.t_end": t_end})
+    assert p.run.t_settle is None and p.run.settling_time == pytest.approx(settle, rel=1e-15)
+    assert Params().updated({"run.t_end": t_end, "run.t_settle": 0.25}).run.settling_time == 0.25
+    assert "t_settle" not in p.to_dict()["run"]  # a saved config keeps it unset: read back, it adapts again
+
+
+def test_a_short_run_from_the_command_line_needs_no_settling_time(capsys):
+    from wormsim.cli import main
+
+    assert main(["simulate", "--t-end", "3", "--set", "body.N=4", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    # 2 pi / drive.omega = 3.14 s: no whole period fits, so the window starts at the settling time, t_end / 3
+    assert (record["window_start"], record["window_end"]) == (1.0, 3.0)
+    assert main(["simulate", "--t-end", "3", "--t-settle", "0.5", "--set", "body.N=4", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert (record["window_start"], record["window_end"]) == (0.5, 3.0)

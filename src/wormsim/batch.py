@@ -105,7 +105,7 @@ def run_fast_metrics(params: Params) -> dict:
     check_supported(params, "fast")
     check_run_memory(params)
     run = params.run
-    ws = window_start(run.t_end, run.t_settle, params.motion_omega)
+    ws = window_start(run.t_end, run.settling_time, params.motion_omega)
     fast = _fast_run(params, ws)
     outcome, summary = fast.outcome, fast.outcome.run
     work = summary.actuator_work

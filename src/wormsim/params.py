@@ -391,10 +391,28 @@ class Run(_Section):
     TABLE = "run"
 
     t_end: float = _spec(30.0, "must be > 0", _positive, unit="s")
-    t_settle: float = _spec(10.0, "must be >= 0", _nonnegative, unit="s")
+    t_settle: float | None = _spec(
+        None, "must be >= 0", _nonnegative, unit="s", follows="10 s for run.t_end >= 30 s, else run.t_end / 3"
+    )
+    """Settling time before the mean-speed window starts, s; unset: :attr:`settling_time`'s rule."""
     g: float = _spec(9.81, "must be >= 0", _nonnegative, unit="m/s^2")
     output_dt: float = _spec(0.02, "must be > 0", _positive, unit="s")
     """Spacing of the saved time series, s."""
+
+    @property
+    def settling_time(self) -> float:
+        """The settling time in effect, s: ``t_settle``, or where it is unset :data:`SETTLE_TIME` for runs of
+        :data:`SETTLE_RUN` or longer and a third of ``t_end`` below (the reference scenario's 10 s of 30 s, and
+        a window over the last two thirds of a shorter run)."""
+        if self.t_settle is not None:
+            return self.t_settle
+        return SETTLE_TIME if self.t_end >= SETTLE_RUN else self.t_end / 3.0
+
+
+SETTLE_TIME = 10.0
+"""``run.t_settle`` when it is unset and ``run.t_end >= SETTLE_RUN``, s."""
+SETTLE_RUN = 30.0
+"""The shortest ``run.t_end`` whose unset ``run.t_settle`` is :data:`SETTLE_TIME`, s (below: ``t_end / 3``)."""
 
 
 SECTIONS: dict[str, type] = {
@@ -527,7 +545,7 @@ class Params:
                 f"joints.speed_limit_lateral = {j.speed_limit_lateral!r}: a no-load speed needs a stall torque, "
                 "joints.torque_limit_lateral (or joints.torque_limit)"
             )
-        if self.run.t_settle >= self.run.t_end:
+        if self.run.t_settle is not None and self.run.t_settle >= self.run.t_end:
             raise ConfigError(f"run.t_settle = {self.run.t_settle!r}: must be < run.t_end = {self.run.t_end!r}")
         if isinstance(self.body.m, tuple) and len(self.body.m) != self.body.N:
             raise ConfigError(f"body.m: a list of masses must have N = {self.body.N} entries, got {len(self.body.m)}")

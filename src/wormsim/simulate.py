@@ -328,7 +328,7 @@ def simulate(
     loaded = ensure_loaded(params, series=True)
     with loading_time() as loading:
         model = build_model(params, control, rod_lengths)
-        ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
+        ws = window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
         traj, wall = _integrate(params, model, _initial_state(model, y0), ws, True, progress, controller, control_dt)
         assemble = assemble_spatial_result if params.is_spatial else assemble_result
         result = assemble(params, model, traj, ws, wall)
@@ -365,7 +365,7 @@ def simulate_metrics(
     loaded = ensure_loaded(params, series=False)
     with loading_time() as loading:
         model = build_model(params, control, rod_lengths)
-        ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
+        ws = window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
         traj, wall = _integrate(params, model, _initial_state(model, y0), ws, False, progress, controller, control_dt)
         metrics = run_summary_metrics(params, model, traj, ws, wall)
     return dataclasses.replace(metrics, load_time_s=loaded + loading.seconds)

@@ -36,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_config_options(sim)
     sim.add_argument("--t-end", metavar="S", type=float, help="simulated time in seconds (run.t_end)")
+    sim.add_argument(
+        "--t-settle",
+        metavar="S",
+        type=float,
+        help="seconds before the mean-speed window (run.t_settle; default 10 s for --t-end >= 30, else a third of it)",
+    )
     sim.add_argument("--friction", choices=FRICTION_MODELS, help="friction model (ground.friction)")
     sim.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (solver.integrator)")
     sim.add_argument("--dt", metavar="S", type=float, help="step of the fast integrator (solver.dt)")
@@ -133,6 +139,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     overrides = config_overrides(args)
     if args.t_end is not None:
         overrides.append(f"run.t_end={args.t_end!r}")
+    if args.t_settle is not None:
+        overrides.append(f"run.t_settle={args.t_settle!r}")
     if args.friction is not None:
         overrides.append(f"ground.friction={args.friction}")
     if args.integrator is not None:
