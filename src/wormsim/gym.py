@@ -9,12 +9,25 @@ action, the joints' commands, for ``control_dt`` seconds of the fast integrator 
   planar model) and each node's contact state (N: 0 air, 1 slip, 2 stick);
 - the reward, the centre of mass's speed along the start heading over the step (m/s) less ``control_cost`` times
   the mean square command;
-- ``terminated`` when the simulation diverges or reaches a singular configuration (the step's reward is then 0),
-  ``truncated`` after ``episode_seconds``.
+- ``terminated`` when the simulation diverges or reaches a singular configuration (the step's reward is then 0;
+  ``info`` then holds ``"diverged": True``, the ``"cause"`` in words and the time ``"t"`` it stopped at),
+  ``truncated`` after ``episode_seconds``.  A ``step()`` after the episode terminated raises, saying that
+  ``reset()`` starts the next one.
 
 Actions are clipped to the action space: ``[-action_limit, action_limit]`` per joint (rad under the angle law, N m
-under the torque law), shape (N-2,) for the planar worm, (2, N-2) (vertical, lateral) for the snake.  The
+under the torque law), shape (N-2,) for the planar worm, (2, N-2) (vertical, lateral) for the snake.  With
+``command_rate`` the commands the joints hold move towards the action by at most ``command_rate * control_dt`` per
+step (a servo's slew rate; ``info["commands"]`` holds them); without it they jump to the action.  The
 environment is deterministic: every episode starts from the straight body at rest at its static sinkage.
+
+``wormsim/Snake-v0`` limits its command rate to :data:`SNAKE_COMMAND_RATE`: its lateral joints are stiff and
+lightly damped (``joints.k_lateral = 5000`` N m/rad, ``b_lateral = 5`` N m s/rad: about a quarter of critical
+damping for one rod), so a rest angle that jumps overshoots by about half the jump, and the jumps of up to 1.2 rad
+every 0.05 s of uniformly random actions whip the body within seconds beyond the model's limits: a lateral bend of
+85 deg (a singular configuration) or a rod length error beyond the step's 5 %.  A finer step does not cure it (at
+``solver.dt = 1 ms`` 3 of 10 random episodes still ended so), a rate limit does: with it, uniformly random actions
+run whole episodes; and 2 rad/s still allows the reference serpentine wave (0.37 rad at pi rad/s: 1.2 rad/s).  The
+worm's joints (``k = 500``, ``b = 50``) take the jumps, and ``wormsim/Worm-v0`` has no rate limit.
 """
 
 from __future__ import annotations
@@ -26,10 +39,14 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from wormsim.compilation import announce
 from wormsim.control import ControlSession, ControlState
 from wormsim.params import Params
 from wormsim.simulate import build_model, check_supported
 from wormsim.solvers import fast
+
+SNAKE_COMMAND_RATE = 2.0
+"""The command rate limit of ``wormsim/Snake-v0``, rad/s (see the module's text)."""
 
 SNAKE = {
     "body.N": 20,
@@ -64,6 +81,9 @@ class WormEnv(gymnasium.Env):
         Weight of the mean square command in the reward, m/s per command unit squared.
     action_limit : float
         Largest command (rad, or N m under the torque law).
+    command_rate : float, optional
+        Largest rate of the held commands, rad/s (or N m/s): each step they move towards the action by at most
+        ``command_rate * control_dt``; ``None`` (the default) makes them the action itself.
     """
 
     metadata = {"render_modes": []}
@@ -75,6 +95,7 @@ class WormEnv(gymnasium.Env):
         episode_seconds: float = 30.0,
         control_cost: float = 0.0,
         action_limit: float = 1.6,
+        command_rate: float | None = None,
     ) -> None:
         params = (params or Params()).updated({"solver.integrator": "fast", "solver.check": False})
         check_supported(params)
@@ -82,6 +103,9 @@ class WormEnv(gymnasium.Env):
             raise ValueError(
                 "control_dt and action_limit must be > 0, episode_seconds >= control_dt, control_cost >= 0"
             )
+        if command_rate is not None and not command_rate > 0:
+            raise ValueError(f"command_rate = {command_rate!r}: must be > 0 (or None: no limit)")
+        announce(params)
         self.params = params
         self.control_dt = float(control_dt)
         self.episode_steps = max(1, round(episode_seconds / control_dt))
@@ -100,7 +124,12 @@ class WormEnv(gymnasium.Env):
         masses = np.asarray(params.body.masses(), dtype=float)
         self._weights = masses / masses.sum()
         self._com = np.zeros(3)
+        self.max_change = math.inf if command_rate is None else float(command_rate) * self.control_dt
+        """Largest change of the held commands per step (``command_rate * control_dt``)."""
+        self._causes = fast_spatial_causes() if self.spatial else fast.CAUSES
         self._session: ControlSession | None = None
+        self._ended: dict[str, Any] | None = None
+        self._held = np.zeros(shape)
         self._steps = 0
 
     def _observe(self, state: ControlState) -> np.ndarray:
@@ -123,31 +152,50 @@ class WormEnv(gymnasium.Env):
         super().reset(seed=seed)
         y0 = self.model.initial_state()
         self._session = ControlSession(self.model, self.spatial, y0, self.settings, self.control_dt)
+        self._ended = None
+        self._held = np.zeros(self.action_space.shape)
         self._steps = 0
         self._state = self._session.state()
         return self._observe(self._state), {"t": 0.0}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._session is None:
+            if self._ended is not None:
+                raise RuntimeError(
+                    f"the episode has ended (it diverged at t = {self._ended['t']:.6g} s: {self._ended['cause']}); "
+                    "call reset() to start a new one"
+                )
             raise RuntimeError("call reset() before step()")
-        commands = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
-        if not np.isfinite(commands).all():
+        target = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        if not np.isfinite(target).all():
             raise ValueError("the action holds a value that is not finite")
+        commands = self._held + np.clip(target - self._held, -self.max_change, self.max_change)
         before = self._com
         piece = self._session.advance(commands, state=self._state)
+        self._held = commands
         self._steps += 1
         self._state = self._session.state()
         observation = self._observe(self._state)
         if piece.summary.status != fast.STATUS_OK:  # diverged (the loop stops at a non-finite state too)
             self._session = None
-            return np.nan_to_num(observation), 0.0, True, False, {"t": piece.summary.t_stop, "diverged": True}
+            cause = self._causes.get(piece.summary.status, "diverged").format(fast.MAX_LENGTH_ERROR)
+            self._ended = {"t": float(piece.summary.t_stop), "diverged": True, "cause": cause}
+            return np.nan_to_num(observation), 0.0, True, False, dict(self._ended)
         speed = float((self._com[:2] - before[:2]) @ self._heading) / self.control_dt
         reward = speed
         if self.control_cost:
             flat = commands.ravel()
             reward -= self.control_cost * float(flat @ flat) / flat.size
         truncated = self._steps >= self.episode_steps
-        return observation, float(reward), False, truncated, {"t": self._session.t, "speed": speed}
+        info = {"t": self._session.t, "speed": speed, "commands": commands.copy()}
+        return observation, float(reward), False, truncated, info
+
+
+def fast_spatial_causes() -> dict[int, str]:
+    """The spatial fast integrator's causes of a stop, by status (imported where a snake is made)."""
+    from wormsim.solvers import fast_spatial
+
+    return fast_spatial.CAUSES
 
 
 def snake_params() -> Params:
@@ -161,4 +209,8 @@ def _make_snake(**kwargs: Any) -> WormEnv:
 
 if "wormsim/Worm-v0" not in gymnasium.registry:
     gymnasium.register(id="wormsim/Worm-v0", entry_point="wormsim.gym:WormEnv")
-    gymnasium.register(id="wormsim/Snake-v0", entry_point="wormsim.gym:_make_snake", kwargs={"action_limit": 0.6})
+    gymnasium.register(
+        id="wormsim/Snake-v0",
+        entry_point="wormsim.gym:_make_snake",
+        kwargs={"action_limit": 0.6, "command_rate": SNAKE_COMMAND_RATE},
+    )
