@@ -135,8 +135,13 @@ def _write(path, rows) -> str:
         (lambda rows: [rows[0], rows[2], rows[1], *rows[3:]], "must increase strictly"),
         (lambda rows: [*rows[:3], [rows[3][0], "x", *rows[3][2:]], *rows[4:]], "row 4 holds something"),
         (lambda rows: rows[:2] + rows[-1:], "at least 4 rows"),
+        (lambda rows: [*rows[:5], rows[5][:-1], *rows[6:]], "row 6 has 8 columns, row 1 has 9"),
+        (
+            lambda rows: [["phase", *(f"j{k}" for k in range(2, 11))], *rows],
+            "the header has 10 columns, the rows below",
+        ),
     ],
-    ids=["columns", "phase-end", "periodic", "order", "number", "rows"],
+    ids=["columns", "phase-end", "periodic", "order", "number", "rows", "ragged", "header"],
 )
 def test_bad_tables_are_refused_in_one_line_before_anything_runs(tmp_path, capsys, edit, words):
     base = Params().updated(SHORT)

@@ -48,7 +48,11 @@ def read_table(path: str | Path, name: str) -> Table:
     except UnicodeDecodeError:
         raise ConfigError(f"{name} = {str(path)!r}: the table is not UTF-8 text") from None
     if rows and not _numeric(rows[0]):
-        rows = rows[1:]  # a header
+        header, rows = rows[0], rows[1:]
+        if rows and len(header) != len(rows[0]):
+            raise ConfigError(
+                f"{name} = {str(path)!r}: the header has {len(header)} columns, the rows below it {len(rows[0])}"
+            )
     table = []
     for number, row in enumerate(rows, start=1):
         try:
@@ -79,9 +83,14 @@ def check_table(rows: Sequence[Sequence[float]], name: str) -> Table:
     table = tuple(tuple(float(v) for v in row) for row in rows)
     if len(table) < MIN_ROWS:
         raise ConfigError(f"{name}: a table needs at least {MIN_ROWS} rows (phase, commands), got {len(table)}")
-    widths = {len(row) for row in table}
-    if len(widths) != 1 or min(widths) < 2:
-        raise ConfigError(f"{name}: every row needs the same number of columns, a phase and at least one command")
+    width = len(table[0])
+    if width < 2:
+        raise ConfigError(f"{name}: every row needs a phase and at least one command, row 1 has {width} column")
+    for number, row in enumerate(table, start=1):
+        if len(row) != width:
+            raise ConfigError(
+                f"{name}: row {number} has {len(row)} columns, row 1 has {width}: every row needs the same number"
+            )
     values = np.array(table)
     if not np.all(np.isfinite(values)):
         raise ConfigError(f"{name}: the table holds a number that is not finite")
