@@ -96,6 +96,13 @@ def test_cma_population_in_parallel_equals_serial(tmp_path, capsys):
     assert main([*args, "--workers", "2", "--out", str(tmp_path / "pool")]) == 0
     serial, pool = (json.loads(line) for line in capsys.readouterr().out.splitlines())
     assert serial["evaluations"] == 18 and serial["best_params"] == pool["best_params"]
+    # three populations of 6 fill the budget of 18 exactly; a budget of 16 stops after two, and says so
+    assert serial["message"] == "stopped: --max-evals 18 reached"
+    short = [*args[:-6], "--max-evals", "16", "--seed", "3", "--quiet", "--workers", "1"]
+    assert main([*short, "--out", str(tmp_path / "short")]) == 0
+    out = capsys.readouterr().out
+    assert "evaluations       12 (12 computed now)" in out
+    assert "outcome           stopped early: 12 of --max-evals 16 evaluations, as the next population of 6" in out
     assert _records(tmp_path / "serial") == _records(tmp_path / "pool")
     start = simulate(BASE).metrics.mean_speed
     assert serial["best_objective"] > start  # three generations improve on Table 1's short-run speed

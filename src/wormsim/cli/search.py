@@ -370,7 +370,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         return 0 if report.best_params is not None else 1
     unit = "m/s" if args.objective.endswith("speed") else ""
     print(f"evaluations       {report.evaluations} ({report.computed} computed now)")
-    print(f"stopped           {report.message}")
+    print(f"outcome           {report.message}")
     if report.best_params is not None:
         where = ", ".join(f"{k} = {v:.6g}" for k, v in report.best_params.items())
         print(f"best {args.objective:<13}{report.best_objective:.6g} {unit} at evaluation {report.best_eval}")
@@ -443,7 +443,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
         return 0 if report.front else 1
     print(f"evaluations       {report.evaluations} ({report.computed} computed now), {report.generations} generations")
-    print(f"stopped           {report.message}")
+    print(f"outcome           {report.message}")
     if not report.front:
         print("no evaluation met every constraint")
         return 1

@@ -541,8 +541,13 @@ def _cma(problem: Problem, evaluate: _Evaluator, max_evals: int) -> str:
         options["popsize"] = problem.popsize
     es = cma.CMAEvolutionStrategy(list(problem.to_unit(problem.start)), CMA_SIGMA0, options)
     while not es.stop():
-        if evaluate.count + es.popsize > max_evals:
-            return f"stopped: the next population would exceed --max-evals {max_evals}"
+        if evaluate.count + es.popsize > max_evals:  # CMA-ES evaluates whole populations: stop before one too many
+            if evaluate.count == max_evals:
+                return f"stopped: --max-evals {max_evals} reached"
+            return (
+                f"stopped early: {evaluate.count} of --max-evals {max_evals} evaluations, as the next population "
+                f"of {es.popsize} would exceed it (CMA-ES evaluates whole populations)"
+            )
         candidates = es.ask()
         es.tell(candidates, evaluate([list(c) for c in candidates]))
     return "converged: " + ", ".join(f"{k} = {v}" for k, v in es.stop().items())
