@@ -33,6 +33,18 @@ def test_start_up_loads_no_heavy_library(code):
     assert _loaded_after(code) == []
 
 
+@pytest.mark.parametrize("command", ["", "simulate", "config", "scan", "optimize", "pareto", "animate", "plot"])
+def test_help_imports_not_even_numpy(command):
+    """``wormsim --help`` and each command's ``--help`` need the parser only: numpy is not imported."""
+    argv = [*([command] if command else []), "--help"]
+    probe = (
+        f"from wormsim.cli import main\ntry:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
+        "import sys\nprint('numpy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False"
+
+
 def test_public_names_resolve_lazily_to_the_same_objects():
     import wormsim
     import wormsim.batch

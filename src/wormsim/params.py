@@ -16,14 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from wormsim.choices import DRIVE_LAW_NAMES, FRICTION_MODELS, INTEGRATORS, METHODS
 from wormsim.errors import ConfigError
 from wormsim.tables import Table, check_table, read_table, spline_tail, table_joints
-
-FRICTION_MODELS = ("stickslip", "smooth")
-DRIVE_LAW_NAMES = ("angle", "torque")
-"""``drive.law``: the muscles set the springs' rest angles (eq. 12), or actuators add a torque to passive joints."""
-INTEGRATORS = ("reference", "fast")
-METHODS = ("Radau", "BDF", "LSODA")
 
 
 def _spec(

@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from wormsim.cli._common import add_config_options, check_output, config_overrides, path_exists
-from wormsim.config import load_config
 from wormsim.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -182,6 +181,7 @@ def _finite(value: object) -> object:
 
 def cmd_scan(args: argparse.Namespace) -> int:
     """Run (or resume) a scan and print where its best point is."""
+    from wormsim.config import load_config  # imported late: keeps --help fast
     from wormsim.search import Grid, make_executor, open_scan, parse_axis, run_scan
     from wormsim.search._store import holds_other_scan
 
@@ -264,6 +264,8 @@ def _start_values(start: str | None, keys: list[str], max_rod_angle: float | Non
         scan_base = Params.from_dict(tomllib.loads(ds.attrs["base_config"]))
         values = scan_base.updated(point)
         return {k: float(key_value(values, k)) for k in keys}
+    from wormsim.config import load_config
+
     params = load_config(path)
     return {k: float(key_value(params, k)) for k in keys}
 
@@ -320,6 +322,7 @@ def _optimisation_files(out: Path) -> list[Path]:
 
 def cmd_optimize(args: argparse.Namespace) -> int:
     """Run (or resume) an optimisation and print its best point."""
+    from wormsim.config import load_config
     from wormsim.search import make_executor, make_problem, parse_bounds, run_optimization
     from wormsim.search._constraints import parse_constraints
 
@@ -393,6 +396,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
 def cmd_pareto(args: argparse.Namespace) -> int:
     """Run (or resume) a Pareto search and print its front's extremes."""
+    from wormsim.config import load_config
     from wormsim.search import make_executor, parse_bounds
     from wormsim.search._pareto import make_pareto_problem, parse_objectives, run_pareto
     from wormsim.viz import require

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from wormsim.cli._common import add_config_options, config_overrides
-from wormsim.config import commented_config_toml, load_config
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_config(args: argparse.Namespace) -> int:
     """Print the config of ``--config``/``--set`` (bad input: one-line errors, as ``simulate``)."""
+    from wormsim.config import commented_config_toml, load_config  # imported late: keeps --help fast
+
     params = load_config(args.config, config_overrides(args))
     print(commented_config_toml(params), end="")
     return 0

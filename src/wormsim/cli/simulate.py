@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+from wormsim.choices import FRICTION_MODELS, INTEGRATORS
 from wormsim.cli._common import (
     add_config_options,
     add_force_option,
@@ -17,9 +18,7 @@ from wormsim.cli._common import (
     config_overrides,
     path_exists,
 )
-from wormsim.config import load_config
 from wormsim.errors import ConfigError
-from wormsim.params import FRICTION_MODELS, INTEGRATORS
 from wormsim.units import metric_units
 
 RUN_FILES = ("result.nc", "config.toml")
@@ -134,6 +133,7 @@ def _json_safe(value: object) -> object:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from wormsim.compilation import compile_notice, warm_up  # imported late: keeps --help fast
+    from wormsim.config import load_config
     from wormsim.simulate import check_run_memory, check_series_memory, check_supported, simulate, simulate_metrics
 
     overrides = config_overrides(args)
