@@ -143,6 +143,8 @@ def test_wormsim_config_comments_every_key_with_unit_and_rule(capsys):
     assert "k = 500.0  # N m/rad; must be >= 0" in lines
     assert "b = 50.0  # N m s/rad; must be >= 0" in lines
     assert "soft_start = 1.0  # 1/s; must be >= 0 (0 switches the soft start off)" in lines
+    assert "N = 20  # 1; must be an integer >= 2" in lines  # a pure number: "1", as in the JSON and the data
+    assert 'friction = "stickslip"  # must be one of stickslip, smooth' in lines  # a name: no unit
     for table, cls in SECTIONS.items():
         at = lines.index(f"[{table}]")
         assert lines[at - 1].startswith("# ") and len(lines[at - 1]) > 5, table
@@ -151,7 +153,8 @@ def test_wormsim_config_comments_every_key_with_unit_and_rule(capsys):
             start = f"# {f.name} =  # " if unset else f"{f.name} = "
             line = next(x for x in lines[at:] if x.startswith(start))
             unit = f.metadata["unit"]
-            assert unit and f"  # {unit}; " in line and f.metadata["rule"] in line, line
+            assert (f"  # {unit}; " if unit else "  # ") in line, line  # a name or a switch: no unit
+            assert f.metadata["rule"] in line and "  # -;" not in line, line
             if unset:
                 assert f"unset: {f.metadata['follows']}" in line, line
 
@@ -180,8 +183,10 @@ def test_every_config_key_has_a_unit():
 
     for cls in SECTIONS.values():
         for f in dataclasses.fields(cls):
-            assert isinstance(f.metadata.get("unit"), str) and f.metadata["unit"], f.name
-            assert "deg" not in f.metadata["unit"]
+            unit = f.metadata.get("unit")
+            quantity = f.metadata["kind"] in ("float", "int", "mass")
+            assert isinstance(unit, str) and bool(unit) == quantity, f.name  # names, switches, tables: none
+            assert "deg" not in unit and unit != "-", f.name  # a pure number is "1", as in the data
 
 
 @pytest.mark.parametrize(

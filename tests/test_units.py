@@ -75,7 +75,7 @@ def test_scan_store_coordinates_carry_the_config_units(tmp_path, capsys):
 
     ds = open_scan(out)
     assert ds["joints.k"].attrs["units"] == "N m/rad"  # the config's unit of joints.k
-    assert ds["body.N"].attrs["units"] == "1"  # the config's "-" (a pure number) is "1" in data
+    assert ds["body.N"].attrs["units"] == "1"  # a pure number, as the config spells it too
     assert ds["joints.k"].attrs["long_name"] == "config key joints.k"
 
 
@@ -84,4 +84,4 @@ def test_the_units_docstring_tells_data_from_config_spelling():
 
     doc = wormsim.units.__doc__ or ""
     assert "same spelling" not in doc and "spelling is that of the config" not in doc
-    assert '"1"' in doc and "``-``" in doc
+    assert '"1"' in doc and "``-``" not in doc

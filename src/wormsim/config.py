@@ -101,7 +101,7 @@ def commented_config_toml(params: Params) -> str:
 
     For example ``k = 500.0  # N m/rad; must be >= 0``.  :func:`load_config` reads it back to
     ``params`` (the comments are TOML comments; the values are those of :func:`config_toml`).
-    Units are SI; ``-`` marks a pure number, a name or a switch.
+    Units are SI, ``1`` for a pure number (as in the JSON and the saved runs); a name or a switch has none.
     """
     data = params.to_dict()
     lines = [
@@ -112,11 +112,12 @@ def commented_config_toml(params: Params) -> str:
         lines += ["", f"# {_table_comment(cls)}", f"[{table}]"]
         for f in dataclasses.fields(cls):
             rule = " ".join(filter(None, (f.metadata["rule"], _JOINT_RULES.get(f"{table}.{f.name}"))))
+            unit = f"{f.metadata['unit']}; " if f.metadata["unit"] else ""
             if f.name not in data[table]:  # unset: follows other keys
                 follows = f.metadata["follows"]
-                lines.append(f"# {f.name} =  # {f.metadata['unit']}; unset: {follows}; {rule} when set")
+                lines.append(f"# {f.name} =  # {unit}unset: {follows}; {rule} when set")
                 continue
-            lines.append(f"{f.name} = {_toml_value(data[table][f.name])}  # {f.metadata['unit']}; {rule}")
+            lines.append(f"{f.name} = {_toml_value(data[table][f.name])}  # {unit}{rule}")
     return "\n".join(lines) + "\n"
 
 

@@ -33,10 +33,11 @@ def _spec(
 ) -> Any:
     """A config key: its default, its rule (text and check), its kind of value and its unit.
 
-    ``unit`` is SI, space-separated with a slash (``"N m/rad"``, ``"1/s"``); ``"-"`` for a pure
-    number, a name or a switch.  It is metadata only (``wormsim config`` prints it).  A key with
-    ``follows`` (a sentence such as ``"equal to joints.k"``) may be left unset (``None``, absent from
-    TOML): its value then follows other keys (see the ``resolved`` properties).
+    ``unit`` is SI, space-separated with a slash (``"N m/rad"``, ``"1/s"``); ``"1"`` for a pure number (as
+    in :data:`wormsim.units.METRIC_UNITS`), ``""`` for a name, a switch or a table (they have no unit).  It is
+    metadata only (``wormsim config`` prints it).  A key with ``follows`` (a sentence such as
+    ``"equal to joints.k"``) may be left unset (``None``, absent from TOML): its value then follows other keys
+    (see the ``resolved`` properties).
     """
     meta = {"rule": rule, "check": check, "kind": kind, "choices": choices, "unit": unit, "follows": follows}
     return field(default=default, metadata=meta)
@@ -77,7 +78,7 @@ def _table() -> Any:
         "must be a CSV file or a list of rows [phase, command per joint]",
         _any,
         kind="table",
-        unit="-",
+        unit="",
         follows="no table: the travelling wave",
     )
 
@@ -119,12 +120,12 @@ class Body(_Section):
 
     TABLE = "body"
 
-    N: int = _spec(20, "must be an integer >= 2", lambda n: n >= 2, kind="int", unit="-")
+    N: int = _spec(20, "must be an integer >= 2", lambda n: n >= 2, kind="int", unit="1")
     m: float | tuple[float, ...] = _spec(
         2.0, "must be > 0 (a number, or a list of N numbers)", _positive, kind="mass", unit="kg"
     )
     L: float = _spec(0.1, "must be > 0", _positive, unit="m")
-    peristalsis_amplitude: float = _spec(0.0, "must be in [0, 1)", lambda e: 0 <= e < 1, unit="-")
+    peristalsis_amplitude: float = _spec(0.0, "must be in [0, 1)", lambda e: 0 <= e < 1, unit="1")
     """Relative amplitude eps of the rod-length wave ``L_i(t) = L (1 + eps sin(Omega t + kappa i))``."""
     peristalsis_omega: float = _spec(0.0, "must be a finite number", _any, unit="rad/s")
     """Angular frequency Omega of the rod-length wave, rad/s."""
@@ -226,7 +227,7 @@ class Drive(_Section, _Waveform):
     soft_start: float = _spec(1.0, "must be >= 0 (0 switches the soft start off)", _nonnegative, unit="1/s")
     """Rate ``a`` of the soft start ``1 - exp(-a t)``, 1/s."""
     law: str = _spec(
-        "angle", "must be one of " + ", ".join(DRIVE_LAW_NAMES), _any, kind="str", choices=DRIVE_LAW_NAMES, unit="-"
+        "angle", "must be one of " + ", ".join(DRIVE_LAW_NAMES), _any, kind="str", choices=DRIVE_LAW_NAMES, unit=""
     )
     """``angle``: the wave is the springs' rest angle, ``tau = k (psi - psi0) + b psi'`` (eq. 12, the paper's);
     ``torque``: the wave is an actuator torque on a passive joint, ``tau = k psi + b psi' - tau_act``."""
@@ -278,7 +279,7 @@ class DriveLateral(_Section, _Waveform):
         _any,
         kind="str",
         choices=DRIVE_LAW_NAMES,
-        unit="-",
+        unit="",
         follows="equal to drive.law",
     )
     """The lateral wave's law (as ``drive.law``); unset: that of ``[drive]``."""
@@ -307,23 +308,23 @@ class Ground(_Section):
 
     k_g: float = _spec(1e5, "must be > 0", _positive, unit="N/m")
     b_g: float = _spec(1e3, "must be >= 0", _nonnegative, unit="N s/m")
-    mu: float = _spec(0.5, "must be >= 0", _nonnegative, unit="-")
+    mu: float = _spec(0.5, "must be >= 0", _nonnegative, unit="1")
     """Kinetic friction coefficient (forward: along the body's tangent towards the head)."""
-    mu0: float = _spec(0.6, "must be >= 0", _nonnegative, unit="-")
+    mu0: float = _spec(0.6, "must be >= 0", _nonnegative, unit="1")
     """Static friction coefficient (forward)."""
-    mu_backward: float | None = _spec(None, "must be >= 0", _nonnegative, unit="-", follows="equal to ground.mu")
+    mu_backward: float | None = _spec(None, "must be >= 0", _nonnegative, unit="1", follows="equal to ground.mu")
     """Kinetic coefficient for sliding backwards (towards the tail); unset: equal to ``mu``."""
-    mu_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="-", follows="equal to ground.mu")
+    mu_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="1", follows="equal to ground.mu")
     """Kinetic coefficient for sliding across the body; unset: equal to ``mu``."""
     mu0_backward: float | None = _spec(
-        None, "must be >= 0", _nonnegative, unit="-", follows="mu_backward times mu0 / mu"
+        None, "must be >= 0", _nonnegative, unit="1", follows="mu_backward times mu0 / mu"
     )
     """Static coefficient backwards; unset: ``mu_backward`` times the forward ratio ``mu0 / mu``."""
-    mu0_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="-", follows="mu_lateral times mu0 / mu")
+    mu0_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="1", follows="mu_lateral times mu0 / mu")
     """Static coefficient across the body; unset: ``mu_lateral`` times ``mu0 / mu``."""
     v_eps: float = _spec(1e-3, "must be > 0", _positive, unit="m/s")
     friction: str = _spec(
-        "stickslip", "must be one of " + ", ".join(FRICTION_MODELS), _any, kind="str", choices=FRICTION_MODELS, unit="-"
+        "stickslip", "must be one of " + ", ".join(FRICTION_MODELS), _any, kind="str", choices=FRICTION_MODELS, unit=""
     )
 
     @property
@@ -356,26 +357,26 @@ class Solver(_Section):
     TABLE = "solver"
 
     integrator: str = _spec(
-        "fast", "must be one of " + ", ".join(INTEGRATORS), _any, kind="str", choices=INTEGRATORS, unit="-"
+        "fast", "must be one of " + ", ".join(INTEGRATORS), _any, kind="str", choices=INTEGRATORS, unit=""
     )
     alpha: float = _spec(10.0, "must be >= 0", _nonnegative, unit="1/s")
     beta: float = _spec(10.0, "must be >= 0", _nonnegative, unit="1/s")
-    rtol: float = _spec(1e-6, "must be in (0, 1)", lambda x: 0 < x < 1, unit="-")
+    rtol: float = _spec(1e-6, "must be in (0, 1)", lambda x: 0 < x < 1, unit="1")
     atol: float = _spec(1e-9, "must be > 0", _positive, unit="state units")
     """Absolute tolerance of the reference integrator, in the unit of each state component (m, m/s or J)."""
-    method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS, unit="-")
+    method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS, unit="")
     """scipy stiff method used by the reference integrator."""
     dt: float = _spec(4e-3, "must be in (0, 0.1]", lambda x: 0 < x <= 0.1, unit="s")
     """Step of the fast integrator, s."""
-    order: int = _spec(2, "must be 1 or 2", lambda o: o in (1, 2), kind="int", unit="-")
+    order: int = _spec(2, "must be 1 or 2", lambda o: o in (1, 2), kind="int", unit="1")
     """Fast integrator's formula: 2 = BDF2 (an Euler step after each mode change), 1 = implicit Euler."""
-    check: bool = _spec(True, "must be true or false", _any, kind="bool", unit="-")
+    check: bool = _spec(True, "must be true or false", _any, kind="bool", unit="")
     """Fast integrator: estimate the mean speed's error by step doubling, and refine the step if needed."""
-    check_rtol: float = _spec(0.01, "must be in (0, 1)", lambda x: 0 < x < 1, unit="-")
+    check_rtol: float = _spec(0.01, "must be in (0, 1)", lambda x: 0 < x < 1, unit="1")
     """Relative tolerance of that estimate."""
     check_atol: float = _spec(1e-3, "must be > 0", _positive, unit="m/s")
     """Absolute tolerance of that estimate, m/s (the larger of the two applies)."""
-    max_refinements: int = _spec(4, "must be an integer in [0, 10]", lambda r: 0 <= r <= 10, kind="int", unit="-")
+    max_refinements: int = _spec(4, "must be an integer in [0, 10]", lambda r: 0 <= r <= 10, kind="int", unit="1")
     """How many times the check may halve the step."""
 
 

@@ -3,9 +3,9 @@
 :data:`METRIC_UNITS` is the one table used by the JSON of ``wormsim simulate --json`` (its ``units``
 object), the attributes of a saved run (``Result.save``) and the variables of a scan store.  Data
 (JSON, NetCDF, scan stores) spell units in SI as space-separated symbols with a slash, e.g. ``m/s``,
-``N m/rad``, and ``"1"`` for a pure number or a count.  The config comments (``wormsim config``) use
-the same SI symbols but write ``-`` where a key is a pure number, a name or a switch; a scan
-store's coordinates turn that ``-`` into ``"1"``.  Degrees appear only in human text, marked ``deg``.
+``N m/rad``, and ``"1"`` for a pure number or a count; so do the config's keys (``wormsim config``'s
+comments, a scan store's coordinates, a report's table), where a name or a switch has no unit.  Degrees
+appear only in human text, marked ``deg``.
 """
 
 from __future__ import annotations

@@ -138,11 +138,10 @@ def units(shape: tuple[int, ...], chunks: tuple[int, ...]) -> Iterator[Unit]:
 
 
 def _key_unit(key: str) -> str:
-    """The unit of config key ``table.key`` as data spells it: the config's unit, ``"1"`` for its ``-``."""
+    """The unit of config key ``table.key`` (``"1"`` for a pure number, as everywhere)."""
     from wormsim.params import key_meta
 
-    unit = str(key_meta(key, "unit"))
-    return "1" if unit == "-" else unit
+    return str(key_meta(key, "unit"))
 
 
 def _template(grid: Grid, spec: Mapping[str, Any]) -> xr.Dataset:

@@ -132,10 +132,10 @@ def gait_table(params: Params) -> str:
             value = key_value(params, key)
         except ConfigError:
             continue
-        unit = key_meta(key, "unit") or "-"
+        unit = key_meta(key, "unit") or ""
         if value is None:
             value = "unset: " + (key_meta(key, "follows") or "default")
-        rows.append((key, value, "" if unit == "-" else unit))
+        rows.append((key, value, unit))
     return '<table><tr><th class="key">key</th><th>value</th><th class="key">unit</th></tr>' + _rows(rows) + "</table>"
 
 
