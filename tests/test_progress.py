@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import io
 import re
 import sys
@@ -128,3 +129,41 @@ def test_a_bar_on_stderr_of_a_terminal_of_zero_rows_is_drawn(columns, rows, monk
     assert parts, f"no bar drawn: {text!r}"
     assert "10/10" in parts[-1] and "scan" in parts[-1] and "|" in parts[-1]
     assert len(parts[-1]) == (columns or FALLBACK_COLUMNS)
+
+
+@pytest.mark.parametrize("check", [True, False])
+def test_a_long_metrics_only_fast_run_reports_its_progress_and_keeps_its_result(check, monkeypatch, capsys):
+    """A metrics-only planar fast run of at least PROGRESS_MIN_STEPS steps reports its checkpoints (the coarser run
+    of the step-doubling check counts half as many more); its metrics are those of the run that reports nothing."""
+    import dataclasses
+
+    from wormsim import Params, simulate_metrics
+
+    simulate_module = importlib.import_module("wormsim.simulate")
+
+    monkeypatch.setattr(simulate_module, "PROGRESS_MIN_STEPS", 1000)  # a short run stands for a long one
+    params = Params().updated({"body.N": 6, "run.t_end": 8.0, "solver.check": check})
+    quiet = simulate_metrics(params)
+    assert capsys.readouterr().err == ""
+    loud = simulate_metrics(params, progress=True)
+    total = 150 if check else 100
+    assert f"simulate: {total}/{total} checkpoints (100 %)" in capsys.readouterr().err
+    untimed = {"wall_time_s": 0.0, "load_time_s": 0.0}
+    assert dataclasses.replace(loud, **untimed) == dataclasses.replace(quiet, **untimed)
+
+
+def test_the_cli_shows_a_fast_run_s_progress_on_a_terminal_only_and_never_with_quiet(monkeypatch, capsys):
+    simulate_module = importlib.import_module("wormsim.simulate")
+    from wormsim.cli import main
+
+    monkeypatch.setattr(simulate_module, "PROGRESS_MIN_STEPS", 1000)
+    argv = ["simulate", "--t-end", "8", "--set", "body.N=6", "--set", "solver.check=false"]
+    assert main(argv) == 0
+    assert "checkpoint" not in capsys.readouterr().err  # stderr is not a terminal here
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    assert main(argv) == 0
+    assert "checkpoint" in capsys.readouterr().err
+    assert main([*argv, "--quiet"]) == 0
+    assert "checkpoint" not in capsys.readouterr().err
+    assert main(["simulate", "--integrator", "reference", "--t-end", "0.5", "--set", "body.N=4", "--quiet"]) == 0
+    assert "checkpoint" not in capsys.readouterr().err

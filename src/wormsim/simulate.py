@@ -20,7 +20,15 @@ from wormsim.params import Params
 from wormsim.progress import Progress
 from wormsim.result import LateralSeries, Metrics, Result
 from wormsim.solvers.base import Trajectory, run_metrics, window_start
-from wormsim.solvers.fast import FastSettings, integrate_fast, sample_steps
+from wormsim.solvers.fast import (
+    FastSettings,
+    fast_simulation,
+    fast_trajectory,
+    integrate_fast,
+    output_plan,
+    sample_steps,
+    step_count,
+)
 
 if TYPE_CHECKING:
     from wormsim.spatial.worm import SpatialWorm
@@ -33,7 +41,11 @@ the forces, angles, multipliers and prescribed motion derived from them, and a c
 SPATIAL_INTEGRATORS: dict[str, tuple[str, ...]] = {"smooth": ("fast", "reference"), "stickslip": ("fast", "reference")}
 """Integrators with the spatial model, by friction law (every one, so far; a new integrator or law starts here)."""
 PROGRESS_PROBES = 101
-"""States a metrics-only reference run samples to report its progress (1 % of the run apart)."""
+"""States a metrics-only run samples to report its progress (1 % of the run apart), then drops."""
+PROGRESS_MIN_STEPS = 1_000_000
+"""Steps from which a metrics-only fast run reports its progress (a few seconds of the planar step's 3-6 us)."""
+PROGRESS_POLL = 0.2
+"""Seconds between two looks at a fast run's progress."""
 BYTES_PER_SAMPLE = 320
 """Bytes per sample that do not grow with the number of nodes (time, energies, works)."""
 
@@ -246,6 +258,8 @@ def _run_integrator(
     elif solver.integrator == "fast":
         output_dt = run.output_dt if series else None
         settings = FastSettings.from_params(params)
+        if progress and not series and not params.is_spatial and not model.custom and shows_fast_progress(params):
+            return _fast_with_progress(model, y_start, run.t_end, ws, settings)
         if params.is_spatial:
             from wormsim.solvers.fast_spatial import integrate_fast_spatial
 
@@ -275,6 +289,75 @@ def _run_integrator(
     return traj
 
 
+def shows_fast_progress(params: Params) -> bool:
+    """Whether a metrics-only fast run of ``params`` is long enough to report its progress: at least
+    :data:`PROGRESS_MIN_STEPS` steps (a few seconds); planar only, so far."""
+    return not params.is_spatial and step_count(params.run.t_end, params.solver.dt)[0] >= PROGRESS_MIN_STEPS
+
+
+def _fast_with_progress(
+    model: WormModel, y_start: np.ndarray, t_end: float, ws: float, settings: FastSettings
+) -> Trajectory:
+    """:func:`~wormsim.solvers.fast.integrate_fast` of a metrics-only planar run, with its progress on stderr.
+
+    The run saves :data:`PROGRESS_PROBES` probe states (the metrics do not depend on the samples, nor the steps
+    on their spacing: the result is that of the run without them), in a worker thread (the compiled loop releases
+    the GIL); the caller's thread counts the probes filled and reports them.  With the step-doubling check the
+    finer run fills them, and the coarser run after it (half the steps) is reported at the rate the finer one
+    went; the probes are dropped.
+    """
+    import threading
+
+    plan = output_plan(t_end, settings, t_end / (PROGRESS_PROBES - 1), y_start.size, model.n_nodes)
+    plan.out_y[:, 0] = np.nan  # a probe is filled when its first entry is a number
+    outcome: list[object] = []
+
+    def work() -> None:
+        try:
+            outcome.append(
+                fast_simulation(
+                    y_start,
+                    model.masses,
+                    model.base_lengths,
+                    model.prescribed,
+                    model.const,
+                    plan.n_steps,
+                    plan.dt,
+                    ws,
+                    plan.out_every,
+                    settings,
+                    plan.out_y,
+                    plan.out_mode,
+                    plan.y_end,
+                )
+            )
+        except BaseException as exc:  # re-raised in the caller's thread
+            outcome.append(exc)
+
+    probes = plan.out_y.shape[0] - 1
+    check = probes // 2 if settings.check else 0  # the coarser run: half the steps of the finer one
+    worker = threading.Thread(target=work, name="wormsim-run", daemon=True)  # daemon: an interrupt does not wait
+    with Progress(probes + check, "simulate", "checkpoint") as bar:
+        start = time.perf_counter()
+        finer = math.nan
+        worker.start()
+        while worker.is_alive():
+            worker.join(PROGRESS_POLL)
+            done = int(np.count_nonzero(~np.isnan(plan.out_y[:, 0]))) - 1
+            if done >= probes and math.isnan(finer):
+                finer = time.perf_counter() - start
+            if not math.isnan(finer) and check:  # the coarser run: at the finer one's pace
+                done += min(check - 1, int(check * (time.perf_counter() - start - finer) / (0.5 * finer)))
+            bar.update(max(0, done) - bar.done)
+        bar.update(bar.total - bar.done)
+    result = outcome[0]
+    if isinstance(result, BaseException):
+        raise result
+    coms = ((result.run.com_start, 0.0), (result.run.com_window_start, 0.0), (result.run.com_end, 0.0))
+    empty = plan.out_y[:0], plan.out_mode[:0]
+    return fast_trajectory(result, np.zeros(0), *empty, plan.y_end, 4 * model.n_nodes, coms)
+
+
 def simulate(
     params: Params | None = None,
     *,
@@ -300,7 +383,8 @@ def simulate(
         Initial ``[q, q']``; defaults to the straight worm at rest at its
         static sinkage (:meth:`WormModel.initial_state`).
     progress : bool
-        Report the reference integrator's progress on stderr (the fast one takes well under a second).
+        Report the run's progress and the time left on stderr: the reference integrator's, and a long metrics-only
+        planar run's of the fast one (:func:`shows_fast_progress`; shorter ones take seconds at most).
     controller : callable, optional
         ``commands = controller(state)`` every ``control_dt`` seconds, the commands held in between, in place of
         the waves (:mod:`wormsim.control`; either integrator).

@@ -47,6 +47,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--out", metavar="DIR", type=Path, help="save result.nc (xarray/NetCDF) and config.toml here")
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     sim.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress report (a long run shows one on a terminal, the reference integrator's everywhere)",
+    )
+    sim.add_argument(
         "--animate",
         metavar="FILE",
         type=Path,
@@ -176,7 +181,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         compiled = warm_up(params, series)
         if not args.json:
             print(f"compiled in {compiled:.1f} s", file=sys.stderr)
-    progress = not args.json and integrator == "reference"
+    # progress: the reference integrator's (lines in a log), a long fast run's on a terminal only
+    progress = not (args.json or args.quiet) and (integrator == "reference" or sys.stderr.isatty())
     if not series:  # metrics only: no time series is made
         metrics = simulate_metrics(params, progress=progress).to_dict()
         result = None
