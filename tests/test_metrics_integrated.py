@@ -252,3 +252,19 @@ def test_a_python_run_that_compiles_says_so_once_per_path(monkeypatch):
         warnings.simplefilter("error", compilation.CompilationWarning)
         simulate_metrics(p)
         simulate(p)
+
+
+def test_a_table_config_warms_up_and_searches_compile_first_saying_so(monkeypatch, capsys, tmp_path):
+    """The tiny warm-up run takes a command table (its columns cut to the tiny body's joints); a scan or an
+    optimisation compiles before its workers start, saying so (the notice is faked: this process has the code)."""
+    from wormsim import compilation, load_config
+    from wormsim.cli import main
+
+    assert compilation.warm_up(load_config("examples/square_wave.toml")) > 0.0
+    monkeypatch.setattr(compilation, "compile_notice", lambda params, series=False: "compiling the test path ...")
+    grid = ["scan", "--grid", "joints.k=400,500", "--set", "body.N=4", "--set", "run.t_end=0.5", "--workers", "1"]
+    assert main([*grid, "--out", str(tmp_path / "scan"), "--quiet"]) == 0
+    assert "compiling" not in capsys.readouterr().err  # --quiet
+    assert main([*grid, "--out", str(tmp_path / "again")]) == 0
+    err = capsys.readouterr().err
+    assert "compiling the test path ..." in err and "compiled in" in err

@@ -201,14 +201,21 @@ def warm_up(params: Params, series: bool = False) -> float:
     """Compile (or load from the cache) what a run of ``params`` needs, by a tiny run; returns its wall time, s.
 
     Only ``params``'s integrator, friction law and kind (planar or spatial) matter; its sizes are replaced by
-    :data:`WARM_UP_OVERRIDES`.  ``series`` compiles the time series' post-processing too.
+    :data:`WARM_UP_OVERRIDES` (a command table keeps the columns of the tiny body's joints).  ``series`` compiles
+    the time series' post-processing too.
     """
     from wormsim.errors import SimulationError
     from wormsim.simulate import simulate, simulate_metrics
 
     _ANNOUNCED.add(_path(params, series))  # the caller says it compiles, if it wants to
     _LOADED.add(_path(params, series))
-    tiny = params.updated({**WARM_UP_OVERRIDES, "body.m": float(params.body.masses()[0])})
+    updates: dict[str, Any] = {**WARM_UP_OVERRIDES, "body.m": float(params.body.masses()[0])}
+    columns = WARM_UP_OVERRIDES["body.N"] - 1  # the phase and one command per joint
+    for table in ("drive", "drive_lateral"):
+        rows = getattr(params, table).table
+        if rows:
+            updates[f"{table}.table"] = [list(row[:columns]) for row in rows]
+    tiny = params.updated(updates)
     start = time.perf_counter()
     try:
         (simulate if series else simulate_metrics)(tiny)

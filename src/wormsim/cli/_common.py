@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from wormsim.errors import ConfigError
+
+if TYPE_CHECKING:
+    from wormsim.params import Params
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -92,3 +97,24 @@ def check_new_file(option: str, path: Path, force: bool) -> None:
     check_output(option, path, directory=False)
     if path_exists(option, path) and not force:
         raise ConfigError(f"{option} {str(path)!r} exists; use --force to replace it")
+
+
+def compile_first(params: Params, series: bool = False, quiet: bool = False) -> float:
+    """Compile the path a run of ``params`` takes where it is not cached yet, saying so (unless ``quiet``) with an
+    estimate, before the work starts: a run then keeps the compile out of its wall time, and a search's worker
+    processes load the machine code from the cache instead of each compiling it.  Returns the seconds it took
+    (0 where everything was cached)."""
+    from wormsim.compilation import compile_notice, warm_up
+
+    notice = compile_notice(params, series)
+    if notice is None:
+        return 0.0
+    if not quiet:
+        print(notice, file=sys.stderr)
+    try:
+        seconds = warm_up(params, series)
+    except ConfigError:  # a body the tiny warm-up run cannot take (a command table): the run compiles it itself
+        return 0.0
+    if not quiet:
+        print(f"compiled in {seconds:.1f} s", file=sys.stderr)
+    return seconds

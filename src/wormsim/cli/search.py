@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from wormsim.cli._common import add_config_options, check_output, config_overrides, path_exists
+from wormsim.cli._common import add_config_options, check_output, compile_first, config_overrides, path_exists
 from wormsim.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -196,6 +196,8 @@ def cmd_scan(args: argparse.Namespace) -> int:
         Grid(grid.axes, base.updated({"solver.integrator": "fast"})).check()  # every point valid before deleting
     if not args.quiet and not args.json:
         print(f"scan of {grid.size} points over {', '.join(grid.keys)} into {args.out}", file=sys.stderr)
+    if args.scheduler is None:  # local workers: they load what this process compiles
+        compile_first(base.updated({"solver.integrator": "fast"}), quiet=args.quiet or args.json)
     with make_executor(args.workers, args.scheduler) as executor:  # an unreachable scheduler: before deleting
         if replace:
             import shutil
@@ -361,6 +363,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     old_files = _optimisation_files(args.out) if args.force else []
+    if args.scheduler is None:  # local workers: they load what this process compiles
+        compile_first(base, quiet=args.quiet or args.json)
     with make_executor(workers, args.scheduler) as executor:
         for path in old_files:  # after every check, before the first evaluation
             path.unlink()
@@ -438,6 +442,8 @@ def cmd_pareto(args: argparse.Namespace) -> int:
             + f", log in {args.out}",
             file=sys.stderr,
         )
+    if args.scheduler is None:  # local workers: they load what this process compiles
+        compile_first(base, quiet=args.quiet or args.json)
     with make_executor(args.workers, args.scheduler) as executor:
         report = run_pareto(
             problem, args.out, max_evals=args.max_evals, resume=args.resume, executor=executor, progress=not args.quiet

@@ -15,6 +15,7 @@ from wormsim.cli._common import (
     check_lookup,
     check_new_file,
     check_output,
+    compile_first,
     config_overrides,
     path_exists,
 )
@@ -137,7 +138,6 @@ def _json_safe(value: object) -> object:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from wormsim.compilation import compile_notice, warm_up  # imported late: keeps --help fast
     from wormsim.config import load_config
     from wormsim.simulate import check_run_memory, check_series_memory, check_supported, simulate, simulate_metrics
 
@@ -173,14 +173,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     integrator = params.solver.integrator
-    compiled = 0.0
-    notice = compile_notice(params, series)
-    if notice is not None:  # the first run of this path after an install: say so, keep it out of the wall time
-        if not args.json:
-            print(notice, file=sys.stderr)
-        compiled = warm_up(params, series)
-        if not args.json:
-            print(f"compiled in {compiled:.1f} s", file=sys.stderr)
+    compiled = compile_first(params, series, quiet=args.json)  # the first run of this path: say so, apart
     # progress: the reference integrator's (lines in a log), a long fast run's on a terminal only
     progress = not (args.json or args.quiet) and (integrator == "reference" or sys.stderr.isatty())
     if not series:  # metrics only: no time series is made
