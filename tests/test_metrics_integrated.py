@@ -171,7 +171,7 @@ def test_cli_refuses_a_series_too_large_and_writes_nothing(tmp_path):
 TWO_RUNS = """
 import json
 from wormsim import Params, simulate_metrics
-p = Params().updated({"run.t_end": 2.0, "run.t_settle": 0.0, "solver.check": False})
+p = Params().updated({"run.t_end": 20.0, "run.t_settle": 0.0, "solver.check": False})
 print(json.dumps([simulate_metrics(p).to_dict() for _ in range(2)]))
 """
 
