@@ -9,8 +9,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from wormsim.cli._common import add_config_options, check_output, config_overrides, path_exists
-from wormsim.config import load_config
+from wormsim.cli._common import add_config_options, check_output, compile_first, config_overrides, path_exists
 from wormsim.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -182,6 +181,7 @@ def _finite(value: object) -> object:
 
 def cmd_scan(args: argparse.Namespace) -> int:
     """Run (or resume) a scan and print where its best point is."""
+    from wormsim.config import load_config  # imported late: keeps --help fast
     from wormsim.search import Grid, make_executor, open_scan, parse_axis, run_scan
     from wormsim.search._store import holds_other_scan
 
@@ -196,6 +196,8 @@ def cmd_scan(args: argparse.Namespace) -> int:
         Grid(grid.axes, base.updated({"solver.integrator": "fast"})).check()  # every point valid before deleting
     if not args.quiet and not args.json:
         print(f"scan of {grid.size} points over {', '.join(grid.keys)} into {args.out}", file=sys.stderr)
+    if args.scheduler is None:  # local workers: they load what this process compiles
+        compile_first(base.updated({"solver.integrator": "fast"}), quiet=args.quiet or args.json)
     with make_executor(args.workers, args.scheduler) as executor:  # an unreachable scheduler: before deleting
         if replace:
             import shutil
@@ -264,6 +266,8 @@ def _start_values(start: str | None, keys: list[str], max_rod_angle: float | Non
         scan_base = Params.from_dict(tomllib.loads(ds.attrs["base_config"]))
         values = scan_base.updated(point)
         return {k: float(key_value(values, k)) for k in keys}
+    from wormsim.config import load_config
+
     params = load_config(path)
     return {k: float(key_value(params, k)) for k in keys}
 
@@ -320,6 +324,7 @@ def _optimisation_files(out: Path) -> list[Path]:
 
 def cmd_optimize(args: argparse.Namespace) -> int:
     """Run (or resume) an optimisation and print its best point."""
+    from wormsim.config import load_config
     from wormsim.search import make_executor, make_problem, parse_bounds, run_optimization
     from wormsim.search._constraints import parse_constraints
 
@@ -358,6 +363,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     old_files = _optimisation_files(args.out) if args.force else []
+    if args.scheduler is None:  # local workers: they load what this process compiles
+        compile_first(base, quiet=args.quiet or args.json)
     with make_executor(workers, args.scheduler) as executor:
         for path in old_files:  # after every check, before the first evaluation
             path.unlink()
@@ -370,7 +377,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         return 0 if report.best_params is not None else 1
     unit = "m/s" if args.objective.endswith("speed") else ""
     print(f"evaluations       {report.evaluations} ({report.computed} computed now)")
-    print(f"stopped           {report.message}")
+    print(f"outcome           {report.message}")
     if report.best_params is not None:
         where = ", ".join(f"{k} = {v:.6g}" for k, v in report.best_params.items())
         print(f"best {args.objective:<13}{report.best_objective:.6g} {unit} at evaluation {report.best_eval}")
@@ -393,6 +400,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
 def cmd_pareto(args: argparse.Namespace) -> int:
     """Run (or resume) a Pareto search and print its front's extremes."""
+    from wormsim.config import load_config
     from wormsim.search import make_executor, parse_bounds
     from wormsim.search._pareto import make_pareto_problem, parse_objectives, run_pareto
     from wormsim.viz import require
@@ -434,6 +442,8 @@ def cmd_pareto(args: argparse.Namespace) -> int:
             + f", log in {args.out}",
             file=sys.stderr,
         )
+    if args.scheduler is None:  # local workers: they load what this process compiles
+        compile_first(base, quiet=args.quiet or args.json)
     with make_executor(args.workers, args.scheduler) as executor:
         report = run_pareto(
             problem, args.out, max_evals=args.max_evals, resume=args.resume, executor=executor, progress=not args.quiet
@@ -443,7 +453,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
         return 0 if report.front else 1
     print(f"evaluations       {report.evaluations} ({report.computed} computed now), {report.generations} generations")
-    print(f"stopped           {report.message}")
+    print(f"outcome           {report.message}")
     if not report.front:
         print("no evaluation met every constraint")
         return 1

@@ -8,18 +8,18 @@ import math
 import sys
 from pathlib import Path
 
+from wormsim.choices import FRICTION_MODELS, INTEGRATORS
 from wormsim.cli._common import (
     add_config_options,
     add_force_option,
     check_lookup,
     check_new_file,
     check_output,
+    compile_first,
     config_overrides,
     path_exists,
 )
-from wormsim.config import load_config
 from wormsim.errors import ConfigError
-from wormsim.params import FRICTION_MODELS, INTEGRATORS
 from wormsim.units import metric_units
 
 RUN_FILES = ("result.nc", "config.toml")
@@ -36,11 +36,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_config_options(sim)
     sim.add_argument("--t-end", metavar="S", type=float, help="simulated time in seconds (run.t_end)")
+    sim.add_argument(
+        "--t-settle",
+        metavar="S",
+        type=float,
+        help="seconds before the mean-speed window (run.t_settle; default 10 s for --t-end >= 30, else a third of it)",
+    )
     sim.add_argument("--friction", choices=FRICTION_MODELS, help="friction model (ground.friction)")
     sim.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (solver.integrator)")
     sim.add_argument("--dt", metavar="S", type=float, help="step of the fast integrator (solver.dt)")
     sim.add_argument("--out", metavar="DIR", type=Path, help="save result.nc (xarray/NetCDF) and config.toml here")
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    sim.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress report (a long run shows one on a terminal, the reference integrator's everywhere)",
+    )
     sim.add_argument(
         "--animate",
         metavar="FILE",
@@ -95,7 +106,11 @@ def _format_metrics(metrics: dict[str, object]) -> str:
             + (f" (dt = {metrics['dt']:.3g} s, {_error_estimate(metrics)})" if metrics["integrator"] == "fast" else ""),
         ),
         ("steps, rhs calls / solves", f"{metrics['n_steps']}, {metrics['n_rhs']}"),
-        ("wall time", f"{metrics['wall_time_s']:.3g} s"),
+        (
+            "wall time",
+            f"{metrics['wall_time_s']:.3g} s"
+            + (f"  (loading the compiled code: {metrics['load_time_s']:.3g} s more)" if metrics["load_time_s"] else ""),
+        ),
     ]
     width = max(len(name) for name, _ in rows)
     return "\n".join(f"{name:<{width}}  {value}" for name, value in rows)
@@ -123,12 +138,14 @@ def _json_safe(value: object) -> object:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from wormsim.compilation import is_cached, warm_up  # imported late: keeps --help fast
+    from wormsim.config import load_config
     from wormsim.simulate import check_run_memory, check_series_memory, check_supported, simulate, simulate_metrics
 
     overrides = config_overrides(args)
     if args.t_end is not None:
         overrides.append(f"run.t_end={args.t_end!r}")
+    if args.t_settle is not None:
+        overrides.append(f"run.t_settle={args.t_settle!r}")
     if args.friction is not None:
         overrides.append(f"ground.friction={args.friction}")
     if args.integrator is not None:
@@ -156,23 +173,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     integrator = params.solver.integrator
-    if is_cached(params, series) is False:  # the first run after an install: say so, keep it out of the wall time
-        if not args.json:
-            print(
-                f"compiling the {integrator} integrator's kernels (once after an install or an upgrade, "
-                "then cached; this takes a while) ...",
-                file=sys.stderr,
-            )
-        seconds = warm_up(params, series)
-        if not args.json:
-            print(f"compiled in {seconds:.1f} s", file=sys.stderr)
-    progress = not args.json and integrator == "reference"
+    compiled = compile_first(params, series, quiet=args.json)  # the first run of this path: say so, apart
+    # progress: the reference integrator's (lines in a log), a long fast run's on a terminal only
+    progress = not (args.json or args.quiet) and (integrator == "reference" or sys.stderr.isatty())
     if not series:  # metrics only: no time series is made
         metrics = simulate_metrics(params, progress=progress).to_dict()
         result = None
     else:
         result = simulate(params, progress=progress)
         metrics = result.metrics.to_dict()
+    metrics["load_time_s"] += compiled  # the compile before the run is its loading too
     if args.out is not None:
         nc, toml = result.save(args.out)
         metrics["output"] = str(args.out)
