@@ -15,7 +15,7 @@ import sys
 import types
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+__version__ = "0.9.0"
 
 from wormsim._cache import clear_stale_caches  # noqa: E402  (before any compiled function loads its cache)
 
