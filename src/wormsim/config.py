@@ -96,6 +96,41 @@ _JOINT_RULES = {
 """Rules that tie a key to another one (checked by :class:`~wormsim.params.Params`), for the comments."""
 
 
+@dataclasses.dataclass(frozen=True)
+class ConfigKey:
+    """One key of the config as ``wormsim config`` prints it and the documentation's reference lists it."""
+
+    table: str
+    """The key's table, e.g. ``"joints"``."""
+    name: str
+    """The key's name within its table, e.g. ``"k"``."""
+    value: str | None
+    """Its value as TOML text (as :func:`config_toml` writes it); ``None`` when unset (it then follows other keys)."""
+    unit: str
+    """SI unit, space-separated with a slash (``"N m/rad"``); ``"-"`` for a pure number, a name or a switch."""
+    rule: str
+    """What a value must satisfy, e.g. ``"must be >= 0"``, with any rule that ties it to another key."""
+    follows: str
+    """What an unset key follows (``"equal to joints.k"``); empty for a key that always has a value."""
+
+
+def config_tables() -> dict[str, str]:
+    """Each config table's name -> its one-line description (the comment ``wormsim config`` prints above it)."""
+    return {table: _table_comment(cls) for table, cls in SECTIONS.items()}
+
+
+def config_keys(params: Params) -> list[ConfigKey]:
+    """Every key of ``params``' config, table by table in the order ``wormsim config`` prints them."""
+    data = params.to_dict()
+    keys = []
+    for table, cls in SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            rule = " ".join(filter(None, (f.metadata["rule"], _JOINT_RULES.get(f"{table}.{f.name}"))))
+            value = _toml_value(data[table][f.name]) if f.name in data[table] else None
+            keys.append(ConfigKey(table, f.name, value, f.metadata["unit"], rule, f.metadata["follows"]))
+    return keys
+
+
 def commented_config_toml(params: Params) -> str:
     """The complete config as TOML for people: a comment per table, and per key its unit and rule.
 
@@ -103,20 +138,20 @@ def commented_config_toml(params: Params) -> str:
     ``params`` (the comments are TOML comments; the values are those of :func:`config_toml`).
     Units are SI; ``-`` marks a pure number, a name or a switch.
     """
-    data = params.to_dict()
     lines = [
         "# wormsim config: every key, with its unit and rule.",
         "# Read back with `wormsim simulate --config FILE`; missing keys take the defaults.",
     ]
-    for table, cls in SECTIONS.items():
-        lines += ["", f"# {_table_comment(cls)}", f"[{table}]"]
-        for f in dataclasses.fields(cls):
-            rule = " ".join(filter(None, (f.metadata["rule"], _JOINT_RULES.get(f"{table}.{f.name}"))))
-            if f.name not in data[table]:  # unset: follows other keys
-                follows = f.metadata["follows"]
-                lines.append(f"# {f.name} =  # {f.metadata['unit']}; unset: {follows}; {rule} when set")
-                continue
-            lines.append(f"{f.name} = {_toml_value(data[table][f.name])}  # {f.metadata['unit']}; {rule}")
+    tables = config_tables()
+    table = ""
+    for key in config_keys(params):
+        if key.table != table:
+            table = key.table
+            lines += ["", f"# {tables[table]}", f"[{table}]"]
+        if key.value is None:  # unset: follows other keys
+            lines.append(f"# {key.name} =  # {key.unit}; unset: {key.follows}; {key.rule} when set")
+        else:
+            lines.append(f"{key.name} = {key.value}  # {key.unit}; {key.rule}")
     return "\n".join(lines) + "\n"
 
 

@@ -1,4 +1,4 @@
-"""Closed-loop control from Python at a control rate, in both integrators (issue 12 item 4).
+"""Closed-loop control from Python at a control rate, in both integrators.
 
 Every ``control_dt`` the compiled loop returns to Python with the state (:class:`ControlState`), the controller
 returns the joints' commands (rest angles, or torques under ``drive.law = "torque"``), and the loop runs on with

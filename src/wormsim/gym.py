@@ -1,4 +1,4 @@
-"""Gymnasium environments of wormsim's worms (issue 12 item 5): ``wormsim/Worm-v0`` and ``wormsim/Snake-v0``.
+"""Gymnasium environments of wormsim's worms: ``wormsim/Worm-v0`` and ``wormsim/Snake-v0``.
 
 ``import wormsim.gym`` registers them; ``gymnasium.make("wormsim/Worm-v0")`` then makes one.  Each step holds the
 action, the joints' commands, for ``control_dt`` seconds of the fast integrator (a piece of
@@ -120,6 +120,22 @@ class WormEnv(gymnasium.Env):
         )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Start an episode: the straight body at rest at its static sinkage (the same for every seed).
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds the environment's random generator (Gymnasium's contract; the episode does not depend on it).
+        options : dict, optional
+            Not used.
+
+        Returns
+        -------
+        observation : ndarray, shape (6N + 4(N-2) + N,)
+            The first observation (see the module's description).
+        info : dict
+            ``{"t": 0.0}``, the simulated time, s.
+        """
         super().reset(seed=seed)
         y0 = self.model.initial_state()
         self._session = ControlSession(self.model, self.spatial, y0, self.settings, self.control_dt)
@@ -128,6 +144,35 @@ class WormEnv(gymnasium.Env):
         return self._observe(self._state), {"t": 0.0}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Hold ``action``, the joints' commands, for ``control_dt`` seconds and return what follows.
+
+        Parameters
+        ----------
+        action : array_like, shape (N-2,) or (2, N-2)
+            One command per joint (rad under the angle law, N m under the torque law; vertical then lateral for
+            the snake), clipped to the action space.
+
+        Returns
+        -------
+        observation : ndarray, shape (6N + 4(N-2) + N,)
+            The state after the step.
+        reward : float
+            The centre of mass's speed along the start heading over the step, m/s, less ``control_cost`` times
+            the mean square command; 0 when the run diverged.
+        terminated : bool
+            Whether the simulation diverged or reached a singular configuration.
+        truncated : bool
+            Whether the episode reached ``episode_seconds``.
+        info : dict
+            ``t``, the simulated time (s), and ``speed`` (m/s) or ``diverged``.
+
+        Raises
+        ------
+        RuntimeError
+            Before :meth:`reset`, or after an episode that diverged.
+        ValueError
+            An action that holds a value that is not finite.
+        """
         if self._session is None:
             raise RuntimeError("call reset() before step()")
         commands = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)

@@ -125,10 +125,13 @@ class Body(_Section):
     TABLE = "body"
 
     N: int = _spec(20, "must be an integer >= 2", lambda n: n >= 2, kind="int", unit="-")
+    """Number of point masses (nodes) ``N``; the chain has ``N - 1`` rods and ``N - 2`` joints."""
     m: float | tuple[float, ...] = _spec(
         2.0, "must be > 0 (a number, or a list of N numbers)", _positive, kind="mass", unit="kg"
     )
+    """Mass of each node ``m``, kg (Table 1: 2 kg), or a list of ``N`` masses from tail to head."""
     L: float = _spec(0.1, "must be > 0", _positive, unit="m")
+    """Rest length of each rod ``L``, m (not given by the paper; 0.1 m assumed)."""
     peristalsis_amplitude: float = _spec(0.0, "must be in [0, 1)", lambda e: 0 <= e < 1, unit="-")
     """Relative amplitude eps of the rod-length wave ``L_i(t) = L (1 + eps sin(Omega t + kappa i))``."""
     peristalsis_omega: float = _spec(0.0, "must be a finite number", _any, unit="rad/s")
@@ -155,6 +158,7 @@ class Body(_Section):
 
     @property
     def total_mass(self) -> float:
+        """Mass of the whole body, kg."""
         return float(sum(self.masses()))
 
     def contact_law(self, ground: Ground) -> tuple[float, float, float]:
@@ -171,7 +175,9 @@ class Joints(_Section):
     TABLE = "joints"
 
     k: float = _spec(500.0, "must be >= 0", _nonnegative, unit="N m/rad")
+    """Torsional stiffness ``k`` of the vertical bending springs (eqs. 5, 11), N m/rad."""
     b: float = _spec(50.0, "must be >= 0", _nonnegative, unit="N m s/rad")
+    """Torsional damping ``b`` of the vertical bending (eqs. 5, 11), N m s/rad."""
     k_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="N m/rad", follows="equal to joints.k")
     """Stiffness of the lateral bending springs; unset: equal to ``k``."""
     b_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="N m s/rad", follows="equal to joints.b")
@@ -207,10 +213,12 @@ class Joints(_Section):
 
     @property
     def stiffness_lateral(self) -> float:
+        """Stiffness of the lateral bending springs, N m/rad: ``k_lateral``, or ``k`` when unset."""
         return self.k if self.k_lateral is None else self.k_lateral
 
     @property
     def damping_lateral(self) -> float:
+        """Damping of the lateral bending, N m s/rad: ``b_lateral``, or ``b`` when unset."""
         return self.b if self.b_lateral is None else self.b_lateral
 
 
@@ -225,9 +233,13 @@ class Drive(_Section, _Waveform):
     TABLE = "drive"
 
     A: float = _spec(1.3, "must be a finite number", _any, unit="rad")
+    """Amplitude ``A`` of the rest-angle wave ``psi0_i = A sin(omega t + theta i) + c`` (eq. 12), rad."""
     omega: float = _spec(2.0, "must be >= 0", _nonnegative, unit="rad/s")
+    """Angular frequency ``omega`` of the wave, rad/s; the lateral wave shares it."""
     theta: float = _spec(5.25, "must be a finite number", _any, unit="rad")
+    """Phase shift ``theta`` (the paper's vartheta) from joint to joint, rad; ``i`` is the 1-based node index."""
     c: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Constant ``c`` added to the rest angles (eq. 12), rad."""
     soft_start: float = _spec(1.0, "must be >= 0 (0 switches the soft start off)", _nonnegative, unit="1/s")
     """Rate ``a`` of the soft start ``1 - exp(-a t)``, 1/s."""
     law: str = _spec(
@@ -274,9 +286,13 @@ class DriveLateral(_Section, _Waveform):
     TABLE = "drive_lateral"
 
     A: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Amplitude of the lateral rest-angle wave, rad."""
     theta: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Phase shift of the lateral wave from joint to joint, rad."""
     c: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Constant added to the lateral rest angles, rad."""
     phase: float = _spec(0.0, "must be a finite number", _any, unit="rad")
+    """Phase of the lateral wave ahead of the vertical one, rad."""
     law: str | None = _spec(
         None,
         "must be one of " + ", ".join(DRIVE_LAW_NAMES),
@@ -311,7 +327,9 @@ class Ground(_Section):
     TABLE = "ground"
 
     k_g: float = _spec(1e5, "must be > 0", _positive, unit="N/m")
+    """Stiffness ``k_g`` of the Kelvin-Voigt ground (eq. 13), N/m."""
     b_g: float = _spec(1e3, "must be >= 0", _nonnegative, unit="N s/m")
+    """Damping ``b_g`` of the Kelvin-Voigt ground (eq. 13), N s/m."""
     mu: float = _spec(0.5, "must be >= 0", _nonnegative, unit="-")
     """Kinetic friction coefficient (forward: along the body's tangent towards the head)."""
     mu0: float = _spec(0.6, "must be >= 0", _nonnegative, unit="-")
@@ -327,9 +345,11 @@ class Ground(_Section):
     mu0_lateral: float | None = _spec(None, "must be >= 0", _nonnegative, unit="-", follows="mu_lateral times mu0 / mu")
     """Static coefficient across the body; unset: ``mu_lateral`` times ``mu0 / mu``."""
     v_eps: float = _spec(1e-3, "must be > 0", _positive, unit="m/s")
+    """Velocity scale of the smooth friction law ``mu F_n tanh(v / v_eps)``, m/s."""
     friction: str = _spec(
         "stickslip", "must be one of " + ", ".join(FRICTION_MODELS), _any, kind="str", choices=FRICTION_MODELS, unit="-"
     )
+    """``stickslip``: Coulomb friction with true static sticking; ``smooth``: ``mu F_n tanh(v / v_eps)``."""
 
     @property
     def kinetic(self) -> tuple[float, float, float]:
@@ -363,9 +383,13 @@ class Solver(_Section):
     integrator: str = _spec(
         "fast", "must be one of " + ", ".join(INTEGRATORS), _any, kind="str", choices=INTEGRATORS, unit="-"
     )
+    """``fast``: the fixed-step linearly implicit integrator; ``reference``: the event-driven stiff one."""
     alpha: float = _spec(10.0, "must be >= 0", _nonnegative, unit="1/s")
+    """Baumgarte parameter ``alpha`` (eq. 17) of the reference integrator, 1/s."""
     beta: float = _spec(10.0, "must be >= 0", _nonnegative, unit="1/s")
+    """Baumgarte parameter ``beta`` (eq. 17) of the reference integrator, 1/s."""
     rtol: float = _spec(1e-6, "must be in (0, 1)", lambda x: 0 < x < 1, unit="-")
+    """Relative tolerance of the reference integrator."""
     atol: float = _spec(1e-9, "must be > 0", _positive, unit="state units")
     """Absolute tolerance of the reference integrator, in the unit of each state component (m, m/s or J)."""
     method: str = _spec("Radau", "must be one of " + ", ".join(METHODS), _any, kind="str", choices=METHODS, unit="-")
@@ -391,8 +415,11 @@ class Run(_Section):
     TABLE = "run"
 
     t_end: float = _spec(30.0, "must be > 0", _positive, unit="s")
+    """Simulated duration, s."""
     t_settle: float = _spec(10.0, "must be >= 0", _nonnegative, unit="s")
+    """Start of the mean-speed window: the speed is measured over whole drive periods after it, s."""
     g: float = _spec(9.81, "must be >= 0", _nonnegative, unit="m/s^2")
+    """Gravitational acceleration along -z, m/s^2."""
     output_dt: float = _spec(0.02, "must be > 0", _positive, unit="s")
     """Spacing of the saved time series, s."""
 

@@ -57,7 +57,10 @@ class Metrics:
     mean_speed: float
     """Centre-of-mass x displacement over the window, divided by its length, m/s."""
     window_start: float
+    """Start of the mean-speed window: the largest whole number of drive periods that fits in
+    ``[t_settle, t_end]`` and ends at ``t_end`` (the whole of it if no period fits), s."""
     window_end: float
+    """End of the mean-speed window (``t_end``), s."""
     distance: float
     """Centre-of-mass x displacement over the whole run, m."""
     max_constraint_error: float
@@ -66,14 +69,17 @@ class Metrics:
     """Largest rod stretching-rate error ``| d|r_i|/dt - L_i' |`` over all steps, m/s."""
     max_rod_angle: float
     """Largest angle of any rod from the +x direction over the run, rad (above pi/2 a rod points
-    backwards: the body has folded over or tumbles).  Fast integrator: every step; reference: the samples."""
+    backwards: the body has folded over or tumbles), taken at every step."""
     actuator_work: float
-    """Net work of the muscles over the run, J."""
+    """Net work of the actuators over the run, J: under the angle law ``int sum -k (psi - psi0) psi0' dt``, under
+    the torque law ``int sum tau_act psi' dt``; integrated with the state."""
     actuator_positive_work: float
-    """Work of the muscles counting only the positive power of each joint, J (from the samples)."""
+    """Work of the actuators counting only each joint's positive power, J (what motors that cannot recover energy
+    deliver); integrated with the state."""
     cost_of_transport: float
     """``actuator_work / (total mass * g * |distance|)``."""
     final_kinetic_energy: float
+    """Kinetic energy of the body at ``t_end``, J."""
     contact_switches: int
     """Touchdowns plus lift-offs."""
     stick_events: int
@@ -81,7 +87,9 @@ class Metrics:
     slip_events: int
     """Transitions of a stuck node into slipping."""
     friction: str
+    """The friction law of the run: ``stickslip`` or ``smooth``."""
     integrator: str
+    """The integrator of the run: ``fast`` or ``reference``."""
     dt: float
     """Fixed step the fast integrator used (NaN for the reference integrator), s."""
     speed_error_estimate: float
@@ -107,6 +115,7 @@ class Metrics:
     """Largest positive work ``int max(tau psi', 0) dt`` of an actuator over the run, J."""
 
     def to_dict(self) -> dict[str, Any]:
+        """The metrics as a ``{name: value}`` dict (the JSON of ``wormsim simulate --json``)."""
         return dataclasses.asdict(self)
 
 
@@ -193,14 +202,17 @@ class Result:
 
     @property
     def n_nodes(self) -> int:
+        """Number of nodes ``N``."""
         return self.q.shape[1] // 2
 
     @property
     def x(self) -> np.ndarray:
+        """Node x positions, shape (T, N), m."""
         return self.q[:, : self.n_nodes]
 
     @property
     def z(self) -> np.ndarray:
+        """Node z positions (height), shape (T, N), m."""
         return self.q[:, self.n_nodes :]
 
     @property

@@ -173,14 +173,17 @@ class Grid:
 
     @property
     def keys(self) -> tuple[str, ...]:
+        """The scanned config keys, in the grid's axis order."""
         return tuple(a.key for a in self.axes)
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Number of values along each axis."""
         return tuple(len(a) for a in self.axes)
 
     @property
     def size(self) -> int:
+        """Number of points of the grid."""
         return math.prod(self.shape)
 
     def point(self, index: Sequence[int]) -> dict[str, float]:

@@ -318,6 +318,7 @@ class EvaluationLog:
                     f.truncate(len(good))
 
     def append(self, record: dict[str, Any]) -> None:
+        """Append one evaluation's record as a JSON line, flushed to disk before returning."""
         line = json.dumps(record, allow_nan=False) + "\n"
         with open(self.path, "a", encoding="utf-8") as f:
             f.write(line)
@@ -491,6 +492,7 @@ class OptimizationReport:
     closest: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        """The report as the JSON object of ``summary.json``."""
         out = {
             "best_params": self.best_params,
             "best_objective": self.best_objective,

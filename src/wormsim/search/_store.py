@@ -68,7 +68,7 @@ for _name, (_, _attrs) in VARIABLES.items():
 
 _FIRST = ("mean_speed", "distance", "cost_of_transport", "max_constraint_error", "status", "message")
 ORDER = _FIRST + tuple(name for name in VARIABLES if name not in _FIRST)
-"""Order of the variables in the opened Dataset: the issue's five first."""
+"""Order of the variables in the opened Dataset: the five main metrics first."""
 
 FILL = {"float64": math.nan, "int64": -1, "str": PENDING}
 

@@ -6,15 +6,20 @@ without matplotlib installed.
 
 Modules
 -------
-animation       ``wormsim animate``: GIF (Pillow), MP4 (imageio-ffmpeg), self-contained HTML, PNG still;
-                spatial runs: a top view beside the side view, and a 3-D view on the HTML page
-run_figures     ``wormsim plot RUN_DIR``: snapshots (Fig. 4), centre of mass, angles, contacts, errors, energy;
-                spatial runs: snapshots from above, ground tracks of head and centre of mass
-baumgarte       ``wormsim plot --baumgarte``: the two-mass rod of Fig. 6 with and without stabilisation
-scan_figures    ``wormsim plot SCAN.zarr`` and ``wormsim plot OPTDIR``: parameter maps, optimisation history
-data            reading run directories, scan stores and optimisation logs, with one-line errors
-spatial         the spatial quantities of a run (y, lateral angles, ground speed): zeros for planar runs
-style           colours (Okabe-Ito, viridis), units of config keys, saving figures atomically
+
+- :mod:`~wormsim.viz.animation`: ``wormsim animate``: GIF (Pillow), MP4 (imageio-ffmpeg), self-contained HTML, PNG
+  still; spatial runs: a top view beside the side view, and a 3-D view on the HTML page.
+- :mod:`~wormsim.viz.run_figures`: ``wormsim plot RUN_DIR``: snapshots (Fig. 4), centre of mass, angles, contacts,
+  errors, energy; spatial runs: snapshots from above, ground tracks of head and centre of mass.
+- :mod:`~wormsim.viz.baumgarte`: ``wormsim plot --baumgarte``: the two-mass rod of Fig. 6 with and without
+  stabilisation.
+- :mod:`~wormsim.viz.scan_figures`: ``wormsim plot SCAN.zarr`` and ``wormsim plot OPTDIR``: parameter maps,
+  optimisation history.
+- :mod:`~wormsim.viz.report`: ``wormsim report RUN_DIR``: the design report.
+- ``data``: reading run directories, scan stores and optimisation logs, with one-line errors.
+- :mod:`~wormsim.viz.spatial`: the spatial quantities of a run (y, lateral angles, ground speed): zeros for planar
+  runs.
+- ``style``: colours (Okabe-Ito, viridis), units of config keys, saving figures atomically.
 """
 
 from __future__ import annotations

@@ -235,6 +235,7 @@ class Scene:
 
     @property
     def n_frames(self) -> int:
+        """Number of frames of the scene."""
         return int(self.time.shape[0])
 
     @property

@@ -163,6 +163,7 @@ def clearance_note(ds: xr.Dataset, radius: float) -> str:
 
 
 def performance_table(metrics: dict[str, Any], spatial: bool) -> str:
+    """The HTML table of what a gait achieves: speeds, distance, cost of transport, works, the rods' largest angle."""
     rows = [
         ("mean_speed", metrics.get("mean_speed"), "m/s"),
         ("distance", metrics.get("distance"), "m"),
