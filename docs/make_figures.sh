@@ -31,3 +31,9 @@ cp "$work/earthworm_figures/node_tracks.png" docs/figures/earthworm_tracks.png
 wormsim simulate --set joints.torque_limit=15 --set joints.speed_limit=2 --out "$work/servo"
 wormsim plot "$work/servo" --out "$work/servo_figures"
 cp "$work/servo_figures/actuator_torques.png" docs/figures/servo_torques.png
+
+# the reference snake (spatial model), seen from above
+wormsim simulate --config examples/snake.toml --out "$work/snake"
+wormsim plot "$work/snake" --out "$work/snake_figures"
+cp "$work/snake_figures/top_view.png" docs/figures/snake_top_view.png
+cp "$work/snake_figures/ground_tracks.png" docs/figures/snake_ground_tracks.png
