@@ -131,10 +131,12 @@ def test_a_bar_on_stderr_of_a_terminal_of_zero_rows_is_drawn(columns, rows, monk
     assert len(parts[-1]) == (columns or FALLBACK_COLUMNS)
 
 
+@pytest.mark.parametrize("spatial", [False, True], ids=["planar", "spatial"])
 @pytest.mark.parametrize("check", [True, False])
-def test_a_long_metrics_only_fast_run_reports_its_progress_and_keeps_its_result(check, monkeypatch, capsys):
-    """A metrics-only planar fast run of at least PROGRESS_MIN_STEPS steps reports its checkpoints (the coarser run
-    of the step-doubling check counts half as many more); its metrics are those of the run that reports nothing."""
+def test_a_long_metrics_only_fast_run_reports_its_progress_and_keeps_its_result(check, spatial, monkeypatch, capsys):
+    """A metrics-only fast run of at least PROGRESS_MIN_STEPS steps, planar or spatial, reports its checkpoints (the
+    coarser run of the step-doubling check counts half as many more); its metrics are those of the run that reports
+    nothing."""
     import dataclasses
 
     from wormsim import Params, simulate_metrics
@@ -142,7 +144,9 @@ def test_a_long_metrics_only_fast_run_reports_its_progress_and_keeps_its_result(
     simulate_module = importlib.import_module("wormsim.simulate")
 
     monkeypatch.setattr(simulate_module, "PROGRESS_MIN_STEPS", 1000)  # a short run stands for a long one
-    params = Params().updated({"body.N": 6, "run.t_end": 8.0, "solver.check": check})
+    snake = {"drive_lateral.A": 0.4, "drive_lateral.theta": 0.8, "joints.k_lateral": 800.0} if spatial else {}
+    params = Params().updated({"body.N": 6, "run.t_end": 8.0, "solver.check": check, **snake})
+    assert params.is_spatial == spatial
     quiet = simulate_metrics(params)
     assert capsys.readouterr().err == ""
     loud = simulate_metrics(params, progress=True)

@@ -259,7 +259,8 @@ def _run_integrator(
     elif solver.integrator == "fast":
         output_dt = run.output_dt if series else None
         settings = FastSettings.from_params(params)
-        if progress and not series and not params.is_spatial and not model.custom and shows_fast_progress(params):
+        custom = isinstance(model, WormModel) and model.custom  # a Python control or rod-length function
+        if progress and not series and not custom and shows_fast_progress(params):
             return _fast_with_progress(model, y_start, run.t_end, ws, settings)
         if params.is_spatial:
             from wormsim.solvers.fast_spatial import integrate_fast_spatial
@@ -292,14 +293,16 @@ def _run_integrator(
 
 def shows_fast_progress(params: Params) -> bool:
     """Whether a metrics-only fast run of ``params`` is long enough to report its progress: at least
-    :data:`PROGRESS_MIN_STEPS` steps (a few seconds); planar only, so far."""
-    return not params.is_spatial and step_count(params.run.t_end, params.solver.dt)[0] >= PROGRESS_MIN_STEPS
+    :data:`PROGRESS_MIN_STEPS` steps (a few seconds)."""
+    return step_count(params.run.t_end, params.solver.dt)[0] >= PROGRESS_MIN_STEPS
 
 
 def _fast_with_progress(
-    model: WormModel, y_start: np.ndarray, t_end: float, ws: float, settings: FastSettings
+    model: WormModel | SpatialWorm, y_start: np.ndarray, t_end: float, ws: float, settings: FastSettings
 ) -> Trajectory:
-    """:func:`~wormsim.solvers.fast.integrate_fast` of a metrics-only planar run, with its progress on stderr.
+    """:func:`~wormsim.solvers.fast.integrate_fast` (or the spatial model's
+    :func:`~wormsim.solvers.fast_spatial.integrate_fast_spatial`) of a metrics-only run, with its progress on
+    stderr.
 
     The run saves :data:`PROGRESS_PROBES` probe states (the metrics do not depend on the samples, nor the steps
     on their spacing: the result is that of the run without them), in a worker thread (the compiled loop releases
@@ -313,8 +316,15 @@ def _fast_with_progress(
     plan.out_y[:, 0] = np.nan  # a probe is filled when its first entry is a number
     outcome: list[object] = []
 
+    spatial = not isinstance(model, WormModel)
+
     def work() -> None:
         try:
+            if spatial:
+                from wormsim.solvers.fast_spatial import spatial_simulation
+
+                outcome.append(spatial_simulation(model, y_start, t_end, ws, settings, plan))
+                return
             outcome.append(
                 fast_simulation(
                     y_start,
@@ -354,8 +364,12 @@ def _fast_with_progress(
     result = outcome[0]
     if isinstance(result, BaseException):
         raise result
-    coms = ((result.run.com_start, 0.0), (result.run.com_window_start, 0.0), (result.run.com_end, 0.0))
     empty = plan.out_y[:0], plan.out_mode[:0]
+    if spatial:
+        from wormsim.solvers.fast_spatial import spatial_trajectory
+
+        return spatial_trajectory(model, result, np.zeros(0), *empty, plan.y_end)
+    coms = ((result.run.com_start, 0.0), (result.run.com_window_start, 0.0), (result.run.com_end, 0.0))
     return fast_trajectory(result, np.zeros(0), *empty, plan.y_end, 4 * model.n_nodes, coms)
 
 

@@ -78,6 +78,7 @@ from wormsim.solvers.fast import (
     STATUS_OK,
     STATUS_SINGULAR,
     FastSettings,
+    OutputPlan,
     RunPlan,
     Samples,
     StepReport,
@@ -1690,10 +1691,25 @@ def run_fast_spatial(
     y_end : ndarray, shape (state_size,)
     """
     y0 = np.asarray(y0, dtype=float)
-    n = model.n_nodes
-    plan = output_plan(t_end, settings, output_dt, y0.size, n)
-    span = t_end - window_start
+    plan = output_plan(t_end, settings, output_dt, y0.size, model.n_nodes)
+    outcome = spatial_simulation(model, y0, t_end, window_start, settings, plan)
+    times = sample_times(plan.samples, plan.out_every * plan.dt, t_end)
+    return outcome, times, plan.out_y, plan.out_mode, plan.y_end
 
+
+def spatial_simulation(
+    model: SpatialWorm,
+    y0: np.ndarray,
+    t_end: float,
+    window_start: float,
+    settings: FastSettings,
+    plan: OutputPlan,
+) -> SpatialOutcome:
+    """:func:`run_fast_spatial` into the arrays of ``plan`` (:func:`~wormsim.solvers.fast.output_plan`), which the
+    caller owns: it may watch them fill from another thread (the compiled run releases the GIL), as a progress
+    report does."""
+    n = model.n_nodes
+    span = t_end - window_start
     workspaces: dict[float, SpatialWorkspace] = {}  # by step: the finest run's holds the demands
     body = spatial_body(model)
 
@@ -1711,7 +1727,7 @@ def run_fast_spatial(
     )
     res = checked.run
     angle = math.acos(max(-1.0, min(1.0, res.min_heading_cos)))
-    outcome = SpatialOutcome(
+    return SpatialOutcome(
         checked.status,
         res,
         checked.linear_solves,
@@ -1721,8 +1737,6 @@ def run_fast_spatial(
         angle,
         workspaces[checked.dt].demands[:N_SUMS].copy(),
     )
-    times = sample_times(plan.samples, plan.out_every * plan.dt, t_end)
-    return outcome, times, plan.out_y, plan.out_mode, plan.y_end
 
 
 def failure_cause(outcome: SpatialOutcome) -> str:
@@ -1747,6 +1761,20 @@ def integrate_fast_spatial(
         above tolerance.
     """
     outcome, t, out_y, out_mode, y_end = run_fast_spatial(model, y0, t_end, window_start, settings, output_dt)
+    return spatial_trajectory(model, outcome, t, out_y, out_mode, y_end)
+
+
+def spatial_trajectory(
+    model: SpatialWorm,
+    outcome: SpatialOutcome,
+    t: np.ndarray,
+    out_y: np.ndarray,
+    out_mode: np.ndarray,
+    y_end: np.ndarray,
+) -> Trajectory:
+    """A spatial run's outcome and samples as a :class:`~wormsim.solvers.base.Trajectory`
+    (:func:`~wormsim.solvers.fast.fast_trajectory` with the spatial model's causes); raises as
+    :func:`integrate_fast_spatial` does."""
     run = outcome.run
     coms = (run.com_start, run.com_window_start, run.com_end)
     return fast.fast_trajectory(outcome, t, out_y, out_mode, y_end, model.quadrature_start, coms, CAUSES)
