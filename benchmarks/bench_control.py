@@ -48,7 +48,7 @@ def main() -> None:
     )
     for name, params in cases.items():
         model = build_model(params)
-        ws = window_start(params.run.t_end, params.run.t_settle, params.motion_omega)
+        ws = window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
         settings = FastSettings.from_params(params)
         shape = (2, params.body.N - 2) if params.is_spatial else (params.body.N - 2,)
         commands = np.zeros(shape)

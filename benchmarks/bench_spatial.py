@@ -65,7 +65,7 @@ def planar(n: int) -> Params:
 
 def runner(params: Params, spatial: bool) -> Callable[[], tuple[int, int]]:
     """A function running ``params`` once; it returns the steps and linear solves."""
-    ws = window_start(T_END, params.run.t_settle, params.drive.omega)
+    ws = window_start(T_END, params.run.settling_time, params.drive.omega)
     if spatial:
         model = SpatialWorm.from_params(params)
 

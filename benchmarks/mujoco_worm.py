@@ -73,7 +73,7 @@ def run_mujoco(params: Params, dt: float) -> tuple[float, float]:
     d = params.drive
     n = params.body.N
     steps = round(params.run.t_end / dt)
-    ws = window_start(params.run.t_end, params.run.t_settle, d.omega)
+    ws = window_start(params.run.t_end, params.run.settling_time, d.omega)
     ws_step = round(ws / dt)
     nodes = np.arange(2, n)  # 1-based node index of each actuated joint
     body_ids = [model.body(f"n{i}").id for i in range(n)]

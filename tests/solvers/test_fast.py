@@ -153,8 +153,13 @@ def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng
     x0, z0 = x.copy(), z.copy()
     stretch_before = constraint_jacobian(np.concatenate([x, z])) @ np.concatenate([vx, vz]) / 2 - lengths * rates
     before = np.max(np.abs(np.hypot(np.diff(x), np.diff(z)) - lengths) / lengths)
-    work = [np.empty(n - 1) for _ in range(6)]
-    err, rate_err, min_cos = project_rods(x, z, vx, vz, 1 / masses, mode, lengths, rates, 0.5 / lengths**2, 0.0, *work)
+    ws = fast.make_workspace(n)  # the blocks the projection works on
+    for row, values in ((fast.X, x), (fast.Z, z), (fast.VX, vx), (fast.VZ, vz)):
+        ws.state[row, :n] = values
+    for row, values in ((fast.LENGTH, lengths), (fast.RATE, rates), (fast.INV_2L2, 0.5 / lengths**2)):
+        ws.rods[row] = values
+    err, rate_err, min_cos = project_rods(ws.state, ws.rods, 1 / masses, mode, 0.0)
+    x, z, vx, vz = (ws.state[row, :n] for row in (fast.X, fast.Z, fast.VX, fast.VZ))
     rods = np.hypot(np.diff(x), np.diff(z))
     assert min_cos == pytest.approx(np.min(np.diff(x) / lengths), rel=1e-12)
     rate_after = np.abs((np.diff(x) * np.diff(vx) + np.diff(z) * np.diff(vz)) / rods - rates)

@@ -25,7 +25,7 @@ PLANAR_CASES = [Params(), *(p.updated(SHORT) for p in random_gaits(20, seed=2026
 
 
 def _window(params: Params) -> float:
-    return window_start(params.run.t_end, params.run.t_settle, params.drive.omega)
+    return window_start(params.run.t_end, params.run.settling_time, params.drive.omega)
 
 
 @pytest.mark.parametrize("friction", ["stickslip", "smooth"])

@@ -39,7 +39,7 @@ SNAKE = {
 
 def _run(model, params: Params):
     run = params.run
-    ws = window_start(run.t_end, run.t_settle, params.drive.omega)
+    ws = window_start(run.t_end, run.settling_time, params.drive.omega)
     s = params.solver
     return integrate(model, model.initial_state(), run.t_end, np.zeros(0), ws, rtol=s.rtol, atol=s.atol), ws
 
