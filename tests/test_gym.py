@@ -76,22 +76,35 @@ def test_the_control_cost_and_the_action_limits():
         a.step(np.array([math.nan, 0.0, 0.0, 0.0]))
 
 
+def _snake_episode(env, actions: np.ndarray) -> tuple[np.ndarray, bool, bool, float]:
+    """The observations of one episode under ``actions`` (one per step, up to the episode's end: a diverged
+    episode ends early), whether its last step terminated or truncated it, and the time it ended at, s."""
+    env.reset(seed=3)
+    observations = []
+    for action in actions:
+        observation, _, terminated, truncated, info = env.step(action)
+        observations.append(observation)
+        if terminated or truncated:
+            break
+    return np.array(observations), terminated, truncated, info["t"]
+
+
 def test_episodes_are_deterministic():
+    """The same actions give the same observations, bit for bit, over the whole episode: 20 steps of 0.05 s, the
+    last one truncating it at 1 s (none diverges); other actions give another episode, and every step moves the
+    body (an environment that ignored its actions or stood still would pass the first check alone)."""
     env = gymnasium.make("wormsim/Snake-v0", episode_seconds=1.0)
     rng = np.random.default_rng(5)
     actions = rng.uniform(-0.6, 0.6, size=(20, *env.action_space.shape))
-    runs = []
-    for _ in range(2):
-        env.reset(seed=3)
-        observations = []
-        for action in actions:  # up to the episode's end: a diverged episode ends early, and takes no more steps
-            observation, _, terminated, truncated, _ = env.step(action)
-            observations.append(observation)
-            if terminated or truncated:
-                break
-        runs.append(np.array(observations))
-    np.testing.assert_array_equal(runs[0], runs[1])
-    assert np.abs(runs[0][-1]).max() > 0.0
+    first, second = _snake_episode(env, actions), _snake_episode(env, actions)
+    observations, terminated, truncated, t_end = first
+    assert observations.shape == (20, env.observation_space.shape[0])
+    assert truncated and not terminated and t_end == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_array_equal(observations, second[0])
+    assert (second[1], second[2], second[3]) == (terminated, truncated, t_end)
+    assert np.all(np.abs(np.diff(observations, axis=0)).max(axis=1) > 1e-6)  # each step changes the state
+    other = _snake_episode(env, actions[::-1])[0]  # (it diverges within a few steps: the first one differs)
+    assert np.abs(other[0] - observations[0]).max() > 1e-3
 
 
 def test_the_cpg_example_trains_and_its_speed_is_the_controlled_run_s(tmp_path):
