@@ -12,7 +12,7 @@ gymnasium = pytest.importorskip("gymnasium", reason="the gym extra (gymnasium) i
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import wormsim.gym  # noqa: E402, F401  (registers the environments)
-from wormsim import Params, simulate  # noqa: E402
+from wormsim import Params, simulate, simulate_metrics  # noqa: E402
 from wormsim.forces import NO_HARMONICS, travelling_wave  # noqa: E402
 from wormsim.gym import WormEnv  # noqa: E402
 
@@ -110,7 +110,8 @@ def test_episodes_are_deterministic():
 def test_the_cpg_example_trains_and_its_speed_is_the_controlled_run_s(tmp_path):
     """examples/train_cpg.py on a tiny budget: its trained policy within the bounds, and its reported 30 s speeds
     (the mean reward over the last 20 s) equal to the centre of mass's speed in simulate() with the same CPG as a
-    controller, to 1e-9: Table 1's parameters always, the trained ones unless they fold (scored -1)."""
+    controller, to 1e-9: Table 1's parameters always, the trained ones unless they fold (scored -1); and the
+    open-loop speed it reports, Table 1's run's, to rounding."""
     import json
     import subprocess
     import sys
@@ -133,4 +134,9 @@ def test_the_cpg_example_trains_and_its_speed_is_the_controlled_run_s(tmp_path):
     assert result["table1_policy_speed"] == pytest.approx(windowed_speed(1.3, 2.0, 5.25, 0.0), rel=1e-9)
     if result["trained_speed"] != -1.0:
         assert result["trained_speed"] == pytest.approx(windowed_speed(*policy.values()), rel=1e-9)
-    assert result["table1_open_loop_speed"] == pytest.approx(0.07101437022577306, rel=1e-12)
+    # the open-loop speed it reports beside them is Table 1's run, computed here (the fast integrator's, which the
+    # accuracy tests in tests/solvers hold to the reference integrator's); Table 1's policy, held at 20 Hz, crawls
+    # within 5 % of it (measured: 2.1 % slower)
+    open_loop = simulate_metrics(Params()).mean_speed
+    assert result["table1_open_loop_speed"] == pytest.approx(open_loop, rel=1e-12)
+    assert result["table1_policy_speed"] == pytest.approx(open_loop, rel=5e-2)
