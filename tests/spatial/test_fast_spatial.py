@@ -322,15 +322,19 @@ def test_a_lateral_bend_near_90_degrees_stops_the_fast_run_with_its_time_and_cau
 
 def test_fast_and_reference_agree_on_a_driven_stick_slip_snake():
     """The short snake of the symmetry tests under stick-slip friction (static 0.15, kinetic 0.11 / 0.14 /
-    0.19): mean speeds within 1 % or 1e-3 m/s of the reference integrator's, which sticks exactly too."""
+    0.19), against the reference integrator, which sticks exactly too: the mean and ground speeds within 0.1 %
+    (measured: 0.035 %), and its slow sideways drift (-3.6e-4 m/s, 2.7 % of the ground speed) within 0.1 % of the
+    ground speed (measured: 0.036 %), so that a drift of the wrong sign, or none, fails."""
     params = Params().updated({**SNAKE, "ground.friction": "stickslip"})
     ref = simulate_metrics(params.updated(REFERENCE))
     fast = simulate_metrics(params)
     assert ref.stick_events > 0 and fast.stick_events > 0
-    assert ref.mean_ground_speed > 0.01
-    for name in ("mean_speed", "mean_lateral_speed", "mean_ground_speed"):
-        expected = getattr(ref, name)
-        assert abs(getattr(fast, name) - expected) <= max(0.01 * abs(expected), 1e-3), name
+    scale = ref.mean_ground_speed
+    assert scale > 0.01
+    assert fast.mean_speed == pytest.approx(ref.mean_speed, rel=1e-3)
+    assert fast.mean_ground_speed == pytest.approx(scale, rel=1e-3)
+    assert abs(ref.mean_lateral_speed) > 0.02 * scale  # it drifts
+    assert abs(fast.mean_lateral_speed - ref.mean_lateral_speed) <= 1e-3 * scale
 
 
 def test_the_vectorised_smooth_friction_is_the_law_node_by_node():
