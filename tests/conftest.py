@@ -35,3 +35,42 @@ SNAKE = {
     "run.t_settle": 1.0,
 }
 """The spatial tests' snake: 8 nodes, a lateral wave alone, direction-dependent stick-slip friction, 4 s."""
+
+
+def sampled_motion_and_work(r) -> dict[str, float]:
+    """A spatial run's window speeds and its actuators' works from its saved samples alone (a second computation of
+    what its metrics take from the integrator's running sums): the centre of mass's x and y at the window's ends,
+    m/s, and the drives' powers ``P_j = -k (psi_j - psi0_j) psi0_j'`` of both bending planes (the angle law's, its
+    rest angles and their rates from the waves) integrated by the trapezoidal rule over the samples: net
+    ``sum_j P_j``, positive ``sum_j max(P_j, 0)`` and negative ``sum_j max(-P_j, 0)``, J.
+
+    ``r`` is a :class:`wormsim.result.Result` of an open-loop spatial run without servo limits, whose samples
+    include the window's start.
+    """
+    from scipy.integrate import trapezoid
+
+    from wormsim.forces import NO_HARMONICS, travelling_wave
+
+    p, m, t = r.params, r.metrics, r.t
+    n = p.body.N
+    masses = np.asarray(p.body.masses(), dtype=float)
+    start = int(np.argmin(np.abs(t - m.window_start)))
+    assert abs(t[start] - m.window_start) < 1e-9 and t[-1] == m.window_end  # the window's ends are samples
+    span = t[-1] - t[start]
+    cx, cy = r.x @ masses / masses.sum(), r.lateral.y @ masses / masses.sum()
+    d, lat = p.drive, p.drive_lateral
+    powers = []
+    for psi, stiffness, wave in (
+        (r.psi, p.joints.k, (d.A, d.omega, d.theta, 0.0, d.c)),
+        (r.lateral.psi_lateral, p.joints.k_lateral, (lat.A, d.omega, lat.theta, lat.phase, lat.c)),
+    ):
+        rest = np.array([travelling_wave(s, n, *wave, d.soft_start, NO_HARMONICS) for s in t])
+        powers.append(-stiffness * (psi - rest[:, 0]) * rest[:, 1])
+    power = np.concatenate(powers, axis=1)
+    return {
+        "mean_speed": (cx[-1] - cx[start]) / span,
+        "mean_lateral_speed": (cy[-1] - cy[start]) / span,
+        "net_work": float(trapezoid(power.sum(axis=1), t)),
+        "positive_work": float(trapezoid(np.maximum(power, 0.0).sum(axis=1), t)),
+        "negative_work": float(trapezoid(np.maximum(-power, 0.0).sum(axis=1), t)),
+    }

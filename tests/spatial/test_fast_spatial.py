@@ -8,10 +8,12 @@ import math
 import numpy as np
 import pytest
 from conftest import SNAKE as SNAKE_GAIT
+from conftest import sampled_motion_and_work
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
 from wormsim.model import WormModel
+from wormsim.result import Result
 from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast
 from wormsim.solvers.fast_spatial import STATUS_OK, run_fast_spatial
@@ -135,13 +137,14 @@ def test_a_mirrored_lateral_wave_mirrors_the_fast_motion_in_y(friction):
     np.testing.assert_allclose(left.lateral.psi_lateral, -right.lateral.psi_lateral, atol=1e-9)
 
 
-def _balance_residual(params: Params) -> tuple[float, float]:
-    """Largest residual of the energy balance over the run, and the largest work, J."""
-    r = simulate(params)
+def _balance_residual(params: Params) -> tuple[float, float, Result]:
+    """Largest residual of the energy balance over the run, the largest work, J, and the run (sampled at every
+    step)."""
+    r = simulate(params.updated({"run.output_dt": params.solver.dt}))
     mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
     residual = (mech - mech[0]) - r.work.sum(axis=1)
     assert np.abs(r.lateral.y).max() > 0.01
-    return float(np.abs(residual).max()), float(np.abs(r.work).max())
+    return float(np.abs(residual).max()), float(np.abs(r.work).max()), r
 
 
 @pytest.mark.parametrize("friction, order, bar", [("smooth", 2, 2e-5), ("stickslip", 1, 1e-4)])
@@ -152,16 +155,26 @@ def test_the_fast_energy_balance_closes_in_three_dimensions_at_the_step_s_order(
     under smooth friction, first where nodes stick and slip (each stick or release is a kink that an Euler step
     follows).  The snake stays on the ground throughout: landings add a first-order residual of their own, the
     planar step's (whose numbers the spatial step reproduces, see above).
+
+    The run's metrics against its samples at every step: the window's speeds to rounding; the actuators' net and
+    positive works, taken at each step, within 3e-4 of the sampled powers' trapezoidal integrals (measured: 9.6e-5,
+    the step's linearisation), and the negative work they leave (0.02 J of 149: the snake's drives seldom brake)
+    within 2 % of its integral (measured: 0.5 %).
     """
     base = Params().updated({**SNAKE, "ground.friction": friction, "solver.check": False})
-    coarse, work = _balance_residual(base.updated({"solver.dt": 4e-3}))
-    fine, _ = _balance_residual(base.updated({"solver.dt": 1e-3}))
+    coarse, work, r = _balance_residual(base.updated({"solver.dt": 4e-3}))
+    fine, _, _ = _balance_residual(base.updated({"solver.dt": 1e-3}))
     assert work > 100.0
     assert coarse / fine > 0.75 * 4**order
     assert fine < bar * work
-    m = simulate_metrics(base)
-    assert m.actuator_positive_work >= m.actuator_work
-    assert m.mean_ground_speed == pytest.approx(math.hypot(m.mean_speed, m.mean_lateral_speed))
+    m, sampled = r.metrics, sampled_motion_and_work(r)
+    assert m.mean_speed == pytest.approx(sampled["mean_speed"], rel=1e-9)
+    assert m.mean_lateral_speed == pytest.approx(sampled["mean_lateral_speed"], rel=1e-9)
+    assert m.mean_ground_speed == pytest.approx(math.hypot(sampled["mean_speed"], sampled["mean_lateral_speed"]))
+    assert m.actuator_work == pytest.approx(sampled["net_work"], rel=3e-4)
+    assert m.actuator_positive_work == pytest.approx(sampled["positive_work"], rel=3e-4)
+    assert sampled["negative_work"] > 1e-2
+    assert m.actuator_positive_work - m.actuator_work == pytest.approx(sampled["negative_work"], rel=2e-2)
 
 
 SLIDE = {

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import sampled_motion_and_work
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.model import WormModel
@@ -86,16 +87,26 @@ def test_a_mirrored_lateral_wave_mirrors_the_motion_in_y():
 
 
 def test_the_energy_balance_closes_in_three_dimensions():
-    """Change of T + V_gravity + V_springs (both bending planes) = work of muscles, dampers, ground and friction."""
-    r = simulate(Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT}))
+    """Change of T + V_gravity + V_springs (both bending planes) = work of muscles, dampers, ground and friction.
+
+    The run's metrics against its samples (every 1 ms): the window's speeds to rounding; the actuators' net and
+    positive works, integrated with the state, within 1e-5 of the sampled powers' trapezoidal integrals
+    (measured: 1.5e-6), and the negative work they leave (0.73 J) within 1e-4 (measured: 2e-6)."""
+    params = Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT})
+    r = simulate(params.updated({"run.output_dt": 1e-3}))
     mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
     residual = (mech - mech[0]) - r.work.sum(axis=1)
     assert r.work[-1, 0] > 1.0 and np.abs(r.lateral.y).max() > 0.01
     assert np.abs(residual).max() < 1e-6 * np.abs(r.work).max()
-    m = r.metrics
-    assert m.actuator_positive_work >= m.actuator_work
-    assert m.mean_ground_speed == pytest.approx(math.hypot(m.mean_speed, m.mean_lateral_speed))
-    bare = simulate_metrics(Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT}))
+    m, sampled = r.metrics, sampled_motion_and_work(r)
+    assert m.mean_speed == pytest.approx(sampled["mean_speed"], rel=1e-9)
+    assert m.mean_lateral_speed == pytest.approx(sampled["mean_lateral_speed"], rel=1e-9)
+    assert m.mean_ground_speed == pytest.approx(math.hypot(sampled["mean_speed"], sampled["mean_lateral_speed"]))
+    assert m.actuator_work == pytest.approx(sampled["net_work"], rel=1e-5)
+    assert m.actuator_positive_work == pytest.approx(sampled["positive_work"], rel=1e-5)
+    assert sampled["negative_work"] > 0.1
+    assert m.actuator_positive_work - m.actuator_work == pytest.approx(sampled["negative_work"], rel=1e-4)
+    bare = simulate_metrics(params)
     assert dataclasses.replace(bare, wall_time_s=0.0) == dataclasses.replace(m, wall_time_s=0.0)
 
 
