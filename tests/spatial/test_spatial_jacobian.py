@@ -159,9 +159,20 @@ def test_the_pieces_reproduce_the_model_s_multipliers_and_accelerations(friction
     np.testing.assert_array_equal(spatial_derivative(t, y, *args)[3 * n : 6 * n], motion.acceleration.ravel())
 
 
-def test_the_jacobian_takes_a_fixed_number_of_right_hand_sides():
-    """9 coordinates per node times GROUP_SPACING groups, whatever N (the dense difference took 9N - 3)."""
-    assert COLUMNS * GROUP_SPACING == 54
+def test_the_jacobian_takes_a_fixed_number_of_right_hand_sides(monkeypatch):
+    """9 coordinates per node times GROUP_SPACING groups, whatever N (the dense difference took 9N - 3): the
+    residuals evaluated 1 + 54 times (the unperturbed state, then the grouped differences) for N = 8 and 40 alike,
+    counted in banded_blocks' Python form (the compiled one's pieces to rounding), and the Jacobian the dense
+    difference's."""
+    from wormsim.spatial import jacobian as module
+
+    compiled = module.local_residuals
+    calls = []
+
+    def counted(*args):
+        calls.append(args[0])
+        return compiled(*args)
+
     for n in (8, 40):
         worm = SpatialWorm.from_params(Params().updated({**SNAKE, "body.N": n, "ground.friction": "smooth"}))
         rng = np.random.default_rng(n)
@@ -172,6 +183,14 @@ def test_the_jacobian_takes_a_fixed_number_of_right_hand_sides():
         k = worm.quadrature_start
         scale = np.abs(dense[:k, :k]).max(axis=1, keepdims=True) + 1.0
         assert np.all(np.abs(jac[:k, :k] - dense[:k, :k]) <= 1e-5 * scale)
+        blocks = banded_blocks(0.5, y, *worm._args(), mode, worm.const)
+        calls.clear()
+        with monkeypatch.context() as patch:  # only around the Python call: nothing compiles against the wrapper
+            patch.setattr(module, "local_residuals", counted)
+            counted_blocks = banded_blocks.py_func(0.5, y, *worm._args(), mode, worm.const)
+        assert len(calls) == 1 + COLUMNS * GROUP_SPACING == 55, n
+        for got, expected in zip(counted_blocks, blocks, strict=True):
+            np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
 @pytest.mark.parametrize(("friction", "seed"), _cases())
