@@ -123,13 +123,17 @@ def test_the_fast_and_the_reference_integrator_agree_on_the_demands():
 
 def test_a_touchdown_s_torque_peak_converges_to_the_reference_as_the_fast_step_falls():
     """The tail lands at 0.65 s; the fast step resolves the landing to first order: 4 ms overstates the second
-    node's peak torque by a quarter, 0.1 ms gives the reference's to 0.1 %."""
+    node's peak torque by a quarter, 0.1 ms gives the reference's to 0.1 %.  The reference's peak, taken by its
+    meter on its steps, is the largest torque of its dense output sampled every 0.1 ms, to 3e-4 (measured:
+    7e-5, the samples falling between the meter's nodes)."""
     params = Params().updated({"run.t_end": 0.8, "run.t_settle": 0.1, "solver.check": False})
-    ref = simulate_metrics(params.updated({"solver.integrator": "reference"}))
     coarse = simulate(params.updated({"solver.dt": 0.004})).demands.peak_torque[0]
     fine = simulate(params.updated({"solver.dt": 0.0001})).demands.peak_torque[0]
-    reference = simulate(params.updated({"solver.integrator": "reference"})).demands.peak_torque[0]
-    assert ref.peak_joint_torque >= reference
+    ref = simulate(params.updated({"solver.integrator": "reference", "run.output_dt": 1e-4}))
+    reference = ref.demands.peak_torque[0]
+    sampled = np.abs(ref.actuator_torque[:, 0]).max()
+    assert sampled == pytest.approx(reference, rel=3e-4)
+    assert ref.t[np.argmax(np.abs(ref.actuator_torque[:, 0]))] == pytest.approx(0.65, abs=0.01)  # at the landing
     assert coarse > 1.2 * reference
     assert fine == pytest.approx(reference, rel=1e-3)
 
