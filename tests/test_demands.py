@@ -140,7 +140,9 @@ def test_a_touchdown_s_torque_peak_converges_to_the_reference_as_the_fast_step_f
 
 def test_the_demands_are_taken_at_every_step_not_from_the_samples():
     """Identical at output spacings of one step and of 100 s, in batches too; and the saved samples at every
-    step (the step's own states) give the same figures to the step's linearisation."""
+    step (the step's own states) give the same figures to the step's linearisation: per joint the RMS torques
+    within 1.2 % (measured: 0.84 %) and the positive works within 2 % (measured: 1.5 %, the head's and the tail's
+    joints, whose works are the smallest; the others' within 0.26 %)."""
     params = Params().updated(SHORT)
     dense = simulate(params.updated({"run.output_dt": 0.004}))
     assert dense.metrics.dt == 0.004
@@ -151,9 +153,10 @@ def test_the_demands_are_taken_at_every_step_not_from_the_samples():
         value = getattr(dense.metrics, name)
         assert getattr(sparse.metrics, name) == value == getattr(metrics_only, name) == row[name], name
     t, tau, power = dense.t, dense.actuator_torque, dense.actuator_power
-    np.testing.assert_allclose(dense.demands.rms_torque, np.sqrt(trapezoid(tau**2, t, axis=0) / t[-1]), rtol=2e-2)
+    rms = np.sqrt(trapezoid(tau**2, t, axis=0) / t[-1])
+    np.testing.assert_allclose(dense.demands.rms_torque, rms, rtol=1.2e-2)
     positive = trapezoid(np.maximum(power, 0.0), t, axis=0)
-    np.testing.assert_allclose(dense.demands.positive_work, positive, rtol=3e-2)
+    np.testing.assert_allclose(dense.demands.positive_work, positive, rtol=2e-2)
 
 
 @pytest.mark.parametrize("integrator, peak_rtol, rtol", [("fast", 1e-8, 1e-8), ("reference", 1e-4, 2e-5)])
