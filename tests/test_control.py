@@ -63,8 +63,9 @@ def test_the_wave_held_over_each_step_is_the_open_loop_gait_of_the_same_steps():
 def test_the_controller_sees_the_saved_state_and_the_energy_balance_closes_across_its_jumps():
     """With output at the control instants, each ControlState equals the saved sample at its time (positions,
     velocities, angles, rates, contact); the rest angles' jumps do work on the springs, counted as the actuator's,
-    so the balance closes (to 0.5 % of the actuator work: each jump rings the stiff joints, whose vibration the
-    step damps numerically; without jumps, pieces close as an open-loop run does)."""
+    so the balance closes: to 0.6 % of the actuator work (measured: 0.49 %), each jump ringing the stiff joints,
+    whose vibration the step damps numerically, a residual that falls with the step at its first order (at 2 ms
+    below 0.6 of the 4 ms one; measured: 0.42); without jumps, pieces close as an open-loop run does."""
     base = Params().updated({**SHORT, "run.output_dt": 0.05, "solver.check": False})
     seen = []
     wave = _wave(base)
@@ -84,15 +85,22 @@ def test_the_controller_sees_the_saved_state_and_the_energy_balance_closes_acros
         np.testing.assert_allclose(state.psi_rate, r.psi_rate[k], rtol=0, atol=1e-9)
         np.testing.assert_array_equal(state.contact, r.state[k])
         assert np.all(state.positions[1] == 0.0) and np.all(state.psi_lateral == 0.0)
-    mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
-    residual = np.abs((mech - mech[0]) - r.work.sum(axis=1)).max()
+    residual = _balance_residual(r)
     k = base.joints.k
     jumps = sum(
         abs(np.sum(0.5 * k * ((a.psi - wave(b)) ** 2 - (a.psi - wave(a)) ** 2)))
         for a, b in zip(seen[:-1], seen[1:], strict=True)
     )
-    assert residual < 1e-2 * np.abs(r.work[:, 0]).max()  # each jump rings the joints, which the step damps
+    assert residual < 6e-3 * np.abs(r.work[:, 0]).max()  # each jump rings the joints, which the step damps
     assert jumps > 100 * residual
+    half = simulate(base.updated({"solver.dt": base.solver.dt / 2}), controller=wave, control_dt=0.05)
+    assert _balance_residual(half) < 0.6 * residual
+
+
+def _balance_residual(r) -> float:
+    """The energy balance's largest residual over a run, J."""
+    mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
+    return float(np.abs((mech - mech[0]) - r.work.sum(axis=1)).max())
 
 
 def test_a_snake_takes_vertical_and_lateral_commands():
@@ -162,9 +170,7 @@ def test_the_reference_integrator_takes_a_controller_and_closes_its_energy_balan
     ref = simulate(base.updated({"solver.integrator": "reference"}), controller=wave, control_dt=0.05)
     fast = simulate_metrics(base.updated({"solver.dt": 2.5e-4}), controller=wave, control_dt=0.05)
     assert ref.metrics.mean_speed == pytest.approx(fast.mean_speed, rel=5e-3)
-    mech = ref.kinetic_energy + ref.gravitational_energy + ref.spring_energy
-    residual = np.abs((mech - mech[0]) - ref.work.sum(axis=1)).max()
-    assert residual < 1e-6 * np.abs(ref.work[:, 0]).max()
+    assert _balance_residual(ref) < 1e-6 * np.abs(ref.work[:, 0]).max()
     np.testing.assert_array_equal(ref.psi0[1:], [wave(_call_before(t)) for t in ref.t[1:]])
 
 
