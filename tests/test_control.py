@@ -121,6 +121,34 @@ def test_a_snake_takes_vertical_and_lateral_commands():
     assert closed.mean_ground_speed > 0.005
 
 
+def test_a_snake_veers_off_its_course_on_a_lateral_bias_the_open_loop_wave_does_not_command():
+    """The controller's lateral command differs from the open-loop wave: the wave (one along the body, N = 8) plus
+    a bias of 0.1 rad on every lateral joint, sampled and held at each 4 ms step.  The snake then veers off the
+    course the wave alone keeps (sideways at 58 % of its ground speed, measured, against 1.4 % without the bias),
+    and moves as the open-loop wave given the same bias does (``drive_lateral.c``): ground and sideways speeds
+    within 1 % of that ground speed (measured: 0.3 %).  A controller whose lateral commands were replaced by the
+    open-loop wave, or lost their bias, would keep the straight course."""
+    snake = load_config("examples/snake.toml").updated(
+        {"body.N": 8, "drive_lateral.theta": 2 * np.pi / 7, "run.t_end": 6.0, "run.t_settle": 2.0}
+    )
+    lat, d = snake.drive_lateral, snake.drive
+    bias = 0.1
+
+    def steer(state):
+        wave = travelling_wave(state.t, 8, lat.A, d.omega, lat.theta, lat.phase, lat.c, d.soft_start, NO_HARMONICS)
+        return np.stack([np.zeros(6), wave[0] + bias])
+
+    closed = simulate_metrics(snake, controller=steer, control_dt=0.004)
+    biased = simulate_metrics(snake.updated({"drive_lateral.c": bias}))
+    straight = simulate_metrics(snake)
+    assert abs(straight.mean_lateral_speed) < 0.05 * straight.mean_ground_speed  # the wave alone: straight on
+    assert closed.mean_lateral_speed < -0.3 * closed.mean_ground_speed  # the bias: off to the side
+    scale = biased.mean_ground_speed
+    assert closed.mean_ground_speed == pytest.approx(scale, rel=1e-2)
+    assert abs(closed.mean_lateral_speed - biased.mean_lateral_speed) < 1e-2 * scale
+    assert closed.mean_ground_speed > 0.005
+
+
 @pytest.mark.parametrize(
     "returned, words",
     [
