@@ -159,13 +159,18 @@ def test_the_demands_are_taken_at_every_step_not_from_the_samples():
     np.testing.assert_allclose(dense.demands.positive_work, positive, rtol=2e-2)
 
 
-@pytest.mark.parametrize("integrator, peak_rtol, rtol", [("fast", 1e-8, 1e-8), ("reference", 1e-4, 2e-5)])
+@pytest.mark.parametrize(
+    "integrator, peak_rtol, rtol, torques, powers",
+    [("fast", 1e-8, 1e-8, 1e-9, 1e-9), ("reference", 1e-4, 2e-5, 1e-4, 1e-8)],
+)
 def test_a_planar_gait_through_the_spatial_model_demands_the_planar_model_s_and_nothing_laterally(
-    integrator, peak_rtol, rtol
+    integrator, peak_rtol, rtol, torques, powers
 ):
     """A start heading of 0.5 rad makes the run spatial; the body's torques do not turn with it.  (The reference
     integrator takes other steps in the larger state: its solution moves within its tolerance, its peaks, sampled
-    on those steps, by up to 1e-4.)"""
+    on those steps, by up to 1e-4.)  The lateral actuators' figures, relative to the vertical ones' largest: the
+    torques' (peak, RMS) below ``torques``, the powers' (peak power, positive work: the products of two deviations)
+    below ``powers``; measured, fast: 1.3e-10 at most, reference: torques 6.2e-5, powers 1.5e-9."""
     params = Params().updated({"run.t_end": 6.0, "run.t_settle": 2.0, "solver.integrator": integrator})
     planar = simulate(params)
     turned = simulate(params.updated({"body.heading": 0.5}))
@@ -175,7 +180,8 @@ def test_a_planar_gait_through_the_spatial_model_demands_the_planar_model_s_and_
         np.testing.assert_allclose(getattr(turned.demands, name), getattr(planar.demands, name), rtol=tolerance)
         # the lateral angles stay zero to the integrator's tolerance (the reference's rtol 1e-6: 1e-4 of the peak)
         largest = getattr(planar.demands, name).max()
-        assert np.all(getattr(turned.lateral.demands, name) <= 1e-4 * largest), name
+        bound = torques if name in ("peak_torque", "rms_torque") else powers
+        assert np.all(getattr(turned.lateral.demands, name) <= bound * largest), name
 
 
 def test_a_mirrored_snake_demands_the_same_of_its_lateral_actuators():
