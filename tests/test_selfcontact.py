@@ -388,9 +388,9 @@ def _balance_residual(r) -> float:
 def test_the_fast_integrators_keep_a_thick_body_apart_and_approach_the_reference(updates):
     """The fast integrators (planar, spatial) on the gaits above: the capsules kept apart, the mean speed within
     1e-3 m/s of the reference integrator's at the default check of its step (measured: 1.6e-4 and 4.7e-4 m/s),
-    the error falling to under a half at a sixteenth of the step, the smallest distance within 0.5 mm of the
-    reference's (measured: 0.04 mm), and
-    the energy balance closing to the steps' own error."""
+    the error falling to under a fifth at a sixteenth of the step (measured: 0.096 and 0.125, near the first
+    order's 1/16), the smallest distance within 0.5 mm of the reference's (measured: 0.04 mm), and the energy
+    balance closing to the steps' own error."""
     key = tuple(updates.items())
     reference = _thick_run(key, "reference").metrics.mean_speed
     fast = _thick_run(key, "fast")
@@ -398,7 +398,7 @@ def test_the_fast_integrators_keep_a_thick_body_apart_and_approach_the_reference
     error = abs(fast.metrics.mean_speed - reference)
     assert error < 1e-3
     fine = _thick_run(key, "fast", 2.5e-4)
-    assert abs(fine.metrics.mean_speed - reference) < 0.5 * error  # measured: 0.10 (worm), 0.12 (snake)
+    assert abs(fine.metrics.mean_speed - reference) < 0.2 * error  # measured: 0.096 (worm), 0.125 (snake)
     # the contact implicit with the rest of the step: the capsules as deep in each other as in the reference
     assert _min_distance(fast) == pytest.approx(_min_distance(_thick_run(key, "reference")), abs=5e-4)
     assert _balance_residual(fast) < 3e-4  # measured: 6e-5, 1.0e-4
