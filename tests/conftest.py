@@ -74,3 +74,17 @@ def sampled_motion_and_work(r) -> dict[str, float]:
         "positive_work": float(trapezoid(np.maximum(power, 0.0).sum(axis=1), t)),
         "negative_work": float(trapezoid(np.maximum(-power, 0.0).sum(axis=1), t)),
     }
+
+
+def assert_metrics_match_samples(r, work_rtol: float, negative_rtol: float, negative_floor: float) -> None:
+    """``r``'s metrics against :func:`sampled_motion_and_work`: the window's speeds to rounding, the actuators' net
+    and positive works to ``work_rtol`` and the negative work they leave (at least ``negative_floor`` J in the
+    samples) to ``negative_rtol``, relative."""
+    m, sampled = r.metrics, sampled_motion_and_work(r)
+    assert m.mean_speed == pytest.approx(sampled["mean_speed"], rel=1e-9)
+    assert m.mean_lateral_speed == pytest.approx(sampled["mean_lateral_speed"], rel=1e-9)
+    assert m.mean_ground_speed == pytest.approx(math.hypot(sampled["mean_speed"], sampled["mean_lateral_speed"]))
+    assert m.actuator_work == pytest.approx(sampled["net_work"], rel=work_rtol)
+    assert m.actuator_positive_work == pytest.approx(sampled["positive_work"], rel=work_rtol)
+    assert sampled["negative_work"] > negative_floor
+    assert m.actuator_positive_work - m.actuator_work == pytest.approx(sampled["negative_work"], rel=negative_rtol)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from conftest import SNAKE as SNAKE_GAIT
-from conftest import sampled_motion_and_work
+from conftest import assert_metrics_match_samples
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
@@ -167,14 +167,7 @@ def test_the_fast_energy_balance_closes_in_three_dimensions_at_the_step_s_order(
     assert work > 100.0
     assert coarse / fine > 0.75 * 4**order
     assert fine < bar * work
-    m, sampled = r.metrics, sampled_motion_and_work(r)
-    assert m.mean_speed == pytest.approx(sampled["mean_speed"], rel=1e-9)
-    assert m.mean_lateral_speed == pytest.approx(sampled["mean_lateral_speed"], rel=1e-9)
-    assert m.mean_ground_speed == pytest.approx(math.hypot(sampled["mean_speed"], sampled["mean_lateral_speed"]))
-    assert m.actuator_work == pytest.approx(sampled["net_work"], rel=3e-4)
-    assert m.actuator_positive_work == pytest.approx(sampled["positive_work"], rel=3e-4)
-    assert sampled["negative_work"] > 1e-2
-    assert m.actuator_positive_work - m.actuator_work == pytest.approx(sampled["negative_work"], rel=2e-2)
+    assert_metrics_match_samples(r, work_rtol=3e-4, negative_rtol=2e-2, negative_floor=1e-2)
 
 
 SLIDE = {

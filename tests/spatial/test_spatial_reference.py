@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import sampled_motion_and_work
+from conftest import assert_metrics_match_samples
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.model import WormModel
@@ -98,16 +98,9 @@ def test_the_energy_balance_closes_in_three_dimensions():
     residual = (mech - mech[0]) - r.work.sum(axis=1)
     assert r.work[-1, 0] > 1.0 and np.abs(r.lateral.y).max() > 0.01
     assert np.abs(residual).max() < 1e-6 * np.abs(r.work).max()
-    m, sampled = r.metrics, sampled_motion_and_work(r)
-    assert m.mean_speed == pytest.approx(sampled["mean_speed"], rel=1e-9)
-    assert m.mean_lateral_speed == pytest.approx(sampled["mean_lateral_speed"], rel=1e-9)
-    assert m.mean_ground_speed == pytest.approx(math.hypot(sampled["mean_speed"], sampled["mean_lateral_speed"]))
-    assert m.actuator_work == pytest.approx(sampled["net_work"], rel=1e-5)
-    assert m.actuator_positive_work == pytest.approx(sampled["positive_work"], rel=1e-5)
-    assert sampled["negative_work"] > 0.1
-    assert m.actuator_positive_work - m.actuator_work == pytest.approx(sampled["negative_work"], rel=1e-4)
+    assert_metrics_match_samples(r, work_rtol=1e-5, negative_rtol=1e-4, negative_floor=0.1)
     bare = simulate_metrics(params)
-    assert dataclasses.replace(bare, wall_time_s=0.0) == dataclasses.replace(m, wall_time_s=0.0)
+    assert dataclasses.replace(bare, wall_time_s=0.0) == dataclasses.replace(r.metrics, wall_time_s=0.0)
 
 
 SLIDE = {
