@@ -89,10 +89,10 @@ REFERENCE = {"solver.integrator": "reference", "solver.rtol": 1e-5, "solver.atol
 @pytest.mark.parametrize("friction", ["smooth", "stickslip"])
 @pytest.mark.parametrize("case", range(6))
 def test_fast_and_reference_agree_on_random_spatial_gaits(case, friction):
-    """The ground speed within 1 % of the event-driven reference's (the fast step's check holds it to 1 %;
-    measured: up to 0.45 %), and the mean speeds along x and across within 3 % of that ground speed (measured: up
-    to 2.1 %, the x speed of a gait that drifts mostly sideways): on the scale of the motion, so that a speed of
-    either sign that is small beside it cannot pass with the wrong sign."""
+    """The ground speed within 1 % of the event-driven reference's (measured: up to 0.45 %), and the mean speeds
+    along x and across within 3 % of that ground speed (measured: up to 2.1 %, the x speed of a gait that drifts
+    mostly sideways): on the scale of the motion, so that a speed of either sign that is small beside it cannot
+    pass with the wrong sign, as it did within the step check's own bar (1 % or 1e-3 m/s of each)."""
     params = spatial_gaits(6, seed=11, friction=friction)[case]
     ref = simulate_metrics(params.updated(REFERENCE))
     fast = simulate_metrics(params.updated({"solver.integrator": "fast"}))
