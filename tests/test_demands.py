@@ -123,20 +123,26 @@ def test_the_fast_and_the_reference_integrator_agree_on_the_demands():
 
 def test_a_touchdown_s_torque_peak_converges_to_the_reference_as_the_fast_step_falls():
     """The tail lands at 0.65 s; the fast step resolves the landing to first order: 4 ms overstates the second
-    node's peak torque by a quarter, 0.1 ms gives the reference's to 0.1 %."""
+    node's peak torque by a quarter, 0.1 ms gives the reference's to 0.1 %.  The reference's peak, taken by its
+    meter on its steps, is the largest torque of its dense output sampled every 0.1 ms, to 3e-4 (measured:
+    7e-5, the samples falling between the meter's nodes)."""
     params = Params().updated({"run.t_end": 0.8, "run.t_settle": 0.1, "solver.check": False})
-    ref = simulate_metrics(params.updated({"solver.integrator": "reference"}))
     coarse = simulate(params.updated({"solver.dt": 0.004})).demands.peak_torque[0]
     fine = simulate(params.updated({"solver.dt": 0.0001})).demands.peak_torque[0]
-    reference = simulate(params.updated({"solver.integrator": "reference"})).demands.peak_torque[0]
-    assert ref.peak_joint_torque >= reference
+    ref = simulate(params.updated({"solver.integrator": "reference", "run.output_dt": 1e-4}))
+    reference = ref.demands.peak_torque[0]
+    sampled = np.abs(ref.actuator_torque[:, 0]).max()
+    assert sampled == pytest.approx(reference, rel=3e-4)
+    assert ref.t[np.argmax(np.abs(ref.actuator_torque[:, 0]))] == pytest.approx(0.65, abs=0.01)  # at the landing
     assert coarse > 1.2 * reference
     assert fine == pytest.approx(reference, rel=1e-3)
 
 
 def test_the_demands_are_taken_at_every_step_not_from_the_samples():
     """Identical at output spacings of one step and of 100 s, in batches too; and the saved samples at every
-    step (the step's own states) give the same figures to the step's linearisation."""
+    step (the step's own states) give the same figures to the step's linearisation: per joint the RMS torques
+    within 1.2 % (measured: 0.84 %) and the positive works within 2 % (measured: 1.5 %, the head's and the tail's
+    joints, whose works are the smallest; the others' within 0.26 %)."""
     params = Params().updated(SHORT)
     dense = simulate(params.updated({"run.output_dt": 0.004}))
     assert dense.metrics.dt == 0.004
@@ -147,18 +153,24 @@ def test_the_demands_are_taken_at_every_step_not_from_the_samples():
         value = getattr(dense.metrics, name)
         assert getattr(sparse.metrics, name) == value == getattr(metrics_only, name) == row[name], name
     t, tau, power = dense.t, dense.actuator_torque, dense.actuator_power
-    np.testing.assert_allclose(dense.demands.rms_torque, np.sqrt(trapezoid(tau**2, t, axis=0) / t[-1]), rtol=2e-2)
+    rms = np.sqrt(trapezoid(tau**2, t, axis=0) / t[-1])
+    np.testing.assert_allclose(dense.demands.rms_torque, rms, rtol=1.2e-2)
     positive = trapezoid(np.maximum(power, 0.0), t, axis=0)
-    np.testing.assert_allclose(dense.demands.positive_work, positive, rtol=3e-2)
+    np.testing.assert_allclose(dense.demands.positive_work, positive, rtol=2e-2)
 
 
-@pytest.mark.parametrize("integrator, peak_rtol, rtol", [("fast", 1e-8, 1e-8), ("reference", 1e-4, 2e-5)])
+@pytest.mark.parametrize(
+    "integrator, peak_rtol, rtol, torques, powers",
+    [("fast", 1e-8, 1e-8, 1e-9, 1e-9), ("reference", 1e-4, 2e-5, 1e-4, 1e-8)],
+)
 def test_a_planar_gait_through_the_spatial_model_demands_the_planar_model_s_and_nothing_laterally(
-    integrator, peak_rtol, rtol
+    integrator, peak_rtol, rtol, torques, powers
 ):
     """A start heading of 0.5 rad makes the run spatial; the body's torques do not turn with it.  (The reference
     integrator takes other steps in the larger state: its solution moves within its tolerance, its peaks, sampled
-    on those steps, by up to 1e-4.)"""
+    on those steps, by up to 1e-4.)  The lateral actuators' figures, relative to the vertical ones' largest: the
+    torques' (peak, RMS) below ``torques``, the powers' (peak power, positive work: the products of two deviations)
+    below ``powers``; measured, fast: 1.3e-10 at most, reference: torques 6.2e-5, powers 1.5e-9."""
     params = Params().updated({"run.t_end": 6.0, "run.t_settle": 2.0, "solver.integrator": integrator})
     planar = simulate(params)
     turned = simulate(params.updated({"body.heading": 0.5}))
@@ -168,7 +180,8 @@ def test_a_planar_gait_through_the_spatial_model_demands_the_planar_model_s_and_
         np.testing.assert_allclose(getattr(turned.demands, name), getattr(planar.demands, name), rtol=tolerance)
         # the lateral angles stay zero to the integrator's tolerance (the reference's rtol 1e-6: 1e-4 of the peak)
         largest = getattr(planar.demands, name).max()
-        assert np.all(getattr(turned.lateral.demands, name) <= 1e-4 * largest), name
+        bound = torques if name in ("peak_torque", "rms_torque") else powers
+        assert np.all(getattr(turned.lateral.demands, name) <= bound * largest), name
 
 
 def test_a_mirrored_snake_demands_the_same_of_its_lateral_actuators():

@@ -9,11 +9,12 @@ import kernel_hooks
 import numpy as np
 import pytest
 from conftest import SNAKE as SNAKE_GAIT
-from conftest import pushed
+from conftest import assert_metrics_match_samples, pushed
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
 from wormsim.model import WormModel
+from wormsim.result import Result
 from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast
 from wormsim.solvers.fast_spatial import STATUS_OK, run_fast_spatial
@@ -89,14 +90,18 @@ REFERENCE = {"solver.integrator": "reference", "solver.rtol": 1e-5, "solver.atol
 @pytest.mark.parametrize("friction", ["smooth", "stickslip"])
 @pytest.mark.parametrize("case", range(6))
 def test_fast_and_reference_agree_on_random_spatial_gaits(case, friction):
-    """Mean speed along x and across, and ground speed, within 1 % or 1e-3 m/s of the event-driven reference."""
+    """The ground speed within 1 % of the event-driven reference's (measured: up to 0.45 %), and the mean speeds
+    along x and across within 3 % of that ground speed (measured: up to 2.1 %, the x speed of a gait that drifts
+    mostly sideways): on the scale of the motion, so that a speed of either sign that is small beside it cannot
+    pass with the wrong sign, as it did within the step check's own bar (1 % or 1e-3 m/s of each)."""
     params = spatial_gaits(6, seed=11, friction=friction)[case]
     ref = simulate_metrics(params.updated(REFERENCE))
     fast = simulate_metrics(params.updated({"solver.integrator": "fast"}))
-    assert ref.mean_ground_speed > 0.02  # they do move
-    for name in ("mean_speed", "mean_lateral_speed", "mean_ground_speed"):
-        expected = getattr(ref, name)
-        assert abs(getattr(fast, name) - expected) <= max(0.01 * abs(expected), 1e-3), name
+    scale = ref.mean_ground_speed
+    assert scale > 0.02  # they do move
+    assert fast.mean_ground_speed == pytest.approx(scale, rel=1e-2)
+    for name in ("mean_speed", "mean_lateral_speed"):
+        assert abs(getattr(fast, name) - getattr(ref, name)) <= 3e-2 * scale, name
     assert fast.max_constraint_error < 1e-6
 
 
@@ -133,13 +138,14 @@ def test_a_mirrored_lateral_wave_mirrors_the_fast_motion_in_y(friction):
     np.testing.assert_allclose(left.lateral.psi_lateral, -right.lateral.psi_lateral, atol=1e-9)
 
 
-def _balance_residual(params: Params) -> tuple[float, float]:
-    """Largest residual of the energy balance over the run, and the largest work, J."""
-    r = simulate(params)
+def _balance_residual(params: Params) -> tuple[float, float, Result]:
+    """Largest residual of the energy balance over the run, the largest work, J, and the run (sampled at every
+    step)."""
+    r = simulate(params.updated({"run.output_dt": params.solver.dt}))
     mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
     residual = (mech - mech[0]) - r.work.sum(axis=1)
     assert np.abs(r.lateral.y).max() > 0.01
-    return float(np.abs(residual).max()), float(np.abs(r.work).max())
+    return float(np.abs(residual).max()), float(np.abs(r.work).max()), r
 
 
 @pytest.mark.parametrize("friction, order, bar", [("smooth", 2, 2e-5), ("stickslip", 1, 1e-4)])
@@ -150,16 +156,19 @@ def test_the_fast_energy_balance_closes_in_three_dimensions_at_the_step_s_order(
     under smooth friction, first where nodes stick and slip (each stick or release is a kink that an Euler step
     follows).  The snake stays on the ground throughout: landings add a first-order residual of their own, the
     planar step's (whose numbers the spatial step reproduces, see above).
+
+    The run's metrics against its samples at every step: the window's speeds to rounding; the actuators' net and
+    positive works, taken at each step, within 3e-4 of the sampled powers' trapezoidal integrals (measured: 9.6e-5,
+    the step's linearisation), and the negative work they leave (0.02 J of 149: the snake's drives seldom brake)
+    within 2 % of its integral (measured: 0.5 %).
     """
     base = Params().updated({**SNAKE, "ground.friction": friction, "solver.check": False})
-    coarse, work = _balance_residual(base.updated({"solver.dt": 4e-3}))
-    fine, _ = _balance_residual(base.updated({"solver.dt": 1e-3}))
+    coarse, work, r = _balance_residual(base.updated({"solver.dt": 4e-3}))
+    fine, _, _ = _balance_residual(base.updated({"solver.dt": 1e-3}))
     assert work > 100.0
     assert coarse / fine > 0.75 * 4**order
     assert fine < bar * work
-    m = simulate_metrics(base)
-    assert m.actuator_positive_work >= m.actuator_work
-    assert m.mean_ground_speed == pytest.approx(math.hypot(m.mean_speed, m.mean_lateral_speed))
+    assert_metrics_match_samples(r, work_rtol=3e-4, negative_rtol=2e-2, negative_floor=1e-2)
 
 
 SLIDE = {
@@ -320,15 +329,19 @@ def test_a_lateral_bend_near_90_degrees_stops_the_fast_run_with_its_time_and_cau
 
 def test_fast_and_reference_agree_on_a_driven_stick_slip_snake():
     """The short snake of the symmetry tests under stick-slip friction (static 0.15, kinetic 0.11 / 0.14 /
-    0.19): mean speeds within 1 % or 1e-3 m/s of the reference integrator's, which sticks exactly too."""
+    0.19), against the reference integrator, which sticks exactly too: the mean and ground speeds within 0.1 %
+    (measured: 0.035 %), and its slow sideways drift (-3.6e-4 m/s, 2.7 % of the ground speed) within 0.1 % of the
+    ground speed (measured: 0.036 %), so that a drift of the wrong sign, or none, fails."""
     params = Params().updated({**SNAKE, "ground.friction": "stickslip"})
     ref = simulate_metrics(params.updated(REFERENCE))
     fast = simulate_metrics(params)
     assert ref.stick_events > 0 and fast.stick_events > 0
-    assert ref.mean_ground_speed > 0.01
-    for name in ("mean_speed", "mean_lateral_speed", "mean_ground_speed"):
-        expected = getattr(ref, name)
-        assert abs(getattr(fast, name) - expected) <= max(0.01 * abs(expected), 1e-3), name
+    scale = ref.mean_ground_speed
+    assert scale > 0.01
+    assert fast.mean_speed == pytest.approx(ref.mean_speed, rel=1e-3)
+    assert fast.mean_ground_speed == pytest.approx(scale, rel=1e-3)
+    assert abs(ref.mean_lateral_speed) > 0.02 * scale  # it drifts
+    assert abs(fast.mean_lateral_speed - ref.mean_lateral_speed) <= 1e-3 * scale
 
 
 def test_the_vectorised_smooth_friction_is_the_law_node_by_node():

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import pushed
+from conftest import assert_metrics_match_samples, pushed
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.model import WormModel
@@ -87,18 +87,21 @@ def test_a_mirrored_lateral_wave_mirrors_the_motion_in_y():
 
 
 def test_the_energy_balance_closes_in_three_dimensions():
-    """Change of T + V_gravity + V_springs (both bending planes) = work of muscles, dampers, ground and friction."""
-    r = simulate(Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT}))
+    """Change of T + V_gravity + V_springs (both bending planes) = work of muscles, dampers, ground and friction.
+
+    The run's metrics against its samples (every 1 ms): the window's speeds to rounding; the actuators' net and
+    positive works, integrated with the state, within 1e-5 of the sampled powers' trapezoidal integrals
+    (measured: 1.5e-6), and the negative work they leave (0.73 J) within 1e-4 (measured: 2e-6)."""
+    params = Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT})
+    r = simulate(params.updated({"run.output_dt": 1e-3}))
     mech = r.kinetic_energy + r.gravitational_energy + r.spring_energy
     residual = (mech - mech[0]) - r.work.sum(axis=1)
     assert r.work[-1, 0] > 1.0 and np.abs(r.lateral.y).max() > 0.01
     assert np.abs(residual).max() < 1e-6 * np.abs(r.work).max()
-    m = r.metrics
-    assert m.actuator_positive_work >= m.actuator_work
-    assert m.mean_ground_speed == pytest.approx(math.hypot(m.mean_speed, m.mean_lateral_speed))
-    bare = simulate_metrics(Params().updated({**SNAKE, "drive.A": 0.2, "drive.theta": 1.0, "run.t_end": 1.5, **TIGHT}))
+    assert_metrics_match_samples(r, work_rtol=1e-5, negative_rtol=1e-4, negative_floor=0.1)
+    bare = simulate_metrics(params)
     untimed = {"wall_time_s": 0.0, "load_time_s": 0.0}
-    assert dataclasses.replace(bare, **untimed) == dataclasses.replace(m, **untimed)
+    assert dataclasses.replace(bare, **untimed) == dataclasses.replace(r.metrics, **untimed)
 
 
 SLIDE = {
