@@ -14,7 +14,7 @@ import numpy as np
 import wormsim
 
 amplitudes = np.linspace(0.4, 1.6, 7)
-base = wormsim.Params().updated({"run.t_end": 12.0, "run.t_settle": 4.0})
+base = wormsim.Params().updated({"run.t_end": 12.0})
 metrics = [wormsim.simulate(base.updated({"drive.A": float(a)})).metrics for a in amplitudes]
 speed = [m.mean_speed for m in metrics]
 peak_power = [m.peak_joint_power for m in metrics]

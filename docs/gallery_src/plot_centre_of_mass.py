@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import wormsim
 from wormsim.viz.run_figures import com_figure
 
-params = wormsim.Params().updated({"run.t_end": 12.0, "run.t_settle": 4.0})
+params = wormsim.Params().updated({"run.t_end": 12.0})
 result = wormsim.simulate(params)
 m = result.metrics
 print(f"distance {m.distance:.3f} m, mean speed {m.mean_speed:.4f} m/s, cost of transport {m.cost_of_transport:.1f}")

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import wormsim
 from wormsim.viz.run_figures import contact_timeline_figure
 
-params = wormsim.Params().updated({"run.t_end": 12.0, "run.t_settle": 4.0})
+params = wormsim.Params().updated({"run.t_end": 12.0})
 result = wormsim.simulate(params)
 m = result.metrics
 print(f"{m.stick_events} stick events, {m.slip_events} slip events, {m.contact_switches} contact switches")

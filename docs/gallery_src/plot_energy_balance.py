@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import wormsim
 from wormsim.viz.run_figures import energy_figure
 
-params = wormsim.Params().updated({"run.t_end": 12.0, "run.t_settle": 4.0})
+params = wormsim.Params().updated({"run.t_end": 12.0})
 result = wormsim.simulate(params)
 print(f"actuator work {result.metrics.actuator_work:.0f} J over 12 s")
 

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import wormsim
 from wormsim.viz.run_figures import snapshots_figure
 
-params = wormsim.Params().updated({"run.t_end": 12.0, "run.t_settle": 4.0})
+params = wormsim.Params().updated({"run.t_end": 12.0})
 result = wormsim.simulate(params)
 print(f"mean speed {result.metrics.mean_speed:.4f} m/s over [{result.metrics.window_start:.2f}, 12] s")
 
