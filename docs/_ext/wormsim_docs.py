@@ -110,7 +110,7 @@ class ConfigReference(SphinxDirective):
                 lines += [
                     f"   * - ``{table}.{key.name}``",
                     f"     - {_cell(default)}",
-                    f"     - ``{key.unit}``",
+                    f"     - ``{key.unit}``" if key.unit else "     -",  # a name or a switch has no unit
                     f"     - {_cell(rule)}",
                     f"     - {_cell(key_description(cls, key.name))}",
                 ]

@@ -148,18 +148,24 @@ def test_the_configuration_page_lists_every_key_wormsim_config_prints_with_its_u
     from wormsim.params import Params
 
     page = html.unescape(re.sub(r"<[^>]+>", " ", (built_site / "reference" / "config.html").read_text("utf-8")))
+    units = {(key.table, key.name): key.unit for key in config_keys(Params())}
     table = ""
     printed = 0
     for line in commented_config_toml(Params()).splitlines():
         if line.startswith("[") and line.endswith("]"):
             table = line[1:-1]
             continue
-        key = re.match(r"^#?\s*(\w+) = .*#\s*([^;]+);", line)
+        key = re.match(r"^#?\s*(\w+) = [^#]*#\s*(.*)$", line)
         if not key:
             continue
-        name, unit = key.groups()
+        name, comment = key.groups()
+        unit = units[table, name]
         printed += 1
+        if not unit:  # a name or a switch: no unit printed, none on the page
+            assert re.search(rf"{table}\.{name}\s", page), f"{table}.{name} is not on the configuration page"
+            continue
+        assert comment.startswith(f"{unit}; "), f"wormsim config prints {table}.{name} without its unit {unit}"
         unit_text = r"\s+".join(re.escape(part) for part in unit.split())
         row = re.search(rf"{table}\.{name}\s+(.*?)\s+{unit_text}\s", page)
         assert row, f"{table}.{name} ({unit}) is not on the configuration page"
-    assert printed == len(config_keys(Params())) > 70  # every key of every table was looked for
+    assert printed == len(units) > 70  # every key of every table was looked for
