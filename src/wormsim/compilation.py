@@ -162,11 +162,14 @@ class LoadingTime:
         self._start = 0.0
 
     def on_start(self, event: Any) -> None:
+        """numba took its compiler lock (``event``, a ``numba.core.event.Event``): the clock starts at the
+        outermost hold."""
         if self._depth == 0:
             self._start = time.perf_counter()
         self._depth += 1
 
     def on_end(self, event: Any) -> None:
+        """numba released its compiler lock: the outermost hold's seconds are added to :attr:`seconds`."""
         self._depth -= 1
         if self._depth == 0:
             self.seconds += time.perf_counter() - self._start
