@@ -17,6 +17,23 @@ import subprocess
 import sys
 from pathlib import Path
 
+SPATIAL_GAIT = {
+    "body.N": 8,
+    "drive.omega": 4.0,
+    "drive.A": 0.2,
+    "drive.theta": 0.8,
+    "drive_lateral.A": 0.5,
+    "drive_lateral.theta": 0.7,
+    "drive_lateral.phase": 1.0,
+    "drive_lateral.c": 0.05,
+    "joints.k_lateral": 1500.0,
+    "joints.b_lateral": 5.0,
+    "ground.mu": 0.11,
+    "ground.mu_backward": 0.2,
+    "ground.mu_lateral": 0.3,
+}
+"""A spatial gait of both waves on direction-dependent friction."""
+
 CASES: dict[str, dict] = {
     "worm": {},
     "worm_euler": {"solver.order": 1},
@@ -65,39 +82,8 @@ CASES: dict[str, dict] = {
         "ground.mu_backward": 0.8,
         "ground.mu0_backward": 0.8,
     },
-    "spatial_stickslip": {
-        "body.N": 8,
-        "drive.omega": 4.0,
-        "drive.A": 0.2,
-        "drive.theta": 0.8,
-        "drive_lateral.A": 0.5,
-        "drive_lateral.theta": 0.7,
-        "drive_lateral.phase": 1.0,
-        "drive_lateral.c": 0.05,
-        "joints.k_lateral": 1500.0,
-        "joints.b_lateral": 5.0,
-        "ground.mu": 0.11,
-        "ground.mu0": 0.15,
-        "ground.mu_backward": 0.2,
-        "ground.mu_lateral": 0.3,
-    },
-    "spatial_smooth": {
-        "body.N": 8,
-        "drive.omega": 4.0,
-        "drive.A": 0.2,
-        "drive.theta": 0.8,
-        "drive_lateral.A": 0.5,
-        "drive_lateral.theta": 0.7,
-        "drive_lateral.phase": 1.0,
-        "drive_lateral.c": 0.05,
-        "joints.k_lateral": 1500.0,
-        "joints.b_lateral": 5.0,
-        "ground.mu": 0.11,
-        "ground.mu_backward": 0.2,
-        "ground.mu_lateral": 0.3,
-        "ground.friction": "smooth",
-        "ground.v_eps": 1e-3,
-    },
+    "spatial_stickslip": {**SPATIAL_GAIT, "ground.mu0": 0.15},
+    "spatial_smooth": {**SPATIAL_GAIT, "ground.friction": "smooth", "ground.v_eps": 1e-3},
 }
 """The pinned configurations, as updates of the defaults (the reference scenario of the paper's Table 1)."""
 
