@@ -118,6 +118,20 @@ def _environment() -> dict[str, str]:
     return env
 
 
+SHELL = {"|", "||", "&&", ";", ">", ">>", "<", "2>", "&"}
+"""Words that make a console command the shell's (run as a subprocess of bash)."""
+
+
+def _cli(argv: list[str]) -> int:
+    """``wormsim ARGV`` through :func:`wormsim.cli.main`, as the console script calls it; its exit status."""
+    from wormsim.cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as stop:  # argparse's --help and usage errors
+        return int(stop.code or 0)
+
+
 ALL_BLOCKS = [b for page in PAGES for b in page_blocks(page)]
 
 
@@ -128,8 +142,16 @@ def test_code_block_runs(block: Block, workdirs, namespaces, monkeypatch):
     cwd = workdirs[block.page]
     if block.lang == "console":
         for command in console_commands(block.code):
-            argv0 = shlex.split(command.replace("\\\n", " "))[0]
-            assert argv0 in {"wormsim", "python"}, f"{block.name}: an unexpected command {argv0!r}"
+            words = shlex.split(command.replace("\\\n", " "))
+            assert words[0] in {"wormsim", "python"}, f"{block.name}: an unexpected command {words[0]!r}"
+            if words[0] == "wormsim" and not SHELL.intersection(words):
+                # the console script's own entry point, in this process: what `wormsim ...` runs, without paying a
+                # new interpreter and the loading of the compiled code for every command
+                monkeypatch.chdir(cwd)
+                monkeypatch.setenv("MPLBACKEND", "Agg")
+                code = _cli(words[1:])
+                assert code == 0, f"{block.name}: `{command}` exited {code}"
+                continue
             proc = subprocess.run(
                 ["bash", "-c", command], cwd=cwd, env=_environment(), capture_output=True, text=True, timeout=600
             )
