@@ -10,7 +10,7 @@ CPU time (on a loaded machine wall time also counts the time slices given to oth
 The trees are interleaved round by round, so that a noisy neighbour weighs on all alike; the fastest and the
 median over the rounds are printed, with the ratios against each release, as a Markdown table::
 
-    python benchmarks/bench_physics.py [--releases d4a8ab6 4b58db3] [--rounds 5] [--runs 5] [--core 0]
+    python benchmarks/bench_physics.py [--releases 0.2.0=d4a8ab6 0.9.0=4b58db3] [--rounds 5] [--runs 5] [--core 0]
                                        [--nodes 20 50 100 200 500] [--envs ~/.cache/wormsim-bench]
 
 A release without the spatial model runs the planar cases only.  The metrics-only path is the one timed
@@ -28,8 +28,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RELEASES = ("d4a8ab6", "4b58db3")
-"""The first release (planar only) and the last before the one-physics work."""
+RELEASES = ("0.2.0=d4a8ab6", "0.9.0=4b58db3")
+"""``LABEL=COMMIT`` of the releases compared against: the first release with scans and optimisation (planar only)
+and the last before the one-physics work."""
 
 TIMER = r"""
 import json, math, sys, time
@@ -144,7 +145,9 @@ def timed(python: Path, src: Path, table: dict[str, dict], runs: int, core: int)
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--releases", nargs="*", default=list(RELEASES), help="commits to compare against")
+    parser.add_argument(
+        "--releases", nargs="*", default=list(RELEASES), help="LABEL=COMMIT (or COMMIT) of each release to compare with"
+    )
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--runs", type=int, default=5, help="timed runs of each case per process (default 5)")
     parser.add_argument("--core", type=int, default=0)
@@ -152,7 +155,8 @@ def main() -> None:
     parser.add_argument("--envs", type=Path, default=Path.home() / ".cache" / "wormsim-bench")
     args = parser.parse_args()
     table = cases(args.nodes)
-    trees = {f"release {c}": release_python(c, args.envs) for c in args.releases}
+    releases = dict(r.split("=", 1) if "=" in r else (r, r) for r in args.releases)  # label: commit
+    trees = {label: release_python(commit, args.envs) for label, commit in releases.items()}
     trees["this tree"] = (Path(sys.executable), ROOT / "src")
     for python, src in trees.values():  # compile everything first
         timed(python, src, table, 1, args.core)
@@ -167,8 +171,8 @@ def main() -> None:
     rounds = f"{args.rounds} rounds (each the fastest of {args.runs} runs)"
     print(f"CPU time, fastest / median of {rounds}, core {args.core}")
     print()
-    print("| case | " + " | ".join(trees) + " | " + " | ".join(f"this / {c}" for c in args.releases) + " |")
-    print("|---" * (1 + len(trees) + len(args.releases)) + "|")
+    print("| case | " + " | ".join(trees) + " | " + " | ".join(f"this / {label}" for label in releases) + " |")
+    print("|---" * (1 + len(trees) + len(releases)) + "|")
     mine = times["this tree"]
     for case in table:
         cells = []
@@ -182,12 +186,12 @@ def main() -> None:
             unit = "us/step" if per_step else "ms"
             cells.append(f"{min(values) * scale:.3g} / {statistics.median(values) * scale:.3g} {unit}")
         ratios = []
-        for commit in args.releases:
-            base = times[f"release {commit}"][case]
+        for label in releases:
+            base = times[label][case]
             if not base or not mine[case]:
                 ratios.append("-")
                 continue
-            rb = [v / steps[f"release {commit}"][case] for v in base]
+            rb = [v / steps[label][case] for v in base]
             rm = [v / steps["this tree"][case] for v in mine[case]]
             ratios.append(f"{min(rm) / min(rb):.3f} / {statistics.median(rm) / statistics.median(rb):.3f}")
         print(f"| {case} | " + " | ".join(cells) + " | " + " | ".join(ratios) + " |")

@@ -433,9 +433,11 @@ def joint_forces(
     """
     n = masses.shape[0]
     force = ws.momentum
+    gx, gy, gz = const.gravity  # unpacked once: a tuple indexed in the loop is a branch per access
     for p in range(n):
-        for d in range(3):
-            force[d, p] = masses[p] * const.gravity[d]
+        force[X, p] = masses[p] * gx
+        force[Y, p] = masses[p] * gy
+        force[NORMAL, p] = masses[p] * gz
     lin_rods = ws.rods[ROD_LIN]
     largest = 0.0
     limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
