@@ -395,10 +395,8 @@ MODE, MODE_START, CHANGES = range(3)
 INV_PIVOT, SOLUTION = range(2)
 # coefficients per node: 1 / m, and m / c, c / m, 1 / (m / c + b_g + c k_g) of the Euler step, then of BDF2
 INV_M, M_C1, W_FREE1, W_GROUND1, M_C2, W_FREE2, W_GROUND2 = range(7)
-# small: the banded solve's scratch; the dampers', ground's and friction's powers at t
-BAND_TMP, LAST_POWERS = range(2)
-LAST_DAMPING, LAST_GROUND, LAST_FRICTION = range(3)
-"""Entries of ``ws.small[LAST_POWERS]``: the dampers', the ground's and the friction's power at ``t``."""
+# small: the banded solve's scratch
+BAND_TMP = 0
 # contact: the self-contact's state (the step's landing without forces, y = 0), its forces, the rods' bounds, a
 # correction's change of the forces
 CONTACT_POS, CONTACT_VEL, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE = 0, 3, 6, 9, 15
@@ -438,7 +436,7 @@ class PlanarWorkspace(NamedTuple):
     band: np.ndarray
     """The banded system ``band[i, d] = A[i, i - d]``, then its factor ``L`` (S, 5)."""
     small: np.ndarray
-    """``BAND_TMP``, ``LAST_POWERS`` (2, 8)."""
+    """``BAND_TMP`` (1, 8)."""
     coefficients: np.ndarray
     """``INV_M .. W_GROUND2`` (7, N)."""
     contact: np.ndarray
@@ -520,6 +518,31 @@ def failed_step(status: int, solves: int, settled: bool) -> StepReport:
     )
 
 
+@njit(**PHASE, inline="always")
+def add_actuator_work(
+    work: np.ndarray, report: StepReport, t_sample: float, t_power: float, power_last: float, positive_last: float
+) -> None:
+    """The actuators' net and positive work over a step into ``work`` (``ACTUATOR_WORK``, ``POSITIVE_WORK``), by
+    the trapezoidal rule between their power sampled at ``t_power`` (``power_last``, ``positive_last``) and the
+    step's sample at ``t_sample`` (``t + h`` in BDF2 steps, ``t`` in Euler steps)."""
+    work[ACTUATOR_WORK] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
+    work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+
+
+@njit(**PHASE, inline="always")
+def add_dissipated_work(
+    work: np.ndarray, report: StepReport, bdf2: bool, h: float, last: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """The dampers', the ground's and the friction's work over a step into ``work`` from their powers at ``t + h``:
+    by the trapezoidal rule with those at ``t`` (``last``) in BDF2 steps, times ``h`` in Euler steps (the rule
+    implicit Euler's dissipation follows; the balance closes best so).  Returns the powers at ``t + h``."""
+    w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
+    work[DAMPING_WORK] += w_new * report.damping_power + w_old * last[0]
+    work[GROUND_WORK] += w_new * report.ground_power + w_old * last[1]
+    work[FRICTION_WORK] += w_new * report.friction_power + w_old * last[2]
+    return report.damping_power, report.ground_power, report.friction_power
+
+
 def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
     """A zeroed workspace for ``n`` nodes (at least 2); :func:`fill_coefficients` and :func:`load_state` ready it.
     ``self_contact``: with the self-contact's blocks (``body.radius > 0``).
@@ -540,7 +563,7 @@ def make_workspace(n: int, self_contact: bool = False) -> PlanarWorkspace:
         system=np.zeros((2, size)),
         directions=np.zeros((2 * n, 5)),
         band=np.zeros((size, BAND + 1)),
-        small=np.zeros((2, 8)),
+        small=np.zeros((1, 8)),
         coefficients=np.zeros((7, n)),
         contact=np.zeros((18, n if self_contact else 1)),
         sweep=sweep_block(n, self_contact),
@@ -1295,7 +1318,7 @@ def planar_run(
     power_last = 0.0
     positive_last = 0.0  # sum over the joints of the positive part of the actuator power, at t_power
     max_rate_err = 0.0
-    p_last = ws.small[LAST_POWERS]  # dampers', ground's and friction's power at t (the first step does not use it)
+    dissipated_last = (0.0, 0.0, 0.0)  # the dampers', ground's and friction's power at t (unused by a first step)
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
             write_state(ws, out_y[i_out])
@@ -1313,8 +1336,7 @@ def planar_run(
         report = planar_step(ws, masses, const, h, bdf2)
         solves += report.solves
         t_sample = t_next if bdf2 else t  # where the actuator power was sampled
-        work[ACTUATOR_WORK] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
-        work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+        add_actuator_work(work, report, t_sample, t_power, power_last, positive_last)
         if report.status != STATUS_SINGULAR:
             # the demands, sampled with the actuator power (t_demand: their last sample; the run's start state's
             # at first, seeded by the caller, or at a resumed piece's start the last piece's)
@@ -1331,15 +1353,7 @@ def planar_run(
         contact_switches += contacts
         stick_events += sticks
         slip_events += slips
-        # the dissipated powers at t + h: by the trapezoidal rule with those at t in BDF2 steps, times h in
-        # Euler steps (the rule implicit Euler's dissipation follows; the balance closes best so)
-        w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
-        work[DAMPING_WORK] += w_new * report.damping_power + w_old * p_last[LAST_DAMPING]
-        work[GROUND_WORK] += w_new * report.ground_power + w_old * p_last[LAST_GROUND]
-        work[FRICTION_WORK] += w_new * report.friction_power + w_old * p_last[LAST_FRICTION]
-        p_last[LAST_DAMPING] = report.damping_power
-        p_last[LAST_GROUND] = report.ground_power
-        p_last[LAST_FRICTION] = report.friction_power
+        dissipated_last = add_dissipated_work(work, report, bdf2, h, dissipated_last)
         if report.min_rod_cos < min_cos:
             min_cos = report.min_rod_cos
         if report.rate_error > max_rate_err:

@@ -66,8 +66,8 @@ from wormsim.selfcontact import (
 from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row, identity_row
 from wormsim.solvers.base import Trajectory
-from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.solvers.fast import (
+    ACTUATOR_WORK,
     CONTACT_TOL,
     FASTMATH,
     MAX_CHANGES,
@@ -82,12 +82,15 @@ from wormsim.solvers.fast import (
     RunPlan,
     Samples,
     StepReport,
+    add_actuator_work,
+    add_dissipated_work,
     count_mode_changes,
     failed_step,
     output_plan,
     sample_times,
     step_doubling,
 )
+from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.spatial.friction import (
     SATURATION,
     friction_force,
@@ -182,8 +185,6 @@ LAM, LAM_RATE, DIAG, OFF_DIAG, PROJECTION_ROWS = range(5)
 and the off-diagonal of their tridiagonal system."""
 SIN_V, COS_V, SIN_L, COS_L, ROTATION_ROWS = range(5)
 """Entries of ``ws.wave_rotation``: ``sin, cos`` of the vertical and of the lateral wave's ``theta``."""
-ACTUATOR_WORK, DAMPING_WORK, GROUND_WORK, FRICTION_WORK = range(4)
-"""Entries of ``ws.work`` (with :data:`~wormsim.model.POSITIVE_WORK`): the works of the energy balance."""
 WAVE_AMPLITUDE, WAVE_OMEGA, WAVE_THETA, WAVE_PHASE, WAVE_OFFSET, WAVE_SOFT_START, WAVE_SHAPE = range(7)
 """Entries of a wave's parameter array (``SpatialWorm.vertical``, ``.lateral``): amplitude, angular frequency,
 phase step per joint, phase, offset, soft-start rate, then the shape's terms."""
@@ -1580,20 +1581,14 @@ def run_steps(
         record_demands(ws.demands, ws.angles[ACT_TORQUE_V], ws.angles[ACT_POWER_V], half_span, 0)
         record_demands(ws.demands, ws.angles[ACT_TORQUE_L], ws.angles[ACT_POWER_L], half_span, ws.angles.shape[1])
         t_demand = t_sample
-        ws.work[ACTUATOR_WORK] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
-        ws.work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+        add_actuator_work(ws.work, report, t_sample, t_power, power_last, positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
         restart, c_switch, c_stick, c_slip = count_mode_changes(ws.modes[MODE_START], ws.modes[MODE])
         restart = restart or reversed_slides(ws, const)  # the next step is an Euler step after a jump
         contacts += c_switch
         sticks += c_stick
         slips += c_slip
-        # dissipated powers at t + h: trapezoidal with those at t in BDF2 steps, times h in Euler steps
-        w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
-        ws.work[DAMPING_WORK] += w_new * report.damping_power + w_old * dissipated_last[0]
-        ws.work[GROUND_WORK] += w_new * report.ground_power + w_old * dissipated_last[1]
-        ws.work[FRICTION_WORK] += w_new * report.friction_power + w_old * dissipated_last[2]
-        dissipated_last = (report.damping_power, report.ground_power, report.friction_power)
+        dissipated_last = add_dissipated_work(ws.work, report, bdf2, h, dissipated_last)
         for row in range(REST_NEXT - REST_NOW):
             for j in range(ws.rest.shape[1]):
                 ws.rest[REST_NOW + row, j] = ws.rest[REST_NEXT + row, j]
