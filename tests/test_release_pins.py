@@ -27,6 +27,10 @@ PINS = json.loads((DATA / "release_pins.json").read_text())
 RTOL = 1e-9
 """Relative tolerance of a pinned float: the last bits may move where operations are reordered (a sum taken in
 another order), nothing more."""
+ROUNDING_FLOOR = {"max_constraint_error": 1e-13}
+"""Absolute tolerances of the metrics that are rounding errors themselves: the rods' relative length error after
+the projection is a few units in the last place (1e-14), and a reordered sum changes it by as much again; 1e-13 is
+still a thousand times below what any step error would show."""
 
 
 def test_the_pins_are_the_runs_of_this_tree():
@@ -42,4 +46,5 @@ def test_a_pinned_run_keeps_its_metrics(name):
         if isinstance(expected, int) or not math.isfinite(expected):
             assert value == expected, key
         else:
-            assert abs(value - expected) <= RTOL * abs(expected), (key, value, expected)
+            bound = max(RTOL * abs(expected), ROUNDING_FLOOR.get(key, 0.0))
+            assert abs(value - expected) <= bound, (key, value, expected)

@@ -387,32 +387,40 @@ def test_the_vectorised_smooth_friction_is_the_law_node_by_node():
             assert (lin[0, p], lin[1, p]) == (velocity[0, p], velocity[1, p])
 
 
+@pytest.mark.parametrize("axes", ["planar", "spatial"])
 @pytest.mark.parametrize("n", [2, 3, 8])
-def test_the_gathered_spatial_system_is_the_dense_sum_of_the_node_blocks(rng, n):
-    """The spatial assembly writes each band entry once, gathered from the nodes whose unknowns meet there; against
-    the definition, ``A = sum_p E_p^T U_p^T W_p U_p E_p + C`` and ``rhs = sum_p E_p^T U_p^T W_p b_p - e`` built
-    densely node by node (node p's unknown a is row ``3p + NODE_ROW + a``), with random SPD weights, directions and
+def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n, axes):
+    """The assembly writes each band entry once, gathered from the nodes whose unknowns meet there; against the
+    definition, ``A = sum_p E_p^T U_p^T W_p U_p E_p + C`` and ``rhs = sum_p E_p^T U_p^T W_p b_p - e`` built densely
+    node by node (with ``K`` angles per joint, node p's unknown a is row ``(K + 1) p + K + a``; rod ``a``'s row is
+    ``(K + 1) a + 3K + 1``, its joint's angles the rows after it), with random SPD weights, directions and
     right-hand sides, a stuck node, joint angles without an implicit part and identity rows where there is no
-    unknown."""
+    unknown: in the plane (K = 1, the y entries zero) and in space (K = 2)."""
     from numba import njit
 
     from wormsim.solvers import fast_spatial as fs
 
     @njit
     def assemble(ws, const, h):
-        fs.assemble(ws, const, fs.step_coefficients(h, True, const))
+        fs.assemble(ws, const)
 
+    k = 1 if axes == "planar" else 2
     worm = SpatialWorm.from_params(Params().updated({"body.N": n, "drive_lateral.A": 0.3}))
-    ws = fs.make_workspace(n)
+    ws = fs.make_workspace(n, axes=fs.PLANAR_AXES if k == 1 else fs.SPATIAL_AXES)
     size = ws.solution.shape[0]
+    assert size == (k + 1) * n + 3 * k + 1
     nj = n - 2
     implicit = rng.uniform(0.5, 2.0, (2, max(nj, 1)))
     if nj >= 2:
         implicit[0, 1] = implicit[1, 0] = 0.0  # a vertical and a lateral angle without an implicit part
-    ws.angles[6:8] = implicit[:, : ws.angles.shape[1]]
-    ws.rod_scalars[0] = rng.uniform(0.05, 0.15, n - 1)
-    ws.rod_scalars[4] = rng.normal(size=n - 1)
+    if k == 1:
+        implicit[1] = 0.0  # no lateral angles
+    ws.angles[fs.INV_JOINT_C_V : fs.INV_JOINT_C_L + 1] = implicit[:, : ws.angles.shape[1]]
+    ws.rod_scalars[fs.LENGTH] = rng.uniform(0.05, 0.15, n - 1)
+    ws.rod_scalars[fs.TARGET] = rng.normal(size=n - 1)
     ws.rhs[:] = rng.normal(size=(3, n))
+    if k == 1:
+        ws.rhs[fs.Y] = 0.0
     weights = []
     for p in range(n):
         half = rng.normal(size=(2, 2))
@@ -421,36 +429,41 @@ def test_the_gathered_spatial_system_is_the_dense_sum_of_the_node_blocks(rng, n)
         weights.append(np.block([[plane, np.zeros((2, 1))], [np.zeros((1, 2)), ws.weight[3, p]]]))
 
     def exists(p: int, a: int) -> bool:
-        if a in (2, 5):
-            return p >= 1 if a == 2 else p <= n - 2
-        joint = p - 2 + (a + 1) // 3  # a = 0, 1: joint p - 2's angles; 3, 4: p - 1's; 6, 7: p's
-        return 0 <= joint < nj and implicit[0 if a in (0, 3, 6) else 1, joint] > 0.0
+        group, angle = divmod(a, k + 1)
+        if angle == k:  # a rod: the one ending at p (group 0), the one starting there (group 1)
+            return p >= 1 if group == 0 else p <= n - 2
+        joint = p - 2 + group  # joint p - 2's angles, p - 1's, p's
+        return 0 <= joint < nj and implicit[angle, joint] > 0.0
 
     dense = np.zeros((size, size))
     rhs = np.zeros(size)
+    width = 3 * k + 1
     for p in range(n):
-        u = np.array([rng.normal(size=3) if exists(p, a) else np.zeros(3) for a in range(8)])
+        u = np.array([rng.normal(size=3) if exists(p, a) else np.zeros(3) for a in range(width + 1)])
+        if k == 1:
+            u[:, fs.Y] = 0.0
         ws.directions[p] = u
-        rows = slice(3 * p + fs.NODE_ROW, 3 * p + fs.NODE_ROW + 8)
+        rows = slice((k + 1) * p + k, (k + 1) * p + k + width + 1)
         dense[rows, rows] += u @ weights[p] @ u.T
         rhs[rows] += u @ weights[p] @ ws.rhs[:, p]
-    unknowns = {3 * k + fs.OFFSET for k in range(n - 1)}
+    unknowns = {(k + 1) * a + width for a in range(n - 1)}
     for j in range(nj):
-        for s in range(2):
+        for s in range(k):
             if implicit[s, j] > 0.0:
-                unknowns.add(3 * j + fs.OFFSET + 1 + s)
-                dense[3 * j + fs.OFFSET + 1 + s, 3 * j + fs.OFFSET + 1 + s] += implicit[s, j]
-    for k in range(n - 1):
-        row = 3 * k + fs.OFFSET
+                row = (k + 1) * j + width + 1 + s
+                unknowns.add(row)
+                dense[row, row] += implicit[s, j]
+    for a in range(n - 1):
+        row = (k + 1) * a + width
         dense[row, row] += (
-            worm.const.compliance * 4.0 * ws.rod_scalars[0, k] ** 2 * (ws.weight[3, k] + ws.weight[3, k + 1])
+            worm.const.compliance * 4.0 * ws.rod_scalars[0, a] ** 2 * (ws.weight[3, a] + ws.weight[3, a + 1])
         )
-        rhs[row] -= ws.rod_scalars[4, k]
+        rhs[row] -= ws.rod_scalars[fs.TARGET, a]
     for i in set(range(size)) - unknowns:
         assert not dense[i].any()  # nothing couples to a row without an unknown
         dense[i, i], rhs[i] = 1.0, 0.0
     ws.band[:] = np.nan  # every entry must be written
     assemble(ws, worm.const, 4e-3)
-    lower = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(fs.BAND + 1)] for i in range(size)])
+    lower = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(width + 1)] for i in range(size)])
     np.testing.assert_allclose(ws.band, lower, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(ws.solution, rhs, rtol=1e-14, atol=1e-15)

@@ -52,7 +52,7 @@ from wormsim.forces import (
     servo_linearisation,
     travelling_wave_rotation_into,
 )
-from wormsim.kinematics import rod_length_wave_into
+from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn
 from wormsim.model import POSITIVE_WORK
 from wormsim.selfcontact import (
     SWEEP_AXIS,
@@ -117,18 +117,54 @@ and in one that loaded it from numba's cache, from the first step on (the gym sn
 at 0.9 s in the second only); the rest of the step, and this loop compiled without fastmath, give the same bits
 both ways.  Why is not known."""
 
-BAND = 7
-"""Half-bandwidth of the interleaved (rods, joints) system."""
-OFFSET = BAND
-"""Row of the first rod's multiplier: rows 0..6 are identity rows (the missing unknowns of node 0 and padding),
-so that every other row has a full band (:func:`banded_solve`)."""
-NODE_ROW = OFFSET - 5
-"""Node ``p``'s 8 unknowns are the rows ``3p + NODE_ROW .. 3p + NODE_ROW + 7``."""
-NODE_UNKNOWNS = 8
-"""The unknowns in a node's equation, in the order of their rows (:func:`unknown_directions`): joint ``p - 2``'s
-vertical and lateral increments, rod ``p - 1``'s multiplier, joint ``p - 1``'s two, rod ``p``'s, joint ``p``'s two.
-A slot's index is also how far left of the first of these rows it lies (:func:`gathered_row`'s reach)."""
-U_J2_V, U_J2_L, U_ROD1, U_J1_V, U_J1_L, U_ROD0, U_J0_V, U_J0_L = range(NODE_UNKNOWNS)
+PLANAR_AXES = (0, 2)
+"""The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
+SPATIAL_AXES = (0, 1, 2)
+"""The node axes of the spatial chain."""
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def bends(ws: SpatialWorkspace) -> int:
+    """``K``, the bending angles of a joint: 1 in the plane (about y), 2 in space (the vertical and the lateral
+    angle); the dimension less one.  ``len(ws.axes)``: a constant of each compiled step, so the planar step has
+    neither the lateral angles' code nor their rows in the system."""
+    return len(ws.axes) - 1
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def band_width(k: int) -> int:
+    """Half-bandwidth of the interleaved (rods, joints) system of ``k`` angles per joint, ``3k + 1`` (7 in space, 4
+    in the plane); also the row of the first rod's multiplier: the rows before it are identity rows (the missing
+    unknowns of node 0 and padding), so that every other row has a full band (:func:`banded_solve`)."""
+    return 3 * k + 1
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def node_row(k: int, p: int) -> int:
+    """First row of node ``p``'s ``3k + 2`` unknowns in the system: rod ``a``'s multiplier is row ``(k + 1) a +
+    band_width(k)``, joint ``a``'s increments the ``k`` rows after it, and node ``p`` touches joint ``p - 2``'s
+    increments, rod ``p - 1``, joint ``p - 1``'s, rod ``p``, joint ``p``'s."""
+    return (k + 1) * p + k
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def slot_rod_in(k: int) -> int:
+    """Slot of the rod ending at a node (``p - 1``) among its unknowns (:func:`node_row`): after joint ``p - 2``'s
+    ``k`` increments.  A slot's index is also how far left of the node's first row it lies."""
+    return k
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def slot_rod_out(k: int) -> int:
+    """Slot of the rod starting at a node (``p``)."""
+    return 2 * k + 1
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def slot_joint(k: int, offset: int, angle: int) -> int:
+    """Slot of the increment of angle ``angle`` of joint ``p - offset`` (``offset`` 2, 1 or 0) at node ``p``."""
+    return (2 - offset) * (k + 1) + angle
+
 
 X, Y, NORMAL = 0, 1, 2
 """Rows of the node arrays (3, N): the ground plane's axes and its normal (the ground is ``z = 0``)."""
@@ -160,14 +196,17 @@ L^2)``, and the targets of the linearised constraints."""
     ACT_POWER_L,
     RATE_P_V,
     RATE_P_L,
+    TORQUE_V,
+    TORQUE_L,
     ANGLE_ROWS,
-) = range(17)
+) = range(19)
 """Rows of ``ws.angles``, each for the vertical (``_V``) and the lateral (``_L``) angle of every joint: the angle
 at the linearisation point; what the servo's limits add to the torque this step, ``EXCESS + EXCESS_SLOPE psi'``
 (:func:`~wormsim.forces.servo_linearisation`); the inverse of the torque's implicit coefficient in the angle's
 rate (``1 / (b + c k)`` without limits; 0 where there is none: that unknown is an identity row) and 1 where there
 is one (``JOINT_ON``); the torque the actuator delivers and its power ``tau psi'`` at the step's sample time
-(:mod:`wormsim.demands`); the angle's rate ``G vp`` at the predicted velocities."""
+(:mod:`wormsim.demands`); the angle's rate ``G vp`` at the predicted velocities; the explicit spring torque
+(:func:`joint_forces`)."""
 PSI0_V, PSI0_RATE_V, PSI0_L, PSI0_RATE_L = range(4)
 """Rows of ``ws.rest`` from ``REST_NOW`` (at ``t``) or ``REST_NEXT`` (at ``t + h``): the rest angle (or the
 torque command) of the vertical and the lateral wave and their rates."""
@@ -203,8 +242,12 @@ CAUSES = {
 
 
 class SpatialWorkspace(NamedTuple):
-    """Every array the step works on, made once per run (:func:`make_workspace`); shapes for ``N`` nodes."""
+    """Every array the step works on, made once per run (:func:`make_workspace`); shapes for ``N`` nodes and ``K``
+    bending angles per joint (:func:`bends`)."""
 
+    axes: tuple[int, ...]
+    """The node axes the step moves, :data:`PLANAR_AXES` or :data:`SPATIAL_AXES`: their number is the dimension,
+    part of the workspace's type, so each dimension compiles a step of its own."""
     pos: np.ndarray
     """Node positions at ``t`` (3, N), then at ``t + h``."""
     vel: np.ndarray
@@ -246,20 +289,20 @@ class SpatialWorkspace(NamedTuple):
     """The rods' frames and the joints' angle arguments (:func:`~wormsim.spatial.geometry.bend_joints`'s scratch)
     (FRAME_ROWS, N-1)."""
     angles: np.ndarray
-    """Per joint, rows ``ANGLE_V .. RATE_P_L`` (16, N-2)."""
+    """Per joint, rows ``ANGLE_V .. TORQUE_L`` (18, N-2)."""
     rest: np.ndarray
     """Rest angles (or torque commands) and their rates, rows ``PSI0_V .. PSI0_RATE_L`` from ``REST_NOW`` at ``t``
     and from ``REST_NEXT`` at ``t + h`` (8, N-2)."""
     directions: np.ndarray
-    """Direction of each of a node's 8 unknowns in its equation (N, 8, 3)."""
+    """Direction of each of a node's ``3K + 2`` unknowns in its equation (N, 3K + 2, 3)."""
     band: np.ndarray
-    """The banded system, ``band[i, d] = A[i, i - d]`` (S, 8)."""
+    """The banded system, ``band[i, d] = A[i, i - d]`` (S, 3K + 2)."""
     solution: np.ndarray
     """Right-hand side, then solution (S,)."""
     inv_pivot: np.ndarray
     """``1 / D`` of the factorisation (S,)."""
     band_scratch: np.ndarray
-    """Scratch of :func:`banded_solve` (BAND + 1,)."""
+    """Scratch of :func:`banded_solve` (3K + 2,)."""
     modes: np.ndarray
     """Rows ``MODE, MODE_START, CHANGES`` (3, N) int."""
     projection: np.ndarray
@@ -281,12 +324,16 @@ class SpatialWorkspace(NamedTuple):
     (4, 1) without self-contact."""
 
 
-def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
-    """A workspace for ``n`` nodes; ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
+def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = SPATIAL_AXES) -> SpatialWorkspace:
+    """A workspace for ``n`` nodes moving along ``axes`` (:data:`PLANAR_AXES` or :data:`SPATIAL_AXES`);
+    ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
     nr, nj = n - 1, max(n - 2, 0)
-    size = 3 * n + 5 + NODE_ROW
-    nodes = lambda k: np.zeros((k, n))  # noqa: E731
+    k = len(axes) - 1
+    width = 3 * k + 1
+    size = (k + 1) * n + width  # node n - 1's last unknown is row size - 1
+    nodes = lambda rows: np.zeros((rows, n))  # noqa: E731
     return SpatialWorkspace(
+        axes=tuple(axes),
         pos=nodes(3),
         vel=nodes(3),
         pos_old=nodes(3),
@@ -309,16 +356,16 @@ def make_workspace(n: int, self_contact: bool = False) -> SpatialWorkspace:
         frames=np.zeros((FRAME_ROWS, nr)),
         angles=np.zeros((ANGLE_ROWS, nj)),
         rest=np.zeros((2 * REST_NEXT, nj)),
-        directions=np.zeros((n, NODE_UNKNOWNS, 3)),
-        band=np.zeros((size, BAND + 1)),
+        directions=np.zeros((n, width + 1, 3)),
+        band=np.zeros((size, width + 1)),
         solution=np.zeros(size),
         inv_pivot=np.ones(size),
-        band_scratch=np.zeros(BAND + 1),
+        band_scratch=np.zeros(width + 1),
         modes=np.zeros((MODE_ROWS, n), dtype=np.int64),
         projection=np.zeros((PROJECTION_ROWS, nr)),
         work=np.zeros(N_QUADRATURES),
         wave_rotation=np.zeros(ROTATION_ROWS),
-        demands=np.zeros((SUM_ROWS, 2 * nj)),
+        demands=np.zeros((SUM_ROWS, k * nj)),
         contact=np.zeros((CONTACT_ROWS, n if self_contact else 1)),
         sweep=sweep_block(n, self_contact),
         touching=touch_block(n, self_contact),
@@ -336,51 +383,45 @@ class StepCoefficients(NamedTuple):
     """Weight of ``v - v_old`` in the predicted velocity (0 or 1)."""
     predicted: float
     """1 where the joints are linearised about the predicted ``P+`` (BDF2), 0 about ``P`` (Euler)."""
-    joint: float
-    """``b + c k`` of the vertical angles, N m s/rad."""
-    joint_lateral: float
-    """``b_lat + c k_lat`` of the lateral angles."""
+    joint: tuple[float, float]
+    """``b + c k`` of the vertical and of the lateral angles, N m s/rad."""
     ground: float
     """``b_g + c k_g``, N s/m."""
 
 
-ROW_REACH = (5, 6, 7)
-"""How far left of the diagonal the rows of rod ``k``, of joint ``k``'s vertical and of its lateral increment
-(rows ``3k + OFFSET + 0, 1, 2``) reach: the first column of any node's 8 rows that holds them (node ``k``'s first
-row ``3k + NODE_ROW``).  The factor ``L`` stays within this profile (no fill outside it)."""
-
-
 @njit(**INTERNAL_KERNEL)
-def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray) -> bool:
-    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble`: half-bandwidth :data:`BAND`, given by
-    its lower band ``band[i, d] = A[i, i - d]`` (shape (S, BAND + 1)), the first :data:`BAND` rows identity rows
-    (the padding, :func:`assemble`), then ``N`` triples of rows (a rod's, a joint's two), each
-    within its :data:`ROW_REACH` profile.
+def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, k: int) -> bool:
+    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble` with ``k`` angles per joint: half-bandwidth
+    ``w = 3k + 1`` (:func:`band_width`), given by its lower band ``band[i, d] = A[i, i - d]`` (shape (S, w + 1)), the
+    first ``w`` rows identity rows (the padding, :func:`assemble`), then groups of ``k + 1`` rows (a rod's, its
+    joint's ``k``).
 
-    ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the band,
-    ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
-    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (shape (BAND + 1,)) is scratch.  Returns False if a
-    pivot is not positive (the solution is then garbage).
+    Row ``r`` of a group reaches ``2k + 1 + r`` left of the diagonal (rod ``a``'s row holds node ``a``'s outgoing rod,
+    slot ``2k + 1`` of the node's first row; its joint's rows one further each), and the factor ``L`` stays within
+    that profile.  ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the
+    band, ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
+    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (shape (w + 1,)) is scratch.  Returns False if a pivot
+    is not positive (the solution is then garbage).
     """
     size = band.shape[0]
-    for i in range(BAND):
+    width = band_width(k)
+    for i in range(width):
         inv_pivot[i] = 1.0 / band[i, 0]
     positive = True
-    for triple in range((size - BAND) // 3):
-        i = BAND + 3 * triple
-        positive &= factor_row(band, inv_pivot, rhs, tmp, i, ROW_REACH[0])
-        positive &= factor_row(band, inv_pivot, rhs, tmp, i + 1, ROW_REACH[1])
-        positive &= factor_row(band, inv_pivot, rhs, tmp, i + 2, ROW_REACH[2])
+    for group in range((size - width) // (k + 1)):
+        i = width + (k + 1) * group
+        for r in range(k + 1):
+            positive &= factor_row(band, inv_pivot, rhs, tmp, i + r, slot_rod_out(k) + r)
     if not positive:
         return False
-    back_substitute(band, inv_pivot, rhs, size, BAND)
+    back_substitute(band, inv_pivot, rhs, size, width)
     return True
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
     """``Ph``, ``vh`` and the predicted velocity (increments, so that ``P == P_old`` gives ``Ph == P`` exactly)."""
-    for d in range(3):
+    for d in ws.axes:
         for p in range(ws.pos.shape[1]):
             ws.pos_h[d, p] = ws.pos[d, p] + history * (ws.pos[d, p] - ws.pos_old[d, p])
             ws.vel_h[d, p] = ws.vel[d, p] + history * (ws.vel[d, p] - ws.vel_old[d, p])
@@ -395,7 +436,7 @@ def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
     target = ws.rod_scalars[TARGET]
     for a in range(ws.rods.shape[2]):
         size2 = 0.0
-        for d in range(3):
+        for d in ws.axes:
             r = ws.pos_h[d, a + 1] - ws.pos_h[d, a]
             dp = c * (ws.vel_p[d, a + 1] - ws.vel_p[d, a])
             ws.rods[ROD_H, d, a] = r
@@ -405,95 +446,128 @@ def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
         target[a] = (lengths[a] * lengths[a] - size2) / c
 
 
-@njit(**INTERNAL_KERNEL)
-def joint_rates(grad: np.ndarray, vel: np.ndarray, j: int) -> tuple[float, float]:
-    """``G v`` of joint ``j``: the rates of its vertical and lateral angles at the node velocities ``vel`` (3, N),
-    from its gradients ``grad`` (4, 3) in its two rods (:func:`~wormsim.spatial.geometry.joint_bending`)."""
-    rate_v = 0.0
-    rate_l = 0.0
-    for d in range(3):
-        dva = vel[d, j + 1] - vel[d, j]
-        dvb = vel[d, j + 2] - vel[d, j + 1]
-        rate_v += grad[GRAD_A_V, d] * dva + grad[GRAD_B_V, d] * dvb
-        rate_l += grad[GRAD_A_L, d] * dva + grad[GRAD_B_L, d] * dvb
-    return rate_v, rate_l
+@njit(**INTERNAL_KERNEL, inline="always")
+def joint_rate(ws: SpatialWorkspace, vel: np.ndarray, j: int, angle: int) -> float:
+    """``G v`` of angle ``angle`` (0 vertical, 1 lateral) of joint ``j``: its rate at the node velocities ``vel``
+    (3, N), from the joint's gradients ``ws.grad[j]`` in its two rods (:func:`~wormsim.spatial.geometry.bend_joints`,
+    :func:`bend_planar_joints`)."""
+    g = ws.grad[j]
+    rate = 0.0
+    for d in ws.axes:
+        rate += g[GRAD_A_V + 2 * angle, d] * (vel[d, j + 1] - vel[d, j]) + g[GRAD_B_V + 2 * angle, d] * (
+            vel[d, j + 2] - vel[d, j + 1]
+        )
+    return rate
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def joint_forces(
-    ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c_gvp: float, joint_v: float, joint_l: float
-) -> float:
+def bend_planar_joints(ws: SpatialWorkspace) -> None:
+    """Every joint's angle (eqs. 7-8, :func:`~wormsim.kinematics.rod_turn`) and its gradients in its two rods
+    (:func:`~wormsim.kinematics.rod_angle_gradient`: ``d psi / d r_a = -g(r_a)``, ``d psi / d r_b = g(r_b)``) at
+    the linearisation rods of a planar chain, into ``ws.angles[ANGLE_V]`` and ``ws.grad``."""
+    rods = ws.rods[ROD_LIN]
+    for j in range(ws.grad.shape[0]):
+        ax, az, bx, bz = rods[X, j], rods[NORMAL, j], rods[X, j + 1], rods[NORMAL, j + 1]
+        ws.angles[ANGLE_V, j] = rod_turn(ax, az, bx, bz)
+        gax, gaz = rod_angle_gradient(ax, az)
+        gbx, gbz = rod_angle_gradient(bx, bz)
+        ws.grad[j, GRAD_A_V, X] = -gax
+        ws.grad[j, GRAD_A_V, NORMAL] = -gaz
+        ws.grad[j, GRAD_B_V, X] = gbx
+        ws.grad[j, GRAD_B_V, NORMAL] = gbz
+
+
+class AngleLaw(NamedTuple):
+    """The law of one kind of bending angle (the vertical or the lateral) from the constants: its spring's
+    stiffness and damper, drive law, and servo limits."""
+
+    stiffness: float
+    damping: float
+    drive_law: int
+    torque_limit: float
+    inv_speed_limit: float
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def angle_law(const: SpatialConstants, angle: int) -> AngleLaw:
+    """The :class:`AngleLaw` of angle ``angle`` (0 vertical, 1 lateral)."""
+    if angle == 0:
+        return AngleLaw(const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit)
+    return AngleLaw(
+        const.stiffness_lateral,
+        const.damping_lateral,
+        const.drive_law_lateral,
+        const.torque_limit_lateral,
+        const.inv_speed_limit_lateral,
+    )
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def gravity_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants) -> None:
+    """Gravity, ``m g`` per node (:mod:`wormsim.gravity`; ``const.gravity`` has a component per node axis), into
+    ``ws.momentum``, which the other forces are added to."""
+    force = ws.momentum
+    g = const.gravity
+    gx, gz = g[0], g[len(g) - 1]  # unpacked once: a tuple indexed in the loop is a branch per access
+    gy = g[1] if len(g) == 3 else 0.0
+    for p in range(masses.shape[0]):
+        force[X, p] = masses[p] * gx
+        force[Y, p] = masses[p] * gy
+        force[NORMAL, p] = masses[p] * gz
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> float:
     """Gravity and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
     ``k (psi - psi0(t+h) - c_gvp G vp)`` under the angle law, ``k (psi - c_gvp G vp) - tau_act(t+h)`` under the
-    torque law (:func:`~wormsim.forces.joint_torque`; its ``G v+`` part is implicit, through the joint's unknown).
-    The angles go to ``ws.angles``, with the implicit coefficients ``joint_v``, ``joint_l`` (``b + c k`` of each
-    angle), which a servo with limits changes: it takes the law on the branch of its line active at the predicted
-    rate (:func:`~wormsim.forces.servo_linearisation`).  Returns ``max |psi_lat|`` (rad).
+    torque law (:func:`~wormsim.forces.joint_torque`; its ``G v+`` part is implicit, through the joint's unknown;
+    ``c_gvp`` is ``c`` in BDF2 steps, 0 in Euler steps).  The angles go to ``ws.angles``, with the implicit
+    coefficients (``b + c k`` of each angle, ``coef.joint``), which a servo with limits changes: it takes the law on
+    the branch of its line active at the predicted rate (:func:`~wormsim.forces.servo_linearisation`).  Returns
+    ``max |psi_lat|`` (rad; 0 in the plane).
     """
-    n = masses.shape[0]
-    force = ws.momentum
-    gx, gy, gz = const.gravity  # unpacked once: a tuple indexed in the loop is a branch per access
-    for p in range(n):
-        force[X, p] = masses[p] * gx
-        force[Y, p] = masses[p] * gy
-        force[NORMAL, p] = masses[p] * gz
-    lin_rods = ws.rods[ROD_LIN]
+    k = bends(ws)
+    gravity_forces(ws, masses, const)
+    if k == 1:
+        bend_planar_joints(ws)
+    else:
+        bend_joints(ws.rods[ROD_LIN], ws.directors, ws.frames, ws.grad, ws.angles[ANGLE_V : ANGLE_L + 1])
+    c_gvp = coef.c * coef.predicted
     largest = 0.0
-    limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
-    inv_v = 1.0 / joint_v if joint_v > 0.0 else 0.0
-    inv_l = 1.0 / joint_l if joint_l > 0.0 else 0.0
-    on_v = 1.0 if joint_v > 0.0 else 0.0
-    on_l = 1.0 if joint_l > 0.0 else 0.0
-    bend_joints(lin_rods, ws.directors, ws.frames, ws.grad, ws.angles[ANGLE_V : ANGLE_L + 1])
+    force = ws.momentum
+    for angle in range(k):
+        law = angle_law(const, angle)
+        implicit_c = coef.joint[angle]
+        limited = law.torque_limit < math.inf
+        psi0 = ws.rest[REST_NEXT + PSI0_V + 2 * angle]
+        for j in range(ws.grad.shape[0]):
+            psi = ws.angles[ANGLE_V + angle, j]
+            if angle == 1:
+                largest = max(largest, abs(psi))
+            rate = joint_rate(ws, ws.vel_p, j, angle)
+            ws.angles[RATE_P_V + angle, j] = rate
+            tau = joint_torque(psi - c_gvp * rate, 0.0, psi0[j], law.stiffness, 0.0, law.drive_law)
+            implicit = implicit_c
+            if limited:  # on the servo's branch at the predicted rate
+                tau, implicit, ws.angles[EXCESS_V + angle, j], ws.angles[EXCESS_SLOPE_V + angle, j] = (
+                    servo_linearisation(
+                        tau, implicit_c, rate, psi0[j], law.drive_law, law.torque_limit, law.inv_speed_limit
+                    )
+                )
+            ws.angles[INV_JOINT_C_V + angle, j] = 1.0 / implicit if implicit > 0.0 else 0.0
+            ws.angles[JOINT_ON_V + angle, j] = 1.0 if implicit > 0.0 else 0.0
+            ws.angles[TORQUE_V + angle, j] = tau
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
-        psi, lat = ws.angles[ANGLE_V, j], ws.angles[ANGLE_L, j]
-        largest = max(largest, abs(lat))
-        rate_v, rate_l = joint_rates(g, ws.vel_p, j)
-        ws.angles[RATE_P_V, j], ws.angles[RATE_P_L, j] = rate_v, rate_l
-        tau_v = joint_torque(
-            psi - c_gvp * rate_v, 0.0, ws.rest[REST_NEXT + PSI0_V, j], const.stiffness, 0.0, const.drive_law
-        )
-        tau_l = joint_torque(
-            lat - c_gvp * rate_l,
-            0.0,
-            ws.rest[REST_NEXT + PSI0_L, j],
-            const.stiffness_lateral,
-            0.0,
-            const.drive_law_lateral,
-        )
-        ws.angles[INV_JOINT_C_V, j] = inv_v
-        ws.angles[INV_JOINT_C_L, j] = inv_l
-        ws.angles[JOINT_ON_V, j] = on_v
-        ws.angles[JOINT_ON_L, j] = on_l
-        if limited:  # on the servos' branches at the predicted rates
-            tau_v, implicit_v, ws.angles[EXCESS_V, j], ws.angles[EXCESS_SLOPE_V, j] = servo_linearisation(
-                tau_v,
-                joint_v,
-                rate_v,
-                ws.rest[REST_NEXT + PSI0_V, j],
-                const.drive_law,
-                const.torque_limit,
-                const.inv_speed_limit,
-            )
-            tau_l, implicit_l, ws.angles[EXCESS_L, j], ws.angles[EXCESS_SLOPE_L, j] = servo_linearisation(
-                tau_l,
-                joint_l,
-                rate_l,
-                ws.rest[REST_NEXT + PSI0_L, j],
-                const.drive_law_lateral,
-                const.torque_limit_lateral,
-                const.inv_speed_limit_lateral,
-            )
-            ws.angles[INV_JOINT_C_V, j] = 1.0 / implicit_v if implicit_v > 0.0 else 0.0
-            ws.angles[INV_JOINT_C_L, j] = 1.0 / implicit_l if implicit_l > 0.0 else 0.0
-            ws.angles[JOINT_ON_V, j] = 1.0 if implicit_v > 0.0 else 0.0
-            ws.angles[JOINT_ON_L, j] = 1.0 if implicit_l > 0.0 else 0.0
-        for d in range(3):
-            ga = tau_v * g[GRAD_A_V, d] + tau_l * g[GRAD_A_L, d]
-            gb = tau_v * g[GRAD_B_V, d] + tau_l * g[GRAD_B_L, d]
+        for d in ws.axes:
+            ga = 0.0
+            gb = 0.0
+            for angle in range(k):
+                tau = ws.angles[TORQUE_V + angle, j]
+                ga += tau * g[GRAD_A_V + 2 * angle, d]
+                gb += tau * g[GRAD_B_V + 2 * angle, d]
             force[d, j] += ga
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
@@ -504,7 +578,7 @@ def joint_forces(
 def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: int) -> None:
     """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
     or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
-    for d in range(3):
+    for d in ws.axes:
         for p in range(ws.pos.shape[1]):
             ws.contact[CONTACT_POS + d, p] = ws.pos_h[d, p] + c * vel[d, p]
             ws.contact[cleared + d, p] = 0.0
@@ -534,7 +608,7 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
         ws.touching,
         sc[CONTACT_FORCE : CONTACT_FORCE + 3],
     )
-    for d in range(3):
+    for d in ws.axes:
         for p in range(n):
             ws.momentum[d, p] += sc[CONTACT_FORCE + d, p]
     return sums.touching
@@ -560,7 +634,7 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
         touching,
         sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
     )
-    for d in range(3):
+    for d in ws.axes:
         for p in range(n):
             sc[CONTACT_FORCE + d, p] += sc[CONTACT_CHANGE + d, p]
             ws.momentum[d, p] += sc[CONTACT_CHANGE + d, p]
@@ -569,33 +643,32 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def unknown_directions(ws: SpatialWorkspace) -> None:
-    """Each node's 8 unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``: joint ``p-2``'s two
-    increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero where one does not exist, and for a
-    vertical or lateral increment whose torque has no implicit part this step: ``ws.angles[8:]`` 0)."""
+    """Each node's ``3K + 2`` unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``
+    (:func:`node_row`): joint ``p-2``'s increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero
+    where one does not exist, and for an increment whose torque has no implicit part this step: ``JOINT_ON`` 0)."""
+    k = bends(ws)
     n = ws.directions.shape[0]
     nr = n - 1
     nj = ws.grad.shape[0]
     mid = ws.rods[ROD_MID]
     u, g, on = ws.directions, ws.grad, ws.angles
     for p in range(n):  # every entry written (a zero where its unknown does not exist): no pass to clear them
-        v2 = on[JOINT_ON_V, p - 2] if p >= 2 else 0.0
-        w2 = on[JOINT_ON_L, p - 2] if p >= 2 else 0.0
-        v1 = on[JOINT_ON_V, p - 1] if 1 <= p <= nj else 0.0
-        w1 = on[JOINT_ON_L, p - 1] if 1 <= p <= nj else 0.0
-        v0 = on[JOINT_ON_V, p] if p < nj else 0.0
-        w0 = on[JOINT_ON_L, p] if p < nj else 0.0
-        for d in range(3):
-            # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
-            u[p, U_J2_V, d] = g[p - 2, GRAD_B_V, d] * v2 if p >= 2 else 0.0
-            u[p, U_J2_L, d] = g[p - 2, GRAD_B_L, d] * w2 if p >= 2 else 0.0
-            u[p, U_ROD1, d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
-            # P_{j+1} of joint j = p - 1: d/dr_a - d/dr_b
-            u[p, U_J1_V, d] = (g[p - 1, GRAD_A_V, d] - g[p - 1, GRAD_B_V, d]) * v1 if 1 <= p <= nj else 0.0
-            u[p, U_J1_L, d] = (g[p - 1, GRAD_A_L, d] - g[p - 1, GRAD_B_L, d]) * w1 if 1 <= p <= nj else 0.0
-            u[p, U_ROD0, d] = -2.0 * mid[d, p] if p < nr else 0.0
-            # P_j of joint j = p: -d/dr_a
-            u[p, U_J0_V, d] = -g[p, GRAD_A_V, d] * v0 if p < nj else 0.0
-            u[p, U_J0_L, d] = -g[p, GRAD_A_L, d] * w0 if p < nj else 0.0
+        for d in ws.axes:
+            u[p, slot_rod_in(k), d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
+            u[p, slot_rod_out(k), d] = -2.0 * mid[d, p] if p < nr else 0.0
+        for angle in range(k):
+            a_row, b_row, on_row = GRAD_A_V + 2 * angle, GRAD_B_V + 2 * angle, JOINT_ON_V + angle
+            s2, s1, s0 = slot_joint(k, 2, angle), slot_joint(k, 1, angle), slot_joint(k, 0, angle)
+            f2 = on[on_row, p - 2] if p >= 2 else 0.0
+            f1 = on[on_row, p - 1] if 1 <= p <= nj else 0.0
+            f0 = on[on_row, p] if p < nj else 0.0
+            for d in ws.axes:
+                # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
+                u[p, s2, d] = g[p - 2, b_row, d] * f2 if p >= 2 else 0.0
+                # P_{j+1} of joint j = p - 1: d/dr_a - d/dr_b
+                u[p, s1, d] = (g[p - 1, a_row, d] - g[p - 1, b_row, d]) * f1 if 1 <= p <= nj else 0.0
+                # P_j of joint j = p: -d/dr_a
+                u[p, s0, d] = -g[p, a_row, d] * f0 if p < nj else 0.0
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -749,7 +822,7 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
     for p in range(masses.shape[0]):
         m_c = masses[p] / c
         mode = ws.modes[MODE, p]
-        for d in range(3):
+        for d in ws.axes:
             ws.rhs[d, p] = ws.momentum[d, p]
         if mode == AIR:
             ws.weight[W_XX, p] = 1.0 / m_c
@@ -797,83 +870,64 @@ def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int) -> float:
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def gathered_row(
-    band: np.ndarray, sol: np.ndarray, i: int, u: np.ndarray, b: np.ndarray, k: int, wu: tuple, reach: tuple
-) -> None:
-    """Row ``i`` of the system from the nodes ``k, k + 1, ..`` that hold its unknown, as their unknowns ``reach[q]``
-    (``wu[q]``: :func:`weighted_direction` of each), entry ``d`` the sum of their terms ``u_a^T W u_{a - d}`` in
-    node order (as a scatter of their blocks into a zeroed band adds them: the same bits)."""
-    for d in range(BAND + 1):
+def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tuple, width: int) -> None:
+    """Row ``i`` of the system (``ws.band``, ``ws.solution``) from the nodes ``first, first + 1, ..`` that hold its
+    unknown, as their unknowns ``reach[q]`` (``wu[q]``: :func:`weighted_direction` of each), entry ``d`` (up to the
+    half-bandwidth ``width``) the sum of their terms ``u_a^T W u_{a - d}`` in node order (as a scatter of their
+    blocks into a zeroed band adds them: the same bits)."""
+    u = ws.directions
+    for d in range(width + 1):
         v = 0.0
         for q in range(len(reach)):
             if d <= reach[q]:
-                v += block_entry(wu[q], u, k + q, reach[q] - d)
-        band[i, d] = v
+                v += block_entry(wu[q], u, first + q, reach[q] - d)
+        ws.band[i, d] = v
     r = 0.0
     for q in range(len(reach)):
-        r += block_rhs(wu[q], b, k + q)
-    sol[i] = r
+        r += block_rhs(wu[q], ws.rhs, first + q)
+    ws.solution[i] = r
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def assemble(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> None:
+def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
-    8x8 blocks ``u_a^T W u_c`` at row ``3p + NODE_ROW``, the rods' compliance and targets, the joints' ``1 / (b + c
-    k)`` on the diagonal, identity rows where there is no unknown (the padding, the missing joints at the ends, a
-    joint's angle without an implicit part this step).
+    blocks ``u_a^T W u_c`` (:func:`node_row`), the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the
+    diagonal, identity rows where there is no unknown (the padding, the missing joints at the ends, an angle
+    without an implicit part this step).
 
-    Gathered row by row, each entry written once (:func:`gathered_row`): rod ``k``'s row ``3k + OFFSET`` holds node
-    ``k``'s unknown 5 and node ``k + 1``'s 2; joint ``k``'s vertical row (``+ 1``) node ``k``'s 6, ``k + 1``'s 3 and
-    ``k + 2``'s 0; its lateral row (``+ 2``) 7, 4 and 1 (the slots ``U_ROD0, U_ROD1`` and ``U_J0_*, U_J1_*,
-    U_J2_*``).  No zeroing pass and no read-modify-write of the band.
+    Gathered row by row, each entry written once (:func:`gathered_row`): rod ``a``'s row holds node ``a``'s
+    outgoing rod and node ``a + 1``'s incoming one; the row of joint ``a``'s angle holds its slot at nodes ``a``,
+    ``a + 1`` and ``a + 2`` (:func:`slot_joint`).  No zeroing pass and no read-modify-write of the band.
     """
+    k = bends(ws)
     band, sol = ws.band, ws.solution
-    w, u, b = ws.weight, ws.directions, ws.rhs
+    w, u = ws.weight, ws.directions
     n = u.shape[0]
     lengths = ws.rod_scalars[LENGTH]
-    for i in range(OFFSET):
+    first = band_width(k)
+    for i in range(first):
         identity_row(band, sol, i)
-    for k in range(n - 1):
-        i = 3 * k + OFFSET
-        gathered_row(
-            band,
-            sol,
-            i,
-            u,
-            b,
-            k,
-            (weighted_direction(w, u, k, U_ROD0), weighted_direction(w, u, k + 1, U_ROD1)),
-            (U_ROD0, U_ROD1),
-        )
-        band[i, 0] += const.compliance * 4.0 * lengths[k] ** 2 * (w[W_NORMAL, k] + w[W_NORMAL, k + 1])
-        sol[i] -= ws.rod_scalars[TARGET, k]
-        if k >= n - 2:  # no joint
-            identity_row(band, sol, i + 1)
-            identity_row(band, sol, i + 2)
-            continue
-        # joint k's two increments, written out: through a helper taking the reach as an argument the assembly
-        # costs three times as much
-        if ws.angles[INV_JOINT_C_V, k] > 0.0:  # joint k's vertical increment (none without an implicit part)
-            wu = (
-                weighted_direction(w, u, k, U_J0_V),
-                weighted_direction(w, u, k + 1, U_J1_V),
-                weighted_direction(w, u, k + 2, U_J2_V),
+    rod_out, rod_in = slot_rod_out(k), slot_rod_in(k)
+    for a in range(n - 1):
+        i = (k + 1) * a + first
+        wu = (weighted_direction(w, u, a, rod_out), weighted_direction(w, u, a + 1, rod_in))
+        gathered_row(ws, i, a, wu, (rod_out, rod_in), first)
+        band[i, 0] += const.compliance * 4.0 * lengths[a] ** 2 * (w[W_NORMAL, a] + w[W_NORMAL, a + 1])
+        sol[i] -= ws.rod_scalars[TARGET, a]
+        for angle in range(k):
+            row = i + 1 + angle
+            if a >= n - 2 or not ws.angles[INV_JOINT_C_V + angle, a] > 0.0:  # no joint, or no implicit part
+                identity_row(band, sol, row)
+                continue
+            reach = (slot_joint(k, 0, angle), slot_joint(k, 1, angle), slot_joint(k, 2, angle))
+            wu3 = (
+                weighted_direction(w, u, a, reach[0]),
+                weighted_direction(w, u, a + 1, reach[1]),
+                weighted_direction(w, u, a + 2, reach[2]),
             )
-            gathered_row(band, sol, i + 1, u, b, k, wu, (U_J0_V, U_J1_V, U_J2_V))
-            band[i + 1, 0] += ws.angles[INV_JOINT_C_V, k]
-        else:
-            identity_row(band, sol, i + 1)
-        if ws.angles[INV_JOINT_C_L, k] > 0.0:  # its lateral increment
-            wu = (
-                weighted_direction(w, u, k, U_J0_L),
-                weighted_direction(w, u, k + 1, U_J1_L),
-                weighted_direction(w, u, k + 2, U_J2_L),
-            )
-            gathered_row(band, sol, i + 2, u, b, k, wu, (U_J0_L, U_J1_L, U_J2_L))
-            band[i + 2, 0] += ws.angles[INV_JOINT_C_L, k]
-        else:
-            identity_row(band, sol, i + 2)
-    for i in range(3 * (n - 1) + OFFSET, sol.shape[0]):  # past the last rod
+            gathered_row(ws, row, a, wu3, reach, first)
+            band[row, 0] += ws.angles[INV_JOINT_C_V + angle, a]
+    for i in range((k + 1) * (n - 1) + first, sol.shape[0]):  # past the last rod
         identity_row(band, sol, i)
 
 
@@ -886,8 +940,10 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         sx = 0.0
         sy = 0.0
         sz = 0.0
-        for a in range(NODE_UNKNOWNS):
-            s = ws.solution[3 * p + NODE_ROW + a]
+        k = bends(ws)
+        first = node_row(k, p)
+        for a in range(band_width(k) + 1):
+            s = ws.solution[first + a]
             sx += u[a, 0] * s
             sy += u[a, 1] * s
             sz += u[a, 2] * s
@@ -1034,8 +1090,8 @@ def advance(
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
     actuators' power and its positive part (summed over the joints' angles) at the step's sample time, W, less
-    what the servos' limits took off the torques (``ws.angles[2:]``) times the same rates; the actuators' demands
-    at the same time into ``ws.angles[10:14]`` (:func:`actuator_demands`)."""
+    what the servos' limits took off the torques (``ws.angles[EXCESS_V ..]``) times the same rates; the actuators'
+    demands at the same time into ``ws.angles[ACT_TORQUE_V ..]`` (:func:`actuator_demands`)."""
     n = ws.pos.shape[1]
     p_ground = 0.0
     p_fric = 0.0
@@ -1058,14 +1114,14 @@ def advance(
                 * ws.vel_new[NORMAL, p]
             )
         p_fric += ws.holding[X, p] * ws.vel_new[X, p] + ws.holding[Y, p] * ws.vel_new[Y, p]
-    for d in range(3):  # the state moves on in a loop of its own, without the modes' branches
+    for d in ws.axes:  # the state moves on in a loop of its own, without the modes' branches
         for p in range(n):
             ws.pos_old[d, p] = ws.pos[d, p]
             ws.vel_old[d, p] = ws.vel[d, p]
             ws.pos[d, p] = ws.pos_h[d, p] + coef.c * ws.vel_new[d, p]
             ws.vel[d, p] = ws.vel_new[d, p]
     if const.contact_radius > 0.0:  # the self-contact's forces, counted with the ground's (both contact forces)
-        for d in range(3):
+        for d in ws.axes:
             for p in range(n):
                 p_ground += ws.contact[CONTACT_FORCE + d, p] * ws.vel[d, p]
     p_damp = 0.0
@@ -1076,81 +1132,54 @@ def advance(
     row = REST_NEXT if bdf2 else REST_NOW
     power = 0.0
     positive = 0.0
-    limited = const.torque_limit < math.inf or const.torque_limit_lateral < math.inf
     for j in range(ws.grad.shape[0]):
-        rate_v, rate_l = joint_rates(ws.grad[j], ws.vel, j)
-        p_damp -= const.damping * rate_v * rate_v + const.damping_lateral * rate_l * rate_l
-        if not bdf2:
-            rate_v, rate_l = ws.angles[RATE_P_V, j], ws.angles[RATE_P_L, j]  # Euler: the predicted velocity is v
-        power_v = muscle_power(
-            ws.angles[ANGLE_V, j],
-            rate_v,
-            rest[row + PSI0_V, j],
-            rest[row + PSI0_RATE_V, j],
-            const.stiffness,
-            const.drive_law,
-        )
-        power_l = muscle_power(
-            ws.angles[ANGLE_L, j],
-            rate_l,
-            rest[row + PSI0_L, j],
-            rest[row + PSI0_RATE_L, j],
-            const.stiffness_lateral,
-            const.drive_law_lateral,
-        )
-        if limited:  # the servos' torques fell short of the laws' by the excesses
-            power_v -= (ws.angles[EXCESS_V, j] + ws.angles[EXCESS_SLOPE_V, j] * rate_v) * rate_v
-            power_l -= (ws.angles[EXCESS_L, j] + ws.angles[EXCESS_SLOPE_L, j] * rate_l) * rate_l
-        actuator_demands(ws, const, coef, j, bdf2, rate_v, rate_l)
-        power += power_v + power_l
-        positive += max(power_v, 0.0) + max(power_l, 0.0)
+        for angle in range(bends(ws)):
+            law = angle_law(const, angle)
+            rate = joint_rate(ws, ws.vel, j, angle)
+            p_damp -= law.damping * rate * rate
+            if not bdf2:
+                rate = ws.angles[RATE_P_V + angle, j]  # Euler: the predicted velocity is v
+            joint_power = muscle_power(
+                ws.angles[ANGLE_V + angle, j],
+                rate,
+                rest[row + PSI0_V + 2 * angle, j],
+                rest[row + PSI0_RATE_V + 2 * angle, j],
+                law.stiffness,
+                law.drive_law,
+            )
+            if law.torque_limit < math.inf:  # the servo's torque fell short of the law's by the excess
+                joint_power -= (ws.angles[EXCESS_V + angle, j] + ws.angles[EXCESS_SLOPE_V + angle, j] * rate) * rate
+            actuator_demands(ws, law, coef, j, angle, bdf2, rate)
+            power += joint_power
+            positive += max(joint_power, 0.0)
     return p_damp, p_ground, p_fric, power, positive
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def actuator_demands(
-    ws: SpatialWorkspace,
-    const: SpatialConstants,
-    coef: StepCoefficients,
-    j: int,
-    bdf2: bool,
-    rate_v: float,
-    rate_l: float,
+    ws: SpatialWorkspace, law: AngleLaw, coef: StepCoefficients, j: int, angle: int, bdf2: bool, rate: float
 ) -> None:
-    """Joint ``j``'s two actuators' torques and powers ``tau psi'`` at the step's sample time into
-    ``ws.angles[10:14]``, by the clipped laws (:func:`~wormsim.forces.actuator_torque`) at the state there: in
-    BDF2 steps the end (the angles the step's linearisation gives, ``psi + G (P+ - Pp)``, the solved rates), in
-    Euler steps the start; ``rate_v``, ``rate_l`` the rates there, with the commands there."""
+    """The torque and the power ``tau psi'`` of the actuator of angle ``angle`` of joint ``j`` at the step's sample
+    time into ``ws.angles[ACT_TORQUE_V + angle]``, ``[ACT_POWER_V + angle]``, by the clipped law
+    (:func:`~wormsim.forces.actuator_torque`) at the state there: in BDF2 steps the end (the angle the step's
+    linearisation gives, ``psi + G (P+ - Pp)``, the solved rate), in Euler steps the start; ``rate`` the rate there,
+    with the command there."""
     row = REST_NEXT if bdf2 else REST_NOW
-    psi, lat = ws.angles[ANGLE_V, j], ws.angles[ANGLE_L, j]
+    psi = ws.angles[ANGLE_V + angle, j]
     if bdf2:
-        pred_v, pred_l = ws.angles[RATE_P_V, j], ws.angles[RATE_P_L, j]
-        psi += coef.c * (rate_v - coef.predicted * pred_v)
-        lat += coef.c * (rate_l - coef.predicted * pred_l)
-    torque_v = actuator_torque(
+        psi += coef.c * (rate - coef.predicted * ws.angles[RATE_P_V + angle, j])
+    torque = actuator_torque(
         psi,
-        rate_v,
-        ws.rest[row + PSI0_V, j],
-        const.stiffness,
-        const.damping,
-        const.drive_law,
-        const.torque_limit,
-        const.inv_speed_limit,
+        rate,
+        ws.rest[row + PSI0_V + 2 * angle, j],
+        law.stiffness,
+        law.damping,
+        law.drive_law,
+        law.torque_limit,
+        law.inv_speed_limit,
     )
-    torque_l = actuator_torque(
-        lat,
-        rate_l,
-        ws.rest[row + PSI0_L, j],
-        const.stiffness_lateral,
-        const.damping_lateral,
-        const.drive_law_lateral,
-        const.torque_limit_lateral,
-        const.inv_speed_limit_lateral,
-    )
-    ws.angles[ACT_TORQUE_V, j] = torque_v
-    ws.angles[ACT_TORQUE_L, j] = torque_l
-    ws.angles[ACT_POWER_V, j] = torque_v * rate_v
-    ws.angles[ACT_POWER_L, j] = torque_l * rate_l
+    ws.angles[ACT_TORQUE_V + angle, j] = torque
+    ws.angles[ACT_POWER_V + angle, j] = torque * rate
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -1167,7 +1196,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
     r = ws.rods[ROD_H]  # scratch: the rods at the new positions
     nr = lengths.shape[0]
     for a in range(nr):
-        for d in range(3):
+        for d in ws.axes:
             r[d, a] = pos[d, a + 1] - pos[d, a]
     for a in range(nr):
         wa, wb = inv_mass[a], inv_mass[a + 1]
@@ -1181,7 +1210,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
             off[a] = -4.0 * (plane * hb + r[NORMAL, a] * r[NORMAL, a + 1] * wb)
         phi = -lengths[a] * lengths[a]
         phid = -lengths[a] * rates[a]
-        for d in range(3):
+        for d in ws.axes:
             phi += r[d, a] * r[d, a]
             phid += r[d, a] * (vel[d, a + 1] - vel[d, a])
         lam[a] = phi
@@ -1199,7 +1228,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
         lam_v[a] = (lam_v[a] - off[a] * lam_v[a + 1]) * diag[a]
     for p in range(inv_mass.shape[0]):
         w = 2.0 * inv_mass[p]
-        for d in range(3):
+        for d in ws.axes:
             cp = 0.0
             cv = 0.0
             if p > 0:
@@ -1216,7 +1245,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
     for a in range(nr):
         size2 = 0.0
         stretch = 0.0
-        for d in range(3):
+        for d in ws.axes:
             dd = pos[d, a + 1] - pos[d, a]
             size2 += dd * dd
             stretch += dd * (vel[d, a + 1] - vel[d, a])
@@ -1231,9 +1260,11 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def update_directors(ws: SpatialWorkspace, cos_heading: float, sin_heading: float) -> float:
-    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives;
-    returns the smallest cosine of a rod's angle from the start heading (:func:`heading_cosine`, from the same
-    rod directions)."""
+    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives (a
+    planar chain has none: its lateral axis is y); returns the smallest cosine of a rod's angle from the start
+    heading (:func:`heading_cosine`, from the same rod directions)."""
+    if bends(ws) == 1:
+        return heading_cosine(ws.pos, cos_heading, sin_heading)
     pos, m = ws.pos, ws.directors
     least = 1.0
     for a in range(m.shape[1]):
@@ -1276,8 +1307,7 @@ def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoef
         history,
         flag,
         flag,
-        const.damping + c * const.stiffness,
-        const.damping_lateral + c * const.stiffness_lateral,
+        (const.damping + c * const.stiffness, const.damping_lateral + c * const.stiffness_lateral),
         const.b_ground + c * const.k_ground,
     )
 
@@ -1302,7 +1332,7 @@ def spatial_step(
     coef = step_coefficients(h, bdf2, const)
     predict(ws, coef.history, coef.extrapolation)
     linearise_rods(ws, coef.c, coef.predicted)
-    largest_lateral = joint_forces(ws, masses, const, coef.c * coef.predicted, coef.joint, coef.joint_lateral)
+    largest_lateral = joint_forces(ws, masses, const, coef)
     touching = self_contact(ws, inv_mass, const, coef.c) if const.contact_radius > 0.0 else 0
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
@@ -1311,7 +1341,7 @@ def spatial_step(
     unknown_directions(ws)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
-        for d in range(3):
+        for d in ws.axes:
             ws.momentum[d, p] += m_c * ws.vel_h[d, p]
         ws.modes[MODE_START, p] = ws.modes[MODE, p]
         ws.modes[CHANGES, p] = 0
@@ -1321,8 +1351,8 @@ def spatial_step(
     for _iteration in range(2 * masses.shape[0] + 4):
         solves += 1
         node_systems(ws, masses, const, coef.c, coef.ground)
-        assemble(ws, const, coef)
-        if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch):
+        assemble(ws, const)
+        if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch, bends(ws)):
             return failed_step(STATUS_SINGULAR, solves, False)
         new_velocities(ws)
         if settle_modes(ws, const, coef):
@@ -1395,20 +1425,24 @@ def initial_modes(ws: SpatialWorkspace, const: SpatialConstants) -> None:
 
 @njit(**KERNEL)
 def load_state(ws: SpatialWorkspace, y: np.ndarray) -> None:
-    """``[positions, velocities, directors, works]`` (:mod:`wormsim.spatial.model`) into the workspace; the state
-    one step back is the same."""
+    """``[positions, velocities, directors, works]`` into the workspace (:mod:`wormsim.spatial.model`: each a row
+    per axis; a planar chain's ``[x, z, x', z', works]``, :mod:`wormsim.model`); the state one step back is the
+    same."""
     n = ws.pos.shape[1]
     nr = n - 1
-    for d in range(3):
+    dim = len(ws.axes)
+    for i, d in enumerate(ws.axes):
         for p in range(n):
-            ws.pos[d, p] = y[d * n + p]
-            ws.vel[d, p] = y[3 * n + d * n + p]
+            ws.pos[d, p] = y[i * n + p]
+            ws.vel[d, p] = y[dim * n + i * n + p]
             ws.pos_old[d, p] = ws.pos[d, p]
             ws.vel_old[d, p] = ws.vel[d, p]
-        for a in range(nr):
-            ws.directors[d, a] = y[6 * n + d * nr + a]
+    if dim == 3:
+        for d in range(3):
+            for a in range(nr):
+                ws.directors[d, a] = y[6 * n + d * nr + a]
     for w in range(N_QUADRATURES):
-        ws.work[w] = y[6 * n + 3 * nr + w]
+        ws.work[w] = y[work_start(ws) + w]
 
 
 @njit(**KERNEL)
@@ -1416,14 +1450,25 @@ def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
     """The workspace's state into ``row`` (the layout of :func:`load_state`)."""
     n = ws.pos.shape[1]
     nr = n - 1
-    for d in range(3):
+    dim = len(ws.axes)
+    for i, d in enumerate(ws.axes):
         for p in range(n):
-            row[d * n + p] = ws.pos[d, p]
-            row[3 * n + d * n + p] = ws.vel[d, p]
-        for a in range(nr):
-            row[6 * n + d * nr + a] = ws.directors[d, a]
+            row[i * n + p] = ws.pos[d, p]
+            row[dim * n + i * n + p] = ws.vel[d, p]
+    if dim == 3:
+        for d in range(3):
+            for a in range(nr):
+                row[6 * n + d * nr + a] = ws.directors[d, a]
     for w in range(N_QUADRATURES):
-        row[6 * n + 3 * nr + w] = ws.work[w]
+        row[work_start(ws) + w] = ws.work[w]
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def work_start(ws: SpatialWorkspace) -> int:
+    """Index of the first work in the state: after the positions, the velocities and (in space) the directors."""
+    n = ws.pos.shape[1]
+    dim = len(ws.axes)
+    return 2 * dim * n + (3 * (n - 1) if dim == 3 else 0)
 
 
 @njit(**INTERNAL_KERNEL)
@@ -1468,6 +1513,8 @@ def prescribe(
         r[row + PSI0_V],
         r[row + PSI0_RATE_V],
     )
+    if bends(ws) == 1:
+        return
     travelling_wave_rotation_into(
         t,
         lateral[WAVE_AMPLITUDE],
@@ -1533,7 +1580,8 @@ def run_steps(
     dt, n_steps, order, window_start, t0, resume = plan
     out_every, out_y, out_mode = samples
     n = masses.shape[0]
-    work_row = 6 * n + 3 * (n - 1)
+    nj = ws.grad.shape[0]
+    work_row = work_start(ws)
     h = dt
     cos_h, sin_h = math.cos(heading), math.sin(heading)
     if not resume:
@@ -1578,8 +1626,10 @@ def run_steps(
         unsettled += 0 if report.settled else 1
         t_sample = t_next if bdf2 else t
         half_span = 0.5 * (t_sample - t_demand)  # the demands, sampled with the actuator power
-        record_demands(ws.demands, ws.angles[ACT_TORQUE_V], ws.angles[ACT_POWER_V], half_span, 0)
-        record_demands(ws.demands, ws.angles[ACT_TORQUE_L], ws.angles[ACT_POWER_L], half_span, ws.angles.shape[1])
+        for angle in range(bends(ws)):
+            record_demands(
+                ws.demands, ws.angles[ACT_TORQUE_V + angle], ws.angles[ACT_POWER_V + angle], half_span, angle * nj
+            )
         t_demand = t_sample
         add_actuator_work(ws.work, report, t_sample, t_power, power_last, positive_last)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
