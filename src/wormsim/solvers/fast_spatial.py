@@ -37,13 +37,14 @@ one (the same formulas; the unknowns are ordered differently, so results agree t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, touches
+from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, static_friction_excess, touches
 from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
 from wormsim.forces import (
     actuator_torque,
@@ -52,7 +53,8 @@ from wormsim.forces import (
     servo_linearisation,
     travelling_wave_rotation_into,
 )
-from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn
+from wormsim.gravity import flat_ground_gravity
+from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import POSITIVE_WORK
 from wormsim.selfcontact import (
     SWEEP_AXIS,
@@ -102,6 +104,7 @@ from wormsim.spatial.geometry import FRAME_ROWS, MAX_LATERAL_BEND, bend_joints, 
 from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
 
 if TYPE_CHECKING:
+    from wormsim.params import Params
     from wormsim.spatial.worm import SpatialWorm
 
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
@@ -129,6 +132,13 @@ def bends(ws: SpatialWorkspace) -> int:
     angle); the dimension less one.  ``len(ws.axes)``: a constant of each compiled step, so the planar step has
     neither the lateral angles' code nor their rows in the system."""
     return len(ws.axes) - 1
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def node_axes(ws: SpatialWorkspace) -> range:
+    """The rows of the node arrays (3, N) the step moves, ``ws.axes`` as a range of constant bounds (x, z in the
+    plane; x, y, z in space), so that its loops compile to straight code."""
+    return range(0, 3, 4 - len(ws.axes))
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -214,6 +224,9 @@ REST_NOW, REST_NEXT = 0, 4
 GRAD_A_V, GRAD_B_V, GRAD_A_L, GRAD_B_L = range(4)
 """Rows of a joint's gradients ``ws.grad[j]`` (4, 3): its vertical angle's in its first and its second rod, then
 its lateral angle's (:func:`~wormsim.spatial.geometry.bend_joints`)."""
+ROD_ANGLE, LAST_X, LAST_Z = range(3)
+"""Rows of ``ws.directors`` in a planar chain: each rod's angle from +x, followed continuously, and the rod it was
+last taken at (:func:`bend_planar_joints`)."""
 MODE, MODE_START, CHANGES, MODE_ROWS = range(4)
 """Rows of ``ws.modes``: each node's mode at ``t + h``, at ``t``, and its changes within the step."""
 CONTACT_POS, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE, CONTACT_ROWS = 0, 3, 6, 12, 15
@@ -390,28 +403,34 @@ class StepCoefficients(NamedTuple):
 
 
 @njit(**INTERNAL_KERNEL)
-def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, k: int) -> bool:
-    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble` with ``k`` angles per joint: half-bandwidth
-    ``w = 3k + 1`` (:func:`band_width`), given by its lower band ``band[i, d] = A[i, i - d]`` (shape (S, w + 1)), the
-    first ``w`` rows identity rows (the padding, :func:`assemble`), then groups of ``k + 1`` rows (a rod's, its
-    joint's ``k``).
+def banded_solve(ws: SpatialWorkspace) -> bool:
+    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble` (``ws.band``, ``ws.solution``) with ``k``
+    angles per joint (:func:`bends`): half-bandwidth ``w = 3k + 1`` (:func:`band_width`), given by its lower band
+    ``band[i, d] = A[i, i - d]`` (shape (S, w + 1)), the first ``w`` rows identity rows (the padding,
+    :func:`assemble`), then groups of ``k + 1`` rows (a rod's, its joint's ``k``).
 
     Row ``r`` of a group reaches ``2k + 1 + r`` left of the diagonal (rod ``a``'s row holds node ``a``'s outgoing rod,
     slot ``2k + 1`` of the node's first row; its joint's rows one further each), and the factor ``L`` stays within
     that profile.  ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the
-    band, ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
-    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (shape (w + 1,)) is scratch.  Returns False if a pivot
-    is not positive (the solution is then garbage).
+    band, ``ws.inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
+    (:func:`~wormsim.solvers.banded.back_substitute`); ``ws.band_scratch`` is scratch.  The reaches are constants
+    of each compiled solve (the factor's loops then have constant bounds).  Returns False if a pivot is not positive
+    (the solution is then garbage).
     """
+    band, inv_pivot, rhs, tmp = ws.band, ws.inv_pivot, ws.solution, ws.band_scratch
+    k = bends(ws)
     size = band.shape[0]
     width = band_width(k)
+    reach = slot_rod_out(k)
     for i in range(width):
         inv_pivot[i] = 1.0 / band[i, 0]
     positive = True
     for group in range((size - width) // (k + 1)):
         i = width + (k + 1) * group
-        for r in range(k + 1):
-            positive &= factor_row(band, inv_pivot, rhs, tmp, i + r, slot_rod_out(k) + r)
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i, reach)
+        positive &= factor_row(band, inv_pivot, rhs, tmp, i + 1, reach + 1)
+        if k == 2:
+            positive &= factor_row(band, inv_pivot, rhs, tmp, i + 2, reach + 2)
     if not positive:
         return False
     back_substitute(band, inv_pivot, rhs, size, width)
@@ -421,7 +440,7 @@ def banded_solve(band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: 
 @njit(**INTERNAL_KERNEL, inline="always")
 def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
     """``Ph``, ``vh`` and the predicted velocity (increments, so that ``P == P_old`` gives ``Ph == P`` exactly)."""
-    for d in ws.axes:
+    for d in node_axes(ws):
         for p in range(ws.pos.shape[1]):
             ws.pos_h[d, p] = ws.pos[d, p] + history * (ws.pos[d, p] - ws.pos_old[d, p])
             ws.vel_h[d, p] = ws.vel[d, p] + history * (ws.vel[d, p] - ws.vel_old[d, p])
@@ -436,7 +455,7 @@ def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
     target = ws.rod_scalars[TARGET]
     for a in range(ws.rods.shape[2]):
         size2 = 0.0
-        for d in ws.axes:
+        for d in node_axes(ws):
             r = ws.pos_h[d, a + 1] - ws.pos_h[d, a]
             dp = c * (ws.vel_p[d, a + 1] - ws.vel_p[d, a])
             ws.rods[ROD_H, d, a] = r
@@ -453,7 +472,7 @@ def joint_rate(ws: SpatialWorkspace, vel: np.ndarray, j: int, angle: int) -> flo
     :func:`bend_planar_joints`)."""
     g = ws.grad[j]
     rate = 0.0
-    for d in ws.axes:
+    for d in node_axes(ws):
         rate += g[GRAD_A_V + 2 * angle, d] * (vel[d, j + 1] - vel[d, j]) + g[GRAD_B_V + 2 * angle, d] * (
             vel[d, j + 2] - vel[d, j + 1]
         )
@@ -462,19 +481,27 @@ def joint_rate(ws: SpatialWorkspace, vel: np.ndarray, j: int, angle: int) -> flo
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def bend_planar_joints(ws: SpatialWorkspace) -> None:
-    """Every joint's angle (eqs. 7-8, :func:`~wormsim.kinematics.rod_turn`) and its gradients in its two rods
-    (:func:`~wormsim.kinematics.rod_angle_gradient`: ``d psi / d r_a = -g(r_a)``, ``d psi / d r_b = g(r_b)``) at
-    the linearisation rods of a planar chain, into ``ws.angles[ANGLE_V]`` and ``ws.grad``."""
-    rods = ws.rods[ROD_LIN]
+    """Every joint's angle and its gradients in its two rods at the linearisation rods of a planar chain, into
+    ``ws.angles[ANGLE_V]`` and ``ws.grad``.
+
+    Each rod's angle from +x is followed continuously (``ws.directors``, the planar chain's orientation memory: the
+    angle, then the rod it was taken at): it turns by :func:`~wormsim.kinematics.rod_turn` from the last rod to
+    this one, a small turn whose arctangent is a short series, and a joint's angle is the difference of its rods'
+    (eqs. 7-8, :func:`~wormsim.kinematics.wrap_angle`).  The gradients: ``d psi / d r_a = -g(r_a)``, ``d psi / d r_b
+    = g(r_b)`` (:func:`~wormsim.kinematics.rod_angle_gradient` ``g``, each rod's once, into ``ws.frames[:2]``)."""
+    rods, g, memory = ws.rods[ROD_LIN], ws.frames, ws.directors
+    for a in range(rods.shape[1]):
+        rx, rz = rods[X, a], rods[NORMAL, a]
+        g[0, a], g[1, a] = rod_angle_gradient(rx, rz)
+        memory[ROD_ANGLE, a] += rod_turn(memory[LAST_X, a], memory[LAST_Z, a], rx, rz)
+        memory[LAST_X, a] = rx
+        memory[LAST_Z, a] = rz
     for j in range(ws.grad.shape[0]):
-        ax, az, bx, bz = rods[X, j], rods[NORMAL, j], rods[X, j + 1], rods[NORMAL, j + 1]
-        ws.angles[ANGLE_V, j] = rod_turn(ax, az, bx, bz)
-        gax, gaz = rod_angle_gradient(ax, az)
-        gbx, gbz = rod_angle_gradient(bx, bz)
-        ws.grad[j, GRAD_A_V, X] = -gax
-        ws.grad[j, GRAD_A_V, NORMAL] = -gaz
-        ws.grad[j, GRAD_B_V, X] = gbx
-        ws.grad[j, GRAD_B_V, NORMAL] = gbz
+        ws.angles[ANGLE_V, j] = wrap_angle(memory[ROD_ANGLE, j + 1] - memory[ROD_ANGLE, j])
+        ws.grad[j, GRAD_A_V, X] = -g[0, j]
+        ws.grad[j, GRAD_A_V, NORMAL] = -g[1, j]
+        ws.grad[j, GRAD_B_V, X] = g[0, j + 1]
+        ws.grad[j, GRAD_B_V, NORMAL] = g[1, j + 1]
 
 
 class AngleLaw(NamedTuple):
@@ -561,7 +588,7 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
             ws.angles[TORQUE_V + angle, j] = tau
     for j in range(ws.grad.shape[0]):
         g = ws.grad[j]
-        for d in ws.axes:
+        for d in node_axes(ws):
             ga = 0.0
             gb = 0.0
             for angle in range(k):
@@ -578,7 +605,7 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
 def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: int) -> None:
     """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
     or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
-    for d in ws.axes:
+    for d in node_axes(ws):
         for p in range(ws.pos.shape[1]):
             ws.contact[CONTACT_POS + d, p] = ws.pos_h[d, p] + c * vel[d, p]
             ws.contact[cleared + d, p] = 0.0
@@ -608,7 +635,7 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
         ws.touching,
         sc[CONTACT_FORCE : CONTACT_FORCE + 3],
     )
-    for d in ws.axes:
+    for d in node_axes(ws):
         for p in range(n):
             ws.momentum[d, p] += sc[CONTACT_FORCE + d, p]
     return sums.touching
@@ -634,7 +661,7 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
         touching,
         sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
     )
-    for d in ws.axes:
+    for d in node_axes(ws):
         for p in range(n):
             sc[CONTACT_FORCE + d, p] += sc[CONTACT_CHANGE + d, p]
             ws.momentum[d, p] += sc[CONTACT_CHANGE + d, p]
@@ -653,7 +680,7 @@ def unknown_directions(ws: SpatialWorkspace) -> None:
     mid = ws.rods[ROD_MID]
     u, g, on = ws.directions, ws.grad, ws.angles
     for p in range(n):  # every entry written (a zero where its unknown does not exist): no pass to clear them
-        for d in ws.axes:
+        for d in node_axes(ws):
             u[p, slot_rod_in(k), d] = 2.0 * mid[d, p - 1] if p >= 1 else 0.0
             u[p, slot_rod_out(k), d] = -2.0 * mid[d, p] if p < nr else 0.0
         for angle in range(k):
@@ -662,7 +689,7 @@ def unknown_directions(ws: SpatialWorkspace) -> None:
             f2 = on[on_row, p - 2] if p >= 2 else 0.0
             f1 = on[on_row, p - 1] if 1 <= p <= nj else 0.0
             f0 = on[on_row, p] if p < nj else 0.0
-            for d in ws.axes:
+            for d in node_axes(ws):
                 # P_{j+2} of joint j = p - 2: d psi / dP = d psi / d r_b
                 u[p, s2, d] = g[p - 2, b_row, d] * f2 if p >= 2 else 0.0
                 # P_{j+1} of joint j = p - 1: d/dr_a - d/dr_b
@@ -678,6 +705,12 @@ def body_tangents(ws: SpatialWorkspace) -> bool:
     n = ws.tangent.shape[1]
     lin_rods = ws.rods[ROD_LIN]
     ok = True
+    if bends(ws) == 1:  # along +x or -x: the sign of the chord's x
+        for p in range(n):
+            tx = (lin_rods[X, p - 1] if p >= 1 else 0.0) + (lin_rods[X, p] if p < n - 1 else 0.0)
+            ws.tangent[X, p] = 1.0 if tx >= 0.0 else -1.0
+            ok = ok and tx != 0.0
+        return ok
     for p in range(n):
         tx = 0.0
         ty = 0.0
@@ -696,6 +729,37 @@ def body_tangents(ws: SpatialWorkspace) -> bool:
             ws.tangent[Y, p] = 0.0
             ok = False
     return ok
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def is_planar(const: SpatialConstants) -> bool:
+    """Whether ``const`` is a planar chain's (gravity in x and z): a constant of each compiled step, as
+    :func:`bends`."""
+    return len(const.gravity) == 2
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def line_friction(
+    vx: float, tx: float, normal: float, mu_forward: float, mu_backward: float, law: int, v_eps: float
+) -> tuple[float, float]:
+    """The ground-plane friction law on a line (the planar chain's x axis): the force on a node sliding at ``vx``
+    with the body's tangent ``tx`` (+1 or -1) and its damping, ``(f, d)`` with ``f(vx + dv) ~ f - d dv``.
+
+    :func:`~wormsim.spatial.friction.friction_linearised` with ``vy = ty = 0``: ``f = -mu F_n phi(|vx|) sgn(vx)``
+    (``mu`` the forward coefficient where the node slides along the tangent, else the backward one; ``phi`` tanh of
+    ``|vx| / v_eps`` under the smooth law, 1 under Coulomb's) and ``d = mu F_n phi'`` (0 under Coulomb's; at rest
+    under the smooth law ``F_n mu_forward / v_eps``)."""
+    speed = abs(vx)
+    if law == SMOOTH:
+        x = speed / v_eps
+        phi = math.tanh(x) if x < SATURATION else 1.0
+        slope = (1.0 - phi * phi) / v_eps
+    else:
+        phi, slope = 1.0, 0.0
+    mu = mu_forward if vx * tx >= 0.0 else mu_backward
+    if speed == 0.0:
+        return 0.0, normal * mu_forward * slope
+    return -normal * mu * phi * (1.0 if vx > 0.0 else -1.0), normal * mu * slope
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -726,6 +790,12 @@ def linearise_friction_with_law(
     law: int,
 ) -> None:
     """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or ``SMOOTH``)."""
+    if is_planar(const):
+        fx, dxx = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, law, const.v_eps)
+        lin[LIN_VX, p] = vx
+        lin[LIN_FX, p] = fx
+        lin[LIN_DXX, p] = dxx
+        return
     fx, fy, dxx, dxy, dyy = friction_linearised(
         vx,
         vy,
@@ -822,7 +892,7 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
     for p in range(masses.shape[0]):
         m_c = masses[p] / c
         mode = ws.modes[MODE, p]
-        for d in ws.axes:
+        for d in node_axes(ws):
             ws.rhs[d, p] = ws.momentum[d, p]
         if mode == AIR:
             ws.weight[W_XX, p] = 1.0 / m_c
@@ -837,6 +907,10 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
             ws.weight[W_XY, p] = 0.0
             ws.weight[W_YY, p] = 0.0
             continue
+        if bends(ws) == 1:  # the plane's x: a scalar
+            ws.rhs[X, p] += ws.lin[LIN_FX, p] + ws.lin[LIN_DXX, p] * ws.lin[LIN_VX, p]
+            ws.weight[W_XX, p] = 1.0 / (m_c + ws.lin[LIN_DXX, p])
+            continue
         vx, vy, fx, fy = ws.lin[LIN_VX, p], ws.lin[LIN_VY, p], ws.lin[LIN_FX, p], ws.lin[LIN_FY, p]
         dxx, dxy, dyy = ws.lin[LIN_DXX, p], ws.lin[LIN_DXY, p], ws.lin[LIN_DYY, p]
         ws.rhs[X, p] += fx + dxx * vx + dxy * vy
@@ -849,23 +923,29 @@ def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def weighted_direction(w: np.ndarray, u: np.ndarray, p: int, a: int) -> tuple[float, float, float]:
+def weighted_direction(w: np.ndarray, u: np.ndarray, p: int, a: int, planar: bool) -> tuple[float, float, float]:
     """``W u``: node ``p``'s ``W`` (``w[:, p]``: ``W_xx, W_xy, W_yy, W_zz``) times the direction of its unknown
-    ``a``."""
+    ``a``; ``planar``: of a planar chain (no y, a compile-time constant: :func:`bends`)."""
     wxx, wxy, wyy, wzz = w[W_XX, p], w[W_XY, p], w[W_YY, p], w[W_NORMAL, p]
     ux, uy, uz = u[p, a, X], u[p, a, Y], u[p, a, NORMAL]
+    if planar:
+        return wxx * ux, 0.0, wzz * uz
     return wxx * ux + wxy * uy, wxy * ux + wyy * uy, wzz * uz
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def block_entry(wu: tuple[float, float, float], u: np.ndarray, p: int, c: int) -> float:
+def block_entry(wu: tuple[float, float, float], u: np.ndarray, p: int, c: int, planar: bool) -> float:
     """``u_a^T W u_c`` of node ``p``, from its weighted direction ``wu = W u_a`` (:func:`weighted_direction`)."""
+    if planar:
+        return wu[X] * u[p, c, X] + wu[NORMAL] * u[p, c, NORMAL]
     return wu[X] * u[p, c, X] + wu[Y] * u[p, c, Y] + wu[NORMAL] * u[p, c, NORMAL]
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int) -> float:
+def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int, planar: bool) -> float:
     """``u_a^T W b`` of node ``p`` (``b``: the nodes' right-hand sides, (3, N))."""
+    if planar:
+        return wu[X] * b[X, p] + wu[NORMAL] * b[NORMAL, p]
     return wu[X] * b[X, p] + wu[Y] * b[Y, p] + wu[NORMAL] * b[NORMAL, p]
 
 
@@ -880,11 +960,11 @@ def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tup
         v = 0.0
         for q in range(len(reach)):
             if d <= reach[q]:
-                v += block_entry(wu[q], u, first + q, reach[q] - d)
+                v += block_entry(wu[q], u, first + q, reach[q] - d, bends(ws) == 1)
         ws.band[i, d] = v
     r = 0.0
     for q in range(len(reach)):
-        r += block_rhs(wu[q], ws.rhs, first + q)
+        r += block_rhs(wu[q], ws.rhs, first + q, bends(ws) == 1)
     ws.solution[i] = r
 
 
@@ -910,7 +990,7 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
     rod_out, rod_in = slot_rod_out(k), slot_rod_in(k)
     for a in range(n - 1):
         i = (k + 1) * a + first
-        wu = (weighted_direction(w, u, a, rod_out), weighted_direction(w, u, a + 1, rod_in))
+        wu = (weighted_direction(w, u, a, rod_out, k == 1), weighted_direction(w, u, a + 1, rod_in, k == 1))
         gathered_row(ws, i, a, wu, (rod_out, rod_in), first)
         band[i, 0] += const.compliance * 4.0 * lengths[a] ** 2 * (w[W_NORMAL, a] + w[W_NORMAL, a + 1])
         sol[i] -= ws.rod_scalars[TARGET, a]
@@ -921,9 +1001,9 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
                 continue
             reach = (slot_joint(k, 0, angle), slot_joint(k, 1, angle), slot_joint(k, 2, angle))
             wu3 = (
-                weighted_direction(w, u, a, reach[0]),
-                weighted_direction(w, u, a + 1, reach[1]),
-                weighted_direction(w, u, a + 2, reach[2]),
+                weighted_direction(w, u, a, reach[0], k == 1),
+                weighted_direction(w, u, a + 1, reach[1], k == 1),
+                weighted_direction(w, u, a + 2, reach[2], k == 1),
             )
             gathered_row(ws, row, a, wu3, reach, first)
             band[row, 0] += ws.angles[INV_JOINT_C_V + angle, a]
@@ -944,14 +1024,18 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         first = node_row(k, p)
         for a in range(band_width(k) + 1):
             s = ws.solution[first + a]
-            sx += u[a, 0] * s
-            sy += u[a, 1] * s
-            sz += u[a, 2] * s
+            sx += u[a, X] * s
+            if k == 2:
+                sy += u[a, Y] * s
+            sz += u[a, NORMAL] * s
         rx, ry, rz = ws.rhs[X, p] - sx, ws.rhs[Y, p] - sy, ws.rhs[NORMAL, p] - sz
-        ws.vel_new[X, p] = w[W_XX, p] * rx + w[W_XY, p] * ry
-        ws.vel_new[Y, p] = w[W_XY, p] * rx + w[W_YY, p] * ry
         ws.vel_new[NORMAL, p] = w[W_NORMAL, p] * rz
         ws.holding[X, p] = -rx
+        if k == 1:
+            ws.vel_new[X, p] = w[W_XX, p] * rx
+            continue
+        ws.vel_new[X, p] = w[W_XX, p] * rx + w[W_XY, p] * ry
+        ws.vel_new[Y, p] = w[W_XY, p] * rx + w[W_YY, p] * ry
         ws.holding[Y, p] = -ry
 
 
@@ -963,6 +1047,11 @@ def linearisation_off(
     velocity ``(vx, vy)`` by more than :data:`~wormsim.solvers.fast.NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
     coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: no square root and no division
     per node."""
+    if is_planar(const):
+        f, _ = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, const.law, const.v_eps)
+        scale = max(const.mu_forward, const.mu_backward) * normal[p]
+        off = f - (lin[LIN_FX, p] - lin[LIN_DXX, p] * (vx - lin[LIN_VX, p]))
+        return scale > 0.0 and abs(off) > NEWTON_TOL * scale
     ex = vx - lin[LIN_VX, p]
     ey = vy - lin[LIN_VY, p]
     applied_x = lin[LIN_FX, p] - lin[LIN_DXX, p] * ex - lin[LIN_DXY, p] * ey
@@ -1018,6 +1107,11 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             changed = True
             changes[p] += 1
             mode[p] = AIR
+        elif mode[p] == STICK and is_planar(const):
+            excess = static_friction_excess(ws.holding[X, p], ws.normal[p], const.mu0_forward)
+            if excess > worst_excess:
+                worst_excess = excess
+                worst = p
         elif mode[p] == STICK:
             excess = static_excess(
                 ws.holding[X, p],
@@ -1049,14 +1143,18 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
         changed = True
         changes[worst] += 1
         mode[worst] = SLIP_FORWARD
-        ux, uy = slip_direction(
-            -ws.holding[X, worst],
-            -ws.holding[Y, worst],
-            ws.tangent[X, worst],
-            ws.tangent[Y, worst],
-            const.mu_forward,
-            const.mu_backward,
-            const.mu_lateral,
+        ux, uy = (
+            (-1.0 if ws.holding[X, worst] > 0.0 else 1.0, 0.0)
+            if is_planar(const)
+            else slip_direction(
+                -ws.holding[X, worst],
+                -ws.holding[Y, worst],
+                ws.tangent[X, worst],
+                ws.tangent[Y, worst],
+                const.mu_forward,
+                const.mu_backward,
+                const.mu_lateral,
+            )
         )
         # linearised about a creep at STOP_SPEED (the speed the reference integrator releases a node with): its
         # friction is then the kinetic force along the slip direction, stiff across it, and the next pass or step
@@ -1103,6 +1201,8 @@ def advance(
         elif mode == AIR:
             ws.holding[X, p] = 0.0
             ws.holding[Y, p] = 0.0
+        elif bends(ws) == 1:  # the linearised law the step applied, on the line
+            ws.holding[X, p] = ws.lin[LIN_FX, p] - ws.lin[LIN_DXX, p] * (ws.vel_new[X, p] - ws.lin[LIN_VX, p])
         else:  # the linearised law the step applied
             ex = ws.vel_new[X, p] - ws.lin[LIN_VX, p]
             ey = ws.vel_new[Y, p] - ws.lin[LIN_VY, p]
@@ -1114,14 +1214,14 @@ def advance(
                 * ws.vel_new[NORMAL, p]
             )
         p_fric += ws.holding[X, p] * ws.vel_new[X, p] + ws.holding[Y, p] * ws.vel_new[Y, p]
-    for d in ws.axes:  # the state moves on in a loop of its own, without the modes' branches
+    for d in node_axes(ws):  # the state moves on in a loop of its own, without the modes' branches
         for p in range(n):
             ws.pos_old[d, p] = ws.pos[d, p]
             ws.vel_old[d, p] = ws.vel[d, p]
             ws.pos[d, p] = ws.pos_h[d, p] + coef.c * ws.vel_new[d, p]
             ws.vel[d, p] = ws.vel_new[d, p]
     if const.contact_radius > 0.0:  # the self-contact's forces, counted with the ground's (both contact forces)
-        for d in ws.axes:
+        for d in node_axes(ws):
             for p in range(n):
                 p_ground += ws.contact[CONTACT_FORCE + d, p] * ws.vel[d, p]
     p_damp = 0.0
@@ -1196,7 +1296,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
     r = ws.rods[ROD_H]  # scratch: the rods at the new positions
     nr = lengths.shape[0]
     for a in range(nr):
-        for d in ws.axes:
+        for d in node_axes(ws):
             r[d, a] = pos[d, a + 1] - pos[d, a]
     for a in range(nr):
         wa, wb = inv_mass[a], inv_mass[a + 1]
@@ -1210,7 +1310,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
             off[a] = -4.0 * (plane * hb + r[NORMAL, a] * r[NORMAL, a + 1] * wb)
         phi = -lengths[a] * lengths[a]
         phid = -lengths[a] * rates[a]
-        for d in ws.axes:
+        for d in node_axes(ws):
             phi += r[d, a] * r[d, a]
             phid += r[d, a] * (vel[d, a + 1] - vel[d, a])
         lam[a] = phi
@@ -1228,7 +1328,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
         lam_v[a] = (lam_v[a] - off[a] * lam_v[a + 1]) * diag[a]
     for p in range(inv_mass.shape[0]):
         w = 2.0 * inv_mass[p]
-        for d in ws.axes:
+        for d in node_axes(ws):
             cp = 0.0
             cv = 0.0
             if p > 0:
@@ -1245,7 +1345,7 @@ def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) 
     for a in range(nr):
         size2 = 0.0
         stretch = 0.0
-        for d in ws.axes:
+        for d in node_axes(ws):
             dd = pos[d, a + 1] - pos[d, a]
             size2 += dd * dd
             stretch += dd * (vel[d, a + 1] - vel[d, a])
@@ -1341,7 +1441,7 @@ def spatial_step(
     unknown_directions(ws)
     for p in range(masses.shape[0]):
         m_c = masses[p] / coef.c
-        for d in ws.axes:
+        for d in node_axes(ws):
             ws.momentum[d, p] += m_c * ws.vel_h[d, p]
         ws.modes[MODE_START, p] = ws.modes[MODE, p]
         ws.modes[CHANGES, p] = 0
@@ -1352,7 +1452,7 @@ def spatial_step(
         solves += 1
         node_systems(ws, masses, const, coef.c, coef.ground)
         assemble(ws, const)
-        if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch, bends(ws)):
+        if not banded_solve(ws):
             return failed_step(STATUS_SINGULAR, solves, False)
         new_velocities(ws)
         if settle_modes(ws, const, coef):
@@ -1441,6 +1541,12 @@ def load_state(ws: SpatialWorkspace, y: np.ndarray) -> None:
         for d in range(3):
             for a in range(nr):
                 ws.directors[d, a] = y[6 * n + d * nr + a]
+    else:  # the rods' angles, from the positions
+        for a in range(nr):
+            rx, rz = ws.pos[X, a + 1] - ws.pos[X, a], ws.pos[NORMAL, a + 1] - ws.pos[NORMAL, a]
+            ws.directors[ROD_ANGLE, a] = math.atan2(rz, rx)
+            ws.directors[LAST_X, a] = rx
+            ws.directors[LAST_Z, a] = rz
     for w in range(N_QUADRATURES):
         ws.work[w] = y[work_start(ws) + w]
 
@@ -1678,6 +1784,22 @@ def run_steps(
     )
 
 
+def planar_chain(params: Params) -> SpatialWorm:
+    """The planar chain of ``params`` as the step's special case of two node axes: the spatial model of the same
+    parameters with gravity in x and z only (:func:`~wormsim.gravity.flat_ground_gravity` in 2-D), whose step
+    compiles without y and the lateral angles (:data:`PLANAR_AXES`); its states have the planar layout ``[x, z, x',
+    z', works]`` (:class:`~wormsim.model.WormModel`)."""
+    from wormsim.spatial.worm import SpatialWorm
+
+    worm = SpatialWorm.from_params(params)
+    return dataclasses.replace(worm, const=worm.const._replace(gravity=flat_ground_gravity(params.run.g, 2)))
+
+
+def axes_of(const: SpatialConstants) -> tuple[int, ...]:
+    """The node axes of a chain of constants ``const``: :data:`PLANAR_AXES` where its gravity has two components."""
+    return PLANAR_AXES if len(const.gravity) == 2 else SPATIAL_AXES
+
+
 def spatial_body(
     model: SpatialWorm, vertical: np.ndarray | None = None, lateral: np.ndarray | None = None
 ) -> SpatialBody:
@@ -1763,7 +1885,7 @@ def spatial_simulation(
     start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0)
+        workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0, axes_of(model.const))
         seed_demands(ws.demands, start_torque[0], start_rate[0])
         plan = RunPlan(dt=step, n_steps=steps, order=settings.order, window_start=window_start)
         return spatial_run(ws, y0, body, model.const, plan, Samples(every, into_y, into_mode), end)
