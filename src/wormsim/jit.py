@@ -26,3 +26,13 @@ def interpreted(function: Callable[..., Any]) -> Callable[..., Any]:
     """The Python form of a compiled function (its ``py_func``), for a call that should not trigger a compile;
     the function itself when numba is disabled (``NUMBA_DISABLE_JIT=1``, where it has no ``py_func``)."""
     return getattr(function, "py_func", function)
+
+
+def inlined(law: Callable[..., Any], **options: Any) -> Callable[..., Any]:
+    """A compiled law's source compiled again to be inlined into its callers (numba's ``inline="always"``: with
+    the caller's flags), for the fast kernels' hot loops, where a call of a small law compiled on its own costs more
+    than the law (its error status checked at every call, nothing hoisted across it).  The law stays written once;
+    ``options`` are the callers' numba options."""
+    from numba import njit
+
+    return njit(**{**options, "inline": "always"})(interpreted(law))

@@ -44,16 +44,12 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK, kelvin_voigt, static_friction_excess, touches
+from wormsim import contact, forces
+from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK
 from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
-from wormsim.forces import (
-    actuator_torque,
-    joint_torque,
-    muscle_power,
-    servo_linearisation,
-    travelling_wave_rotation_into,
-)
+from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
 from wormsim.gravity import flat_ground_gravity
+from wormsim.jit import inlined
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import POSITIVE_WORK
 from wormsim.selfcontact import (
@@ -113,6 +109,12 @@ INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": Tru
 """Options of the functions only compiled code calls: without Python and C wrappers (which would lengthen the cold
 compile by a fifth) and without reference counting (``_nrt=False``: they may not allocate; atomic reference counts
 on the workspace's arrays at every access and call would cost a third of the step's time)."""
+kelvin_voigt = inlined(contact.kelvin_voigt, **INTERNAL_KERNEL)
+touches = inlined(contact.touches, **INTERNAL_KERNEL)
+static_friction_excess = inlined(contact.static_friction_excess, **INTERNAL_KERNEL)
+joint_torque = inlined(forces.joint_torque, **INTERNAL_KERNEL)
+muscle_power = inlined(forces.muscle_power, **INTERNAL_KERNEL)
+actuator_torque = inlined(forces.actuator_torque, **INTERNAL_KERNEL)
 NO_FASTMATH_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
 """:data:`INTERNAL_KERNEL` without fastmath, for a loop LLVM vectorises (:func:`linearise_smooth_friction`).  Inlined
 into the step with the step's fastmath, that loop gave results 1e-12 apart in a process that had just compiled it
@@ -479,29 +481,32 @@ def joint_rate(ws: SpatialWorkspace, vel: np.ndarray, j: int, angle: int) -> flo
     return rate
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
-def bend_planar_joints(ws: SpatialWorkspace) -> None:
-    """Every joint's angle and its gradients in its two rods at the linearisation rods of a planar chain, into
-    ``ws.angles[ANGLE_V]`` and ``ws.grad``.
+@njit(**INTERNAL_KERNEL)
+def bend_planar_joints(
+    rods: np.ndarray, memory: np.ndarray, rod_gradients: np.ndarray, grad: np.ndarray, angles: np.ndarray
+) -> None:
+    """Every joint's angle and its gradients in its two rods at the linearisation rods ``rods`` (3, N-1) of a planar
+    chain, into ``angles[ANGLE_V]`` (``ws.angles``) and ``grad`` (``ws.grad``).
 
-    Each rod's angle from +x is followed continuously (``ws.directors``, the planar chain's orientation memory: the
-    angle, then the rod it was taken at): it turns by :func:`~wormsim.kinematics.rod_turn` from the last rod to
-    this one, a small turn whose arctangent is a short series, and a joint's angle is the difference of its rods'
-    (eqs. 7-8, :func:`~wormsim.kinematics.wrap_angle`).  The gradients: ``d psi / d r_a = -g(r_a)``, ``d psi / d r_b
-    = g(r_b)`` (:func:`~wormsim.kinematics.rod_angle_gradient` ``g``, each rod's once, into ``ws.frames[:2]``)."""
-    rods, g, memory = ws.rods[ROD_LIN], ws.frames, ws.directors
+    Each rod's angle from +x is followed continuously in ``memory`` (``ws.directors``, the planar chain's orientation
+    memory: the angle, then the rod it was taken at): it turns by :func:`~wormsim.kinematics.rod_turn` from the last
+    rod to this one, a small turn whose arctangent is a short series, and a joint's angle is the difference of its
+    rods' (eqs. 7-8, :func:`~wormsim.kinematics.wrap_angle`).  The gradients: ``d psi / d r_a = -g(r_a)``, ``d psi /
+    d r_b = g(r_b)`` (:func:`~wormsim.kinematics.rod_angle_gradient` ``g``, each rod's once, into ``rod_gradients``,
+    (2, N-1) scratch).  Compiled on its own, with the arrays it needs: inlined into the step, its calls of the laws
+    cost three times as much."""
     for a in range(rods.shape[1]):
         rx, rz = rods[X, a], rods[NORMAL, a]
-        g[0, a], g[1, a] = rod_angle_gradient(rx, rz)
+        rod_gradients[0, a], rod_gradients[1, a] = rod_angle_gradient(rx, rz)
         memory[ROD_ANGLE, a] += rod_turn(memory[LAST_X, a], memory[LAST_Z, a], rx, rz)
         memory[LAST_X, a] = rx
         memory[LAST_Z, a] = rz
-    for j in range(ws.grad.shape[0]):
-        ws.angles[ANGLE_V, j] = wrap_angle(memory[ROD_ANGLE, j + 1] - memory[ROD_ANGLE, j])
-        ws.grad[j, GRAD_A_V, X] = -g[0, j]
-        ws.grad[j, GRAD_A_V, NORMAL] = -g[1, j]
-        ws.grad[j, GRAD_B_V, X] = g[0, j + 1]
-        ws.grad[j, GRAD_B_V, NORMAL] = g[1, j + 1]
+    for j in range(grad.shape[0]):
+        angles[ANGLE_V, j] = wrap_angle(memory[ROD_ANGLE, j + 1] - memory[ROD_ANGLE, j])
+        grad[j, GRAD_A_V, X] = -rod_gradients[0, j]
+        grad[j, GRAD_A_V, NORMAL] = -rod_gradients[1, j]
+        grad[j, GRAD_B_V, X] = rod_gradients[0, j + 1]
+        grad[j, GRAD_B_V, NORMAL] = rod_gradients[1, j + 1]
 
 
 class AngleLaw(NamedTuple):
@@ -558,7 +563,7 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
     k = bends(ws)
     gravity_forces(ws, masses, const)
     if k == 1:
-        bend_planar_joints(ws)
+        bend_planar_joints(ws.rods[ROD_LIN], ws.directors, ws.frames[:2], ws.grad, ws.angles)
     else:
         bend_joints(ws.rods[ROD_LIN], ws.directors, ws.frames, ws.grad, ws.angles[ANGLE_V : ANGLE_L + 1])
     c_gvp = coef.c * coef.predicted
@@ -1130,7 +1135,8 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
             changed = True  # the slide ran out within the step
             changes[p] += 1
             mode[p] = STICK
-        elif linearisation_off(ws.lin, ws.tangent, ws.normal, p, vx, vy, const):
+        elif (smooth or not is_planar(const)) and linearisation_off(ws.lin, ws.tangent, ws.normal, p, vx, vy, const):
+            # (Coulomb's force on a line is constant along a slide: exact until the slide runs out, the rule above)
             changed = True  # a Newton step on the friction law
             changes[p] += 1
             vlx, vly = ws.lin[LIN_VX, p], ws.lin[LIN_VY, p]
