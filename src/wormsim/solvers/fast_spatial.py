@@ -405,22 +405,24 @@ class StepCoefficients(NamedTuple):
 
 
 @njit(**INTERNAL_KERNEL)
-def banded_solve(ws: SpatialWorkspace) -> bool:
-    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble` (``ws.band``, ``ws.solution``) with ``k``
-    angles per joint (:func:`bends`): half-bandwidth ``w = 3k + 1`` (:func:`band_width`), given by its lower band
-    ``band[i, d] = A[i, i - d]`` (shape (S, w + 1)), the first ``w`` rows identity rows (the padding,
-    :func:`assemble`), then groups of ``k + 1`` rows (a rod's, its joint's ``k``).
+def banded_solve(
+    band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, axes: tuple[int, ...]
+) -> bool:
+    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble` (``ws.band``, ``ws.solution``) of a chain
+    moving along ``axes`` (``ws.axes``: ``k = len(axes) - 1`` angles per joint, :func:`bends`): half-bandwidth
+    ``w = 3k + 1`` (:func:`band_width`), given by its lower band ``band[i, d] = A[i, i - d]`` (shape (S, w + 1)),
+    the first ``w`` rows identity rows (the padding, :func:`assemble`), then groups of ``k + 1`` rows (a rod's, its
+    joint's ``k``).
 
     Row ``r`` of a group reaches ``2k + 1 + r`` left of the diagonal (rod ``a``'s row holds node ``a``'s outgoing rod,
     slot ``2k + 1`` of the node's first row; its joint's rows one further each), and the factor ``L`` stays within
     that profile.  ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the
-    band, ``ws.inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
-    (:func:`~wormsim.solvers.banded.back_substitute`); ``ws.band_scratch`` is scratch.  The reaches are constants
-    of each compiled solve (the factor's loops then have constant bounds).  Returns False if a pivot is not positive
-    (the solution is then garbage).
+    band, ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
+    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (``ws.band_scratch``) is scratch.  The reaches are
+    constants of each compiled solve (the factor's loops then have constant bounds).  Returns False if a pivot is
+    not positive (the solution is then garbage).
     """
-    band, inv_pivot, rhs, tmp = ws.band, ws.inv_pivot, ws.solution, ws.band_scratch
-    k = bends(ws)
+    k = len(axes) - 1
     size = band.shape[0]
     width = band_width(k)
     reach = slot_rod_out(k)
@@ -1458,7 +1460,7 @@ def spatial_step(
         solves += 1
         node_systems(ws, masses, const, coef.c, coef.ground)
         assemble(ws, const)
-        if not banded_solve(ws):
+        if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch, ws.axes):
             return failed_step(STATUS_SINGULAR, solves, False)
         new_velocities(ws)
         if settle_modes(ws, const, coef):
