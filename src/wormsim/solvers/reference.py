@@ -11,6 +11,9 @@ restarted from the switching state.
 Radau and BDF get the Jacobian in structured form (:meth:`WormModel.jacobian_blocks`) and solve their
 Newton systems in O(N) through a banded system with the rod multipliers among the unknowns
 (:mod:`wormsim.solvers._structured`); LSODA differences its own dense Jacobian.
+
+The tolerances of the mode switches, :data:`~wormsim.switching.SLIP_TOLERANCE` and
+:data:`~wormsim.switching.STICK_TOLERANCE`, are importable from here too.
 """
 
 from __future__ import annotations
@@ -23,13 +26,14 @@ import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
 from scipy.optimize import brentq
 
-from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, contact_indicator, static_friction_excess
+from wormsim.contact import AIR, SLIP_BACKWARD, SLIP_FORWARD, STICK, contact_indicator, static_friction_excess
 from wormsim.demands import DemandMeter
 from wormsim.errors import SimulationError
 from wormsim.kinematics import rod_vectors
 from wormsim.model import WormModel
 from wormsim.solvers._structured import StructuredBDF, StructuredJacobian, StructuredRadau, with_newton
 from wormsim.solvers.base import Switch, Trajectory
+from wormsim.switching import SLIP_TOLERANCE, STICK_TOLERANCE, settle_contact
 
 _METHODS = {"Radau": Radau, "BDF": BDF, "LSODA": LSODA}
 _STRUCTURED = {"Radau": StructuredRadau, "BDF": StructuredBDF}
@@ -37,10 +41,6 @@ JACOBIANS = ("structured", "dense")
 """Jacobian handling of :func:`integrate`: banded pieces with O(N) Newton solves, or scipy's dense LU of
 the forward-difference matrix (the former code, kept for comparison).  LSODA always keeps its own."""
 
-SLIP_TOLERANCE = 1e-12
-"""m/s by which a slipping node's velocity may overshoot zero before the slip ends."""
-STICK_TOLERANCE = 1e-10
-"""N by which a stuck node's friction demand may exceed mu0 F_n before it slips."""
 MAX_LENGTH_ERROR = 0.05
 """Relative rod-length error beyond which a run is stopped as diverged."""
 ZENO_WINDOW = 1e-9
@@ -49,13 +49,13 @@ ZENO_EVENTS = 200
 
 
 def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Choose consistent contact modes at a switching state.
+    """Choose consistent contact modes at a switching state (the rules of :func:`wormsim.switching.settle_contact`).
 
     Contact follows the sign of :func:`~wormsim.contact.contact_indicator`.
     Under stick-slip friction a node whose slip has run out (``x'`` reached
-    zero), a stuck node, and a node landing at rest are tried as stuck; then,
-    while any stuck node needs more static friction than ``mu0 F_n``, the worst
-    one is released to slip in the direction of the net force on it, and the
+    zero), a stuck node, and a node landing at rest are tried as stuck; a node landing
+    with a speed slides in its direction.  Then, while any stuck node needs more static friction than
+    ``mu0 F_n``, the worst one is released to slip in the direction of the net force on it, and the
     others are checked again.
 
     Returns
@@ -68,25 +68,20 @@ def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) ->
     const = model.const
     y = y.copy()
     z, z_rate, x_rate = y[n : 2 * n], y[3 * n : 4 * n], y[2 * n : 3 * n]
-    c = contact_indicator(z, z_rate, const.k_ground, const.b_ground)
-    if const.law == SMOOTH:
-        return np.where(c <= 0.0, AIR, SLIP_FORWARD).astype(mode.dtype), y
-    # per node, the first that applies: no contact; landing while sliding; landing at rest, stuck, or the
-    # slip ran out; else the mode stays (vectorised: this runs at every switch)
-    landing_sliding = (mode == AIR) & (x_rate != 0.0)
-    to_stick = ~landing_sliding & ((mode == AIR) | (mode == STICK) | (mode * x_rate <= SLIP_TOLERANCE))
-    new = np.where(landing_sliding, np.where(x_rate > 0, 1, -1), np.where(to_stick, STICK, mode))
-    new = np.where(c <= 0.0, AIR, new).astype(mode.dtype)
-    y[2 * n : 3 * n][new == STICK] = 0.0
-    for _ in range(2 * n):
-        motion = model.motion(t, y, new)
-        excess = np.full(n, -np.inf)
-        for i in np.flatnonzero(new == STICK):
-            excess[i] = static_friction_excess(motion.friction[i], motion.normal[i], const.mu0)
-        j = int(np.argmax(excess))
-        if excess[j] <= STICK_TOLERANCE:
-            break
-        new[j] = -1 if motion.friction[j] > 0 else 1
+    new = settle_contact(
+        contact_indicator(z, z_rate, const.k_ground, const.b_ground),
+        mode,
+        const.law,
+        ground_velocity=x_rate[None, :],
+        slide_ended=(mode != AIR) & (mode * x_rate <= SLIP_TOLERANCE),
+        # a node landing while sliding slides in its direction; a sliding one keeps its mode
+        slide_mode=np.where(mode == AIR, np.where(x_rate > 0, SLIP_FORWARD, SLIP_BACKWARD), mode),
+        motion_of=lambda trial: model.motion(t, y, trial),
+        static_excess_of=lambda motion, i: static_friction_excess(motion.friction[i], motion.normal[i], const.mu0),
+        # released towards the net force on it: against the friction that held it
+        release=lambda motion, j: SLIP_BACKWARD if motion.friction[j] > 0 else SLIP_FORWARD,
+        dtype=mode.dtype,
+    )
     return new, y
 
 

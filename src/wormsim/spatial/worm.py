@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from wormsim.contact import AIR, FRICTION_LAWS, SLIP_FORWARD, SMOOTH, STICK, contact_indicator
+from wormsim.contact import FRICTION_LAWS, SLIP_FORWARD, SMOOTH, contact_indicator
 from wormsim.forces import DRIVE_LAWS, travelling_wave
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
@@ -36,6 +36,7 @@ from wormsim.spatial.model import (
     spatial_derivative,
     unpack_state,
 )
+from wormsim.switching import settle_contact
 
 VERTICAL_TOLERANCE = 1e-3
 """A rod whose ground-plane direction is shorter than this fraction of it counts as vertical."""
@@ -252,13 +253,13 @@ class SpatialWorm:
     def settle(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Consistent contact modes at a switching state, and the state with stuck nodes held.
 
-        Contact follows the sign of the contact indicator.  Under smooth friction every contact slides.  Under
-        Coulomb friction a node landing with a ground-plane speed slides; one landing at rest, a stuck one and
-        one whose slide ran out (speed at most :data:`~wormsim.spatial.model.STOP_SPEED`) are tried as stuck;
-        then, while any stuck node's holding force lies outside its static ellipse, the worst one is released
-        in its slip direction (:func:`~wormsim.spatial.friction.slip_direction`) with the speed ``STOP_SPEED``,
-        and the others are checked again.  Each node's ground-plane direction of motion is kept in
-        :attr:`slide_axes`.
+        The rules of :func:`wormsim.switching.settle_contact`: contact follows the sign of the contact indicator.
+        Under smooth friction every contact slides.  Under Coulomb friction a node landing with a ground-plane
+        speed slides; one landing at rest, a stuck one and one whose slide ran out (speed at most
+        :data:`~wormsim.spatial.model.STOP_SPEED`) are tried as stuck; then, while any stuck node's holding force
+        lies outside its static ellipse, the worst one is released in its slip direction
+        (:func:`~wormsim.spatial.friction.slip_direction`) with the speed ``STOP_SPEED``, and the others are
+        checked again.  Each node's ground-plane direction of motion is kept in :attr:`slide_axes`.
 
         Returns
         -------
@@ -266,51 +267,37 @@ class SpatialWorm:
         y : ndarray, shape (state_size,)
         """
         n = self.n_nodes
-        y = y.copy()
-        pos, vel, _ = interpreted(unpack_state)(y, n)
-        contact = contact_indicator(pos[2], vel[2], self.const.k_ground, self.const.b_ground) > 0.0
-        if self.const.law == SMOOTH:
-            return np.where(contact, SLIP_FORWARD, AIR).astype(np.int64), y
-        speed = np.hypot(vel[0], vel[1])
-        try_stick = contact & ((mode == AIR) & (speed == 0.0) | (mode == STICK) | (speed <= STOP_SPEED))
-        new = np.where(contact, np.where(try_stick, STICK, SLIP_FORWARD), AIR).astype(np.int64)
-        stuck = new == STICK
-        vel[0][stuck] = 0.0  # writes through to y (views)
-        vel[1][stuck] = 0.0
-        from wormsim.solvers.reference import STICK_TOLERANCE
-
         c = self.const
-        for _ in range(2 * n):
-            motion = self.motion(t, y, new)
-            excess = np.full(n, -np.inf)
-            tangents = interpreted(node_tangents)(pos)[0]
-            for i in np.flatnonzero(new == STICK):
-                excess[i] = static_excess(
-                    motion.friction[0, i],
-                    motion.friction[1, i],
-                    tangents[0, i],
-                    tangents[1, i],
-                    motion.normal[i],
-                    c.mu0_forward,
-                    c.mu0_backward,
-                    c.mu0_lateral,
-                )
-            j = int(np.argmax(excess))
-            if excess[j] <= STICK_TOLERANCE:
-                break
-            # released: the demand is the opposite of the force that held it
-            ux, uy = slip_direction(
-                -motion.friction[0, j],
-                -motion.friction[1, j],
-                tangents[0, j],
-                tangents[1, j],
-                c.mu_forward,
-                c.mu_backward,
-                c.mu_lateral,
-            )
-            new[j] = SLIP_FORWARD
+        y = y.copy()
+        pos, vel, _ = interpreted(unpack_state)(y, n)  # views of y: the settled velocities write through
+        tangents = interpreted(node_tangents)(pos)[0]
+
+        def static_excess_of(motion: SpatialMotion, i: int) -> float:
+            fx, fy = motion.friction[0, i], motion.friction[1, i]
+            tx, ty = tangents[0, i], tangents[1, i]
+            return static_excess(fx, fy, tx, ty, motion.normal[i], c.mu0_forward, c.mu0_backward, c.mu0_lateral)
+
+        def release(motion: SpatialMotion, j: int) -> int:
+            # the demand is the opposite of the force that held it
+            fx, fy = -motion.friction[0, j], -motion.friction[1, j]
+            ux, uy = slip_direction(fx, fy, tangents[0, j], tangents[1, j], c.mu_forward, c.mu_backward, c.mu_lateral)
             vel[0, j] = STOP_SPEED * ux
             vel[1, j] = STOP_SPEED * uy
+            return SLIP_FORWARD
+
+        new = settle_contact(
+            contact_indicator(pos[2], vel[2], c.k_ground, c.b_ground),
+            mode,
+            c.law,
+            ground_velocity=vel[:2],
+            slide_ended=np.hypot(vel[0], vel[1]) <= STOP_SPEED,
+            slide_mode=SLIP_FORWARD,
+            motion_of=lambda trial: self.motion(t, y, trial),
+            static_excess_of=static_excess_of,
+            release=release,
+        )
+        if c.law == SMOOTH:
+            return new, y
         speed = np.hypot(vel[0], vel[1])
         moving = speed > 0.0
         self.slide_axes[:] = 0.0
