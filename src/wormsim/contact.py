@@ -1,5 +1,8 @@
 """Ground contact: a Kelvin-Voigt normal force and Coulomb friction on the plane ``z = 0``.
 
+The friction laws themselves (Coulomb's and the smooth one, planar and anisotropic) live in
+:mod:`wormsim.spatial.friction`; the planar ones are importable from here.
+
 Each node is in one of four contact modes (:data:`AIR`, :data:`SLIP_FORWARD`,
 :data:`SLIP_BACKWARD`, :data:`STICK`).  Within a mode every force is a smooth
 function of the state; the solvers switch modes at events.
@@ -7,12 +10,43 @@ function of the state; the solvers switch modes at events.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from wormsim.jit import LAW_OPTIONS
+from wormsim.spatial.friction import (  # the planar friction law: the ground plane's special case, re-exported
+    COULOMB,
+    FRICTION_LAWS,
+    SMOOTH,
+    slide_speed,
+    sliding_friction,
+    smooth_sign,
+    static_friction_excess,
+)
+
+__all__ = [
+    "AIR",
+    "COULOMB",
+    "FRICTION_LAWS",
+    "SLIP_BACKWARD",
+    "SLIP_FORWARD",
+    "SMOOTH",
+    "STATE_NAMES",
+    "STICK",
+    "contact_indicator",
+    "contact_state",
+    "ground_forces",
+    "ground_indicator",
+    "ground_spring_energy",
+    "kelvin_voigt",
+    "node_contact_states",
+    "normal_forces",
+    "slide_speed",
+    "sliding_friction",
+    "smooth_sign",
+    "static_friction_excess",
+    "touches",
+]
 
 AIR = 0
 """No contact: no ground force."""
@@ -23,13 +57,6 @@ SLIP_BACKWARD = -1
 """In contact and sliding towards -x (kinetic friction +mu F_n)."""
 STICK = 2
 """In contact and stuck: ``x'`` is held at zero by static friction."""
-
-COULOMB = 0
-"""Friction law: Coulomb, set-valued at rest (sticking); ``ground.friction = "stickslip"``."""
-SMOOTH = 1
-"""Friction law: Coulomb regularised by ``tanh(|v| / v_eps)``; ``ground.friction = "smooth"``."""
-FRICTION_LAWS = {"stickslip": COULOMB, "smooth": SMOOTH}
-"""The friction law of each ``ground.friction`` value."""
 
 STATE_NAMES = ("air", "slip", "stick")
 """Labels of the reported contact state codes 0, 1, 2 (see :func:`contact_state`)."""
@@ -76,56 +103,6 @@ def touches(z: float, normal: float) -> bool:
     """Whether a node is in contact: below the surface and pushed by the ground (``z < 0``, ``F_n > 0``), the
     sign of eq. (13)'s contact indicator."""
     return z < 0.0 and normal > 0.0
-
-
-@njit(**LAW_OPTIONS)
-def smooth_sign(u: float) -> tuple[float, float]:
-    """The smooth friction law's sign ``tanh(u)`` (``u = x' / v_eps``) and its derivative ``1 - tanh(u)^2``,
-    without the call where ``tanh`` is 1 to double precision (``|u| > 20``)."""
-    if u > 20.0:
-        return 1.0, 0.0
-    if u < -20.0:
-        return -1.0, 0.0
-    th = math.tanh(u)
-    return th, 1.0 - th * th
-
-
-@njit(**LAW_OPTIONS)
-def sliding_friction(x_rate: float, normal: float, mu: float, law: int, v_eps: float, slide: int) -> float:
-    """Kinetic friction along x on a sliding node, N: ``-mu F_n sgn`` with ``sgn`` the slip mode ``slide``
-    (:data:`COULOMB`) or ``tanh(x' / v_eps)`` (:data:`SMOOTH`, :func:`smooth_sign`).
-
-    Parameters
-    ----------
-    x_rate : float
-        The node's ``x'``, m/s (only the smooth law reads it).
-    normal : float
-        Normal ground force ``F_n >= 0``, N.
-    mu : float
-        Kinetic coefficient.
-    law : int
-        :data:`COULOMB` or :data:`SMOOTH`.
-    v_eps : float
-        Velocity scale of the smooth law, m/s.
-    slide : int
-        Slip mode, :data:`SLIP_FORWARD` (+1) or :data:`SLIP_BACKWARD` (-1) (only Coulomb's law reads it).
-    """
-    if law == SMOOTH:
-        return -mu * normal * smooth_sign(x_rate / v_eps)[0]
-    return -mu * normal * slide
-
-
-@njit(**LAW_OPTIONS)
-def static_friction_excess(friction: float, normal: float, mu0: float) -> float:
-    """How far the force holding a stuck node exceeds static friction, ``|F| - mu0 F_n`` (N): it slips above 0."""
-    return abs(friction) - mu0 * normal
-
-
-@njit(**LAW_OPTIONS)
-def slide_speed(slide: int, x_rate: float) -> float:
-    """A sliding node's speed in its slip mode's direction, ``slide x'``: its slide runs out where this reaches
-    zero (then it sticks, under Coulomb friction)."""
-    return slide * x_rate
 
 
 @njit(cache=True)

@@ -9,10 +9,12 @@ import pytest
 
 from wormsim.contact import COULOMB, SLIP_FORWARD, SMOOTH, ground_forces
 from wormsim.spatial.friction import (
+    SATURATION,
     body_tangent,
     friction_damping,
     friction_force,
     friction_linearised,
+    sliding_friction,
     slip_direction,
     static_excess,
 )
@@ -29,6 +31,19 @@ def test_isotropic_law_along_x_is_the_planar_law_exactly():
             for i in range(3):
                 fx, fy = friction_force(vx, 0.0, 0.3, 0.95, normal[i], 0.5, 0.5, 0.5, law, 1e-3)
                 assert fx == planar[i] and fy == 0.0
+
+
+def test_the_smooth_law_saturates_at_twenty_slip_scales_where_tanh_is_one_to_the_last_bit():
+    """The smooth law takes tanh as 1 above |v| = 20 v_eps (SATURATION), exact since tanh(20) rounds to 1; the
+    planar law, the coefficients' isotropic case along x, agrees to the last bit on both sides of it."""
+    normal, mu, v_eps = 7.0, 0.3, 2e-3
+    assert SATURATION == 20.0 and math.tanh(SATURATION) == 1.0
+    for u in (19.0, 19.9, 20.0, 20.0 + 1e-12, 25.0):
+        for sign in (1.0, -1.0):
+            v = sign * u * v_eps
+            fx, fy = friction_force(v, 0.0, 1.0, 0.0, normal, mu, mu, mu, SMOOTH, v_eps)
+            assert fx == -mu * normal * math.tanh(v / v_eps) and fy == 0.0
+            assert fx == sliding_friction(v, normal, mu, SMOOTH, v_eps, 1)
 
 
 @pytest.mark.parametrize("angle", [0.0, 0.6, 1.9, -2.7])

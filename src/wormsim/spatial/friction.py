@@ -12,6 +12,16 @@ on the ellipse with semi-axes ``mu_dir F_n`` (along t) and ``mu_lat F_n`` (along
 while the force that holds it lies inside the **static** ellipse of the static coefficients (:func:`static_excess`).
 
 Vectors here are ground-plane 2-vectors ``(x, y)`` (arrays of shape (2,)).
+
+The planar model's friction (:func:`sliding_friction`, :func:`smooth_sign`, :func:`static_friction_excess`,
+:func:`slide_speed`, also importable from :mod:`wormsim.contact`) is this law's special case: isotropic, along x,
+the tangent ``(1, 0)``.  Its kinetic force is :func:`kinetic_force` with the direction ``(1, 0)`` and ``phi = tanh(x'
+/ v_eps)`` (smooth) or the direction of the slip mode and ``phi = 1`` (Coulomb), to the last bit; it is not
+:func:`friction_force` of ``(x', 0)``, which takes the direction from the velocity (the planar reference integrator
+lets a slide's ``x'`` overshoot zero by its tolerance, in the slip mode's direction still) and ``|x'|`` as
+``sqrt(x'^2)`` (which underflows below 1.5e-154 m/s).  The static tests differ in scale: the planar
+``|F| - mu0 F_n`` against the ellipse's ``|F| / mu0 - F_n``, each compared with the integrators' tolerance as it
+is.
 """
 
 from __future__ import annotations
@@ -20,8 +30,40 @@ import math
 
 from numba import njit
 
-from wormsim.contact import SMOOTH
 from wormsim.jit import LAW_OPTIONS
+
+COULOMB = 0
+"""Friction law: Coulomb, set-valued at rest (sticking); ``ground.friction = "stickslip"``."""
+SMOOTH = 1
+"""Friction law: Coulomb regularised by ``tanh(|v| / v_eps)``; ``ground.friction = "smooth"``."""
+FRICTION_LAWS = {"stickslip": COULOMB, "smooth": SMOOTH}
+"""The friction law of each ``ground.friction`` value."""
+
+SATURATION = 20.0
+"""``|v| / v_eps`` from which the smooth law takes ``tanh`` as 1 (``tanh(20) = 1 - 8.5e-18``, 1 to the last bit)."""
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def saturated_tanh(u: float) -> tuple[float, float]:
+    """``tanh(u)`` and its derivative ``1 - tanh(u)^2``, without the call where ``tanh`` is 1 to double precision
+    (``|u| >`` :data:`SATURATION`): the smooth law's regularisation, written once.
+
+    Inlined (``inline="always"``), so that it takes the flags of the function that calls it: :func:`smooth_sign`'s
+    (the laws') for the planar law, the fast kernel's for :func:`sliding` inlined there.
+    """
+    if u > SATURATION:
+        return 1.0, 0.0
+    if u < -SATURATION:
+        return -1.0, 0.0
+    th = math.tanh(u)
+    return th, 1.0 - th * th
+
+
+@njit(**LAW_OPTIONS)
+def smooth_sign(u: float) -> tuple[float, float]:
+    """The smooth friction law's sign ``tanh(u)`` (``u = x' / v_eps``) and its derivative ``1 - tanh(u)^2``
+    (:func:`saturated_tanh`)."""
+    return saturated_tanh(u)
 
 
 @njit(**LAW_OPTIONS)
@@ -41,16 +83,13 @@ def body_tangent(prev_x: float, prev_y: float, next_x: float, next_y: float) -> 
     return dx / size, dy / size, True
 
 
-SATURATION = 20.0
-"""``|v| / v_eps`` from which the smooth law takes ``tanh`` as 1 (``tanh(20) = 1 - 8.5e-18``, 1 to the last bit)."""
-
-
 @njit(**LAW_OPTIONS, inline="always")
 def sliding(vx: float, vy: float, law: int, v_eps: float) -> tuple[float, float, float, float, float, float]:
     """What both the force and its damping take of a sliding velocity ``(vx, vy)``: ``(speed, ux, uy, phi, slope,
     g)``, the speed ``|v|``, the unit velocity (0 at rest), ``phi(|v|) = tanh(|v| / v_eps)`` (smooth; 1 from
     ``|v| / v_eps = 20`` on, where tanh is 1 to the last bit) or 1 (Coulomb), ``phi'`` and ``g = phi / |v|`` (at rest:
-    ``phi'`` for the smooth law, ``|v|`` taken at least 1e-12 m/s for Coulomb's).
+    ``phi'`` for the smooth law, ``|v|`` taken at least 1e-12 m/s for Coulomb's).  ``phi`` and ``phi'`` are
+    :func:`saturated_tanh`'s, the planar law's regularisation.
 
     Inlined (``inline="always"``, with the caller's flags), as are :func:`kinetic_force` and
     :func:`damping_matrix`: the fast step takes force and damping at once (:func:`friction_linearised`).
@@ -58,9 +97,8 @@ def sliding(vx: float, vy: float, law: int, v_eps: float) -> tuple[float, float,
     speed = math.sqrt(vx * vx + vy * vy)
     ux, uy = (vx / speed, vy / speed) if speed > 0.0 else (0.0, 0.0)
     if law == SMOOTH:
-        x = speed / v_eps
-        phi = math.tanh(x) if x < SATURATION else 1.0
-        slope = (1.0 - phi * phi) / v_eps
+        phi, dphi = saturated_tanh(speed / v_eps)
+        slope = dphi / v_eps
         return speed, ux, uy, phi, slope, phi / speed if speed > 0.0 else slope
     return speed, ux, uy, 1.0, 0.0, 1.0 / max(speed, 1e-12)
 
@@ -124,6 +162,48 @@ def friction_force(
     if speed == 0.0:
         return 0.0, 0.0
     return kinetic_force(ux, uy, phi, tx, ty, normal, mu_forward, mu_backward, mu_lateral)
+
+
+@njit(**LAW_OPTIONS)
+def sliding_friction(x_rate: float, normal: float, mu: float, law: int, v_eps: float, slide: int) -> float:
+    """Kinetic friction along x on a sliding node of the planar model, N: ``-mu F_n sgn`` with ``sgn`` the slip mode
+    ``slide`` (:data:`COULOMB`) or ``tanh(x' / v_eps)`` (:data:`SMOOTH`, :func:`smooth_sign`): :func:`kinetic_force`
+    along x, isotropic.
+
+    Parameters
+    ----------
+    x_rate : float
+        The node's ``x'``, m/s (only the smooth law reads it).
+    normal : float
+        Normal ground force ``F_n >= 0``, N.
+    mu : float
+        Kinetic coefficient.
+    law : int
+        :data:`COULOMB` or :data:`SMOOTH`.
+    v_eps : float
+        Velocity scale of the smooth law, m/s.
+    slide : int
+        Slip mode, ``+1`` (forward) or ``-1`` (backward) (only Coulomb's law reads it).
+    """
+    if law == SMOOTH:
+        phi, direction = smooth_sign(x_rate / v_eps)[0], 1.0
+    else:
+        phi, direction = 1.0, float(slide)
+    return kinetic_force(direction, 0.0, phi, 1.0, 0.0, normal, mu, mu, mu)[0]
+
+
+@njit(**LAW_OPTIONS)
+def slide_speed(slide: int, x_rate: float) -> float:
+    """A planar sliding node's speed in its slip mode's direction, ``slide x'``: its slide runs out where this
+    reaches zero (then it sticks, under Coulomb friction)."""
+    return slide * x_rate
+
+
+@njit(**LAW_OPTIONS)
+def static_friction_excess(friction: float, normal: float, mu0: float) -> float:
+    """How far the force holding a stuck node of the planar model exceeds static friction, ``|F| - mu0 F_n`` (N): it
+    slips above 0.  (:func:`static_excess` is the ground plane's, in another scale.)"""
+    return abs(friction) - mu0 * normal
 
 
 @njit(**LAW_OPTIONS)
