@@ -29,7 +29,14 @@ def _add_executor_options(parser: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``scan`` and ``optimize`` to the subcommand parsers ``sub``."""
+    """Add ``scan``, ``optimize`` and ``pareto`` to the subcommand parsers ``sub``."""
+    _register_scan(sub)
+    _register_optimize(sub)
+    _register_pareto(sub)
+
+
+def _register_scan(sub: argparse._SubParsersAction) -> None:
+    """Add ``scan``: a full-factorial grid into a resumable Zarr store."""
     scan = sub.add_parser(
         "scan",
         help="simulate a full-factorial grid of config values into a resumable Zarr store",
@@ -59,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_executor_options(scan)
     scan.set_defaults(handler=cmd_scan)
 
+
+def _register_optimize(sub: argparse._SubParsersAction) -> None:
+    """Add ``optimize``: bounded Nelder-Mead or CMA-ES over config values."""
     opt = sub.add_parser(
         "optimize",
         help="search for the fastest (or cheapest) gait with bounded Nelder-Mead or CMA-ES",
@@ -128,6 +138,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_executor_options(opt)
     opt.set_defaults(handler=cmd_optimize)
 
+
+def _register_pareto(sub: argparse._SubParsersAction) -> None:
+    """Add ``pareto``: the trade-off front of two or more objectives by NSGA-II."""
     par = sub.add_parser(
         "pareto",
         help="the trade-off front of two or more objectives (speed against cost, torque, ...) by NSGA-II",

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
@@ -167,13 +168,23 @@ def integrate(
     n = model.n_nodes
     if jacobian not in JACOBIANS:
         raise ValueError(f"jacobian must be one of {JACOBIANS}, got {jacobian!r}")
-    structured = jacobian == "structured" and method in _STRUCTURED and model.structured_jacobian
-    solver_cls = _STRUCTURED[method] if structured else _METHODS[method]
-    if structured and getattr(model, "newton_solvers", None) is not None:  # blocks of another layout
-        solver_cls = with_newton(solver_cls, *model.newton_solvers)
+    solver_cls, structured = _solver_class(model, method, jacobian)
     samples = _Samples(np.asarray(t_eval, dtype=float), np.array([window_start, t_end]), y0.size, n)
     traj = Trajectory(samples.t, samples.y, samples.mode)
-    counters = {"rhs": 0, "jac": 0, "lu": 0, "restarts": 0}
+    run = _Run(
+        model=model,
+        method=method,
+        solver_cls=solver_cls,
+        structured=structured,
+        rtol=rtol,
+        atol=atol,
+        t_end=t_end,
+        traj=traj,
+        samples=samples,
+        meter=DemandMeter(model.n_actuators, model.actuator_outputs),
+        counters={"rhs": 0, "jac": 0, "lu": 0, "restarts": 0},
+        on_output=on_output,
+    )
 
     t = float(t_start)
     start_mode = np.full(n, AIR, dtype=np.int64) if initial_mode is None else np.asarray(initial_mode, np.int64)
@@ -181,73 +192,138 @@ def integrate(
     _record_switches(traj, t, start_mode, mode)
     samples.fill(t, lambda _: y, mode)
     traj.max_rod_angle = model.max_rod_angle(y)
-    meter = DemandMeter(model.n_actuators, model.actuator_outputs)
-    meter.point(t, y)
-    first_step: float | None = None
+    run.meter.point(t, y)
+    start = _Start(t, y, mode)
     recent: list[float] = []
-    solver = None
-
-    while t < t_end:
-        current = mode.copy()
-        fun, jac = _mode_functions(model, current, structured, counters)
-        kwargs = {"rtol": rtol, "atol": atol, "first_step": first_step}
-        if method != "LSODA":
-            kwargs["jac"] = jac
-        if solver is not None:
-            counters["lu"] += solver.nlu
-        solver = solver_cls(fun, t, y, t_end, **kwargs)
-        counters["restarts"] += 1
-        tol = _event_tolerances(current)
-        g_old = model.motion(t, y, current).events + tol
-        switched = False
-        while solver.status == "running":
-            message = solver.step()
-            if solver.status == "failed":
-                raise SimulationError(solver.t, f"the {method} integrator failed: {message}")
-            traj.n_steps += 1
-            t_old, t_new, y_new = solver.t_old, solver.t, solver.y
-            _check_step(model, traj, t_new, y_new)
-            g_new = model.motion(t_new, y_new, current).events + tol
-            crossed = np.flatnonzero((g_old >= 0.0) & (g_new < 0.0))
-            sol = solver.dense_output()
-            t_stop = t_new
-            if crossed.size:
-                t_stop = _locate(model, sol, current, crossed, tol[crossed], t_old, t_new)
-                switched = True
-            meter.interval(sol, t_old, t_stop)
-            if samples.fill(t_stop, sol, current) and on_output is not None:
-                on_output(samples.filled)
-            if not switched:
-                traj.max_rod_angle = max(traj.max_rod_angle, model.max_rod_angle(y_new))
-            else:
-                y_stop = sol(t_stop)
-                traj.max_rod_angle = max(traj.max_rod_angle, model.max_rod_angle(y_stop))
-                new_mode, y = model.settle(t_stop, y_stop, current)
-                _record_switches(traj, t_stop, current, new_mode)
-                mode = new_mode
-                t = t_stop
-                remaining = t_end - t
-                if remaining <= 1e-12 * max(1.0, t_end):  # a switch at the very end: nothing left to integrate
-                    t = t_end
-                first_step = min(solver.step_size or 1e-4, remaining) if t < t_end else None
-                recent = [s for s in recent if s > t - ZENO_WINDOW] + [t]
-                if len(recent) > ZENO_EVENTS:
-                    raise SimulationError(t, f"{ZENO_EVENTS} mode switches within {ZENO_WINDOW:g} s (chattering)")
-                break
-            g_old = g_new
-        if not switched:
-            t = solver.t
-            y = solver.y
-    samples.fill(math.inf, lambda _: y, mode)  # t_eval[-1] == t_end up to rounding
-    traj.mode_end = mode.copy()
-    traj.n_rhs = counters["rhs"]
-    traj.demand_sums, traj.demand_duration = meter.sums, t_end - float(t_start)
-    if solver is not None:
-        counters["lu"] += solver.nlu
+    while start.t < t_end:
+        start, switched = _integrate_piece(run, start)
+        if switched:
+            recent = [s for s in recent if s > start.t - ZENO_WINDOW] + [start.t]
+            if len(recent) > ZENO_EVENTS:
+                raise SimulationError(start.t, f"{ZENO_EVENTS} mode switches within {ZENO_WINDOW:g} s (chattering)")
+    samples.fill(math.inf, lambda _: start.y, start.mode)  # t_eval[-1] == t_end up to rounding
+    traj.mode_end = start.mode.copy()
+    traj.n_rhs = run.counters["rhs"]
+    traj.demand_sums, traj.demand_duration = run.meter.sums, t_end - float(t_start)
     if stats is not None:
-        stats.update(counters)
+        stats.update(run.counters)
     _summarise(model, traj, np.asarray(y0, dtype=float), samples.probe_y)
     return traj
+
+
+def _solver_class(model: WormModel, method: str, jacobian: str) -> tuple[type, bool]:
+    """The stiff integrator's class for ``method`` and ``jacobian`` (:func:`integrate`), and whether it takes the
+    Jacobian in structured form."""
+    structured = jacobian == "structured" and method in _STRUCTURED and model.structured_jacobian
+    solver_cls = _STRUCTURED[method] if structured else _METHODS[method]
+    if structured and getattr(model, "newton_solvers", None) is not None:  # blocks of another layout
+        solver_cls = with_newton(solver_cls, *model.newton_solvers)
+    return solver_cls, structured
+
+
+@dataclass(frozen=True)
+class _Start:
+    """Where a piece of the integration starts: its time, state and contact modes, and the first step to try
+    (``None``: the integrator's choice)."""
+
+    t: float
+    y: np.ndarray
+    mode: np.ndarray
+    first_step: float | None = None
+
+
+class _Step(NamedTuple):
+    """One accepted step: the validity functions at its end (plus their tolerances), the time of the earliest
+    mode switch within it (``None``: none), and its dense output."""
+
+    events: np.ndarray
+    switch_time: float | None
+    dense: Callable[[float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What every piece of one integration shares: the model, the integrator's settings and the records it fills
+    (the trajectory, the samples, the demands, the counts of ``integrate``'s ``stats``)."""
+
+    model: WormModel
+    method: str
+    solver_cls: type
+    structured: bool
+    rtol: float
+    atol: float
+    t_end: float
+    traj: Trajectory
+    samples: _Samples
+    meter: DemandMeter
+    counters: dict[str, int]
+    on_output: Callable[[int], None] | None
+
+    def new_solver(self, start: _Start, mode: np.ndarray) -> Any:
+        """A stiff integrator started at ``start`` in the contact ``mode``."""
+        fun, jac = _mode_functions(self.model, mode, self.structured, self.counters)
+        kwargs = {"rtol": self.rtol, "atol": self.atol, "first_step": start.first_step}
+        if self.method != "LSODA":
+            kwargs["jac"] = jac
+        solver = self.solver_cls(fun, start.t, start.y, self.t_end, **kwargs)
+        self.counters["restarts"] += 1
+        return solver
+
+
+def _integrate_piece(run: _Run, start: _Start) -> tuple[_Start, bool]:
+    """Integrate in ``start``'s modes up to the first mode switch or the end; where the next piece starts, and
+    whether the modes switched."""
+    mode = start.mode.copy()
+    solver = run.new_solver(start, mode)
+    tol = _event_tolerances(mode)
+    events = run.model.motion(start.t, start.y, mode).events + tol
+    while solver.status == "running":
+        step = _step(run, solver, mode, tol, events)
+        if step.switch_time is not None:
+            run.counters["lu"] += solver.nlu
+            return _switch(run, solver, step, mode), True
+        events = step.events
+    run.counters["lu"] += solver.nlu
+    return _Start(solver.t, solver.y, start.mode), False
+
+
+def _step(run: _Run, solver: Any, mode: np.ndarray, tol: np.ndarray, events: np.ndarray) -> _Step:
+    """Take one step of ``solver`` in ``mode``, ``events`` the validity functions (plus ``tol``) at its start:
+    check it, locate the earliest switch within it, and record its demands, samples and rod angles up to there."""
+    model, traj = run.model, run.traj
+    message = solver.step()
+    if solver.status == "failed":
+        raise SimulationError(solver.t, f"the {run.method} integrator failed: {message}")
+    traj.n_steps += 1
+    t_old, t_new, y_new = solver.t_old, solver.t, solver.y
+    _check_step(model, traj, t_new, y_new)
+    events_new = model.motion(t_new, y_new, mode).events + tol
+    crossed = np.flatnonzero((events >= 0.0) & (events_new < 0.0))
+    sol = solver.dense_output()
+    t_stop = _locate(model, sol, mode, crossed, tol[crossed], t_old, t_new) if crossed.size else t_new
+    run.meter.interval(sol, t_old, t_stop)
+    if run.samples.fill(t_stop, sol, mode) and run.on_output is not None:
+        run.on_output(run.samples.filled)
+    if not crossed.size:
+        traj.max_rod_angle = max(traj.max_rod_angle, model.max_rod_angle(y_new))
+        return _Step(events_new, None, sol)
+    return _Step(events_new, t_stop, sol)
+
+
+def _switch(run: _Run, solver: Any, step: _Step, mode: np.ndarray) -> _Start:
+    """Settle the modes at ``step``'s switching time: where the next piece starts."""
+    model, traj, t_end = run.model, run.traj, run.t_end
+    t_stop = step.switch_time
+    y_stop = step.dense(t_stop)
+    traj.max_rod_angle = max(traj.max_rod_angle, model.max_rod_angle(y_stop))
+    new_mode, y = model.settle(t_stop, y_stop, mode)
+    _record_switches(traj, t_stop, mode, new_mode)
+    t = t_stop
+    remaining = t_end - t
+    if remaining <= 1e-12 * max(1.0, t_end):  # a switch at the very end: nothing left to integrate
+        t = t_end
+    first_step = min(solver.step_size or 1e-4, remaining) if t < t_end else None
+    return _Start(t, y, new_mode, first_step)
 
 
 def _mode_functions(

@@ -375,20 +375,79 @@ def spatial_motion(
     -------
     SpatialMotion
     """
-    n = masses.shape[0]
-    nr = n - 1
     joints = joint_loads(pos, vel, directors, psi0, psi0_rate, lat0, lat0_rate, const)
     force = joints.force
-    p_act, p_pos, p_damp = joints.actuator_power, joints.positive_power, joints.damping_power
-    p_contact = 0.0  # the self-contact's power, counted with the ground's normal forces' (both contact forces)
+    p_contact = add_self_contact(pos, vel, force, const)
+    tangents, _ = node_tangents(pos)
+    ground = add_ground_loads(pos, vel, masses, mode, tangents, force, const)
+    inv_mass = ground.inv_mass
+    lam = rod_multipliers(
+        pos, vel, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta, const.compliance
+    )
+    acc = node_accelerations(pos, force, inv_mass, lam, mode, ground.friction)
+    power = np.zeros(5)
+    power[0] = joints.actuator_power
+    power[1] = joints.damping_power
+    power[2] = np.sum(ground.normal * vel[2]) + p_contact  # the self-contact's counted with the ground's normal
+    power[3] = np.sum(ground.friction[0] * vel[0] + ground.friction[1] * vel[1])
+    power[4] = joints.positive_power
+    return SpatialMotion(
+        acc,
+        director_rates(pos, directors),
+        lam,
+        ground.normal,
+        ground.friction,
+        joints.psi,
+        joints.psi_lateral,
+        power,
+        mode_events(pos, vel, mode, ground.normal, ground.friction, tangents, const),
+        joints.actuator,
+        joints.angle_rates,
+    )
+
+
+@njit(cache=True)
+def add_self_contact(pos: np.ndarray, vel: np.ndarray, force: np.ndarray, const: SpatialConstants) -> float:
+    """Add the self-contact's forces (:func:`~wormsim.selfcontact.self_contact_forces`) to ``force`` (3, N) in
+    place, where the body has a contact radius; their power, W (0 without self-contact)."""
+    p_contact = 0.0
     if const.contact_radius > 0.0:
+        n = pos.shape[1]
         contact = np.zeros((3, n))
         self_contact_forces(pos, vel, const.contact_radius, const.contact_stiffness, const.contact_damping, contact)
         for i in range(n):
             for d in range(3):
                 force[d, i] += contact[d, i]
                 p_contact += contact[d, i] * vel[d, i]
-    tangents, _ = node_tangents(pos)
+    return p_contact
+
+
+class GroundLoads(NamedTuple):
+    """What gravity and the ground do at one state in one contact mode (:func:`add_ground_loads`)."""
+
+    normal: np.ndarray
+    """Normal ground forces, shape (N,), N (zero in the air)."""
+    friction: np.ndarray
+    """Kinetic friction on the sliding nodes, shape (2, N), N (zero elsewhere: a stuck node's static friction
+    follows from the accelerations, :func:`node_accelerations`)."""
+    inv_mass: np.ndarray
+    """Inverse masses per axis, shape (3, N), 1/kg: zero in the ground plane where a node is stuck."""
+
+
+@njit(cache=True)
+def add_ground_loads(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    masses: np.ndarray,
+    mode: np.ndarray,
+    tangents: np.ndarray,
+    force: np.ndarray,
+    const: SpatialConstants,
+) -> GroundLoads:
+    """Add gravity, the normal ground forces and the sliding nodes' friction to ``force`` (3, N) in place, with the
+    body tangents ``tangents`` (2, N) (:func:`node_tangents`); the ground's forces and the inverse masses that
+    hold the stuck nodes."""
+    n = masses.shape[0]
     normal = np.zeros(n)
     friction = np.zeros((2, n))
     inv_mass = np.empty((3, n))
@@ -423,9 +482,18 @@ def spatial_motion(
             friction[1, i] = fy
             force[0, i] += fx
             force[1, i] += fy
-    lam = rod_multipliers(
-        pos, vel, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta, const.compliance
-    )
+    return GroundLoads(normal, friction, inv_mass)
+
+
+@njit(cache=True)
+def node_accelerations(
+    pos: np.ndarray, force: np.ndarray, inv_mass: np.ndarray, lam: np.ndarray, mode: np.ndarray, friction: np.ndarray
+) -> np.ndarray:
+    """Node accelerations (3, N) under the applied forces ``force`` and the rods' constraint forces of the
+    multipliers ``lam`` (:func:`rod_multipliers`); the static friction that holds each stuck node (the reaction
+    its zero inverse mass leaves) is written into ``friction`` (2, N)."""
+    n = pos.shape[1]
+    nr = n - 1
     acc = np.empty((3, n))
     for k in range(n):
         for d in range(3):
@@ -438,20 +506,38 @@ def spatial_motion(
             acc[d, k] = inv_mass[d, k] * reaction
             if d < 2 and mode[k] == STICK:
                 friction[d, k] = -reaction  # the static friction that holds the node
+    return acc
+
+
+@njit(cache=True)
+def director_rates(pos: np.ndarray, directors: np.ndarray) -> np.ndarray:
+    """``m'`` of each rod's axis memory (:func:`~wormsim.spatial.geometry.memory_rate`), shape (3, N-1)."""
+    nr = pos.shape[1] - 1
     rates = np.empty((3, nr))
     for a in range(nr):
         rates[:, a] = memory_rate(directors[:, a], pos[:, a + 1] - pos[:, a])
-    power = np.zeros(5)
-    power[0] = p_act
-    power[1] = p_damp
-    power[2] = np.sum(normal * vel[2]) + p_contact
-    power[3] = np.sum(friction[0] * vel[0] + friction[1] * vel[1])
-    power[4] = p_pos
+    return rates
+
+
+@njit(cache=True)
+def mode_events(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    mode: np.ndarray,
+    normal: np.ndarray,
+    friction: np.ndarray,
+    tangents: np.ndarray,
+    const: SpatialConstants,
+) -> np.ndarray:
+    """The mode-validity functions (:attr:`SpatialMotion.events`), shape (2N,): each node's contact indicator
+    (negated in the air), then a stuck node's margin to its static ellipse (:func:`static_excess`), 1 elsewhere
+    (a slide's end needs the slide's start direction: :func:`slide_events` sets it)."""
+    n = pos.shape[1]
     events = np.empty(2 * n)
     for i in range(n):
         indicator = ground_indicator(pos[2, i], vel[2, i], const.k_ground, const.b_ground)
         events[i] = -indicator if mode[i] == AIR else indicator
-        events[n + i] = 1.0  # a slide's end needs the slide's start direction: see slide_events
+        events[n + i] = 1.0
         if mode[i] == STICK:
             events[n + i] = -static_excess(
                 friction[0, i],
@@ -463,19 +549,7 @@ def spatial_motion(
                 const.mu0_backward,
                 const.mu0_lateral,
             )
-    return SpatialMotion(
-        acc,
-        rates,
-        lam,
-        normal,
-        friction,
-        joints.psi,
-        joints.psi_lateral,
-        power,
-        events,
-        joints.actuator,
-        joints.angle_rates,
-    )
+    return events
 
 
 @njit(cache=True)
