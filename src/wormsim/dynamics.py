@@ -292,6 +292,8 @@ class AppliedForces(NamedTuple):
     """Normal ground forces (N,), N (eq. 13; zero in the air)."""
     friction: np.ndarray
     """Kinetic friction forces along x (N,), N (zero in the air and on stuck nodes)."""
+    contact_power: float
+    """The self-contact's power, W (0 without it)."""
 
 
 @njit(cache=True)
@@ -302,7 +304,7 @@ def applied_forces(
     psi0: np.ndarray,
     mode: np.ndarray,
     const: ModelConstants,
-    contact: np.ndarray,
+    self_contact: bool,
 ) -> AppliedForces:
     """The applied forces of eq. (18)'s right-hand side in one contact/friction mode.
 
@@ -314,9 +316,9 @@ def applied_forces(
         Muscle rest angles (or torque commands) at this instant.
     mode : ndarray of int, shape (N,)
     const : ModelConstants
-    contact : ndarray, shape (3, N)
-        The self-contact's forces (x, y, z rows; :func:`~wormsim.selfcontact.self_contact_forces`), zeros where
-        there is none.
+    self_contact : bool
+        Whether the self-contact's forces (:func:`self_contact_state`) count, where the body has a contact radius
+        (without one, or with ``False``, nothing is computed or allocated for them).
     """
     n = masses.shape[0]
     psi = joint_angles(q)
@@ -325,16 +327,19 @@ def applied_forces(
         psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
     )
     force = joint_forces(q, tau)
-    for i in range(n):
-        force[i] += contact[0, i]
-        force[n + i] += contact[2, i]
+    contact_power = 0.0
+    if self_contact and const.contact_radius > 0.0:
+        contact, contact_power = self_contact_state(q, v, const)
+        for i in range(n):
+            force[i] += contact[0, i]
+            force[n + i] += contact[2, i]
     normal = normal_forces(q[n:], v[n:], mode, const.k_ground, const.b_ground)
     friction = ground_forces(v[:n], normal, mode, const.mu, const.v_eps, const.law)
     for i in range(n):
         force[i] += friction[i]
         force[i] += masses[i] * const.gravity[0]
         force[n + i] += normal[i] + masses[i] * const.gravity[1]
-    return AppliedForces(force, psi, psi_rate, normal, friction)
+    return AppliedForces(force, psi, psi_rate, normal, friction, contact_power)
 
 
 @njit(cache=True)
@@ -393,10 +398,9 @@ def equations_of_motion(
     x_rate = v[:n]
     z = q[n:]
     z_rate = v[n:]
-    # the self-contact's power is counted with the ground's normal forces' (both contact forces)
-    contact, contact_power = self_contact_state(q, v, const)
-    applied = applied_forces(q, v, masses, psi0, mode, const, contact)
-    force, psi, psi_rate, normal, friction = applied
+    applied = applied_forces(q, v, masses, psi0, mode, const, True)
+    force, psi, psi_rate = applied.force, applied.psi, applied.psi_rate
+    normal, friction = applied.normal, applied.friction
     inv_mass = inverse_masses(masses, mode)
     acc, lam = constrained_accelerations(
         q, v, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta, const.compliance
@@ -421,7 +425,8 @@ def equations_of_motion(
     power[0] = np.sum(joint_power)
     power[4] = np.sum(np.maximum(joint_power, 0.0))
     power[1] = -const.damping * np.sum(psi_rate**2)
-    power[2] = np.sum(normal * z_rate) + contact_power
+    # the self-contact's power is counted with the ground's normal forces' (both contact forces)
+    power[2] = np.sum(normal * z_rate) + applied.contact_power
     power[3] = np.sum(friction * x_rate)
     # mode validity functions: a mode holds while its entry is >= 0
     c = contact_indicator(z, z_rate, const.k_ground, const.b_ground)

@@ -81,7 +81,7 @@ def local_residuals(
     """
     n = masses.shape[0]
     inv_mass = inverse_masses(masses, mode)
-    force = applied_forces(q, v, masses, psi0, mode, const, np.zeros((3, n))).force
+    force = applied_forces(q, v, masses, psi0, mode, const, False).force
     reaction = constraint_forces(q, lam)
     h = inv_mass * (force - reaction)
     r = rod_vectors(q)
@@ -191,69 +191,107 @@ def assemble_newton(
     ``ab`` has shape ``(2 LOWER + UPPER + 1, 3N - 1)`` and is zeroed here; entry ``(i, j)`` of the
     matrix sits at ``ab[LOWER + UPPER + i - j, j]``.  Real or complex ``a`` (with ``ab`` of that type).
     """
+    assemble_reduced_newton(ab, a, b, h_y, g_y, h_lam, s_lower, s_diag, s_upper, held, 2, LOWER + UPPER)
+
+
+@njit(cache=True)
+def assemble_reduced_newton(
+    ab: np.ndarray,
+    a: complex,
+    b: float,
+    h_y: np.ndarray,
+    g_y: np.ndarray,
+    h_lam: np.ndarray,
+    s_lower: np.ndarray,
+    s_diag: np.ndarray,
+    s_upper: np.ndarray,
+    held: np.ndarray,
+    dim: int,
+    diagonal: int,
+) -> None:
+    """:func:`assemble_newton` for ``dim`` velocity components per node: 2, the planar ``[x'_k, z'_k, lam_k]``, or 3,
+    the spatial ``[x'_k, y'_k, z'_k, lam_k]`` (:func:`wormsim.spatial.jacobian.assemble_newton`).
+
+    ``h_y`` (N, dim, 5, C) and ``g_y`` (N-1, 6, C) hold the derivatives by the ``dim`` positions, then the ``dim``
+    velocities of the nodes ``k-2..k+2`` and ``i-2..i+3`` (further columns are not read); a held node's ground-plane
+    velocity (every component but the last) is fixed.  ``diagonal`` is ``LOWER + UPPER`` of the layout: entry
+    ``(i, j)`` sits at ``ab[diagonal + i - j, j]``.
+    """
+    per_node = dim + 1
     n = held.shape[0]
     nr = n - 1
     ab[:, :] = 0.0
-    d0 = LOWER + UPPER
+    d0 = diagonal
     ba = b / a
     for k in range(n):
-        for comp in range(2):
-            row = PER_NODE * k + comp
+        for comp in range(dim):
+            row = per_node * k + comp
             ab[d0, row] += a
             for d in range(5):
                 node = k + d - 2
                 if node < 0 or node >= n:
                     continue
-                for c in range(2):
-                    col = PER_NODE * node + c
-                    e = 0.0 if (c == 0 and held[node]) else 1.0
-                    ab[d0 + row - col, col] -= b * (h_y[k, comp, d, c + 2] + ba * e * h_y[k, comp, d, c])
+                for c in range(dim):
+                    col = per_node * node + c
+                    e = 0.0 if (c < dim - 1 and held[node]) else 1.0
+                    ab[d0 + row - col, col] -= b * (h_y[k, comp, d, dim + c] + ba * e * h_y[k, comp, d, c])
             if k > 0:
-                col = PER_NODE * (k - 1) + 2
+                col = per_node * (k - 1) + dim
                 ab[d0 + row - col, col] -= b * h_lam[k, comp, 0]
             if k < nr:
-                col = PER_NODE * k + 2
+                col = per_node * k + dim
                 ab[d0 + row - col, col] -= b * h_lam[k, comp, 1]
     for i in range(nr):
-        row = PER_NODE * i + 2
+        row = per_node * i + dim
         for d in range(6):
             node = i + d - 2
             if node < 0 or node >= n:
                 continue
-            for c in range(2):
-                col = PER_NODE * node + c
-                e = 0.0 if (c == 0 and held[node]) else 1.0
-                ab[d0 + row - col, col] += g_y[i, d, c + 2] + ba * e * g_y[i, d, c]
+            for c in range(dim):
+                col = per_node * node + c
+                e = 0.0 if (c < dim - 1 and held[node]) else 1.0
+                ab[d0 + row - col, col] += g_y[i, d, dim + c] + ba * e * g_y[i, d, c]
         ab[d0, row] += s_diag[i]
         if i > 0:
-            ab[d0 + PER_NODE, row - PER_NODE] += s_lower[i]
+            ab[d0 + per_node, row - per_node] += s_lower[i]
         if i + 1 < nr:
-            ab[d0 - PER_NODE, row + PER_NODE] += s_upper[i]
+            ab[d0 - per_node, row + per_node] += s_upper[i]
 
 
 @njit(cache=True)
 def reduced_rhs(out: np.ndarray, rhs: np.ndarray, a: complex, b: float, h_y: np.ndarray, g_y: np.ndarray) -> None:
     """Right-hand side ``out`` (shape (3N-1,)) of :func:`assemble_newton`'s system for the state-ordered ``rhs``."""
+    reduced_newton_rhs(out, rhs, a, b, h_y, g_y, 2)
+
+
+@njit(cache=True)
+def reduced_newton_rhs(
+    out: np.ndarray, rhs: np.ndarray, a: complex, b: float, h_y: np.ndarray, g_y: np.ndarray, dim: int
+) -> None:
+    """:func:`reduced_rhs` for ``dim`` velocity components per node (the layouts of :func:`assemble_reduced_newton`):
+    ``out`` has shape ((dim + 1) N - 1,); ``rhs`` is state-ordered, the ``dim`` position rows then the ``dim``
+    velocity rows of N entries each first."""
+    per_node = dim + 1
     n = h_y.shape[0]
     nr = n - 1
     ba = b / a
     for k in range(n):
-        for comp in range(2):
-            acc = rhs[(2 + comp) * n + k] + 0.0 * a
+        for comp in range(dim):
+            acc = rhs[(dim + comp) * n + k] + 0.0 * a
             for d in range(5):
                 node = k + d - 2
                 if 0 <= node < n:
-                    for c in range(2):
+                    for c in range(dim):
                         acc += ba * h_y[k, comp, d, c] * rhs[c * n + node]
-            out[PER_NODE * k + comp] = acc
+            out[per_node * k + comp] = acc
     for i in range(nr):
         acc = 0.0 * a
         for d in range(6):
             node = i + d - 2
             if 0 <= node < n:
-                for c in range(2):
+                for c in range(dim):
                     acc -= g_y[i, d, c] * rhs[c * n + node]
-        out[PER_NODE * i + 2] = acc / a
+        out[per_node * i + dim] = acc / a
 
 
 @njit(cache=True)

@@ -33,9 +33,9 @@ nothing, converge with the rest of the state.
 **Newton systems in O(N).**  :func:`factor_newton` and :func:`solve_newton` solve ``(a I - b J) x = r`` through the
 banded augmented system in ``(dv, dlam)`` with the positions eliminated (:func:`assemble_newton`; per node
 ``[x', y', z', lam]``, bandwidths :data:`LOWER` = :data:`UPPER` = 11 for any N), as the planar
-:mod:`wormsim.solvers._structured` does for the planar blocks.  The reference integrator does not call them yet:
-``solvers/_structured.py`` factors the planar layout only, so the spatial worm hands scipy the dense
-:func:`spatial_jacobian` and scipy factors it densely, O(N^3) per factorisation.
+:mod:`wormsim.solvers._structured` does for the planar blocks (the assembly is one function for both layouts,
+:func:`wormsim.jacobians.assemble_reduced_newton`).  The reference integrator's Radau and BDF call them through
+:attr:`wormsim.spatial.worm.SpatialWorm.newton_solvers` (:func:`wormsim.solvers._structured.with_newton`).
 """
 
 from __future__ import annotations
@@ -48,8 +48,9 @@ from scipy.linalg import lapack
 
 from wormsim.contact import STICK
 from wormsim.dynamics import solve_tridiagonal
+from wormsim.jacobians import assemble_reduced_newton, reduced_newton_rhs
 from wormsim.kinematics import rod_length_wave
-from wormsim.spatial.model import SpatialConstants, motion_at, schur_complement, unpack_state
+from wormsim.spatial.model import SpatialConstants, inverse_masses, motion_at, schur_complement, unpack_state
 
 GROUP_SPACING = 6
 """Nodes perturbed together are this far apart: no row of ``h``, ``g`` or the memory rates sees two of them."""
@@ -62,21 +63,6 @@ G_BAND = 6
 """Nodes ``i-2..i+3`` seen by rod ``i``'s multiplier equation ``g``."""
 RELATIVE_STEP = 1e-8
 """Forward-difference step, relative to ``max(1, |y_j|)`` (as the dense difference's)."""
-
-
-@njit(cache=True)
-def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
-    """Diagonal of ``W = M^-1`` per axis, shape (3, N): zero along x and y on stuck nodes (their ground-plane
-    velocity is held)."""
-    n = masses.shape[0]
-    inv_mass = np.empty((3, n))
-    for i in range(n):
-        w = 1.0 / masses[i]
-        held = mode[i] == STICK
-        inv_mass[0, i] = 0.0 if held else w
-        inv_mass[1, i] = 0.0 if held else w
-        inv_mass[2, i] = w
-    return inv_mass
 
 
 @njit(cache=True)
@@ -358,7 +344,7 @@ def assemble_newton(
     """Write the reduced augmented matrix of ``a I - b J`` into ``ab`` in LAPACK's ``gbtrf`` band storage.
 
     The positions are eliminated (``dq = (r_q + b E dv) / a``), leaving per node ``[x'_k, y'_k, z'_k, lam_k]``
-    (the spatial form of :func:`wormsim.jacobians.assemble_newton`)::
+    (:func:`wormsim.jacobians.assemble_reduced_newton` in three dimensions)::
 
         (a I - b h_v - (b^2 / a) h_q E) dv - b h_lam dlam = r_v + (b / a) h_q r_q
         (g_v + (b / a) g_q E) dv + S dlam                 = -(1 / a) g_q r_q
@@ -368,69 +354,14 @@ def assemble_newton(
     follow from ``dq`` (:func:`recover_solution`).  ``ab`` has shape ``(2 LOWER + UPPER + 1, 4N - 1)`` and is
     zeroed here; entry ``(i, j)`` sits at ``ab[LOWER + UPPER + i - j, j]``.
     """
-    n = held.shape[0]
-    nr = n - 1
-    ab[:, :] = 0.0
-    d0 = LOWER + UPPER
-    ba = b / a
-    for k in range(n):
-        for comp in range(3):
-            row = PER_NODE * k + comp
-            ab[d0, row] += a
-            for d in range(H_BAND):
-                node = k + d - 2
-                if node < 0 or node >= n:
-                    continue
-                for c in range(3):
-                    col = PER_NODE * node + c
-                    e = 0.0 if (c < 2 and held[node]) else 1.0
-                    ab[d0 + row - col, col] -= b * (h_y[k, comp, d, 3 + c] + ba * e * h_y[k, comp, d, c])
-            if k > 0:
-                col = PER_NODE * (k - 1) + 3
-                ab[d0 + row - col, col] -= b * h_lam[k, comp, 0]
-            if k < nr:
-                col = PER_NODE * k + 3
-                ab[d0 + row - col, col] -= b * h_lam[k, comp, 1]
-    for i in range(nr):
-        row = PER_NODE * i + 3
-        for d in range(G_BAND):
-            node = i + d - 2
-            if node < 0 or node >= n:
-                continue
-            for c in range(3):
-                col = PER_NODE * node + c
-                e = 0.0 if (c < 2 and held[node]) else 1.0
-                ab[d0 + row - col, col] += g_y[i, d, 3 + c] + ba * e * g_y[i, d, c]
-        ab[d0, row] += s_diag[i]
-        if i > 0:
-            ab[d0 + PER_NODE, row - PER_NODE] += s_lower[i]
-        if i + 1 < nr:
-            ab[d0 - PER_NODE, row + PER_NODE] += s_upper[i]
+    assemble_reduced_newton(ab, a, b, h_y, g_y, h_lam, s_lower, s_diag, s_upper, held, 3, LOWER + UPPER)
 
 
 @njit(cache=True)
 def reduced_rhs(out: np.ndarray, rhs: np.ndarray, a: complex, b: float, h_y: np.ndarray, g_y: np.ndarray) -> None:
-    """Right-hand side ``out`` (shape (4N-1,)) of :func:`assemble_newton`'s system for the state-ordered ``rhs``."""
-    n = h_y.shape[0]
-    nr = n - 1
-    ba = b / a
-    for k in range(n):
-        for comp in range(3):
-            acc = rhs[(3 + comp) * n + k] + 0.0 * a
-            for d in range(H_BAND):
-                node = k + d - 2
-                if 0 <= node < n:
-                    for c in range(3):
-                        acc += ba * h_y[k, comp, d, c] * rhs[c * n + node]
-            out[PER_NODE * k + comp] = acc
-    for i in range(nr):
-        acc = 0.0 * a
-        for d in range(G_BAND):
-            node = i + d - 2
-            if 0 <= node < n:
-                for c in range(3):
-                    acc -= g_y[i, d, c] * rhs[c * n + node]
-        out[PER_NODE * i + 3] = acc / a
+    """Right-hand side ``out`` (shape (4N-1,)) of :func:`assemble_newton`'s system for the state-ordered ``rhs``
+    (:func:`wormsim.jacobians.reduced_newton_rhs`)."""
+    reduced_newton_rhs(out, rhs, a, b, h_y, g_y, 3)
 
 
 @njit(cache=True)

@@ -435,6 +435,21 @@ class GroundLoads(NamedTuple):
 
 
 @njit(cache=True)
+def inverse_masses(masses: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """Diagonal of ``W = M^-1`` per axis, shape (3, N): zero along x and y on stuck nodes (their ground-plane
+    velocity is held)."""
+    n = masses.shape[0]
+    inv_mass = np.empty((3, n))
+    for i in range(n):
+        w = 1.0 / masses[i]
+        held = mode[i] == STICK
+        inv_mass[0, i] = 0.0 if held else w
+        inv_mass[1, i] = 0.0 if held else w
+        inv_mass[2, i] = w
+    return inv_mass
+
+
+@njit(cache=True)
 def add_ground_loads(
     pos: np.ndarray,
     vel: np.ndarray,
@@ -450,22 +465,14 @@ def add_ground_loads(
     n = masses.shape[0]
     normal = np.zeros(n)
     friction = np.zeros((2, n))
-    inv_mass = np.empty((3, n))
     for i in range(n):
         for d in range(3):
             force[d, i] += masses[i] * const.gravity[d]
-        w = 1.0 / masses[i]
-        inv_mass[0, i] = w
-        inv_mass[1, i] = w
-        inv_mass[2, i] = w
         if mode[i] == AIR:
             continue
         normal[i] = kelvin_voigt(pos[2, i], vel[2, i], const.k_ground, const.b_ground)
         force[2, i] += normal[i]
-        if mode[i] == STICK:
-            inv_mass[0, i] = 0.0
-            inv_mass[1, i] = 0.0
-        else:
+        if mode[i] != STICK:
             fx, fy = friction_force(
                 vel[0, i],
                 vel[1, i],
@@ -482,7 +489,7 @@ def add_ground_loads(
             friction[1, i] = fy
             force[0, i] += fx
             force[1, i] += fy
-    return GroundLoads(normal, friction, inv_mass)
+    return GroundLoads(normal, friction, inverse_masses(masses, mode))
 
 
 @njit(cache=True)
