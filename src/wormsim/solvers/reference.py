@@ -52,12 +52,11 @@ ZENO_EVENTS = 200
 def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Choose consistent contact modes at a switching state (the rules of :func:`wormsim.switching.settle_contact`).
 
-    Contact follows the sign of :func:`~wormsim.contact.contact_indicator`.
-    Under stick-slip friction a node whose slip has run out (``x'`` reached
-    zero), a stuck node, and a node landing at rest are tried as stuck; a node landing
-    with a speed slides in its direction.  Then, while any stuck node needs more static friction than
-    ``mu0 F_n``, the worst one is released to slip in the direction of the net force on it, and the
-    others are checked again.
+    Contact follows the sign of :func:`~wormsim.contact.contact_indicator`.  Under stick-slip friction a node whose
+    slip has run out (``x'`` reached zero, to :data:`~wormsim.switching.SLIP_TOLERANCE`), a stuck node and a node
+    landing at rest are tried as stuck; a node landing with a speed slides in its direction.  Then, while any stuck
+    node needs more static friction than ``mu0 F_n``, the worst one is released to slip in the direction of the net
+    force on it, and the others are checked again.
 
     Returns
     -------
