@@ -93,6 +93,7 @@ from wormsim.spatial.friction import (
     SATURATION,
     friction_force,
     friction_linearised,
+    line_friction,
     slip_direction,
     static_excess,
 )
@@ -743,30 +744,6 @@ def is_planar(const: SpatialConstants) -> bool:
     """Whether ``const`` is a planar chain's (gravity in x and z): a constant of each compiled step, as
     :func:`bends`."""
     return len(const.gravity) == 2
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
-def line_friction(
-    vx: float, tx: float, normal: float, mu_forward: float, mu_backward: float, law: int, v_eps: float
-) -> tuple[float, float]:
-    """The ground-plane friction law on a line (the planar chain's x axis): the force on a node sliding at ``vx``
-    with the body's tangent ``tx`` (+1 or -1) and its damping, ``(f, d)`` with ``f(vx + dv) ~ f - d dv``.
-
-    :func:`~wormsim.spatial.friction.friction_linearised` with ``vy = ty = 0``: ``f = -mu F_n phi(|vx|) sgn(vx)``
-    (``mu`` the forward coefficient where the node slides along the tangent, else the backward one; ``phi`` tanh of
-    ``|vx| / v_eps`` under the smooth law, 1 under Coulomb's) and ``d = mu F_n phi'`` (0 under Coulomb's; at rest
-    under the smooth law ``F_n mu_forward / v_eps``)."""
-    speed = abs(vx)
-    if law == SMOOTH:
-        x = speed / v_eps
-        phi = math.tanh(x) if x < SATURATION else 1.0
-        slope = (1.0 - phi * phi) / v_eps
-    else:
-        phi, slope = 1.0, 0.0
-    mu = mu_forward if vx * tx >= 0.0 else mu_backward
-    if speed == 0.0:
-        return 0.0, normal * mu_forward * slope
-    return -normal * mu * phi * (1.0 if vx > 0.0 else -1.0), normal * mu * slope
 
 
 @njit(**INTERNAL_KERNEL, inline="always")

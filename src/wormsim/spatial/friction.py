@@ -333,6 +333,30 @@ def damping_matrix(
 
 
 @njit(**LAW_OPTIONS, inline="always")
+def line_friction(
+    vx: float, tx: float, normal: float, mu_forward: float, mu_backward: float, law: int, v_eps: float
+) -> tuple[float, float]:
+    """The law on a line (the planar chain's x axis) linearised for an implicit step: the force on a node sliding at
+    ``vx`` with the body's tangent ``tx`` (+1 or -1) and its damping, ``(f, d)`` with ``f(vx + dv) ~ f - d dv``.
+
+    :func:`friction_linearised` with ``vy = ty = 0``: ``f = -mu F_n phi(|vx|) sgn(vx)`` (``mu`` the forward
+    coefficient where the node slides along the tangent, else the backward one; ``phi`` :func:`saturated_tanh` of
+    ``|vx| / v_eps`` under the smooth law, 1 under Coulomb's) and ``d = mu F_n phi'`` (0 under Coulomb's; at rest
+    under the smooth law ``F_n mu_forward / v_eps``).  Inlined, with the fast step's flags.
+    """
+    speed = abs(vx)
+    if law == SMOOTH:
+        phi, slope = saturated_tanh(speed / v_eps)
+        slope /= v_eps
+    else:
+        phi, slope = 1.0, 0.0
+    mu = mu_forward if vx * tx >= 0.0 else mu_backward
+    if speed == 0.0:
+        return 0.0, normal * mu_forward * slope
+    return -normal * mu * phi * (1.0 if vx > 0.0 else -1.0), normal * mu * slope
+
+
+@njit(**LAW_OPTIONS, inline="always")
 def friction_linearised(
     vx: float,
     vy: float,
