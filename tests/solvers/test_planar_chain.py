@@ -63,4 +63,7 @@ def test_a_random_planar_gait_runs_as_the_planar_kernel():
         planar.slip_events,
         planar.contact_switches,
     )
+    span = params.run.t_end - window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
+    speed = (run.com_end[0] - run.com_window_start[0]) / span
+    assert speed == pytest.approx(planar.mean_speed, rel=1e-11, abs=1e-15)
     assert run.actuator_work == pytest.approx(planar.actuator_work, rel=1e-11)
