@@ -1267,8 +1267,30 @@ def actuator_demands(
     ws.angles[ACT_POWER_V + angle, j] = torque * rate
 
 
+class RodsView(NamedTuple):
+    """The workspace's arrays :func:`project_rods` works on (:class:`SpatialWorkspace`'s of the same names).
+
+    The projection is compiled on its own and takes this view, not the workspace: inlined into the step, the step
+    took a fifth longer in the plane (interleaved runs of the reference worm), and handed the workspace's 37 arrays
+    its call would cost more than its work.  (The other phases measured as fast or faster inlined.)"""
+
+    axes: tuple[int, ...]
+    pos: np.ndarray
+    vel: np.ndarray
+    modes: np.ndarray
+    rods: np.ndarray
+    rod_scalars: np.ndarray
+    projection: np.ndarray
+
+
 @njit(**INTERNAL_KERNEL, inline="always")
-def project_rods(ws: SpatialWorkspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float]:
+def rods_view(ws: SpatialWorkspace) -> RodsView:
+    """:class:`RodsView` of ``ws``."""
+    return RodsView(ws.axes, ws.pos, ws.vel, ws.modes, ws.rods, ws.rod_scalars, ws.projection)
+
+
+@njit(**INTERNAL_KERNEL)
+def project_rods(ws: RodsView, inv_mass: np.ndarray, compliance: float) -> tuple[float, float]:
     """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
     ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE.
 
@@ -1447,7 +1469,7 @@ def spatial_step(
         settled = True
         break
     p_damp, p_ground, p_fric, power, positive = advance(ws, const, coef, bdf2)
-    err, rate_err = project_rods(ws, inv_mass, const.compliance)
+    err, rate_err = project_rods(rods_view(ws), inv_mass, const.compliance)
     rod_cos = update_directors(ws, cos_heading, sin_heading)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
     return StepReport(
