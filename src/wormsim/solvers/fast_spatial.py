@@ -1290,11 +1290,15 @@ def rods_view(ws: SpatialWorkspace) -> RodsView:
 
 
 @njit(**INTERNAL_KERNEL)
-def project_rods(ws: RodsView, inv_mass: np.ndarray, compliance: float) -> tuple[float, float]:
+def project_rods(
+    ws: RodsView, inv_mass: np.ndarray, compliance: float, cos_heading: float, sin_heading: float
+) -> tuple[float, float, float]:
     """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
     ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE.
 
-    Returns the largest relative length error ``|phi_a| / (2 L_a^2)`` and stretching-rate error (m/s) after it.
+    Returns the largest relative length error ``|phi_a| / (2 L_a^2)`` and stretching-rate error (m/s) after it, and
+    the smallest cosine of a rod's angle from the start heading ``(cos_heading, sin_heading)`` (its ground-plane
+    part over ``L_a``, which equals ``|r_a|`` within the length error: no square root).
     """
     pos, vel, mode = ws.pos, ws.vel, ws.modes[MODE]
     lengths, rates, inv_2l2 = ws.rod_scalars[LENGTH], ws.rod_scalars[LENGTH_RATE], ws.rod_scalars[INV_2L2]
@@ -1349,6 +1353,7 @@ def project_rods(ws: RodsView, inv_mass: np.ndarray, compliance: float) -> tuple
                 vel[d, p] -= cv * w
     err = 0.0
     rate_err = 0.0
+    min_cos = 1.0
     for a in range(nr):
         size2 = 0.0
         stretch = 0.0
@@ -1359,19 +1364,20 @@ def project_rods(ws: RodsView, inv_mass: np.ndarray, compliance: float) -> tuple
         e = abs(size2 - lengths[a] * lengths[a]) * inv_2l2[a]
         if not e <= err:  # also catches NaN
             err = e
-        er = abs(stretch * (2.0 * lengths[a] * inv_2l2[a]) - rates[a])  # 1 / L_a without a division, as the planar step
+        inv_length = 2.0 * lengths[a] * inv_2l2[a]  # 1 / L_a without a division
+        er = abs(stretch * inv_length - rates[a])
         if er > rate_err:
             rate_err = er
-    return err, rate_err
+        along = cos_heading * (pos[X, a + 1] - pos[X, a]) + sin_heading * (pos[Y, a + 1] - pos[Y, a])
+        min_cos = min(min_cos, along * inv_length)
+    return err, rate_err, min_cos
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def update_directors(ws: SpatialWorkspace, cos_heading: float, sin_heading: float) -> float:
-    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives (a
-    planar chain has none: its lateral axis is y); returns the smallest cosine of a rod's angle from the start
+    """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives
+    (spatial chains; a planar chain's lateral axis is y); returns the smallest cosine of a rod's angle from the start
     heading (:func:`heading_cosine`, from the same rod directions)."""
-    if bends(ws) == 1:
-        return heading_cosine(ws.pos, cos_heading, sin_heading)
     pos, m = ws.pos, ws.directors
     least = 1.0
     for a in range(m.shape[1]):
@@ -1469,8 +1475,9 @@ def spatial_step(
         settled = True
         break
     p_damp, p_ground, p_fric, power, positive = advance(ws, const, coef, bdf2)
-    err, rate_err = project_rods(rods_view(ws), inv_mass, const.compliance)
-    rod_cos = update_directors(ws, cos_heading, sin_heading)
+    err, rate_err, rod_cos = project_rods(rods_view(ws), inv_mass, const.compliance, cos_heading, sin_heading)
+    if bends(ws) == 2:  # the rods' lateral axes, from which the heading's cosines come exactly
+        rod_cos = update_directors(ws, cos_heading, sin_heading)
     status = STATUS_OK if err <= MAX_LENGTH_ERROR else STATUS_DIVERGED
     return StepReport(
         status=status,
