@@ -594,15 +594,16 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
             ws.angles[INV_JOINT_C_V + angle, j] = 1.0 / implicit if implicit > 0.0 else 0.0
             ws.angles[JOINT_ON_V + angle, j] = 1.0 if implicit > 0.0 else 0.0
             ws.angles[TORQUE_V + angle, j] = tau
-    for j in range(ws.grad.shape[0]):
+    for j in range(ws.grad.shape[0]):  # the pairs of forces, both angles' written out (no loop over them)
         g = ws.grad[j]
+        tau_v = ws.angles[TORQUE_V, j]
+        tau_l = ws.angles[TORQUE_L, j]
         for d in node_axes(ws):
-            ga = 0.0
-            gb = 0.0
-            for angle in range(k):
-                tau = ws.angles[TORQUE_V + angle, j]
-                ga += tau * g[GRAD_A_V + 2 * angle, d]
-                gb += tau * g[GRAD_B_V + 2 * angle, d]
+            ga = tau_v * g[GRAD_A_V, d]
+            gb = tau_v * g[GRAD_B_V, d]
+            if k == 2:
+                ga += tau_l * g[GRAD_A_L, d]
+                gb += tau_l * g[GRAD_B_L, d]
             force[d, j] += ga
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
