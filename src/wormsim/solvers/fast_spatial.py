@@ -954,26 +954,6 @@ def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tup
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def joint_row(ws: SpatialWorkspace, a: int, row: int, k: int, angle: int) -> None:
-    """Row ``row`` of the system: the increment of angle ``angle`` of joint ``a`` (:func:`assemble`), gathered from
-    its slots at nodes ``a``, ``a + 1`` and ``a + 2`` with ``1 / (b + c k)`` on the diagonal; an identity row where
-    the joint does not exist or its torque has no implicit part."""
-    n = ws.directions.shape[0]
-    if a >= n - 2 or not ws.angles[INV_JOINT_C_V + angle, a] > 0.0:
-        identity_row(ws.band, ws.solution, row)
-        return
-    w, u = ws.weight, ws.directions
-    reach = (slot_joint(k, 0, angle), slot_joint(k, 1, angle), slot_joint(k, 2, angle))
-    wu = (
-        weighted_direction(w, u, a, reach[0], k == 1),
-        weighted_direction(w, u, a + 1, reach[1], k == 1),
-        weighted_direction(w, u, a + 2, reach[2], k == 1),
-    )
-    gathered_row(ws, row, a, wu, reach, band_width(k))
-    ws.band[row, 0] += ws.angles[INV_JOINT_C_V + angle, a]
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
 def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
     blocks ``u_a^T W u_c`` (:func:`node_row`), the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the
@@ -999,11 +979,19 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
         gathered_row(ws, i, a, wu, (rod_out, rod_in), first)
         band[i, 0] += const.compliance * 4.0 * lengths[a] ** 2 * (w[W_NORMAL, a] + w[W_NORMAL, a + 1])
         sol[i] -= ws.rod_scalars[TARGET, a]
-        # each angle's row written out, so that its reach is a constant (through a loop over the angles, or a helper
-        # taking the reach as an argument, the assembly costs up to three times as much)
-        joint_row(ws, a, i + 1, k, 0)
-        if k == 2:
-            joint_row(ws, a, i + 2, k, 1)
+        for angle in range(k):
+            row = i + 1 + angle
+            if a >= n - 2 or not ws.angles[INV_JOINT_C_V + angle, a] > 0.0:  # no joint, or no implicit part
+                identity_row(band, sol, row)
+                continue
+            reach = (slot_joint(k, 0, angle), slot_joint(k, 1, angle), slot_joint(k, 2, angle))
+            wu3 = (
+                weighted_direction(w, u, a, reach[0], k == 1),
+                weighted_direction(w, u, a + 1, reach[1], k == 1),
+                weighted_direction(w, u, a + 2, reach[2], k == 1),
+            )
+            gathered_row(ws, row, a, wu3, reach, first)
+            band[row, 0] += ws.angles[INV_JOINT_C_V + angle, a]
     for i in range((k + 1) * (n - 1) + first, sol.shape[0]):  # past the last rod
         identity_row(band, sol, i)
 
