@@ -1687,6 +1687,27 @@ def spatial_run(
     return summary
 
 
+@njit(**INTERNAL_KERNEL, inline="always")
+def store_sample(
+    ws: SpatialWorkspace, row: np.ndarray, modes: np.ndarray, work_since: float, positive_since: float
+) -> None:
+    """A sample of the run: the state into ``row`` (:func:`store_state`), the modes into ``modes``, with the actuator
+    work and its positive part since their last sample time (``work_since``, ``positive_since``, J) added."""
+    store_state(ws, row)
+    for p in range(modes.shape[0]):
+        modes[p] = ws.modes[MODE, p]
+    row[work_start(ws)] += work_since
+    row[work_start(ws) + POSITIVE_WORK] += positive_since
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def next_commands(ws: SpatialWorkspace) -> None:
+    """The rest angles (or commands) at ``t + h`` become the next step's at ``t`` (``ws.rest``)."""
+    for row in range(REST_NEXT - REST_NOW):
+        for j in range(ws.rest.shape[1]):
+            ws.rest[REST_NOW + row, j] = ws.rest[REST_NEXT + row, j]
+
+
 @njit(**INTERNAL_KERNEL)
 def run_steps(
     ws: SpatialWorkspace,
@@ -1700,9 +1721,7 @@ def run_steps(
     masses, base_lengths, vertical, lateral, stretch, heading = body
     dt, n_steps, order, window_start, t0, resume = plan
     out_every, out_y, out_mode = samples
-    n = masses.shape[0]
     nj = ws.grad.shape[0]
-    work_row = work_start(ws)
     h = dt
     cos_h, sin_h = math.cos(heading), math.sin(heading)
     if not resume:
@@ -1728,11 +1747,7 @@ def run_steps(
     com = com_start
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
-            store_state(ws, out_y[i_out])
-            for p in range(n):
-                out_mode[i_out, p] = ws.modes[MODE, p]
-            out_y[i_out, work_row] += (t - t_power) * power_last  # actuator work up to t
-            out_y[i_out, work_row + POSITIVE_WORK] += (t - t_power) * positive_last
+            store_sample(ws, out_y[i_out], out_mode[i_out], (t - t_power) * power_last, (t - t_power) * positive_last)
             i_out += 1
         if step == n_steps:
             break
@@ -1760,9 +1775,7 @@ def run_steps(
         sticks += c_stick
         slips += c_slip
         dissipated_last = add_dissipated_work(ws.work, report, bdf2, h, dissipated_last)
-        for row in range(REST_NEXT - REST_NOW):
-            for j in range(ws.rest.shape[1]):
-                ws.rest[REST_NOW + row, j] = ws.rest[REST_NEXT + row, j]
+        next_commands(ws)
         max_rate_err = max(max_rate_err, report.rate_error)
         min_cos = min(min_cos, report.min_rod_cos)
         com = centre_of_mass(ws.pos, masses)
