@@ -21,8 +21,7 @@ from wormsim.search._store import done_mask
 distributed = pytest.importorskip("distributed", reason="the dask extra (dask.distributed) is not installed")
 
 SETS = {"run.t_end": 120.0, "run.t_settle": 10.0, "solver.check": False}
-"""Runs of about 0.1 s each: long enough that the kill lands mid-scan (with 30 s runs a loaded machine let the
-scan of 24 finish first)."""
+"""Short runs (about 0.05 s each): the killed worker is stopped first, so the scan's speed does not matter."""
 GRID = ["drive.A=0.6:1.4:6", "drive.omega=1,2,3,4"]
 
 
@@ -84,22 +83,28 @@ def test_scan_on_the_cluster_equals_the_local_scan(cluster, local_result, tmp_pa
 
 
 def test_a_worker_killed_mid_scan_loses_and_duplicates_nothing(cluster, local_result, tmp_path):
+    """A worker that hangs holding its tasks (stopped) and is then killed: its tasks are computed elsewhere.
+
+    The victim is stopped before the scan starts, so the scheduler hands it tasks it never finishes: the
+    scan cannot end before the kill, however fast the machine (a race on the timing let it end first).
+    """
     address, workers = cluster
+    victim = workers[0]
     out = tmp_path / "killed-worker.zarr"
     command = [sys.executable, "-m", "wormsim", "scan", *_args(), "--out", str(out), "--scheduler", address]
+    victim.send_signal(signal.SIGSTOP)
     scan = subprocess.Popen([*command, "--chunk-size", "1", "--quiet", "--json"], stdout=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and scan.poll() is None:
         if (out / "zarr.json").exists() and done_mask(out).sum() >= 2:
             break
         time.sleep(0.01)
-    victim = workers[0]
     victim.send_signal(signal.SIGKILL)
     victim.wait()
     done_at_kill = int(done_mask(out).sum())
     stdout, _ = scan.communicate(timeout=300)
     assert scan.returncode == 0
-    assert done_at_kill < 24, "the scan finished before a worker could be killed"
+    assert 2 <= done_at_kill < 24, "the stopped worker held no task, so nothing was left to recover"
     summary = json.loads(stdout)
     assert (summary["points"], summary["done_before"], summary["computed"]) == (24, 0, 24)
     xr.testing.assert_identical(open_scan(out).load(), local_result)
