@@ -122,6 +122,11 @@ into the step with the step's fastmath, that loop gave results 1e-12 apart in a 
 and in one that loaded it from numba's cache, from the first step on (the gym snake's random episode then diverged
 at 0.9 s in the second only); the rest of the step, and this loop compiled without fastmath, give the same bits
 both ways.  Why is not known."""
+INLINED_STEP = {**INTERNAL_KERNEL, "cache": False, "forceinline": True}
+"""Options of :func:`spatial_step`: compiled on its own (its phases inlined into it by numba), not cached on its own
+(the cached run carries its code), and marked for LLVM to inline into the run's loop.  Called there as a function,
+the step costs 1.4-1.7 times the planar kernel's time on a planar chain (its workspace's dozens of arrays passed on
+every call, nothing hoisted out of the loop across the call); inlined, 0.91-1.0 times."""
 
 PLANAR_AXES = (0, 2)
 """The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
@@ -1426,7 +1431,7 @@ def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoef
     )
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INLINED_STEP)
 def spatial_step(
     ws: SpatialWorkspace,
     masses: np.ndarray,
