@@ -49,7 +49,7 @@ from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK
 from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
 from wormsim.gravity import flat_ground_gravity
-from wormsim.jit import inlined
+from wormsim.jit import inlined, interpreted
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import POSITIVE_WORK
 from wormsim.selfcontact import (
@@ -122,11 +122,13 @@ into the step with the step's fastmath, that loop gave results 1e-12 apart in a 
 and in one that loaded it from numba's cache, from the first step on (the gym snake's random episode then diverged
 at 0.9 s in the second only); the rest of the step, and this loop compiled without fastmath, give the same bits
 both ways.  Why is not known."""
-INLINED_STEP = {**INTERNAL_KERNEL, "cache": False, "forceinline": True}
-"""Options of :func:`spatial_step`: compiled on its own (its phases inlined into it by numba), not cached on its own
-(the cached run carries its code), and marked for LLVM to inline into the run's loop.  Called there as a function,
-the step costs 1.4-1.7 times the planar kernel's time on a planar chain (its workspace's dozens of arrays passed on
-every call, nothing hoisted out of the loop across the call); inlined, 0.91-1.0 times."""
+PHASE = {**INTERNAL_KERNEL, "cache": False, "forceinline": True}
+"""Options of the step's phases (:func:`joint_forces`, :func:`settle_modes`, ...): each compiled on its own, not
+cached on its own (the cached run carries their code), and marked for LLVM to inline into the step.  numba's
+type inference costs more than linearly in a function's length: the phases inlined by numba itself
+(``inline="always"``) into one step made the cold compile of a run about a third longer, for a step 0-3 % faster.
+The few-line helpers (:func:`bends`, :func:`node_row`, ...) are inlined by numba, so that their results are
+constants where the phases use them."""
 
 PLANAR_AXES = (0, 2)
 """The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
@@ -457,7 +459,7 @@ def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
             ws.vel_p[d, p] = ws.vel[d, p] + extrapolation * (ws.vel[d, p] - ws.vel_old[d, p])
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
     """Rods at ``Ph``, their midpoints over the predicted step, the joints' linearisation rods and the targets
     ``(L(t+h)^2 - |r_h|^2) / c`` of the linearised constraints ``2 m . r'+ = target``."""
@@ -542,7 +544,7 @@ def angle_law(const: SpatialConstants, angle: int) -> AngleLaw:
     )
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def gravity_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants) -> None:
     """Gravity, ``m g`` per node (:mod:`wormsim.gravity`; ``const.gravity`` has a component per node axis), into
     ``ws.momentum``, which the other forces are added to."""
@@ -556,7 +558,7 @@ def gravity_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConst
         force[NORMAL, p] = masses[p] * gz
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> float:
     """Gravity and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
@@ -615,7 +617,7 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
     return largest
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: int) -> None:
     """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
     or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
@@ -625,7 +627,7 @@ def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: 
             ws.contact[cleared + d, p] = 0.0
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
@@ -655,7 +657,7 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
     return sums.touching
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, touching: int) -> bool:
     """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
     (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and ``ws.contact[3:6]``;
@@ -682,7 +684,7 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
     return change > CONTACT_TOL
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def unknown_directions(ws: SpatialWorkspace) -> None:
     """Each node's ``3K + 2`` unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``
     (:func:`node_row`): joint ``p-2``'s increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero
@@ -712,7 +714,7 @@ def unknown_directions(ws: SpatialWorkspace) -> None:
                 u[p, s0, d] = -g[p, a_row, d] * f0 if p < nj else 0.0
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def body_tangents(ws: SpatialWorkspace) -> bool:
     """Unit ground-plane body tangents at the nodes from the linearisation rods (``P_{i+1} - P_{i-1}``; the end
     rods at the ends); False if one is undefined (a vertical chord)."""
@@ -752,7 +754,7 @@ def is_planar(const: SpatialConstants) -> bool:
     return len(const.gravity) == 2
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def linearise_friction(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
 ) -> None:
@@ -768,7 +770,7 @@ def linearise_friction(
     linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, const.law)
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def linearise_friction_with_law(
     lin: np.ndarray,
     tangent: np.ndarray,
@@ -816,6 +818,10 @@ def relinearise_friction(
     linearise_friction(lin, tangent, normal, p, vx, vy, const)
 
 
+linearise_friction_exactly = njit(**{**PHASE, "fastmath": False})(interpreted(linearise_friction_with_law))
+""":func:`linearise_friction_with_law` compiled without fastmath, for :func:`linearise_smooth_friction`."""
+
+
 @njit(**NO_FASTMATH_INTERNAL_KERNEL)
 def linearise_smooth_friction(
     lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: SpatialConstants
@@ -838,15 +844,15 @@ def linearise_smooth_friction(
     normal : ndarray, shape (N,)
     """
     for p in range(normal.shape[0]):
-        linearise_friction_with_law(lin, tangent, normal, p, velocity[X, p], velocity[Y, p], const, COULOMB)
+        linearise_friction_exactly(lin, tangent, normal, p, velocity[X, p], velocity[Y, p], const, COULOMB)
     slow = max(SATURATION * const.v_eps, 1e-12)
     for p in range(normal.shape[0]):
         vx, vy = velocity[X, p], velocity[Y, p]
         if vx * vx + vy * vy < slow * slow:
-            linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, SMOOTH)
+            linearise_friction_exactly(lin, tangent, normal, p, vx, vy, const, SMOOTH)
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
     linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
@@ -876,7 +882,7 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
             ws.lin[LIN_START_Y, p] = vy
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
     """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
     for p in range(masses.shape[0]):
@@ -939,7 +945,7 @@ def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int, planar: boo
     return wu[X] * b[X, p] + wu[Y] * b[Y, p] + wu[NORMAL] * b[NORMAL, p]
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tuple, width: int) -> None:
     """Row ``i`` of the system (``ws.band``, ``ws.solution``) from the nodes ``first, first + 1, ..`` that hold its
     unknown, as their unknowns ``reach[q]`` (``wu[q]``: :func:`weighted_direction` of each), entry ``d`` (up to the
@@ -958,7 +964,7 @@ def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tup
     ws.solution[i] = r
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
     blocks ``u_a^T W u_c`` (:func:`node_row`), the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the
@@ -1001,7 +1007,7 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
         identity_row(band, sol, i)
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def new_velocities(ws: SpatialWorkspace) -> None:
     """``v+ = W (b - U s)`` per node, and the holding force ``U s - b`` of the stuck nodes."""
     w = ws.weight
@@ -1029,7 +1035,7 @@ def new_velocities(ws: SpatialWorkspace) -> None:
         ws.holding[Y, p] = -ry
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def linearisation_off(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
 ) -> bool:
@@ -1063,7 +1069,7 @@ def linearisation_off(
     return scale > 0.0 and (fx - applied_x) ** 2 + (fy - applied_y) ** 2 > bound * bound
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
     """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
     mode = ws.modes[MODE]
@@ -1158,7 +1164,7 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
     return changed
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     """Whether a node slid through the whole step under Coulomb friction but ends it linearised against the
     direction it started with (it left the ground and landed again the other way): a jump in its friction, as
@@ -1172,7 +1178,7 @@ def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
     return False
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def advance(
     ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients, bdf2: bool
 ) -> tuple[float, float, float, float, float]:
@@ -1246,7 +1252,7 @@ def advance(
     return p_damp, p_ground, p_fric, power, positive
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def actuator_demands(
     ws: SpatialWorkspace, law: AngleLaw, coef: StepCoefficients, j: int, angle: int, bdf2: bool, rate: float
 ) -> None:
@@ -1379,7 +1385,7 @@ def project_rods(
     return err, rate_err, min_cos
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def update_directors(ws: SpatialWorkspace, cos_heading: float, sin_heading: float) -> float:
     """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives
     (spatial chains; a planar chain's lateral axis is y); returns the smallest cosine of a rod's angle from the start
@@ -1431,7 +1437,7 @@ def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoef
     )
 
 
-@njit(**INLINED_STEP)
+@njit(**INTERNAL_KERNEL, inline="always")
 def spatial_step(
     ws: SpatialWorkspace,
     masses: np.ndarray,
@@ -1660,8 +1666,8 @@ def prescribe(
 class SpatialBody(NamedTuple):
     """What a spatial run takes of the model besides its constants (:class:`~wormsim.spatial.worm.SpatialWorm`'s
     fields of the same names): the node masses (N,), kg, the rods' base lengths (N-1,), m, the vertical and the
-    lateral wave's parameters (``WAVE_AMPLITUDE ..``), the peristaltic wave's ``(eps, omega, phase)``, and the
-    body's start heading, rad."""
+    lateral wave's parameters (``WAVE_AMPLITUDE ..``), the peristaltic wave's ``(eps, omega, phase)``, the
+    body's start heading, rad, and the inverse masses (N,), 1/kg."""
 
     masses: np.ndarray
     base_lengths: np.ndarray
@@ -1669,9 +1675,10 @@ class SpatialBody(NamedTuple):
     lateral: np.ndarray
     stretch: np.ndarray
     heading: float
+    inverse_masses: np.ndarray
 
 
-@njit(**KERNEL, nogil=True)
+@njit(**KERNEL, nogil=True, _nrt=False)
 def spatial_run(
     ws: SpatialWorkspace,
     y0: np.ndarray,
@@ -1685,14 +1692,19 @@ def spatial_run(
     ``plan.t0``, with the samples of ``samples`` (states of shape (S, 9N + 2)); the state where the run stopped is
     written into ``y_end`` (the same shape; :func:`load_state`, :func:`store_state` in the one call, which saves a
     controlled run two calls with the workspace per piece).  Every figure of the summary is taken at every step.
+
+    Compiled without reference counting (it allocates nothing: the body carries the inverse masses), with its loop
+    (:func:`run_steps`) and the step (:func:`spatial_step`) inlined by numba.  Called as a function from the loop,
+    the step costs 1.4-1.7 times as much on a planar chain (the workspace's dozens of arrays passed on every call,
+    nothing hoisted out of the loop across the call).
     """
     load_state(ws, y0)
-    summary = run_steps(ws, body, 1.0 / body.masses, const, plan, samples)
+    summary = run_steps(ws, body, const, plan, samples)
     store_state(ws, y_end)
     return summary
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def store_sample(
     ws: SpatialWorkspace, row: np.ndarray, modes: np.ndarray, work_since: float, positive_since: float
 ) -> None:
@@ -1705,7 +1717,7 @@ def store_sample(
     row[work_start(ws) + POSITIVE_WORK] += positive_since
 
 
-@njit(**INTERNAL_KERNEL, inline="always")
+@njit(**PHASE)
 def next_commands(ws: SpatialWorkspace) -> None:
     """The rest angles (or commands) at ``t + h`` become the next step's at ``t`` (``ws.rest``)."""
     for row in range(REST_NEXT - REST_NOW):
@@ -1713,17 +1725,16 @@ def next_commands(ws: SpatialWorkspace) -> None:
             ws.rest[REST_NOW + row, j] = ws.rest[REST_NEXT + row, j]
 
 
-@njit(**INTERNAL_KERNEL)
+@njit(**INTERNAL_KERNEL, inline="always")
 def run_steps(
     ws: SpatialWorkspace,
     body: SpatialBody,
-    inv_mass: np.ndarray,
     const: SpatialConstants,
     plan: RunPlan,
     samples: Samples,
 ) -> SpatialRunSummary:
-    """The loop of :func:`spatial_run` (compiled without reference counting; ``inv_mass = 1 / body.masses``)."""
-    masses, base_lengths, vertical, lateral, stretch, heading = body
+    """The loop of :func:`spatial_run` (inlined into it)."""
+    masses, base_lengths, vertical, lateral, stretch, heading, inv_mass = body
     dt, n_steps, order, window_start, t0, resume = plan
     out_every, out_y, out_mode = samples
     nj = ws.grad.shape[0]
@@ -1845,6 +1856,7 @@ def spatial_body(
         lateral=model.lateral if lateral is None else lateral,
         stretch=model.stretch,
         heading=float(model.heading),
+        inverse_masses=1.0 / model.masses,
     )
 
 
