@@ -42,7 +42,8 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from wormsim import contact, forces
 from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK
@@ -130,6 +131,8 @@ type inference costs more than linearly in a function's length: the phases inlin
 The few-line helpers (:func:`bends`, :func:`node_row`, ...) are inlined by numba, so that their results are
 constants where the phases use them."""
 
+WITH_SELF_CONTACT = (True,)
+""":attr:`SpatialWorkspace.self_contact` of a workspace with the self-contact's blocks."""
 PLANAR_AXES = (0, 2)
 """The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
 SPATIAL_AXES = (0, 1, 2)
@@ -271,6 +274,9 @@ class SpatialWorkspace(NamedTuple):
     axes: tuple[int, ...]
     """The node axes the step moves, :data:`PLANAR_AXES` or :data:`SPATIAL_AXES`: their number is the dimension,
     part of the workspace's type, so each dimension compiles a step of its own."""
+    self_contact: tuple[bool, ...]
+    """:data:`WITH_SELF_CONTACT` where the workspace has the self-contact's blocks, else ``()``: part of the
+    workspace's type, so that a step without self-contact compiles none of its code (:func:`self_contact_pushes`)."""
     pos: np.ndarray
     """Node positions at ``t`` (3, N), then at ``t + h``."""
     vel: np.ndarray
@@ -357,6 +363,7 @@ def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = S
     nodes = lambda rows: np.zeros((rows, n))  # noqa: E731
     return SpatialWorkspace(
         axes=tuple(axes),
+        self_contact=WITH_SELF_CONTACT if self_contact else (),
         pos=nodes(3),
         vel=nodes(3),
         pos_old=nodes(3),
@@ -682,6 +689,43 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
             sc[CONTACT_FORCE + d, p] += sc[CONTACT_CHANGE + d, p]
             ws.momentum[d, p] += sc[CONTACT_CHANGE + d, p]
     return change > CONTACT_TOL
+
+
+def compiles_self_contact(ws: types.Type) -> bool:
+    """Whether the workspace type ``ws`` (numba's, of a :class:`SpatialWorkspace`) has the self-contact's blocks."""
+    return len(ws.types[ws.fields.index("self_contact")]) > 0
+
+
+def self_contact_pushes(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+    """:func:`self_contact` where the body has a contact radius, else 0 (no pair touches); compiled, it compiles
+    :func:`self_contact` only for a workspace with the self-contact's blocks."""
+    if ws.self_contact and const.contact_radius > 0.0:
+        return self_contact(ws, inv_mass, const, c)
+    return 0
+
+
+def corrected_self_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, touching: int) -> bool:
+    """:func:`correct_contact` where a pair touches, else False; compiled, it compiles :func:`correct_contact`
+    only for a workspace with the self-contact's blocks."""
+    return bool(ws.self_contact) and touching > 0 and correct_contact(ws, const, c, touching)
+
+
+@overload(self_contact_pushes, inline="always")
+def _compiled_self_contact_pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202 - numba's types
+    if not compiles_self_contact(ws):
+        return lambda ws, inv_mass, const, c: 0
+
+    def pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202
+        return self_contact(ws, inv_mass, const, c) if const.contact_radius > 0.0 else 0
+
+    return pushes
+
+
+@overload(corrected_self_contact, inline="always")
+def _compiled_corrected_self_contact(ws, const, c, touching):  # noqa: ANN001, ANN202 - numba's types
+    if not compiles_self_contact(ws):
+        return lambda ws, const, c, touching: False
+    return lambda ws, const, c, touching: touching > 0 and correct_contact(ws, const, c, touching)
 
 
 @njit(**PHASE)
@@ -1458,7 +1502,7 @@ def spatial_step(
     predict(ws, coef.history, coef.extrapolation)
     linearise_rods(ws, coef.c, coef.predicted)
     largest_lateral = joint_forces(ws, masses, const, coef)
-    touching = self_contact(ws, inv_mass, const, coef.c) if const.contact_radius > 0.0 else 0
+    touching = self_contact_pushes(ws, inv_mass, const, coef.c)
     tangents_ok = body_tangents(ws)
     anisotropic = not (const.mu_forward == const.mu_backward == const.mu_lateral)
     if largest_lateral >= MAX_LATERAL_BEND or (anisotropic and not tangents_ok):
@@ -1482,7 +1526,7 @@ def spatial_step(
         new_velocities(ws)
         if settle_modes(ws, const, coef):
             continue
-        if touching > 0 and correct_contact(ws, const, coef.c, touching):
+        if corrected_self_contact(ws, const, coef.c, touching):
             continue  # the modes settled, the self-contact's pushes not yet
         settled = True
         break
