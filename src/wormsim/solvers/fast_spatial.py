@@ -39,7 +39,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit, types
@@ -50,7 +51,7 @@ from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK
 from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
 from wormsim.gravity import flat_ground_gravity
-from wormsim.jit import inlined, interpreted
+from wormsim.jit import inlined
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
 from wormsim.model import POSITIVE_WORK
 from wormsim.selfcontact import (
@@ -814,8 +815,7 @@ def linearise_friction(
     linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, const.law)
 
 
-@njit(**PHASE)
-def linearise_friction_with_law(
+def line_friction_into(
     lin: np.ndarray,
     tangent: np.ndarray,
     normal: np.ndarray,
@@ -825,13 +825,26 @@ def linearise_friction_with_law(
     const: SpatialConstants,
     law: int,
 ) -> None:
-    """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or ``SMOOTH``)."""
-    if is_planar(const):
-        fx, dxx = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, law, const.v_eps)
-        lin[LIN_VX, p] = vx
-        lin[LIN_FX, p] = fx
-        lin[LIN_DXX, p] = dxx
-        return
+    """:func:`linearise_friction` of a planar chain by the friction law ``law`` (:data:`~wormsim.contact.COULOMB`
+    or ``SMOOTH``): the law on the line (``vy`` unused)."""
+    fx, dxx = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, law, const.v_eps)
+    lin[LIN_VX, p] = vx
+    lin[LIN_FX, p] = fx
+    lin[LIN_DXX, p] = dxx
+
+
+def plane_friction_into(
+    lin: np.ndarray,
+    tangent: np.ndarray,
+    normal: np.ndarray,
+    p: int,
+    vx: float,
+    vy: float,
+    const: SpatialConstants,
+    law: int,
+) -> None:
+    """:func:`linearise_friction` of a spatial chain by the friction law ``law``: the anisotropic law in the ground
+    plane."""
     fx, fy, dxx, dxy, dyy = friction_linearised(
         vx,
         vy,
@@ -853,6 +866,45 @@ def linearise_friction_with_law(
     lin[LIN_DYY, p] = dyy
 
 
+def is_planar_type(const: types.Type) -> bool:
+    """Whether ``const`` (numba's type of a :class:`~wormsim.spatial.model.SpatialConstants`) is a planar chain's:
+    :func:`is_planar` when the code compiles."""
+    return len(const.types[const.fields.index("gravity")]) == 2
+
+
+def friction_by_dimension(options: dict[str, Any]) -> Callable[..., None]:
+    """:func:`line_friction_into` for a planar chain and :func:`plane_friction_into` for a spatial one, compiled
+    with ``options`` each; compiled, the call compiles only the law of its chain's dimension (the other, typed
+    for nothing, would lengthen the first run's compile)."""
+    on_line = njit(**options)(line_friction_into)
+    in_plane = njit(**options)(plane_friction_into)
+
+    def friction_into(
+        lin: np.ndarray,
+        tangent: np.ndarray,
+        normal: np.ndarray,
+        p: int,
+        vx: float,
+        vy: float,
+        const: SpatialConstants,
+        law: int,
+    ) -> None:
+        """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or
+        ``SMOOTH``)."""
+        law_into = line_friction_into if len(const.gravity) == 2 else plane_friction_into
+        law_into(lin, tangent, normal, p, vx, vy, const, law)
+
+    @overload(friction_into, inline="always")
+    def _compiled(lin, tangent, normal, p, vx, vy, const, law):  # noqa: ANN001, ANN202 - numba's types
+        law_into = on_line if is_planar_type(const) else in_plane
+        return lambda lin, tangent, normal, p, vx, vy, const, law: law_into(lin, tangent, normal, p, vx, vy, const, law)
+
+    return friction_into
+
+
+linearise_friction_with_law = friction_by_dimension(PHASE)
+
+
 @njit(**INTERNAL_KERNEL)
 def relinearise_friction(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
@@ -862,7 +914,7 @@ def relinearise_friction(
     linearise_friction(lin, tangent, normal, p, vx, vy, const)
 
 
-linearise_friction_exactly = njit(**{**PHASE, "fastmath": False})(interpreted(linearise_friction_with_law))
+linearise_friction_exactly = friction_by_dimension({**PHASE, "fastmath": False})
 """:func:`linearise_friction_with_law` compiled without fastmath, for :func:`linearise_smooth_friction`."""
 
 
