@@ -160,7 +160,7 @@ class ControlSession:
         if spatial:
             from wormsim.solvers import fast_spatial
 
-            self.ws = fast_spatial.workspace_for(model.const, n)
+            self.ws = fast_spatial.make_workspace(n, model.const.contact_radius > 0.0)
             fast_spatial.load_state(self.ws, self.y)
             fast_spatial.initial_modes(self.ws, model.const)
             self.modes = self.ws.modes[0]

@@ -28,7 +28,7 @@ def planar_chain_run(params: Params) -> fs.SpatialRunSummary:
     chain = fs.planar_chain(params)
     y0 = WormModel.from_params(params).initial_state()
     n = chain.n_nodes
-    ws = fs.workspace_for(chain.const, n)
+    ws = fs.make_workspace(n, chain.const.contact_radius > 0.0, fs.axes_of(chain.const))
     assert fs.axes_of(chain.const) == fs.PLANAR_AXES
     start = window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
     steps = int(round(params.run.t_end / params.solver.dt))

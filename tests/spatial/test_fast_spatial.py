@@ -261,7 +261,7 @@ def _one_fast_step(worm: SpatialWorm, y: np.ndarray, t: float, h: float) -> tupl
     from wormsim.solvers import fast_spatial as fs
 
     n = worm.n_nodes
-    ws = fs.workspace_for(worm.const, n)
+    ws = fs.make_workspace(n)
     fs.load_state(ws, y)
     fs.initial_modes(ws, worm.const)
     mode = ws.modes[0].copy()

@@ -134,8 +134,6 @@ constants where the phases use them."""
 
 WITH_SELF_CONTACT = (True,)
 """:attr:`SpatialWorkspace.self_contact` of a workspace with the self-contact's blocks."""
-WITH_SMOOTH_FRICTION = (True,)
-""":attr:`SpatialWorkspace.smooth_friction` of a workspace for the smooth friction law."""
 PLANAR_AXES = (0, 2)
 """The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
 SPATIAL_AXES = (0, 1, 2)
@@ -280,10 +278,6 @@ class SpatialWorkspace(NamedTuple):
     self_contact: tuple[bool, ...]
     """:data:`WITH_SELF_CONTACT` where the workspace has the self-contact's blocks, else ``()``: part of the
     workspace's type, so that a step without self-contact compiles none of its code (:func:`self_contact_pushes`)."""
-    smooth_friction: tuple[bool, ...]
-    """:data:`WITH_SMOOTH_FRICTION` where the run's friction law is the smooth one, else ``()``: part of the
-    workspace's type, so that a step under Coulomb's law compiles none of the smooth law's vectorised pass
-    (:func:`smooth_friction_start`)."""
     pos: np.ndarray
     """Node positions at ``t`` (3, N), then at ``t + h``."""
     vel: np.ndarray
@@ -360,12 +354,9 @@ class SpatialWorkspace(NamedTuple):
     (4, 1) without self-contact."""
 
 
-def make_workspace(
-    n: int, self_contact: bool = False, axes: tuple[int, ...] = SPATIAL_AXES, smooth_friction: bool = False
-) -> SpatialWorkspace:
+def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = SPATIAL_AXES) -> SpatialWorkspace:
     """A workspace for ``n`` nodes moving along ``axes`` (:data:`PLANAR_AXES` or :data:`SPATIAL_AXES`);
-    ``self_contact``: with the self-contact's blocks (``body.radius > 0``); ``smooth_friction``: for the smooth
-    friction law.  :func:`workspace_for` takes all three from a run's constants."""
+    ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
     nr, nj = n - 1, max(n - 2, 0)
     k = len(axes) - 1
     width = 3 * k + 1
@@ -374,7 +365,6 @@ def make_workspace(
     return SpatialWorkspace(
         axes=tuple(axes),
         self_contact=WITH_SELF_CONTACT if self_contact else (),
-        smooth_friction=WITH_SMOOTH_FRICTION if smooth_friction else (),
         pos=nodes(3),
         vel=nodes(3),
         pos_old=nodes(3),
@@ -411,12 +401,6 @@ def make_workspace(
         sweep=sweep_block(n, self_contact),
         touching=touch_block(n, self_contact),
     )
-
-
-def workspace_for(const: SpatialConstants, n: int) -> SpatialWorkspace:
-    """The workspace of a run of ``n`` nodes with the constants ``const``: its axes, self-contact and friction law
-    taken from them, so that the step compiles what the run uses and nothing else."""
-    return make_workspace(n, const.contact_radius > 0.0, axes_of(const), const.law == SMOOTH)
 
 
 class StepCoefficients(NamedTuple):
@@ -708,10 +692,9 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
     return change > CONTACT_TOL
 
 
-def compiles(ws: types.Type, law: str) -> bool:
-    """Whether the workspace type ``ws`` (numba's, of a :class:`SpatialWorkspace`) is for the law of its field
-    ``law`` (``"self_contact"``, ``"smooth_friction"``): whether the step compiles that law's code."""
-    return len(ws.types[ws.fields.index(law)]) > 0
+def compiles_self_contact(ws: types.Type) -> bool:
+    """Whether the workspace type ``ws`` (numba's, of a :class:`SpatialWorkspace`) has the self-contact's blocks."""
+    return len(ws.types[ws.fields.index("self_contact")]) > 0
 
 
 def self_contact_pushes(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
@@ -730,7 +713,7 @@ def corrected_self_contact(ws: SpatialWorkspace, const: SpatialConstants, c: flo
 
 @overload(self_contact_pushes, inline="always")
 def _compiled_self_contact_pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202 - numba's types
-    if not compiles(ws, "self_contact"):
+    if not compiles_self_contact(ws):
         return lambda ws, inv_mass, const, c: 0
 
     def pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202
@@ -741,7 +724,7 @@ def _compiled_self_contact_pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN2
 
 @overload(corrected_self_contact, inline="always")
 def _compiled_corrected_self_contact(ws, const, c, touching):  # noqa: ANN001, ANN202 - numba's types
-    if not compiles(ws, "self_contact"):
+    if not compiles_self_contact(ws):
         return lambda ws, const, c, touching: False
     return lambda ws, const, c, touching: touching > 0 and correct_contact(ws, const, c, touching)
 
@@ -965,30 +948,6 @@ def linearise_smooth_friction(
             linearise_friction_exactly(lin, tangent, normal, p, vx, vy, const, SMOOTH)
 
 
-def smooth_friction_start(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
-    """Under the smooth law, every node's friction linearised about its predicted velocity
-    (:func:`linearise_smooth_friction`); whether the law is the smooth one.  Compiled, it compiles that pass only
-    for a workspace for the smooth law."""
-    if ws.smooth_friction and const.law == SMOOTH:
-        linearise_smooth_friction(ws.lin, ws.vel_p, ws.tangent, ws.normal, const)
-        return True
-    return False
-
-
-@overload(smooth_friction_start, inline="always")
-def _compiled_smooth_friction_start(ws, const):  # noqa: ANN001, ANN202 - numba's types
-    if not compiles(ws, "smooth_friction"):
-        return lambda ws, const: False
-
-    def start(ws, const):  # noqa: ANN001, ANN202
-        if const.law == SMOOTH:
-            linearise_smooth_friction(ws.lin, ws.vel_p, ws.tangent, ws.normal, const)
-            return True
-        return False
-
-    return start
-
-
 @njit(**PHASE)
 def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
@@ -1000,7 +959,8 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
             ws.normal[p] = max(0.0, kelvin_voigt(ws.pos_h[NORMAL, p], ws.vel_p[NORMAL, p], const.k_ground, ground))
         else:
             ws.normal[p] = 0.0
-    if smooth_friction_start(ws, const):  # every node has its point (of no force in the air), so a landing has it too
+    if const.law == SMOOTH:  # every node has its point (of no force in the air), so that a landing has it too
+        linearise_smooth_friction(ws.lin, ws.vel_p, ws.tangent, ws.normal, const)
         return
     for p in range(ws.normal.shape[0]):
         mode = ws.modes[MODE, p]
@@ -2066,7 +2026,7 @@ def spatial_simulation(
     start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        workspaces[step] = ws = workspace_for(model.const, n)
+        workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0, axes_of(model.const))
         seed_demands(ws.demands, start_torque[0], start_rate[0])
         plan = RunPlan(dt=step, n_steps=steps, order=settings.order, window_start=window_start)
         return spatial_run(ws, y0, body, model.const, plan, Samples(every, into_y, into_mode), end)
