@@ -9,10 +9,17 @@ uses that same, now filled, directory; both are repeated ``--cold-runs`` times a
 and CPU time (user + sys: steadier than wall on a shared machine), median and fastest.
 
     python benchmarks/bench_startup.py [--rounds 9] [--cold-runs 3] [--src DIR]
+    python benchmarks/bench_startup.py --paths [--against DIR] [--cold-runs 2]
 
 ``--src DIR`` times another checkout (``DIR/src`` first on ``PYTHONPATH``), e.g. an earlier commit
 unpacked by ``git archive COMMIT src | tar -x -C DIR``, for before/after figures (a command it
 does not have shows ``nan``).
+
+``--paths`` times instead the cold first run of each path (:data:`PATHS`: the planar and the spatial
+model, fast and reference, with and without a saved series), each from a fresh empty
+``NUMBA_CACHE_DIR``, as CPU time (user + sys) and wall time; the runs are short (1 s simulated), so the
+figure is the compile and the start-up.  ``--against DIR`` runs the same paths with the checkout in
+``DIR`` too, interleaved path by path, and prints the ratios (this tree / ``DIR``).
 """
 
 from __future__ import annotations
@@ -26,9 +33,23 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 SIMULATE = ["simulate", "--json"]
 """The reference scenario (30 s, fast integrator, checked), metrics only."""
+SHORT = ["--t-end", "1", "--set", "run.t_settle=0.3"]
+"""A 1 s run (with a settling time the releases without an adaptive one accept too)."""
+SNAKE = ["--config", str(Path(__file__).resolve().parents[1] / "examples" / "snake.toml")]
+REFERENCE = ["--set", "solver.integrator=reference"]
+PATHS: dict[str, list[str]] = {
+    "planar fast": ["simulate", *SHORT, "--json"],
+    "planar fast, series": ["simulate", *SHORT, "--out", "{out}"],
+    "spatial fast (snake)": ["simulate", *SNAKE, *SHORT, "--json"],
+    "spatial fast, series": ["simulate", *SNAKE, *SHORT, "--out", "{out}"],
+    "planar reference": ["simulate", *SHORT, *REFERENCE, "--json"],
+    "spatial reference": ["simulate", *SNAKE, *SHORT, *REFERENCE, "--json"],
+}
+"""The paths a first run can take, as ``wormsim`` arguments (``{out}``: a fresh output directory)."""
 
 
 def _pinned(argv: list[str]) -> list[str]:
@@ -62,17 +83,53 @@ def _time_cpu(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
     return (wall, cpu) if done.returncode == 0 else (float("nan"), float("nan"))
 
 
+def _cold_path(args: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall and CPU time of one run of ``wormsim ARGS`` from a fresh, empty numba cache, s."""
+    cache = tempfile.mkdtemp(prefix="wormsim-numba-cache-")
+    out = tempfile.mkdtemp(prefix="wormsim-out-")
+    try:
+        argv = _wormsim(*(a.replace("{out}", os.path.join(out, "run")) for a in args))
+        return _time_cpu(argv, {**env, "NUMBA_CACHE_DIR": cache})
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def time_paths(env: dict[str, str], against: str | None, runs: int) -> None:
+    """Print the cold first run of every path of :data:`PATHS` (and of the checkout ``against``, interleaved)."""
+    trees = {"this tree": env}
+    if against:
+        src = os.path.join(os.path.abspath(against), "src")
+        trees[against] = {**env, "PYTHONPATH": src + os.pathsep + env.get("PYTHONPATH", "")}
+    print(f"cold first run of each path, CPU / wall s, fastest of {runs}, each from an empty NUMBA_CACHE_DIR")
+    for name, args in PATHS.items():
+        figures: dict[str, list[tuple[float, float]]] = {tree: [] for tree in trees}
+        for _ in range(runs):
+            for tree, tree_env in trees.items():
+                figures[tree].append(_cold_path(args, tree_env))
+        best = {tree: (min(c for _, c in v), min(w for w, _ in v)) for tree, v in figures.items()}
+        line = "  ".join(f"{tree}: {cpu:6.1f} / {wall:6.1f}" for tree, (cpu, wall) in best.items())
+        if against:
+            line += f"  ratio (CPU) {best['this tree'][0] / best[against][0]:.2f}"
+        print(f"  {name:<22} {line}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=9, help="runs of each quick command (at least 7)")
     parser.add_argument("--src", metavar="DIR", help="time the checkout in DIR instead of the installed wormsim")
     parser.add_argument("--no-simulate", action="store_true", help="skip the cold and warm simulate runs")
     parser.add_argument("--cold-runs", type=int, default=3, help="cold (then warm) simulate runs, each its own cache")
+    parser.add_argument("--paths", action="store_true", help="the cold first run of every path instead")
+    parser.add_argument("--against", metavar="DIR", help="with --paths: the checkout in DIR too, interleaved")
     args = parser.parse_args()
     rounds = max(7, args.rounds)
     env = dict(os.environ)
     if args.src:
         env["PYTHONPATH"] = os.path.join(os.path.abspath(args.src), "src") + os.pathsep + env.get("PYTHONPATH", "")
+    if args.paths:
+        time_paths(env, args.against, args.cold_runs)
+        return
     quick = {
         "wormsim --help": _wormsim("--help"),
         "wormsim config": _wormsim("config"),

@@ -34,7 +34,7 @@ class CompilationWarning(UserWarning):
 COMPILE_SECONDS: dict[str, float] = {
     "planar_run": 30.0,
     "planar series": 25.0,
-    "spatial_run": 45.0,
+    "spatial_run": 30.0,
     "spatial series": 20.0,
     "planar reference": 40.0,
     "spatial reference": 60.0,
