@@ -1264,6 +1264,55 @@ def write_state(ws: PlanarWorkspace, row: np.ndarray) -> None:
     )
 
 
+@njit(**PHASE, inline="always")
+def start_figures(ws: PlanarWorkspace, masses: np.ndarray) -> tuple[float, float]:
+    """The body's mass, kg, and the smallest cosine of a rod's angle to the x axis at the run's start."""
+    total_mass = 0.0
+    for p in range(masses.shape[0]):
+        total_mass += masses[p]
+    min_cos = 1.0
+    for i in range(masses.shape[0] - 1):
+        min_cos = min(min_cos, (ws.state[X, i + 1] - ws.state[X, i]) / ws.rods[LENGTH, i])
+    return total_mass, min_cos
+
+
+@njit(**PHASE, inline="always")
+def store_sample(
+    ws: PlanarWorkspace, row: np.ndarray, modes: np.ndarray, work_since: float, positive_since: float
+) -> None:
+    """A sample of the run: the state into ``row`` (:func:`write_state`), the modes into ``modes``, with the actuator
+    work and its positive part since their last sample time (``work_since``, ``positive_since``, J) added."""
+    write_state(ws, row)
+    n = modes.shape[0]
+    for p in range(n):  # a loop: the slice assignment compiles numba's shape-mismatch message (2.8 s)
+        modes[p] = ws.modes[MODE, p]
+    row[4 * n] += work_since
+    row[4 * n + POSITIVE_WORK] += positive_since
+
+
+@njit(**PHASE, inline="always")
+def sample_demands(ws: PlanarWorkspace, report: StepReport, t_sample: float, t_demand: float) -> float:
+    """The actuators' demands sampled with the actuator power at ``t_sample`` (``t_demand``: their last sample; the
+    run's start state's at first, seeded by the caller, or at a resumed piece's start the last piece's); returns the
+    new last sample time (unchanged after a singular step, which has no demands)."""
+    if report.status == STATUS_SINGULAR:
+        return t_demand
+    record_demands(ws.demands, ws.joints[ACT_TORQUE], ws.joints[ACT_POWER], 0.5 * (t_sample - t_demand), 0)
+    return t_sample
+
+
+@njit(**PHASE, inline="always")
+def close_run(
+    ws: PlanarWorkspace, t: float, t_power: float, power_last: float, positive_last: float, t_demand: float
+) -> None:
+    """The works' and the demands' tails after their last samples (``t_power``, ``t_demand``) up to the run's end
+    ``t``."""
+    work = ws.state[WORK]
+    work[ACTUATOR_WORK] += (t - t_power) * power_last
+    work[POSITIVE_WORK] += (t - t_power) * positive_last
+    close_demands(ws.demands, t - t_demand)
+
+
 @njit(**RUN)
 def planar_run(
     ws: PlanarWorkspace,
@@ -1276,56 +1325,37 @@ def planar_run(
 ) -> RunSummary:
     """Integrate ``plan.n_steps`` fixed steps of size ``plan.dt`` from the state ``y0`` (shape (4N+5,)) at
     ``plan.t0``, with the samples of ``samples`` (states of shape (S, 4N+5)); the state where the run stopped is
-    written into ``y_end`` (shape (4N+5,)).  Every figure of the returned :class:`RunSummary` is taken at every
-    step, so none depends on the output spacing.
-
-    ``ws`` is a fresh workspace (:func:`make_workspace`), or the one of the run before with ``plan.resume``: the
-    run allocates nothing, so it is compiled without reference counting; the step (:func:`planar_step`) is apart
-    from this loop.
-    """
+    written into ``y_end``.  Every figure of the :class:`RunSummary` is taken at every step.  ``ws`` is a fresh
+    workspace (:func:`make_workspace`), or the one of the run before with ``plan.resume``; the run allocates
+    nothing (it is compiled without reference counting)."""
     masses, base_lengths, pres = body.masses, body.base_lengths, body.prescribed
-    dt, n_steps, order, window_start, t0, resume = plan
+    h, n_steps, order, window_start, t0, resume = plan
     out_every, out_y, out_mode = samples
     n = masses.shape[0]
-    h = dt
     s, md = ws.state, ws.modes
     work = s[WORK]
-    fill_coefficients(ws, dt, masses, const)
+    fill_coefficients(ws, h, masses, const)
     load_state(ws, y0)
-    total_mass = 0.0
-    for p in range(n):
-        total_mass += masses[p]
     if not resume:
         _initial_modes(s[Z, :n], s[VZ, :n], s[VX, :n], const.k_ground, const.b_ground, const.law, md[MODE])
-    # the joint-to-joint rotation of the muscle wave, computed once
-    wave = wave_arguments(pres)
+    wave = wave_arguments(pres)  # the joint-to-joint rotation of the muscle wave, computed once
     prescribe(ws, t0, base_lengths, pres, wave, PSI0)
+    total_mass, min_cos = start_figures(ws, masses)
     status = STATUS_OK
     t = t0
     com_start = centre_of_mass_x(ws, masses, total_mass)
-    com_prev = com_start
+    com = com_prev = com_start
     com_ws = com_start if window_start <= t0 else math.nan
-    max_err = 0.0
-    min_cos = 1.0
-    for i in range(n - 1):
-        min_cos = min(min_cos, (s[X, i + 1] - s[X, i]) / ws.rods[LENGTH, i])
+    max_err = max_rate_err = 0.0
     stick_events = slip_events = contact_switches = unsettled = solves = 0
     i_out = 0
-    com = com_start
     restart = True  # the next step is an Euler step (no history yet, or a mode just changed)
-    t_power = t0  # actuator power: trapezoidal rule over the times it is sampled at
-    t_demand = t0  # the actuators' demands: the same
-    power_last = 0.0
-    positive_last = 0.0  # sum over the joints of the positive part of the actuator power, at t_power
-    max_rate_err = 0.0
+    t_power = t_demand = t0  # the actuator power's and demands' last sample times (trapezoidal rules over them)
+    power_last = positive_last = 0.0  # the actuator power and the sum of its joints' positive parts, at t_power
     dissipated_last = (0.0, 0.0, 0.0)  # the dampers', ground's and friction's power at t (unused by a first step)
     for step in range(n_steps + 1):
         if out_every > 0 and (step % out_every == 0 or step == n_steps) and i_out < out_y.shape[0]:
-            write_state(ws, out_y[i_out])
-            for p in range(n):  # a loop: the slice assignment compiles numba's shape-mismatch message (2.8 s)
-                out_mode[i_out, p] = md[MODE, p]
-            out_y[i_out, 4 * n] += (t - t_power) * power_last  # actuator work up to t
-            out_y[i_out, 4 * n + POSITIVE_WORK] += (t - t_power) * positive_last
+            store_sample(ws, out_y[i_out], out_mode[i_out], (t - t_power) * power_last, (t - t_power) * positive_last)
             i_out += 1
         if step == n_steps:
             break
@@ -1337,11 +1367,7 @@ def planar_run(
         solves += report.solves
         t_sample = t_next if bdf2 else t  # where the actuator power was sampled
         add_actuator_work(work, report, t_sample, t_power, power_last, positive_last)
-        if report.status != STATUS_SINGULAR:
-            # the demands, sampled with the actuator power (t_demand: their last sample; the run's start state's
-            # at first, seeded by the caller, or at a resumed piece's start the last piece's)
-            record_demands(ws.demands, ws.joints[ACT_TORQUE], ws.joints[ACT_POWER], 0.5 * (t_sample - t_demand), 0)
-            t_demand = t_sample
+        t_demand = sample_demands(ws, report, t_sample, t_demand)
         t_power, power_last, positive_last = t_sample, report.actuator_power, report.positive_power
         if report.status == STATUS_SINGULAR:
             status = STATUS_SINGULAR
@@ -1354,10 +1380,8 @@ def planar_run(
         stick_events += sticks
         slip_events += slips
         dissipated_last = add_dissipated_work(work, report, bdf2, h, dissipated_last)
-        if report.min_rod_cos < min_cos:
-            min_cos = report.min_rod_cos
-        if report.rate_error > max_rate_err:
-            max_rate_err = report.rate_error
+        min_cos = min(min_cos, report.min_rod_cos)
+        max_rate_err = max(max_rate_err, report.rate_error)
         com = centre_of_mass_x(ws, masses, total_mass)
         if t < window_start <= t_next:
             com_ws = com_prev + (com - com_prev) * (window_start - t) / h
@@ -1370,9 +1394,7 @@ def planar_run(
             break
         if err > max_err:
             max_err = err
-    work[ACTUATOR_WORK] += (t - t_power) * power_last  # the tail after the last power sample
-    work[POSITIVE_WORK] += (t - t_power) * positive_last
-    close_demands(ws.demands, t - t_demand)
+    close_run(ws, t, t_power, power_last, positive_last, t_demand)
     write_state(ws, y_end)
     return RunSummary(
         status=status,
