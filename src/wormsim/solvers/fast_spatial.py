@@ -128,7 +128,7 @@ PHASE = {**INTERNAL_KERNEL, "cache": False, "forceinline": True}
 """Options of the step's phases (:func:`joint_forces`, :func:`settle_modes`, ...): each compiled on its own, not
 cached on its own (the cached run carries their code), and marked for LLVM to inline into the step.  numba's
 type inference costs more than linearly in a function's length: the phases inlined by numba itself
-(``inline="always"``) into one step made the cold compile of a run about a third longer, for a step 0-3 % faster.
+(``inline="always"``) into one step made the cold compile of a run 1.7-1.8 times as long, for a step 0-3 % faster.
 The few-line helpers (:func:`bends`, :func:`node_row`, ...) are inlined by numba, so that their results are
 constants where the phases use them."""
 
