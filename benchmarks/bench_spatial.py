@@ -1,5 +1,6 @@
-"""Cost per step of the fast integrator: the planar worm, the same worm through the spatial step, and the
-reference snake, at N = 20, 50, 100, 200 (issue 10, item 11).  Not a test.
+"""Cost per step of the fast integrator: the planar worm (the step compiled for two node axes), the same worm as a
+spatial chain (three axes, its lateral quantities zero), and the reference snake, at N = 20, 50, 100, 200.  Not a
+test.
 
 Every case runs 10 s of simulated time at a fixed step of 4 ms without the step-doubling check and without
 output (the checked run of a 30 s scenario costs 1.5x its finest run), pinned to one core; the cases are
@@ -23,7 +24,6 @@ from wormsim import Params
 from wormsim.model import WormModel
 from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast
-from wormsim.solvers.fast_spatial import run_fast_spatial
 from wormsim.spatial.worm import SpatialWorm
 
 T_END = 10.0
@@ -66,21 +66,12 @@ def planar(n: int) -> Params:
 def runner(params: Params, spatial: bool) -> Callable[[], tuple[int, int]]:
     """A function running ``params`` once; it returns the steps and linear solves."""
     ws = window_start(T_END, params.run.settling_time, params.drive.omega)
-    if spatial:
-        model = SpatialWorm.from_params(params)
+    model = SpatialWorm.from_params(params) if spatial else WormModel.from_params(params)
 
-        def run() -> tuple[int, int]:
-            outcome = run_fast_spatial(model, model.initial_state(), T_END, ws, SETTINGS)[0]
-            assert outcome.status == 0, outcome.status
-            return outcome.n_steps, outcome.linear_solves
-
-    else:
-        worm = WormModel.from_params(params)
-
-        def run() -> tuple[int, int]:
-            outcome = run_fast(worm, worm.initial_state(), T_END, ws, SETTINGS)[0]
-            assert outcome.status == 0, outcome.status
-            return outcome.n_steps, outcome.linear_solves
+    def run() -> tuple[int, int]:
+        outcome = run_fast(model, model.initial_state(), T_END, ws, SETTINGS)[0]
+        assert outcome.status == 0, outcome.status
+        return outcome.n_steps, outcome.linear_solves
 
     return run
 
@@ -95,8 +86,8 @@ def main() -> None:
         os.sched_setaffinity(0, {args.core})
     cases: dict[tuple[str, int], Callable[[], tuple[int, int]]] = {}
     for n in args.nodes:
-        cases[("planar worm, planar step", n)] = runner(planar(n), spatial=False)
-        cases[("planar worm, spatial step", n)] = runner(planar(n), spatial=True)
+        cases[("planar worm, two axes", n)] = runner(planar(n), spatial=False)
+        cases[("planar worm, three axes", n)] = runner(planar(n), spatial=True)
         cases[("reference snake", n)] = runner(snake(n), spatial=True)
     counts = {key: run() for key, run in cases.items()}  # compile / load, and the step counts
     walls: dict[tuple[str, int], list[float]] = {key: [] for key in cases}
@@ -115,13 +106,13 @@ def main() -> None:
         print(f"{name:<28} {n:>4} {fastest:>20.2f} {median:>8.2f} {median / n * 1e3:>13.0f} {solves / steps:>12.2f}")
     print("\nratios of the medians per step:")
     for n in args.nodes:
-        base = per_step[("planar worm, planar step", n)]
+        base = per_step[("planar worm, two axes", n)]
         print(
             f"  N = {n:>3}: snake / planar worm {per_step[('reference snake', n)] / base:.2f}, "
-            f"planar worm spatial / planar step {per_step[('planar worm, spatial step', n)] / base:.2f}"
+            f"planar worm three / two axes {per_step[('planar worm, three axes', n)] / base:.2f}"
         )
     first = args.nodes[0]
-    for name in ("planar worm, planar step", "reference snake"):
+    for name in ("planar worm, two axes", "reference snake"):
         growth = [per_step[(name, n)] / per_step[(name, first)] / (n / first) for n in args.nodes]
         print(f"  cost per node-step relative to N = {first}, {name}: " + ", ".join(f"{g:.2f}" for g in growth))
 

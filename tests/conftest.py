@@ -99,3 +99,27 @@ def assert_metrics_match_samples(r, work_rtol: float, negative_rtol: float, nega
     assert m.actuator_positive_work == pytest.approx(sampled["positive_work"], rel=work_rtol)
     assert sampled["negative_work"] > negative_floor
     assert m.actuator_positive_work - m.actuator_work == pytest.approx(sampled["negative_work"], rel=negative_rtol)
+
+
+def assert_first_order_in_the_step(step, acceleration, states) -> None:
+    """One fast Euler step against a reference model's equations of motion, at the states ``states`` (pairs
+    ``(y, t)``): ``step(y, t, h)`` gives the step's velocity change per time and the contact modes before and after
+    it, ``acceleration(t, y, mode)`` the model's accelerations in those modes.  Where no mode changes within steps
+    of 1e-7 s and 1e-8 s (else the step meets another law than the model's), the difference is below 3e-4 of the
+    accelerations at 1e-8 s and falls at least eightfold from 1e-7 s (first order in the step); at least four
+    states are checked."""
+    checked = 0
+    for y, t in states:
+        coarse, mode, after_coarse = step(y, t, 1e-7)
+        fine, _, after_fine = step(y, t, 1e-8)
+        if not (np.array_equal(after_coarse, mode) and np.array_equal(after_fine, mode)):
+            continue
+        reference = acceleration(t, y, mode)
+        scale = np.abs(reference).max()
+        assert scale > 1.0
+        error_coarse = np.abs(coarse - reference).max() / scale
+        error_fine = np.abs(fine - reference).max() / scale
+        assert error_fine < 3e-4
+        assert error_coarse / error_fine > 8.0
+        checked += 1
+    assert checked >= 4

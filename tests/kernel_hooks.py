@@ -1,4 +1,4 @@
-"""Entry points into the fast integrators' single steps, for the tests that step a workspace by hand.
+"""Entry points into the fast integrator's single step, for the tests that step a workspace by hand.
 
 The steps are compiled without Python wrappers (they are inlined into the run loops); these functions, compiled
 with the kernels' own options (the same fastmath flags, so the same bits as a run), call them from Python.
@@ -9,30 +9,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wormsim.dynamics import ModelConstants
-from wormsim.model import Prescribed
-from wormsim.solvers import fast
-from wormsim.solvers import fast_spatial as fs
+from wormsim.solvers import fast_step as fs
 from wormsim.spatial.model import SpatialConstants
 
 
-@njit(**fast.KERNEL)
-def planar_prescribe(ws: fast.PlanarWorkspace, t: float, base_lengths: np.ndarray, pres: Prescribed, row: int) -> None:
-    """The planar step's prescribed motion at ``t`` into ``row`` (``fast.PSI0`` or ``fast.PSI0N``)."""
-    fast.prescribe(ws, t, base_lengths, pres, fast.wave_arguments(pres), row)
-
-
-@njit(**fast.KERNEL)
-def planar_step(
-    ws: fast.PlanarWorkspace, masses: np.ndarray, const: ModelConstants, h: float, bdf2: bool
-) -> fast.StepReport:
-    """One planar fast step of ``h`` (implicit Euler, or BDF2 with ``bdf2``) on ``ws``."""
-    return fast.planar_step(ws, masses, const, h, bdf2)
-
-
 @njit(**fs.KERNEL)
-def spatial_prescribe(
-    ws: fs.SpatialWorkspace,
+def chain_prescribe(
+    ws: fs.Workspace,
     t: float,
     base_lengths: np.ndarray,
     vertical: np.ndarray,
@@ -40,15 +23,15 @@ def spatial_prescribe(
     stretch: np.ndarray,
     row: int,
 ) -> None:
-    """The spatial step's prescribed motion at ``t`` into ``ws.rest``'s rows from ``row`` (0: at ``t``, 4: at
+    """The step's prescribed motion at ``t`` into ``ws.rest``'s rows from ``row`` (0: at ``t``, 4: at
     ``t + h``), with the waves' rotation."""
     fs.set_wave_rotation(ws, vertical, lateral)
     fs.prescribe(ws, t, base_lengths, vertical, lateral, stretch, row)
 
 
 @njit(**fs.KERNEL)
-def spatial_step(
-    ws: fs.SpatialWorkspace,
+def chain_step(
+    ws: fs.Workspace,
     masses: np.ndarray,
     inv_mass: np.ndarray,
     const: SpatialConstants,
@@ -56,6 +39,29 @@ def spatial_step(
     bdf2: bool,
     cos_heading: float = 1.0,
     sin_heading: float = 0.0,
-) -> fast.StepReport:
-    """One spatial fast step of ``h`` on ``ws``."""
-    return fs.spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_heading, sin_heading)
+) -> fs.StepReport:
+    """One fast step of ``h`` on ``ws`` (planar or spatial, by its axes)."""
+    return fs.chain_step(ws, masses, inv_mass, const, h, bdf2, cos_heading, sin_heading)
+
+
+@njit(**fs.KERNEL)
+def chain_step_ends(ws: fs.Workspace, const: SpatialConstants) -> bool:
+    """What the run does between two steps: whether a slide reversed (the next step is then an Euler step, as
+    after a mode change), and the commands at ``t + h`` made the next step's at ``t``."""
+    reversed_slide = fs.reversed_slides(ws, const)
+    fs.next_commands(ws)
+    return reversed_slide
+
+
+@njit(**fs.KERNEL)
+def chain_banded_solve(
+    band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, axes: tuple[int, ...]
+) -> bool:
+    """The step's banded solve of a chain moving along ``axes``."""
+    return fs.banded_solve(band, inv_pivot, rhs, tmp, axes)
+
+
+@njit(**fs.KERNEL)
+def chain_project_rods(ws: fs.Workspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float, float]:
+    """The step's projection onto the rods, the start heading +x."""
+    return fs.project_rods(fs.rods_view(ws), inv_mass, compliance, 1.0, 0.0)

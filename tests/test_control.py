@@ -1,4 +1,4 @@
-"""Closed-loop control from Python at a control rate (issue 12 item 4), in the fast integrator."""
+"""Closed-loop control from Python at a control rate, in the fast integrator."""
 
 from __future__ import annotations
 

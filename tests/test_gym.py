@@ -1,4 +1,4 @@
-"""The Gymnasium environments (issue 12 item 5): wormsim/Worm-v0 and wormsim/Snake-v0."""
+"""The Gymnasium environments: wormsim/Worm-v0 and wormsim/Snake-v0."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Peristalsis that crawls (issue 12 item 6): the rods' wave on directional friction, its quasi-static limit."""
+"""Peristalsis that crawls: the rods' wave on directional friction, its quasi-static limit."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Servo limits (issue 12 item 2): a stall torque and a no-load speed on every joint, in all four integrators."""
+"""Servo limits: a stall torque and a no-load speed on every joint, in both integrators and both models."""
 
 from __future__ import annotations
 
@@ -10,7 +10,10 @@ from scipy.integrate import solve_ivp
 
 from wormsim import ConfigError, Params, simulate
 from wormsim.forces import ANGLE, TORQUE, joint_torque, servo_excess, servo_joint, servo_torque
+from wormsim.model import WormModel
 from wormsim.simulate import simulate_metrics
+from wormsim.solvers.base import window_start
+from wormsim.solvers.fast import FastSettings, run_fast
 from wormsim.spatial.worm import SpatialWorm
 
 STALL, NO_LOAD = 0.02, 2.0
@@ -185,6 +188,31 @@ def test_fast_and_reference_agree_on_gaits_held_to_their_servos(kind):
     name = "mean_speed" if kind == "worm" else "mean_ground_speed"
     assert abs(getattr(fast, name) / getattr(ref, name) - 1) < 0.01
     assert abs(getattr(fast, name) / getattr(free, name) - 1) > 0.02
+
+
+def test_the_check_refuses_the_chaotic_coarse_steps_of_a_worm_held_to_tight_servos():
+    """The reference worm held to servos of 20 N m and 3 rad/s for 6 s.  At twice the default step the fast run is
+    chaotic: starts a femtometre apart end at mean speeds that spread over more than 0.02 m/s, so step doubling at
+    the default step compares with a coarse run that rounding decides.  The checked run refines the step until two
+    runs agree, and its mean speed is the reference integrator's within 1 %."""
+    base = Params().updated(
+        {"joints.torque_limit": 20.0, "joints.speed_limit": 3.0, "run.t_end": 6.0, "run.t_settle": 2.0}
+    )
+    model = WormModel.from_params(base)
+    ws = window_start(base.run.t_end, base.run.settling_time, base.motion_omega)
+    coarse = FastSettings(dt=8e-3, check=False)
+    speeds = []
+    for shift in (0.0, 1e-15, 2e-15, 3e-15):
+        y0 = model.initial_state()
+        y0[3] += shift
+        run = run_fast(model, y0, base.run.t_end, ws, coarse)[0].run
+        speeds.append((run.com_end[0] - run.com_window_start[0]) / (base.run.t_end - ws))
+    assert max(speeds) - min(speeds) > 0.02
+    checked = simulate_metrics(base)
+    reference = simulate_metrics(base.updated({"solver.integrator": "reference"}))
+    assert checked.dt < 4e-3  # refined
+    assert checked.mean_speed == pytest.approx(reference.mean_speed, rel=0.01)
+    assert checked.max_rod_angle < 2.0 and reference.max_rod_angle < 2.0  # neither folds over
 
 
 def test_the_reference_energy_balance_closes_with_clipped_servos():

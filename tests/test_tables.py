@@ -1,4 +1,4 @@
-"""Per-joint command tables from CSV files (issue 12 item 3, second half): periodic splines for either law."""
+"""Per-joint command tables from CSV files: periodic splines for either law."""
 
 from __future__ import annotations
 

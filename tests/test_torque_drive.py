@@ -1,4 +1,4 @@
-"""The direct torque drive (``drive.law = "torque"``, issue 12 item 1) in both integrators, planar and spatial."""
+"""The direct torque drive (``drive.law = "torque"``) in both integrators, planar and spatial."""
 
 from __future__ import annotations
 

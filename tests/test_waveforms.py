@@ -1,4 +1,4 @@
-"""Travelling waves of any periodic shape (issue 12, item 3): Fourier coefficients per harmonic as config keys.
+"""Travelling waves of any periodic shape: Fourier coefficients per harmonic as config keys.
 
 The law itself (the series and its rate) is tested in ``tests/test_forces.py``; here both integrators run it."""
 

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, NamedTuple
 
 import pandas as pd
 
 from wormsim.demands import METRIC_NAMES, ActuatorDemands
-from wormsim.model import WormModel
 from wormsim.params import Params
-from wormsim.simulate import check_run_memory, check_supported
+from wormsim.simulate import build_model, check_run_memory, check_supported
 from wormsim.solvers.base import run_metrics, window_start
 from wormsim.solvers.fast import (
     STATUS_INACCURATE,
@@ -46,56 +44,6 @@ COLUMNS = (
 )
 
 
-class FastRun(NamedTuple):
-    """What :func:`run_fast_metrics` needs of one fast run, planar or spatial."""
-
-    outcome: Any
-    """:class:`~wormsim.solvers.fast.FastOutcome` or :class:`~wormsim.solvers.fast_spatial.SpatialOutcome`."""
-    cause: Callable[[Any], str]
-    """The kernel's ``failure_cause``."""
-    status_names: dict[int, str]
-    total_mass: float
-    """kg."""
-    com_start: tuple[float, float]
-    """Centre of mass ``(x, y)`` at the start, m."""
-    com_window_start: tuple[float, float]
-    com_end: tuple[float, float]
-
-
-def _fast_run(params: Params, ws: float) -> FastRun:
-    """The fast integrator on ``params`` (planar or spatial), metrics only."""
-    run = params.run
-    settings = FastSettings.from_params(params)
-    if params.is_spatial:
-        from wormsim.solvers import fast_spatial
-        from wormsim.spatial.worm import SpatialWorm
-
-        spatial = SpatialWorm.from_params(params)
-        outcome = fast_spatial.run_fast_spatial(spatial, spatial.initial_state(), run.t_end, ws, settings)[0]
-        s = outcome.run
-        return FastRun(
-            outcome,
-            fast_spatial.failure_cause,
-            fast_spatial.SPATIAL_STATUS_NAMES,
-            float(spatial.masses.sum()),
-            s.com_start,
-            s.com_window_start,
-            s.com_end,
-        )
-    model = WormModel.from_params(params)
-    outcome = run_fast(model, model.initial_state(), run.t_end, ws, settings)[0]
-    s = outcome.run
-    return FastRun(
-        outcome,
-        failure_cause,
-        STATUS_NAMES,
-        float(model.masses.sum()),
-        (s.com_start, 0.0),
-        (s.com_window_start, 0.0),
-        (s.com_end, 0.0),
-    )
-
-
 def run_fast_metrics(params: Params) -> dict:
     """One fast simulation without time series: the row of :func:`simulate_batch` for ``params``.
 
@@ -106,19 +54,22 @@ def run_fast_metrics(params: Params) -> dict:
     check_run_memory(params)
     run = params.run
     ws = window_start(run.t_end, run.settling_time, params.motion_omega)
-    fast = _fast_run(params, ws)
-    outcome, summary = fast.outcome, fast.outcome.run
+    model = build_model(params)
+    outcome = run_fast(model, model.initial_state(), run.t_end, ws, FastSettings.from_params(params))[0]
+    summary = outcome.run
     work = summary.actuator_work
+    com_start, com_window_start, com_end = summary.com_start, summary.com_window_start, summary.com_end
+    total_mass = float(model.masses.sum())
     mean_speed, distance, cot = run_metrics(
-        fast.com_start[0], fast.com_window_start[0], fast.com_end[0], work, fast.total_mass, run.g, run.t_end, ws
+        com_start[0], com_window_start[0], com_end[0], work, total_mass, run.g, run.t_end, ws
     )
-    lateral = (fast.com_end[1] - fast.com_window_start[1]) / (run.t_end - ws)
+    lateral = (com_end[1] - com_window_start[1]) / (run.t_end - ws)
     message = ""
     if outcome.status == STATUS_INACCURATE:
-        message = f"finished, but {fast.cause(outcome)}"
+        message = f"finished, but {failure_cause(outcome)}"
         mean_speed = distance = cot = lateral = math.nan
     elif outcome.status != STATUS_OK:
-        message = f"stopped at t = {summary.t_stop:.6g} s: {fast.cause(outcome)}"
+        message = f"stopped at t = {summary.t_stop:.6g} s: {failure_cause(outcome)}"
         mean_speed = distance = cot = lateral = math.nan
     return {
         "mean_speed": mean_speed,
@@ -128,7 +79,7 @@ def run_fast_metrics(params: Params) -> dict:
         "cost_of_transport": cot,
         "max_constraint_error": summary.max_length_error,
         "max_rod_angle": outcome.max_rod_angle,
-        "status": fast.status_names[outcome.status],
+        "status": STATUS_NAMES[outcome.status],
         "message": message,
         "actuator_work": work,
         "actuator_positive_work": summary.actuator_positive_work,

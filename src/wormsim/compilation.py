@@ -19,7 +19,7 @@ import time
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, NamedTuple
 
 from wormsim.params import Params
 
@@ -32,9 +32,9 @@ class CompilationWarning(UserWarning):
 
 
 COMPILE_SECONDS: dict[str, float] = {
-    "planar_run": 30.0,
+    "planar fast": 25.0,
     "planar series": 25.0,
-    "spatial_run": 30.0,
+    "spatial fast": 30.0,
     "spatial series": 20.0,
     "planar reference": 40.0,
     "spatial reference": 60.0,
@@ -47,48 +47,66 @@ WARM_UP_OVERRIDES = {"body.N": 4, "run.t_end": 0.02, "run.t_settle": 0.0, "run.o
 """The tiny run that compiles (or loads) an integrator's functions: every argument has the types a real run's has."""
 
 
-def _key_pieces(params: Params, series: bool) -> dict[str, list[Any]]:
-    """The compiled functions (the outermost of each call tree) a run of ``params`` needs, by piece of
-    :data:`COMPILE_SECONDS`."""
-    pieces: dict[str, list[Any]] = {}
+class Compiled(NamedTuple):
+    """A compiled function a run needs (the outermost of its call tree), and which of its variants."""
+
+    function: Any
+    """A numba dispatcher."""
+    dimension: int | None = None
+    """The node axes of the chain its first argument's workspace moves (the compiled step's variants, planar and
+    spatial, of the one function :func:`~wormsim.solvers.fast_step.chain_run`); ``None``: any variant."""
+
+
+def _key_pieces(params: Params, series: bool) -> dict[str, list[Compiled]]:
+    """The compiled functions a run of ``params`` needs, by piece of :data:`COMPILE_SECONDS`."""
+    pieces: dict[str, list[Compiled]] = {}
+    if params.solver.integrator == "fast":
+        from wormsim.solvers.fast_step import chain_run
+
+        dimension = 3 if params.is_spatial else 2
+        pieces[f"{'spatial' if params.is_spatial else 'planar'} fast"] = [Compiled(chain_run, dimension)]
     if params.is_spatial:
         from wormsim.spatial import model as spatial_model
         from wormsim.spatial.jacobian import banded_blocks
 
-        if params.solver.integrator == "fast":
-            from wormsim.solvers.fast_spatial import spatial_run
-
-            pieces["spatial_run"] = [spatial_run]
-        else:
-            pieces["spatial reference"] = [spatial_model.spatial_derivative, spatial_model.motion_at, banded_blocks]
+        if params.solver.integrator != "fast":
+            functions = [spatial_model.spatial_derivative, spatial_model.motion_at, banded_blocks]
+            pieces["spatial reference"] = [Compiled(f) for f in functions]
         if series:
-            pieces["spatial series"] = [spatial_model.spatial_sample_series]
+            pieces["spatial series"] = [Compiled(spatial_model.spatial_sample_series)]
         return pieces
     from wormsim import model
 
-    if params.solver.integrator == "fast":
-        from wormsim.solvers.fast import planar_run
-
-        pieces["planar_run"] = [planar_run]
-    else:
+    if params.solver.integrator != "fast":
         from wormsim import jacobians
 
-        pieces["planar reference"] = [model.state_derivative, model.motion_at, jacobians.banded_blocks]
+        functions = [model.state_derivative, model.motion_at, jacobians.banded_blocks]
+        pieces["planar reference"] = [Compiled(f) for f in functions]
     if series:
-        pieces["planar series"] = [model.sample_series, model.prescribed_series]
+        pieces["planar series"] = [Compiled(model.sample_series), Compiled(model.prescribed_series)]
     return pieces
 
 
-def _key_functions(params: Params, series: bool) -> list[Any]:
-    """The compiled functions (the outermost of each call tree) a run of ``params`` needs."""
+def _key_functions(params: Params, series: bool) -> list[Compiled]:
+    """The compiled functions a run of ``params`` needs."""
     return [f for functions in _key_pieces(params, series).values() for f in functions]
 
 
-def _ready(function: Any) -> bool:
-    """Whether ``function`` has machine code in this process already, or an up-to-date entry in the disk cache
+def _dimension(signature: tuple) -> int:
+    """The node axes of the workspace that is the first argument of a compiled ``signature`` (its ``axes``, a
+    tuple of that length)."""
+    return len(signature[0].types[0])
+
+
+def _ready(compiled: Compiled) -> bool:
+    """Whether ``compiled`` has machine code in this process already, or an up-to-date entry in the disk cache
     (an index whose source has changed since it was written, after an upgrade, counts as not cached, as numba
     counts it)."""
-    return bool(function.overloads) or bool(function._cache._cache_file._load_index())
+    function = compiled.function
+    signatures = [*function.overloads, *(key[0] for key in function._cache._cache_file._load_index())]
+    if compiled.dimension is None:
+        return bool(signatures)
+    return any(_dimension(signature) == compiled.dimension for signature in signatures)
 
 
 def is_cached(params: Params, series: bool = False) -> bool | None:

@@ -4,8 +4,8 @@ Every ``control_dt`` the compiled loop returns to Python with the state (:class:
 returns the joints' commands (rest angles, or torques under ``drive.law = "torque"``), and the loop runs on with
 those commands held until the next call.  The commands replace the travelling waves (and their soft start); the
 law, the joints' springs and dampers and the servos' limits apply to them as to the waves.  In the fast integrator
-each piece between two calls is a run of the compiled loop (:func:`~wormsim.solvers.fast.planar_run`,
-:func:`~wormsim.solvers.fast_spatial.spatial_run`) that resumes the contact modes of the one before; its first
+each piece between two calls is a run of the compiled loop (:func:`~wormsim.solvers.fast_step.chain_run`) that
+resumes the contact modes of the one before; its first
 step is an implicit Euler step (the commands jump: BDF2's history does not hold across the jump).  In the reference
 integrator each piece is an event-driven run (:func:`run_controlled_reference`).  A rest angle
 that jumps does work on its spring at once: that work, ``k/2 ((psi - psi0_new)^2 - (psi - psi0_old)^2)`` per joint,
@@ -28,7 +28,7 @@ from wormsim.demands import N_SUMS, merge_sums, seed_demands
 from wormsim.errors import ConfigError, SimulationError
 from wormsim.forces import HARMONIC_TERMS, TORQUE
 from wormsim.kinematics import joint_angle_rates, joint_angles
-from wormsim.solvers import fast
+from wormsim.solvers import fast, fast_step
 from wormsim.solvers.base import Trajectory
 
 if TYPE_CHECKING:
@@ -116,7 +116,7 @@ class Piece(NamedTuple):
     """What one :meth:`ControlSession.advance` yields."""
 
     summary: object
-    """The compiled loop's run summary of the piece (:class:`~wormsim.solvers.fast.RunSummary` or the spatial one)."""
+    """The compiled loop's run summary of the piece (:class:`~wormsim.solvers.fast_step.RunSummary`)."""
     times: np.ndarray
     """The times of its saved samples, shape (S,) (its first sample, the piece's start, is left out after the
     first piece: it is the end of the piece before)."""
@@ -157,33 +157,20 @@ class ControlSession:
         self.pieces = 0
         self.compiled_seconds = 0.0
         """Wall time spent in the compiled loop so far, s."""
-        if spatial:
-            from wormsim.solvers import fast_spatial
-
-            self.ws = fast_spatial.make_workspace(n, model.const.contact_radius > 0.0)
-            fast_spatial.load_state(self.ws, self.y)
-            fast_spatial.initial_modes(self.ws, model.const)
-            self.modes = self.ws.modes[0]
-        else:
-            self.ws = fast.make_workspace(n, model.const.contact_radius > 0.0)
-            fast.load_workspace(self.ws, self.y, model.masses, model.const, self.dt)
-            self.modes = self.ws.modes[fast.MODE]
+        # the held commands' waves, made once and refilled in place for each piece
+        self._waves = held_waves(model, np.zeros(self.shape))
+        self._body, self._const = fast_step.chain_model(model, *self._waves)
+        self.ws = fast_step.chain_workspace(fast_step.ChainModel(self._body, self._const))
+        fast_step.load_state(self.ws, self.y)
+        fast_step.initial_modes(self.ws, self._const)
+        self.modes = self.ws.modes[fast_step.MODE]
         start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])
         seed_demands(self.ws.demands, start_torque[0], start_rate[0])  # the demands' first sample, at t = 0
         self._y_end = np.empty_like(self.y)
         self._entries: dict[Any, Any] = {}
         self._no_samples = (np.empty((0, self.y.size)), np.empty((0, n), dtype=np.int64))
-        # the held commands' waves, made once and refilled in place for each piece
         joints = self.shape[-1]
-        header = 6 if spatial else 0  # the spatial waves' arrays start with their amplitude .. soft start
-        self._constant = slice(header + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constant terms
-        if spatial:
-            self._waves = held_waves(model, np.zeros(self.shape))
-        else:
-            self._wave = _held(np.zeros(joints))
-            self._prescribed = model.prescribed._replace(
-                amplitude=0.0, offset=0.0, soft_start=0.0, harmonics=self._wave
-            )
+        self._constant = slice(fast_step.WAVE_SHAPE + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constants
 
     def _call(self, dispatcher: Any, args: tuple) -> Any:
         """``dispatcher(*args)``; from the second piece on, straight into the machine code compiled for these
@@ -228,7 +215,7 @@ class ControlSession:
         else:
             out_y, out_mode = self._no_samples
         t0 = self.t
-        plan = fast.RunPlan(
+        plan = fast_step.RunPlan(
             dt=self.dt,
             n_steps=steps,
             order=self.settings.order,
@@ -237,22 +224,16 @@ class ControlSession:
             resume=self.pieces > 0,
         )
         entered = time.perf_counter()
+        vertical, lateral = self._waves
         if self.spatial:
-            from wormsim.solvers import fast_spatial
-
-            vertical, lateral = self._waves
             vertical[self._constant] = commands[0]
             lateral[self._constant] = commands[1]
-            body = fast_spatial.spatial_body(model, vertical, lateral)
-            samples = fast.Samples(every, out_y, out_mode)
-            summary = self._call(
-                fast_spatial.spatial_run, (self.ws, self.y, body, model.const, plan, samples, self._y_end)
-            )
         else:
-            self._wave[self._constant] = commands
-            body = fast.PlanarBody(model.masses, model.base_lengths, self._prescribed)
-            samples = fast.Samples(every, out_y, out_mode)
-            summary = self._call(fast.planar_run, (self.ws, self.y, body, model.const, plan, samples, self._y_end))
+            vertical[self._constant] = commands
+        samples = fast_step.Samples(every, out_y, out_mode)
+        summary = self._call(
+            fast_step.chain_run, (self.ws, self.y, self._body, self._const, plan, samples, self._y_end)
+        )
         self.y, self._y_end = self._y_end, self.y
         self.compiled_seconds += time.perf_counter() - entered
         times = _NO_TIMES
@@ -305,37 +286,29 @@ def run_controlled(
         if session.every:
             commands.append(np.repeat(session.held[None], piece.times.size, axis=0))
         overhead += done - tick - (after - before)
-        if piece.summary.status != fast.STATUS_OK:
+        if piece.summary.status != fast_step.STATUS_OK:
             break
     summaries = [p.summary for p in pieces]
     in_compiled = session.compiled_seconds
     overhead -= in_compiled
     y = session.y
-    run = _combined(summaries, spatial, y[session.work_row :])
+    run = _combined(summaries, y[session.work_row :])
     outcome = fast.FastOutcome(
-        run.status,
-        run,
-        run.linear_solves,
-        int(round(session.t / session.dt)),
-        session.dt,
-        math.nan,
-        math.acos(max(-1.0, min(1.0, run.min_heading_cos if spatial else run.min_rod_cos))),
-        session.ws.demands[:N_SUMS, : model.n_actuators].copy(),
+        status=run.status,
+        run=run,
+        linear_solves=run.linear_solves,
+        n_steps=int(round(session.t / session.dt)),
+        dt=session.dt,
+        speed_error_estimate=math.nan,
+        max_rod_angle=math.acos(max(-1.0, min(1.0, run.min_heading_cos))),
+        demand_sums=session.ws.demands[:N_SUMS].copy(),
     )
     n = model.n_nodes
     if session.every:
         out = tuple(np.concatenate([getattr(p, name) for p in pieces]) for name in ("times", "states", "modes"))
     else:
         out = (np.zeros(0), np.zeros((0, y.size)), np.zeros((0, n), dtype=np.int64))
-    if spatial:
-        from wormsim.solvers import fast_spatial
-
-        coms = (run.com_start, run.com_window_start, run.com_end)
-        causes = fast_spatial.CAUSES
-    else:
-        coms = ((run.com_start, 0.0), (run.com_window_start, 0.0), (run.com_end, 0.0))
-        causes = fast.CAUSES
-    traj = fast.fast_trajectory(outcome, *out, y, session.work_row, coms, causes)
+    traj = fast.fast_trajectory(model, outcome, *out, y)
     traj.commands = np.concatenate(commands) if session.every else np.zeros((0, *session.shape))
     return traj, ControlledRun(len(pieces), in_controller, in_compiled, overhead)
 
@@ -437,9 +410,14 @@ def _merged(
     return traj
 
 
-def held_waves(model: SpatialWorm, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The spatial model's vertical and lateral wave arrays that hold ``commands`` (shape (2, J)): no amplitude,
-    offset or soft start, the commands as constant tables."""
+def held_waves(model: WormModel | SpatialWorm, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The wave parameter arrays of the compiled step (:func:`~wormsim.solvers.fast_step.chain_model`) that hold
+    ``commands`` (shape (2, J) in space, (J,) in the plane): no amplitude, offset or soft start, the commands as
+    constant tables (the planar worm's lateral wave holds nothing)."""
+    if commands.ndim == 1:
+        pres = model.prescribed._replace(amplitude=0.0, offset=0.0, soft_start=0.0)
+        vertical = fast_step.planar_wave(pres, _held(commands))
+        return vertical, np.zeros_like(vertical)
     vertical = np.concatenate([[0.0, model.vertical[1], model.vertical[2], 0.0, 0.0, 0.0], _held(commands[0])])
     lateral = np.concatenate([[0.0, model.lateral[1], model.lateral[2], 0.0, 0.0, 0.0], _held(commands[1])])
     return vertical, lateral
@@ -525,13 +503,13 @@ def _spring_jump(
         works[4] += float(np.sum(np.maximum(jump, 0.0)))
 
 
-def _combined(summaries: list, spatial: bool, works: np.ndarray):
+def _combined(summaries: list, works: np.ndarray) -> fast_step.RunSummary:
     """One run summary of the pieces: the first's start, the window's start where it fell, the last's end;
     the largest errors, the summed events and solves, the works of the final state."""
     first, last = summaries[0], summaries[-1]
     window = next((s.com_window_start for s in summaries if np.all(np.isfinite(s.com_window_start))), first.com_start)
     total = lambda name: sum(getattr(s, name) for s in summaries)  # noqa: E731
-    common = dict(
+    return fast_step.RunSummary(
         status=last.status,
         t_stop=last.t_stop,
         com_window_start=window,
@@ -546,7 +524,5 @@ def _combined(summaries: list, spatial: bool, works: np.ndarray):
         contact_switches=total("contact_switches"),
         unsettled_steps=total("unsettled_steps"),
         linear_solves=total("linear_solves"),
+        min_heading_cos=min(s.min_heading_cos for s in summaries),
     )
-    if spatial:
-        return type(first)(**common, min_heading_cos=min(s.min_heading_cos for s in summaries))
-    return type(first)(**common, min_rod_cos=min(s.min_rod_cos for s in summaries))

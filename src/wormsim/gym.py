@@ -44,6 +44,7 @@ from wormsim.control import ControlSession, ControlState
 from wormsim.params import Params
 from wormsim.simulate import build_model, check_supported
 from wormsim.solvers import fast
+from wormsim.solvers.fast_step import CAUSES, MAX_LENGTH_ERROR, STATUS_OK
 
 SNAKE_COMMAND_RATE = 2.0
 """The command rate limit of ``wormsim/Snake-v0``, rad/s (see the module's text)."""
@@ -126,7 +127,6 @@ class WormEnv(gymnasium.Env):
         self._com = np.zeros(3)
         self.max_change = math.inf if command_rate is None else float(command_rate) * self.control_dt
         """Largest change of the held commands per step (``command_rate * control_dt``)."""
-        self._causes = fast_spatial_causes() if self.spatial else fast.CAUSES
         self._session: ControlSession | None = None
         self._ended: dict[str, Any] | None = None
         self._held = np.zeros(shape)
@@ -221,9 +221,9 @@ class WormEnv(gymnasium.Env):
         self._steps += 1
         self._state = self._session.state()
         observation = self._observe(self._state)
-        if piece.summary.status != fast.STATUS_OK:  # diverged (the loop stops at a non-finite state too)
+        if piece.summary.status != STATUS_OK:  # diverged (the loop stops at a non-finite state too)
             self._session = None
-            cause = self._causes.get(piece.summary.status, "diverged").format(fast.MAX_LENGTH_ERROR)
+            cause = CAUSES.get(piece.summary.status, "diverged").format(MAX_LENGTH_ERROR)
             self._ended = {"t": float(piece.summary.t_stop), "diverged": True, "cause": cause}
             return np.nan_to_num(observation), 0.0, True, False, dict(self._ended)
         speed = float((self._com[:2] - before[:2]) @ self._heading) / self.control_dt
@@ -234,13 +234,6 @@ class WormEnv(gymnasium.Env):
         truncated = self._steps >= self.episode_steps
         info = {"t": self._session.t, "speed": speed, "commands": commands.copy()}
         return observation, float(reward), False, truncated, info
-
-
-def fast_spatial_causes() -> dict[int, str]:
-    """The spatial fast integrator's causes of a stop, by status (imported where a snake is made)."""
-    from wormsim.solvers import fast_spatial
-
-    return fast_spatial.CAUSES
 
 
 def snake_params() -> Params:

@@ -220,11 +220,9 @@ def _integrate(
     first call of each compiled function in a process; :func:`~wormsim.compilation.loading_time`)."""
     import importlib
 
-    # the modules a run imports where it uses them (scipy.integrate, the spatial kernels), imported before the clock
+    # the module a run imports where it uses it (scipy.integrate), imported before the clock
     if params.solver.integrator == "reference":
         importlib.import_module("wormsim.solvers.reference")
-    elif params.is_spatial:
-        importlib.import_module("wormsim.solvers.fast_spatial")
     with loading_time() as loading:
         wall = time.perf_counter()
         traj = _run_integrator(params, model, y_start, ws, series, progress, controller, control_dt)
@@ -262,12 +260,7 @@ def _run_integrator(
         custom = isinstance(model, WormModel) and model.custom  # a Python control or rod-length function
         if progress and not series and not custom and shows_fast_progress(params):
             return _fast_with_progress(model, y_start, run.t_end, ws, settings)
-        if params.is_spatial:
-            from wormsim.solvers.fast_spatial import integrate_fast_spatial
-
-            traj = integrate_fast_spatial(model, y_start, run.t_end, ws, settings, output_dt)
-        else:
-            traj = integrate_fast(model, y_start, run.t_end, ws, settings, output_dt)
+        traj = integrate_fast(model, y_start, run.t_end, ws, settings, output_dt)
     else:
         from wormsim.solvers.reference import integrate  # scipy.integrate: imported where it is used
 
@@ -300,9 +293,7 @@ def shows_fast_progress(params: Params) -> bool:
 def _fast_with_progress(
     model: WormModel | SpatialWorm, y_start: np.ndarray, t_end: float, ws: float, settings: FastSettings
 ) -> Trajectory:
-    """:func:`~wormsim.solvers.fast.integrate_fast` (or the spatial model's
-    :func:`~wormsim.solvers.fast_spatial.integrate_fast_spatial`) of a metrics-only run, with its progress on
-    stderr.
+    """:func:`~wormsim.solvers.fast.integrate_fast` of a metrics-only run, with its progress on stderr.
 
     The run saves :data:`PROGRESS_PROBES` probe states (the metrics do not depend on the samples, nor the steps
     on their spacing: the result is that of the run without them), in a worker thread (the compiled loop releases
@@ -316,32 +307,9 @@ def _fast_with_progress(
     plan.out_y[:, 0] = np.nan  # a probe is filled when its first entry is a number
     outcome: list[object] = []
 
-    spatial = not isinstance(model, WormModel)
-
     def work() -> None:
         try:
-            if spatial:
-                from wormsim.solvers.fast_spatial import spatial_simulation
-
-                outcome.append(spatial_simulation(model, y_start, t_end, ws, settings, plan))
-                return
-            outcome.append(
-                fast_simulation(
-                    y_start,
-                    model.masses,
-                    model.base_lengths,
-                    model.prescribed,
-                    model.const,
-                    plan.n_steps,
-                    plan.dt,
-                    ws,
-                    plan.out_every,
-                    settings,
-                    plan.out_y,
-                    plan.out_mode,
-                    plan.y_end,
-                )
-            )
+            outcome.append(fast_simulation(model, y_start, t_end, ws, settings, plan))
         except BaseException as exc:  # re-raised in the caller's thread
             outcome.append(exc)
 
@@ -364,13 +332,7 @@ def _fast_with_progress(
     result = outcome[0]
     if isinstance(result, BaseException):
         raise result
-    empty = plan.out_y[:0], plan.out_mode[:0]
-    if spatial:
-        from wormsim.solvers.fast_spatial import spatial_trajectory
-
-        return spatial_trajectory(model, result, np.zeros(0), *empty, plan.y_end)
-    coms = ((result.run.com_start, 0.0), (result.run.com_window_start, 0.0), (result.run.com_end, 0.0))
-    return fast_trajectory(result, np.zeros(0), *empty, plan.y_end, 4 * model.n_nodes, coms)
+    return fast_trajectory(model, result, np.zeros(0), plan.out_y[:0], plan.out_mode[:0], plan.y_end)
 
 
 def simulate(

@@ -39,7 +39,7 @@ CASES: dict[str, dict] = {
     "worm_euler": {"solver.order": 1},
     "worm_smooth": {"ground.friction": "smooth"},
     "torque_law": {"drive.law": "torque", "drive.torque": 500.0, "drive.torque_offset": 40.0},
-    "servo_limits": {"joints.torque_limit": 20.0, "joints.speed_limit": 3.0},
+    "servo_limits": {"joints.torque_limit": 20.0, "joints.speed_limit": 3.0, "solver.dt": 5e-4},
     "self_contact": {"body.N": 10, "drive.theta": 5.75, "body.radius": 0.02},
     "no_joints": {"body.N": 2},
     "snake": {

@@ -2,140 +2,70 @@
 
 from __future__ import annotations
 
+import kernel_hooks
 import numpy as np
 import pytest
-from numba import njit
 
 from wormsim import Params, SimulationError, simulate
 from wormsim.batch import simulate_batch
 from wormsim.contact import STICK
 from wormsim.gaits import GAIT_RANGES, random_gaits
 from wormsim.kinematics import constraint_jacobian
-from wormsim.model import WormModel
-from wormsim.solvers import fast
-from wormsim.solvers.fast import _project_rods, step_count
-
-
-@njit
-def banded_solve(*args):
-    """The kernel's banded solve, called from Python (the kernel's own functions have no Python wrapper)."""
-    return fast.banded_solve(*args)
-
-
-@njit
-def assemble(ws, const, h, bdf2):
-    """The kernel's assembly of the step's system, called from Python."""
-    fast.assemble(ws, const, fast.step_formula(h, bdf2, const))
-
-
-@njit
-def project_rods(*args):
-    """The kernel's rod projection, called from Python."""
-    return _project_rods(*args)
+from wormsim.solvers import fast_step as fs
+from wormsim.solvers.fast import step_count
 
 
 def _fast(**updates: object) -> Params:
     return Params().updated({"solver.integrator": "fast", **updates})
 
 
-def _node_block_system(rng: np.random.Generator, n: int, joints: bool) -> np.ndarray:
-    """A dense SPD matrix with the planar step system's structure: node p adds a 5x5 block ``u^T W u`` at row
-    2p + 1 (only the unknowns that exist), the joints their diagonal; identity rows elsewhere."""
-    size = 2 * n + 4
+def _node_block_system(rng: np.random.Generator, n: int, k: int, joints: bool) -> np.ndarray:
+    """A dense SPD matrix with the structure of the step's system for ``k`` angles per joint: node p adds a block
+    ``u^T W u`` over its ``3k + 2`` unknowns from row :func:`~wormsim.solvers.fast_step.node_row` (only those that
+    exist: rod ``a`` at row ``(k + 1) a + 3k + 1``, joint ``j``'s angles the ``k`` rows after it), the rods their
+    compliance and the joints their ``1 / (b + c k)`` on the diagonal; identity rows elsewhere."""
+    width = 3 * k + 1
+    size = (k + 1) * n + width
+    rods = {(k + 1) * a + width for a in range(n - 1)}
+    angles = {(k + 1) * j + width + 1 + c for j in range(n - 2) for c in range(k)} if joints else set()
     dense = np.zeros((size, size))
-    rows = set(2 * k + 4 for k in range(n - 1)) | (set(2 * j + 5 for j in range(n - 2)) if joints else set())
     for p in range(n):
-        block = [2 * p + 1 + a for a in range(5) if 2 * p + 1 + a in rows]
-        u = rng.normal(size=(len(block), 2))
-        dense[np.ix_(block, block)] += u @ np.diag(rng.uniform(0.5, 1.5, 2)) @ u.T
+        first = (k + 1) * p + k
+        block = [first + slot for slot in range(3 * k + 2) if first + slot in rods | angles]
+        u = rng.normal(size=(len(block), k + 1))
+        dense[np.ix_(block, block)] += u @ np.diag(rng.uniform(0.5, 1.5, k + 1)) @ u.T
     for i in range(size):
-        if i in rows:
-            dense[i, i] += 5.0 if i % 2 else 1e-3  # the joints' 1 / (b + c k); the rods' compliance
-        else:
-            dense[i, i] = 1.0
+        dense[i, i] += 1e-3 if i in rods else 5.0 if i in angles else 1.0
+        if i not in rods | angles:
+            dense[i, :], dense[:, i], dense[i, i] = 0.0, 0.0, 1.0
     return dense
 
 
+@pytest.mark.parametrize("axes", [fs.PLANAR_AXES, fs.SPATIAL_AXES])
 @pytest.mark.parametrize("n, joints", [(2, False), (3, True), (3, False), (5, True), (20, True), (50, True)])
-def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints):
-    """Against a dense solve, on systems with the step's structure: it eliminates each row over its profile
-    only (a rod's row reaches 3 columns left, a joint's 4), which is exact for those systems."""
-    dense = _node_block_system(rng, n, joints)
-    size = dense.shape[0]
-    band = np.zeros((size, 5))
-    for i in range(size):
-        for d in range(5):
-            if i - d >= 0:
-                band[i, d] = dense[i, i - d]
+def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints, axes):
+    """Against a dense solve, on systems with the step's structure in the plane and in space: it eliminates each
+    row over its profile only (a rod's row reaches ``2k + 1`` columns left, its joint's rows one further each),
+    which is exact for those systems; a pivot that is not positive, anywhere, is reported."""
+    k = len(axes) - 1
+    dense = _node_block_system(rng, n, k, joints)
+    size, columns = dense.shape[0], 3 * k + 2
+    band = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(columns)] for i in range(size)])
     rhs = rng.normal(size=size)
     expected = np.linalg.solve(dense, rhs)
-    assert banded_solve(band, np.zeros(size), rhs, np.zeros(5))
+    assert kernel_hooks.chain_banded_solve(band, np.zeros(size), rhs, np.zeros(columns), axes)
     np.testing.assert_allclose(rhs, expected, rtol=1e-11, atol=1e-12 * np.abs(expected).max())
-    for row in (4, size // 2 + 1, size - 1):  # a pivot that is not positive, anywhere, is reported
-        bad = np.zeros((size, 5))
+    for row in (3 * k + 1, size // 2 + 1, size - 1):
+        bad = np.zeros((size, columns))
         bad[:, 0] = 1.0
         bad[row, 0] = -1.0
-        assert not banded_solve(bad, np.zeros(size), np.zeros(size), np.zeros(5))
-
-
-@pytest.mark.parametrize("n", [2, 3, 7, 20])
-def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n):
-    """The assembly writes each band entry once, gathered from the nodes whose unknowns meet there; against the
-    definition, ``A = sum_p E_p^T u_p^T W_p u_p E_p + C`` and ``rhs = sum_p E_p^T u_p^T W_p b_p - e`` built densely
-    node by node (node p's unknown a is row 2p + 1 + a), with random weights, directions and right-hand sides, a
-    joint without an implicit part (its unknown an identity row, its directions zero) and identity rows where a node
-    has no such unknown."""
-    model = WormModel.from_params(_fast(**{"body.N": n}))
-    const = model.const
-    ws = fast.make_workspace(n)
-    size = 2 * n + 4
-    nj = n - 2
-    joint_c = rng.uniform(0.5, 2.0, max(nj, 1))
-    if nj >= 3:
-        joint_c[1] = 0.0
-    ws.joints[fast.INV_JOINT_C] = joint_c
-    ws.rods[fast.LENGTH] = rng.uniform(0.05, 0.15, n - 1)
-    ws.rods[fast.TARGET] = rng.normal(size=n - 1)
-    for row in (fast.WX, fast.WZ):
-        ws.nodes[row] = rng.uniform(0.1, 2.0, n)
-    ws.nodes[fast.WX, 0] = 0.0  # a stuck node
-    for row in (fast.BX, fast.BZ):
-        ws.nodes[row] = rng.normal(size=n)
-
-    def exists(p: int, a: int) -> bool:
-        joint = [p - 2, None, p - 1, None, p][a]
-        if joint is not None:
-            return 0 <= joint < nj and joint_c[joint] > 0.0
-        return p >= 1 if a == 1 else p <= n - 2
-
-    dense = np.zeros((size, size))
-    rhs = np.zeros(size)
-    for p in range(n):
-        u = np.array([rng.normal(size=2) if exists(p, a) else np.zeros(2) for a in range(5)])
-        ws.directions[p], ws.directions[n + p] = u[:, 0], u[:, 1]
-        weight = np.diag(ws.nodes[[fast.WX, fast.WZ], p])
-        rows = slice(2 * p + 1, 2 * p + 6)
-        dense[rows, rows] += u @ weight @ u.T
-        rhs[rows] += u @ weight @ ws.nodes[[fast.BX, fast.BZ], p]
-    unknowns = {2 * k + 4 for k in range(n - 1)} | {2 * j + 5 for j in range(nj) if joint_c[j] > 0.0}
-    for k in range(n - 1):
-        dense[2 * k + 4, 2 * k + 4] += (
-            const.compliance * 4.0 * ws.rods[fast.LENGTH, k] ** 2 * (ws.nodes[fast.WZ, k] + ws.nodes[fast.WZ, k + 1])
-        )
-        rhs[2 * k + 4] -= ws.rods[fast.TARGET, k]
-    for j in range(nj):
-        dense[2 * j + 5, 2 * j + 5] += joint_c[j]
-    for i in set(range(size)) - unknowns:
-        assert not dense[i].any()  # nothing couples to a row without an unknown
-        dense[i, :], dense[:, i], dense[i, i], rhs[i] = 0.0, 0.0, 1.0, 0.0
-    ws.band[:] = np.nan  # every entry must be written
-    assemble(ws, const, 4e-3, True)
-    lower = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(5)] for i in range(size)])
-    np.testing.assert_allclose(ws.band, lower, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(ws.system[fast.SOLUTION], rhs, rtol=1e-14, atol=1e-15)
+        assert not kernel_hooks.chain_banded_solve(bad, np.zeros(size), np.zeros(size), np.zeros(columns), axes)
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):
+    """The planar chain's projection (:func:`~wormsim.solvers.fast_step.project_rods`): one Gauss-Newton step onto
+    the rods' lengths (quadratic convergence) and rates, mass-weighted (the vertical momentum and centre of mass
+    kept), a stuck node held along x."""
     n = 8
     angles = np.cumsum(rng.uniform(-0.6, 0.6, n - 1))
     lengths = np.full(n - 1, 0.1)
@@ -153,13 +83,14 @@ def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng
     x0, z0 = x.copy(), z.copy()
     stretch_before = constraint_jacobian(np.concatenate([x, z])) @ np.concatenate([vx, vz]) / 2 - lengths * rates
     before = np.max(np.abs(np.hypot(np.diff(x), np.diff(z)) - lengths) / lengths)
-    ws = fast.make_workspace(n)  # the blocks the projection works on
-    for row, values in ((fast.X, x), (fast.Z, z), (fast.VX, vx), (fast.VZ, vz)):
-        ws.state[row, :n] = values
-    for row, values in ((fast.LENGTH, lengths), (fast.RATE, rates), (fast.INV_2L2, 0.5 / lengths**2)):
-        ws.rods[row] = values
-    err, rate_err, min_cos = project_rods(ws.state, ws.rods, 1 / masses, mode, 0.0)
-    x, z, vx, vz = (ws.state[row, :n] for row in (fast.X, fast.Z, fast.VX, fast.VZ))
+    ws = fs.make_workspace(n, axes=fs.PLANAR_AXES)
+    ws.pos[fs.X], ws.pos[fs.NORMAL], ws.vel[fs.X], ws.vel[fs.NORMAL] = x, z, vx, vz
+    ws.modes[fs.MODE] = mode
+    for row, values in ((fs.LENGTH, lengths), (fs.LENGTH_RATE, rates), (fs.INV_2L2, 0.5 / lengths**2)):
+        ws.rod_scalars[row] = values
+    err, rate_err, min_cos = kernel_hooks.chain_project_rods(ws, 1 / masses, 0.0)
+    x, z, vx, vz = ws.pos[fs.X], ws.pos[fs.NORMAL], ws.vel[fs.X], ws.vel[fs.NORMAL]
+    assert np.all(ws.pos[fs.Y] == 0.0) and np.all(ws.vel[fs.Y] == 0.0)
     rods = np.hypot(np.diff(x), np.diff(z))
     assert min_cos == pytest.approx(np.min(np.diff(x) / lengths), rel=1e-12)
     rate_after = np.abs((np.diff(x) * np.diff(vx) + np.diff(z) * np.diff(vz)) / rods - rates)

@@ -1,69 +1,66 @@
-"""The planar worm as the fast step's special case of two node axes (``fast_spatial.PLANAR_AXES``) against the
-planar fast kernel: the same formulas reached by another assembly (the unknowns of a node ordered differently, the
-system's rows gathered rather than scattered), so the runs agree to rounding, event by event."""
+"""The planar worm as the fast step's special case of two node axes (``fast_step.PLANAR_AXES``): compiled without
+y and the lateral angles, it runs as the step of three axes does on the same planar gait, whose lateral
+quantities stay zero.  The same formulas reached by two assemblies (the system of one angle per joint, or of two
+with the lateral ones idle), so the runs agree to rounding, event by event, for every law the planar worm has."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wormsim import Params, simulate_metrics
+from wormsim import Params
 from wormsim.gaits import random_gaits
 from wormsim.model import WormModel
-from wormsim.solvers import fast_spatial as fs
 from wormsim.solvers.base import window_start
-from wormsim.solvers.fast import RunPlan, Samples
+from wormsim.solvers.fast import FastSettings, run_fast
+from wormsim.solvers.fast_step import PLANAR_AXES, STATUS_OK, chain_model, chain_workspace
+from wormsim.spatial.worm import SpatialWorm
 
 SHORT = {"run.t_end": 6.0, "run.t_settle": 2.0, "solver.check": False}
 CASES = {
-    "worm": {},
     "smooth": {"ground.friction": "smooth"},
     "self-contact": {"body.N": 10, "drive.theta": 5.75, "body.radius": 0.02},
     "no joints": {"body.N": 2},
+    "torque law": {"drive.law": "torque", "drive.torque": 2.0, "joints.k": 500.0},
+    "servo limits": {"joints.torque_limit": 20.0, "joints.speed_limit": 3.0, "solver.dt": 5e-4},  # chaotic at 4 ms
+    "peristalsis": {"body.peristalsis_amplitude": 0.3, "body.peristalsis_omega": 6.283185307179586, "drive.A": 0.0},
 }
 
 
-def planar_chain_run(params: Params) -> fs.SpatialRunSummary:
-    """``params`` run unchecked through the generic step on a planar chain, from the planar model's start."""
-    chain = fs.planar_chain(params)
-    y0 = WormModel.from_params(params).initial_state()
-    n = chain.n_nodes
-    ws = fs.make_workspace(n, chain.const.contact_radius > 0.0, fs.axes_of(chain.const))
-    assert fs.axes_of(chain.const) == fs.PLANAR_AXES
-    start = window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
-    steps = int(round(params.run.t_end / params.solver.dt))
-    plan = RunPlan(dt=params.solver.dt, n_steps=steps, order=params.solver.order, window_start=start)
-    samples = Samples(0, np.zeros((1, y0.size)), np.zeros((1, n), dtype=np.int64))
-    return fs.spatial_run(ws, y0, fs.spatial_body(chain), chain.const, plan, samples, np.zeros_like(y0))
+def _both(params: Params) -> tuple:
+    """The fast run of ``params`` on the planar chain and on the spatial one, unchecked."""
+    run = params.run
+    ws = window_start(run.t_end, run.settling_time, params.motion_omega)
+    settings = FastSettings.from_params(params)
+    planar, spatial = WormModel.from_params(params), SpatialWorm.from_params(params)
+    assert chain_workspace(chain_model(planar)).axes == PLANAR_AXES
+    a = run_fast(planar, planar.initial_state(), run.t_end, ws, settings)
+    b = run_fast(spatial, spatial.initial_state(), run.t_end, ws, settings)
+    return a, b, spatial.n_nodes
 
 
-@pytest.mark.parametrize("name", ["worm", "smooth", "self-contact", "no joints"])
-def test_the_planar_chain_runs_as_the_planar_kernel(name):
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_planar_chain_runs_as_the_spatial_chain_of_a_planar_gait(name):
     params = Params().updated({**SHORT, **CASES[name]})
-    planar = simulate_metrics(params)
-    run = planar_chain_run(params)
-    span = params.run.t_end - window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
-    speed = (run.com_end[0] - run.com_window_start[0]) / span
-    assert (run.stick_events, run.slip_events, run.contact_switches) == (
-        planar.stick_events,
-        planar.slip_events,
-        planar.contact_switches,
-    )
-    assert speed == pytest.approx(planar.mean_speed, rel=1e-11, abs=1e-15)
-    assert run.actuator_work == pytest.approx(planar.actuator_work, rel=1e-11, abs=1e-12)
-    assert run.com_end[1] == 0.0  # nothing moves along y
+    (a, _, _, _, end_a), (b, _, _, _, end_b), n = _both(params)
+    assert (a.status, b.status) == (STATUS_OK, STATUS_OK)
+    events = lambda o: (o.run.stick_events, o.run.slip_events, o.run.contact_switches)  # noqa: E731
+    assert events(a) == events(b)
+    for k in (0, 1):
+        assert a.run.com_end[k] - a.run.com_window_start[k] == pytest.approx(
+            b.run.com_end[k] - b.run.com_window_start[k], rel=1e-9, abs=1e-13
+        )
+    assert a.run.actuator_work == pytest.approx(b.run.actuator_work, rel=1e-9, abs=1e-12)
+    assert a.linear_solves == b.linear_solves
+    np.testing.assert_allclose(end_a[: 2 * n], np.concatenate([end_b[:n], end_b[2 * n : 3 * n]]), atol=1e-9)
+    assert np.all(end_b[n : 2 * n] == 0.0)  # the spatial chain's y stays zero
 
 
-def test_a_random_planar_gait_runs_as_the_planar_kernel():
+def test_a_random_planar_gait_runs_as_the_spatial_chain():
     params = random_gaits(1, seed=2026)[0].updated(SHORT)
-    planar = simulate_metrics(params)
-    run = planar_chain_run(params)
-    assert (run.stick_events, run.slip_events, run.contact_switches) == (
-        planar.stick_events,
-        planar.slip_events,
-        planar.contact_switches,
-    )
-    span = params.run.t_end - window_start(params.run.t_end, params.run.settling_time, params.motion_omega)
-    speed = (run.com_end[0] - run.com_window_start[0]) / span
-    assert speed == pytest.approx(planar.mean_speed, rel=1e-11, abs=1e-15)
-    assert run.actuator_work == pytest.approx(planar.actuator_work, rel=1e-11)
+    (a, *_), (b, *_), _ = _both(params)
+    events = lambda o: (o.run.stick_events, o.run.slip_events, o.run.contact_switches)  # noqa: E731
+    assert events(a) == events(b)
+    speed = lambda o: o.run.com_end[0] - o.run.com_window_start[0]  # noqa: E731
+    assert speed(a) == pytest.approx(speed(b), rel=1e-9, abs=1e-13)
+    assert a.run.actuator_work == pytest.approx(b.run.actuator_work, rel=1e-9)

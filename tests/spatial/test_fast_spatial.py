@@ -9,7 +9,7 @@ import kernel_hooks
 import numpy as np
 import pytest
 from conftest import SNAKE as SNAKE_GAIT
-from conftest import assert_metrics_match_samples, pushed
+from conftest import assert_first_order_in_the_step, assert_metrics_match_samples, pushed
 
 from wormsim import Params, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
@@ -17,7 +17,7 @@ from wormsim.model import WormModel
 from wormsim.result import Result
 from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast
-from wormsim.solvers.fast_spatial import STATUS_OK, run_fast_spatial
+from wormsim.solvers.fast_step import STATUS_OK
 from wormsim.spatial.worm import SpatialWorm
 
 SHORT = {"run.t_end": 14.0, "run.t_settle": 4.0}
@@ -38,15 +38,16 @@ def test_planar_configs_through_the_spatial_step_give_the_planar_step_s_numbers(
         planar = WormModel.from_params(params)
         spatial = SpatialWorm.from_params(params)
         a = run_fast(planar, planar.initial_state(), params.run.t_end, ws, settings)[0]
-        b, _, _, _, y_end = run_fast_spatial(spatial, spatial.initial_state(), params.run.t_end, ws, settings)
+        b, _, _, _, y_end = run_fast(spatial, spatial.initial_state(), params.run.t_end, ws, settings)
         assert (a.status, b.status) == (STATUS_OK, STATUS_OK), case
         assert b.dt == a.dt, case
         n = spatial.n_nodes
         assert np.all(y_end[n : 2 * n] == 0.0) and np.all(y_end[4 * n : 5 * n] == 0.0), case  # y, y'
-        va = a.run.com_end - a.run.com_window_start
+        va = a.run.com_end[0] - a.run.com_window_start[0]
         vb = b.run.com_end[0] - b.run.com_window_start[0]
         assert vb == pytest.approx(va, rel=1e-9, abs=1e-12), case
-        assert b.run.com_end[0] - b.run.com_start[0] == pytest.approx(a.run.com_end - a.run.com_start, rel=1e-9)
+        assert b.run.com_end[0] - b.run.com_start[0] == pytest.approx(a.run.com_end[0] - a.run.com_start[0], rel=1e-9)
+        assert a.run.com_end[1] == 0.0, case
         assert (b.run.stick_events, b.run.slip_events, b.run.contact_switches) == (
             a.run.stick_events,
             a.run.slip_events,
@@ -200,7 +201,7 @@ def test_a_pushed_body_sticks_below_its_static_threshold_and_slides_as_the_close
     for share, moves in ((0.97 * static, False), (1.03 * static, True)):
         push = (share * m * g * direction[0], share * m * g * direction[1])
         worm = pushed(SpatialWorm.from_params(params), push)
-        outcome, t, y, _, _ = run_fast_spatial(worm, worm.initial_state(), 1.0, 0.0, FastSettings(check=False), 0.1)
+        outcome, t, y, _, _ = run_fast(worm, worm.initial_state(), 1.0, 0.0, FastSettings(check=False), 0.1)
         assert outcome.status == STATUS_OK
         v = y[:, 3 * n : 5 * n]
         kinetic_energy = 0.5 * m * np.sum(v**2, axis=1)
@@ -258,16 +259,16 @@ def _random_state(worm: SpatialWorm, rng: np.random.Generator, stuck: tuple[int,
 def _one_fast_step(worm: SpatialWorm, y: np.ndarray, t: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The velocity change per time of one fast Euler step of ``h`` from ``y`` at ``t``, and the modes before
     and after it."""
-    from wormsim.solvers import fast_spatial as fs
+    from wormsim.solvers import fast_step as fs
 
     n = worm.n_nodes
     ws = fs.make_workspace(n)
     fs.load_state(ws, y)
     fs.initial_modes(ws, worm.const)
     mode = ws.modes[0].copy()
-    kernel_hooks.spatial_prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
-    kernel_hooks.spatial_prescribe(ws, t + h, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 4)
-    report = kernel_hooks.spatial_step(ws, worm.masses, 1.0 / worm.masses, worm.const, h, False)
+    kernel_hooks.chain_prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
+    kernel_hooks.chain_prescribe(ws, t + h, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 4)
+    report = kernel_hooks.chain_step(ws, worm.masses, 1.0 / worm.masses, worm.const, h, False)
     assert report.status == fs.STATUS_OK
     return (ws.vel - y[3 * n : 6 * n].reshape(3, n)) / h, mode, ws.modes[0].copy()
 
@@ -283,23 +284,10 @@ def test_the_fast_step_and_the_reference_model_assemble_the_same_forces(friction
         {**SNAKE, "ground.friction": friction, "ground.mu0": 2000.0, "drive.A": 0.2, "drive.theta": 1.0}
     )
     worm = SpatialWorm.from_params(params)
-    checked = 0
-    for trial in range(6):
-        y = _random_state(worm, rng, stuck=(2, 5) if friction == "stickslip" else ())
-        t = 1.3 + 0.1 * trial
-        coarse, mode, after_coarse = _one_fast_step(worm, y, t, 1e-7)
-        fine, _, after_fine = _one_fast_step(worm, y, t, 1e-8)
-        if not (np.array_equal(after_coarse, mode) and np.array_equal(after_fine, mode)):
-            continue  # a node left the ground within the step: another law than the reference's
-        reference = worm.motion(t, y, mode).acceleration
-        scale = np.abs(reference).max()
-        assert scale > 1.0
-        error_coarse = np.abs(coarse - reference).max() / scale
-        error_fine = np.abs(fine - reference).max() / scale
-        assert error_fine < 3e-4
-        assert error_coarse / error_fine > 8.0
-        checked += 1
-    assert checked >= 4
+    stuck = (2, 5) if friction == "stickslip" else ()
+    states = [(_random_state(worm, rng, stuck), 1.3 + 0.1 * trial) for trial in range(6)]
+    step = lambda y, t, h: _one_fast_step(worm, y, t, h)  # noqa: E731
+    assert_first_order_in_the_step(step, lambda t, y, mode: worm.motion(t, y, mode).acceleration, states)
 
 
 @pytest.mark.parametrize("friction", ["smooth", "stickslip"])
@@ -351,7 +339,7 @@ def test_the_vectorised_smooth_friction_is_the_law_node_by_node():
     from numba import njit
 
     from wormsim.contact import SMOOTH
-    from wormsim.solvers import fast_spatial as fs
+    from wormsim.solvers import fast_step as fs
     from wormsim.spatial.friction import SATURATION, friction_linearised
 
     @njit(cache=False)
@@ -398,7 +386,7 @@ def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n, axes):
     unknown: in the plane (K = 1, the y entries zero) and in space (K = 2)."""
     from numba import njit
 
-    from wormsim.solvers import fast_spatial as fs
+    from wormsim.solvers import fast_step as fs
 
     @njit
     def assemble(ws, const, h):

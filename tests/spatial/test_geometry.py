@@ -10,7 +10,7 @@ import pytest
 from numba import njit
 
 from wormsim.kinematics import joint_angles
-from wormsim.solvers.fast_spatial import KERNEL
+from wormsim.solvers.fast_step import KERNEL
 from wormsim.spatial.geometry import (
     FRAME_ROWS,
     bend_joints,

@@ -1,4 +1,4 @@
-"""Pictures of spatial runs (issue 10, item 6) on synthetic spatial datasets, and planar runs unchanged.
+"""Pictures of spatial runs on synthetic spatial datasets, and planar runs unchanged.
 
 The spatial model is not there yet: a short planar run's Dataset gets a lateral wave
 ``y = a sin(k x - w t) + v t`` (and the variables the spatial model adds), which is enough to

@@ -1,43 +1,50 @@
-"""The fast integrator of the spatial chain: the planar fast step (:mod:`wormsim.solvers.fast`) in 3-D.
+"""The fast integrator's compiled step and run loop, for a chain of point masses in the plane or in space.
+
+The chain moves along two node axes (x and z: the planar worm, :class:`~wormsim.model.WormModel`) or three (the
+spatial one, :class:`~wormsim.spatial.worm.SpatialWorm`); the axes are part of the workspace's type
+(:attr:`Workspace.axes`), so each dimension compiles a step of its own from the same code, and the planar step
+has neither y nor the lateral angles (``K``, the bending angles per joint, is 1 in the plane and 2 in space:
+:func:`bends`).
 
 One step from ``t`` to ``t + h`` solves for the new node velocities ``v+`` (shape (3, N)) of
 ``P+ = Ph + c v+`` and ``m (v+ - vh) / c = F(P+, v+)``, BDF2 (``Ph = (4 P - P_old) / 3``, ``c = 2h/3``)
 after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) otherwise, with
 
-* both bending angles of every joint implicit: ``tau+ = k (psi(Pp) + G (P+ - Pp) - psi0(t+h)) + b G v+``
-  for the vertical angle and likewise for the lateral one (under the torque law ``k (psi(Pp) + G (P+ - Pp)) +
-  b G v+ - tau_act(t+h)``, :func:`wormsim.forces.joint_torque`), linearised about the predicted ``Pp``
-  (:func:`wormsim.spatial.geometry.joint_bending`);
+* every bending angle of every joint implicit: ``tau+ = k (psi(Pp) + G (P+ - Pp) - psi0(t+h)) + b G v+``
+  (under the torque law ``k (psi(Pp) + G (P+ - Pp)) + b G v+ - tau_act(t+h)``,
+  :func:`wormsim.forces.joint_torque`; the servo's limits linearised, :func:`wormsim.forces.servo_linearisation`),
+  linearised about the predicted ``Pp`` (:func:`wormsim.spatial.geometry.bend_joints`);
 * the Kelvin-Voigt ground implicit in ``z``;
 * friction implicit: a stuck node holds its ground-plane velocity at zero (the friction force is the
-  multiplier); a sliding one feels the anisotropic law linearised about ``v_lin``,
-  ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_linearised`), re-linearised
-  about ``v+`` (a Newton step) where that is off by more than :data:`~wormsim.solvers.fast.NEWTON_TOL`
-  of ``mu F_n``; ``v_lin`` starts at the predicted velocity (smooth law) or the last step's ``v+`` (Coulomb);
-* the rods rigid, linearised about the midpoint of the step;
-* the self-contact (``body.radius > 0``) as in the planar step: pairs found and pushed at the state the step
-  lands on without forces (:func:`~wormsim.selfcontact.add_self_contact`), the pushes corrected at the solved
-  state until implicit with the rest (:func:`correct_contact`).
+  multiplier); a sliding one feels its law (along x in the plane, the anisotropic law in space) linearised about
+  ``v_lin``, ``F(v+) ~ F(v_lin) - D (v+ - v_lin)`` (:func:`~wormsim.spatial.friction.friction_linearised`),
+  re-linearised about ``v+`` (a Newton step) where that is off by more than :data:`NEWTON_TOL` of ``mu F_n``;
+  ``v_lin`` starts at the predicted velocity (smooth law) or the last step's ``v+`` (Coulomb);
+* the rods rigid, ``|Ph + c r'+|^2 = L(t+h)^2`` linearised about the midpoint of the step, so each step lands on
+  the constraint to O(h^3);
+* the self-contact (``body.radius > 0``): the touching pairs found at the state the step lands on without
+  forces, each push implicit for its pair alone (:func:`~wormsim.selfcontact.add_self_contact`: stable at any
+  step), then corrected at the solved state until implicit with the rest of the step (:func:`correct_contact`,
+  :data:`CONTACT_TOL`).
 
-Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a 2x2 block in
-the ground plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the two joint torque
-increments of every joint.  Interleaved along the body (rod ``k`` at row ``3k + 7``, joint ``j``'s
-vertical and lateral increments at ``3j + 8``, ``3j + 9``) node ``p`` touches the 8 rows ``3p + 2 .. 3p + 9``,
-so the system is banded with half-bandwidth 7 and a banded ``L D L^T`` solves it in O(N).  Contact and
-stick/slip modes are settled per step by an active-set loop, as in the planar step: contact while
-``z+ < 0`` and ``F_n+ > 0``; a sliding node whose velocity turns against its linearisation direction sticks
-(Coulomb); a stuck node whose holding force leaves its static ellipse slides in its slip direction
-(:func:`~wormsim.spatial.friction.slip_direction`), the worst first.  Positions and velocities are then
-projected onto the rods, and each rod's lateral-axis memory is set to its axis (the reference integrator
-lets it follow at a finite rate; only its sign matters).
+Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a block in the ground
+plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the ``K`` joint torque increments of
+every joint.  Interleaved along the body (:func:`node_row`) it is banded with half-bandwidth ``3K + 1``
+(:func:`band_width`: 4 in the plane, 7 in space), and a banded ``L D L^T`` solves it in O(N).  Contact and
+stick/slip modes are settled per step by an active-set loop: contact while ``z+ < 0`` and ``F_n+ > 0``; a
+sliding node whose velocity turns against its linearisation direction sticks (Coulomb); a stuck node whose
+holding force leaves its static ellipse slides in its slip direction
+(:func:`~wormsim.spatial.friction.slip_direction`), the worst first.  A mode change is a kink in time that no
+fixed step resolves; the Euler step that follows it keeps BDF2's history from carrying the kink on.  Positions and
+velocities are then projected onto the rods (one Gauss-Newton step each, as in RATTLE: :func:`project_rods`), so
+no drift accumulates and no Baumgarte terms are needed; in space each rod's lateral-axis memory is set to its axis
+(the reference integrator lets it follow at a finite rate; only its sign matters).
 
-The planar worm is the special case ``y = 0``: every lateral quantity stays zero, and the step is the planar
-one (the same formulas; the unknowns are ordered differently, so results agree to rounding).
+Everything in the step loop is allocation-free; the workspace is made once per run (:func:`make_workspace`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -48,12 +55,12 @@ from numba.extending import overload
 
 from wormsim import contact, forces
 from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK
-from wormsim.demands import N_SUMS, SUM_ROWS, close_demands, record_demands, seed_demands
+from wormsim.demands import SUM_ROWS, close_demands, record_demands
+from wormsim.dynamics import ModelConstants
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
-from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import inlined
 from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
-from wormsim.model import POSITIVE_WORK
+from wormsim.model import POSITIVE_WORK, Prescribed, WormModel
 from wormsim.selfcontact import (
     SWEEP_AXIS,
     SWEEP_ORDER,
@@ -63,34 +70,7 @@ from wormsim.selfcontact import (
     sweep_block,
     touch_block,
 )
-from wormsim.solvers import fast
 from wormsim.solvers.banded import back_substitute, factor_row, identity_row
-from wormsim.solvers.base import Trajectory
-from wormsim.solvers.fast import (
-    ACTUATOR_WORK,
-    CONTACT_TOL,
-    FASTMATH,
-    MAX_CHANGES,
-    MAX_LENGTH_ERROR,
-    NEWTON_TOL,
-    STATUS_DIVERGED,
-    STATUS_NAMES,
-    STATUS_OK,
-    STATUS_SINGULAR,
-    FastSettings,
-    OutputPlan,
-    RunPlan,
-    Samples,
-    StepReport,
-    add_actuator_work,
-    add_dissipated_work,
-    count_mode_changes,
-    failed_step,
-    output_plan,
-    sample_times,
-    step_doubling,
-)
-from wormsim.solvers.fast import CAUSES as PLANAR_CAUSES
 from wormsim.spatial.friction import (
     SATURATION,
     friction_force,
@@ -103,11 +83,14 @@ from wormsim.spatial.geometry import FRAME_ROWS, MAX_LATERAL_BEND, bend_joints, 
 from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
 
 if TYPE_CHECKING:
-    from wormsim.params import Params
     from wormsim.spatial.worm import SpatialWorm
 
+FASTMATH = {"contract", "arcp", "nsz"}
+"""LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (4-5 % off the step on
+the reference worm, side by side; results move in the last bits).  NaN and infinity keep their meaning, so the
+divergence and positive-definiteness checks still hold."""
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
-"""numba options of the functions Python calls (the run, the state's loading and storing): the planar kernel's."""
+"""numba options of the functions Python calls (the run, the state's loading and storing)."""
 INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True, "_nrt": False}
 """Options of the functions only compiled code calls: without Python and C wrappers (which would lengthen the cold
 compile by a fifth) and without reference counting (``_nrt=False``: they may not allocate; atomic reference counts
@@ -132,8 +115,38 @@ type inference costs more than linearly in a function's length: the phases inlin
 The few-line helpers (:func:`bends`, :func:`node_row`, ...) are inlined by numba, so that their results are
 constants where the phases use them."""
 
+STATUS_OK = 0
+STATUS_DIVERGED = 1
+"""The rods' length error passed :data:`MAX_LENGTH_ERROR`, or the state became non-finite."""
+STATUS_SINGULAR = 2
+"""The step's linear system was not positive definite (non-finite or degenerate state)."""
+STATUS_SINGULAR_CONFIGURATION = 4
+"""A lateral bend of :data:`~wormsim.spatial.geometry.MAX_LATERAL_BEND` or more, or a vertical body tangent of a node
+in contact under direction-dependent friction."""
+CAUSES = {
+    STATUS_DIVERGED: "diverged: rod length error beyond {:g} or a non-finite state",
+    STATUS_SINGULAR: "diverged: the step's linear system is not positive definite",
+    STATUS_SINGULAR_CONFIGURATION: (
+        "singular configuration: a lateral bend of 85 deg or more, or a vertical body tangent under "
+        "direction-dependent friction"
+    ),
+}
+"""Why a run stopped, by status (a ``{:g}`` takes :data:`MAX_LENGTH_ERROR`)."""
+MAX_LENGTH_ERROR = 0.05
+MAX_CHANGES = 3  # mode changes a node may make within one step
+NEWTON_TOL = 0.1
+"""Error of the linearised tanh(x'/v_eps) law (relative to mu F_n) that triggers a Newton step.  Against 0.01 it
+moves the mean speed by at most 1.2e-5 m/s on the reference worm and 6 random gaits (smooth friction, at 4e-3 and
+1e-3 s; 1e-4 of the reference worm's speed), under 2 % of the step's own error at 4e-3, and takes about 10 % off
+the smooth run (1.17 instead of 1.30 solves per step on the reference worm)."""
+CONTACT_TOL = 1e-2
+"""Largest change of a touching pair's push, relative to the largest push, at which the corrections of the
+self-contact (:func:`correct_contact`) stop: the contact is then implicit with the rest of the step."""
+ACTUATOR_WORK, DAMPING_WORK, GROUND_WORK, FRICTION_WORK = range(4)
+"""Entries of the works (``ws.work``, with :data:`~wormsim.model.POSITIVE_WORK`): the energy balance's."""
+
 WITH_SELF_CONTACT = (True,)
-""":attr:`SpatialWorkspace.self_contact` of a workspace with the self-contact's blocks."""
+""":attr:`Workspace.self_contact` of a workspace with the self-contact's blocks."""
 PLANAR_AXES = (0, 2)
 """The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
 SPATIAL_AXES = (0, 1, 2)
@@ -141,7 +154,7 @@ SPATIAL_AXES = (0, 1, 2)
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def bends(ws: SpatialWorkspace) -> int:
+def bends(ws: Workspace) -> int:
     """``K``, the bending angles of a joint: 1 in the plane (about y), 2 in space (the vertical and the lateral
     angle); the dimension less one.  ``len(ws.axes)``: a constant of each compiled step, so the planar step has
     neither the lateral angles' code nor their rows in the system."""
@@ -149,7 +162,7 @@ def bends(ws: SpatialWorkspace) -> int:
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def node_axes(ws: SpatialWorkspace) -> range:
+def node_axes(ws: Workspace) -> range:
     """The rows of the node arrays (3, N) the step moves, ``ws.axes`` as a range of constant bounds (x, z in the
     plane; x, y, z in space), so that its loops compile to straight code."""
     return range(0, 3, 4 - len(ws.axes))
@@ -254,21 +267,123 @@ SIN_V, COS_V, SIN_L, COS_L, ROTATION_ROWS = range(5)
 WAVE_AMPLITUDE, WAVE_OMEGA, WAVE_THETA, WAVE_PHASE, WAVE_OFFSET, WAVE_SOFT_START, WAVE_SHAPE = range(7)
 """Entries of a wave's parameter array (``SpatialWorm.vertical``, ``.lateral``): amplitude, angular frequency,
 phase step per joint, phase, offset, soft-start rate, then the shape's terms."""
-STATUS_SINGULAR_CONFIGURATION = 4
-"""A lateral bend of :data:`MAX_LATERAL_BEND` or more, or a vertical body tangent of a node in contact under
-direction-dependent friction."""
-SPATIAL_STATUS_NAMES = {**STATUS_NAMES, STATUS_SINGULAR_CONFIGURATION: "diverged"}
-"""Status names as the batch tables give them (a singular configuration stops a run as a divergence does)."""
-CAUSES = {
-    **PLANAR_CAUSES,
-    STATUS_SINGULAR_CONFIGURATION: (
-        "singular configuration: a lateral bend of 85 deg or more, or a vertical body tangent under "
-        "direction-dependent friction"
-    ),
-}
 
 
-class SpatialWorkspace(NamedTuple):
+@njit(**INTERNAL_KERNEL)
+def count_mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
+    """A step's mode changes: whether any node changed, and its contact switches, stick events and slip events."""
+    changed = False
+    contacts = sticks = slips = 0
+    for p in range(before.shape[0]):
+        if after[p] != before[p]:
+            changed = True
+        if (after[p] == AIR) != (before[p] == AIR):
+            contacts += 1
+        if after[p] == STICK and before[p] != STICK:
+            sticks += 1
+        elif before[p] == STICK and after[p] != STICK and after[p] != AIR:
+            slips += 1
+    return changed, contacts, sticks, slips
+
+
+class RunPlan(NamedTuple):
+    """How a fixed-step run goes (:func:`chain_run`)."""
+
+    dt: float
+    """The step, s."""
+    n_steps: int
+    order: int
+    """2: BDF2 after steps without mode changes, else implicit Euler; 1: implicit Euler throughout."""
+    window_start: float
+    """Start of the mean-speed window, s."""
+    t0: float = 0.0
+    """Time of the start state, s."""
+    resume: bool = False
+    """Whether the workspace holds the contact modes at the start state from the run before (a segment of a
+    controlled run, :mod:`wormsim.control`); the first step is an Euler step either way."""
+
+
+class Samples(NamedTuple):
+    """Where a run writes its samples: every ``every``-th state (from step 0, and the last) into ``states``
+    (S, state size) and its contact modes into ``modes`` (S, N) int; ``every = 0`` and empty arrays for metrics
+    only."""
+
+    every: int
+    states: np.ndarray
+    modes: np.ndarray
+
+
+class StepReport(NamedTuple):
+    """What one step of a fast kernel yields besides the new state in its workspace (:func:`chain_step`)."""
+
+    status: int
+    """:data:`STATUS_OK`, :data:`STATUS_DIVERGED` (by the length error), :data:`STATUS_SINGULAR` (or the spatial
+    kernel's singular configuration)."""
+    solves: int
+    """Linear solves of its active-set loop."""
+    settled: bool
+    """Whether the active-set loop settled within its iteration limit."""
+    actuator_power: float
+    """Actuator power at the step's sample time (``t + h`` in BDF2 steps, ``t`` in Euler steps), W."""
+    positive_power: float
+    """Its positive part, summed over the joints, W."""
+    damping_power: float
+    """Power of the joint dampers at ``t + h``, W."""
+    ground_power: float
+    friction_power: float
+    length_error: float
+    """Largest relative rod-length error after the projection."""
+    rate_error: float
+    """Largest stretching-rate error after the projection, m/s."""
+    min_rod_cos: float
+    """Smallest cosine of a rod's angle from the body's start heading after the step (+x in the plane)."""
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def failed_step(status: int, solves: int, settled: bool) -> StepReport:
+    """The :class:`StepReport` of a step that stopped with ``status`` (a singular system or configuration): no
+    powers, no errors, the state left where the failure found it."""
+    return StepReport(
+        status=status,
+        solves=solves,
+        settled=settled,
+        actuator_power=0.0,
+        positive_power=0.0,
+        damping_power=0.0,
+        ground_power=0.0,
+        friction_power=0.0,
+        length_error=0.0,
+        rate_error=0.0,
+        min_rod_cos=1.0,
+    )
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def add_actuator_work(
+    work: np.ndarray, report: StepReport, t_sample: float, t_power: float, power_last: float, positive_last: float
+) -> None:
+    """The actuators' net and positive work over a step into ``work`` (``ACTUATOR_WORK``, ``POSITIVE_WORK``), by
+    the trapezoidal rule between their power sampled at ``t_power`` (``power_last``, ``positive_last``) and the
+    step's sample at ``t_sample`` (``t + h`` in BDF2 steps, ``t`` in Euler steps)."""
+    work[ACTUATOR_WORK] += 0.5 * (t_sample - t_power) * (report.actuator_power + power_last)
+    work[POSITIVE_WORK] += 0.5 * (t_sample - t_power) * (report.positive_power + positive_last)
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def add_dissipated_work(
+    work: np.ndarray, report: StepReport, bdf2: bool, h: float, last: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """The dampers', the ground's and the friction's work over a step into ``work`` from their powers at ``t + h``:
+    by the trapezoidal rule with those at ``t`` (``last``) in BDF2 steps, times ``h`` in Euler steps (the rule
+    implicit Euler's dissipation follows; the balance closes best so).  Returns the powers at ``t + h``."""
+    w_new, w_old = (0.5 * h, 0.5 * h) if bdf2 else (h, 0.0)
+    work[DAMPING_WORK] += w_new * report.damping_power + w_old * last[0]
+    work[GROUND_WORK] += w_new * report.ground_power + w_old * last[1]
+    work[FRICTION_WORK] += w_new * report.friction_power + w_old * last[2]
+    return report.damping_power, report.ground_power, report.friction_power
+
+
+class Workspace(NamedTuple):
     """Every array the step works on, made once per run (:func:`make_workspace`); shapes for ``N`` nodes and ``K``
     bending angles per joint (:func:`bends`)."""
 
@@ -354,7 +469,7 @@ class SpatialWorkspace(NamedTuple):
     (4, 1) without self-contact."""
 
 
-def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = SPATIAL_AXES) -> SpatialWorkspace:
+def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = SPATIAL_AXES) -> Workspace:
     """A workspace for ``n`` nodes moving along ``axes`` (:data:`PLANAR_AXES` or :data:`SPATIAL_AXES`);
     ``self_contact``: with the self-contact's blocks (``body.radius > 0``)."""
     nr, nj = n - 1, max(n - 2, 0)
@@ -362,7 +477,7 @@ def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = S
     width = 3 * k + 1
     size = (k + 1) * n + width  # node n - 1's last unknown is row size - 1
     nodes = lambda rows: np.zeros((rows, n))  # noqa: E731
-    return SpatialWorkspace(
+    return Workspace(
         axes=tuple(axes),
         self_contact=WITH_SELF_CONTACT if self_contact else (),
         pos=nodes(3),
@@ -458,7 +573,7 @@ def banded_solve(
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
+def predict(ws: Workspace, history: float, extrapolation: float) -> None:
     """``Ph``, ``vh`` and the predicted velocity (increments, so that ``P == P_old`` gives ``Ph == P`` exactly)."""
     for d in node_axes(ws):
         for p in range(ws.pos.shape[1]):
@@ -468,7 +583,7 @@ def predict(ws: SpatialWorkspace, history: float, extrapolation: float) -> None:
 
 
 @njit(**PHASE)
-def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
+def linearise_rods(ws: Workspace, c: float, predicted: float) -> None:
     """Rods at ``Ph``, their midpoints over the predicted step, the joints' linearisation rods and the targets
     ``(L(t+h)^2 - |r_h|^2) / c`` of the linearised constraints ``2 m . r'+ = target``."""
     lengths = ws.rod_scalars[LENGTH]
@@ -486,7 +601,7 @@ def linearise_rods(ws: SpatialWorkspace, c: float, predicted: float) -> None:
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def joint_rate(ws: SpatialWorkspace, vel: np.ndarray, j: int, angle: int) -> float:
+def joint_rate(ws: Workspace, vel: np.ndarray, j: int, angle: int) -> float:
     """``G v`` of angle ``angle`` (0 vertical, 1 lateral) of joint ``j``: its rate at the node velocities ``vel``
     (3, N), from the joint's gradients ``ws.grad[j]`` in its two rods (:func:`~wormsim.spatial.geometry.bend_joints`,
     :func:`bend_planar_joints`)."""
@@ -553,7 +668,7 @@ def angle_law(const: SpatialConstants, angle: int) -> AngleLaw:
 
 
 @njit(**PHASE)
-def gravity_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants) -> None:
+def gravity_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants) -> None:
     """Gravity, ``m g`` per node (:mod:`wormsim.gravity`; ``const.gravity`` has a component per node axis), into
     ``ws.momentum``, which the other forces are added to."""
     force = ws.momentum
@@ -567,7 +682,7 @@ def gravity_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConst
 
 
 @njit(**PHASE)
-def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> float:
+def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> float:
     """Gravity and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
@@ -626,7 +741,7 @@ def joint_forces(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstan
 
 
 @njit(**PHASE)
-def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: int) -> None:
+def contact_positions(ws: Workspace, c: float, vel: np.ndarray, cleared: int) -> None:
     """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
     or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
     for d in node_axes(ws):
@@ -636,7 +751,7 @@ def contact_positions(ws: SpatialWorkspace, c: float, vel: np.ndarray, cleared: 
 
 
 @njit(**PHASE)
-def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
     ``ws.contact[3:6]`` (whose power :func:`advance` counts with the ground's); returns how many pairs touch (their
@@ -666,10 +781,10 @@ def self_contact(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConst
 
 
 @njit(**PHASE)
-def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, touching: int) -> bool:
+def correct_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
     """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
     (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and ``ws.contact[3:6]``;
-    True while a push changed by more than :data:`~wormsim.solvers.fast.CONTACT_TOL` (solve again)."""
+    True while a push changed by more than :data:`CONTACT_TOL` (solve again)."""
     sc = ws.contact
     n = ws.pos.shape[1]
     contact_positions(ws, c, ws.vel_new, CONTACT_CHANGE)
@@ -693,11 +808,11 @@ def correct_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, tou
 
 
 def compiles_self_contact(ws: types.Type) -> bool:
-    """Whether the workspace type ``ws`` (numba's, of a :class:`SpatialWorkspace`) has the self-contact's blocks."""
+    """Whether the workspace type ``ws`` (numba's, of a :class:`Workspace`) has the self-contact's blocks."""
     return len(ws.types[ws.fields.index("self_contact")]) > 0
 
 
-def self_contact_pushes(ws: SpatialWorkspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+def self_contact_pushes(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """:func:`self_contact` where the body has a contact radius, else 0 (no pair touches); compiled, it compiles
     :func:`self_contact` only for a workspace with the self-contact's blocks."""
     if ws.self_contact and const.contact_radius > 0.0:
@@ -705,7 +820,7 @@ def self_contact_pushes(ws: SpatialWorkspace, inv_mass: np.ndarray, const: Spati
     return 0
 
 
-def corrected_self_contact(ws: SpatialWorkspace, const: SpatialConstants, c: float, touching: int) -> bool:
+def corrected_self_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
     """:func:`correct_contact` where a pair touches, else False; compiled, it compiles :func:`correct_contact`
     only for a workspace with the self-contact's blocks."""
     return bool(ws.self_contact) and touching > 0 and correct_contact(ws, const, c, touching)
@@ -730,7 +845,7 @@ def _compiled_corrected_self_contact(ws, const, c, touching):  # noqa: ANN001, A
 
 
 @njit(**PHASE)
-def unknown_directions(ws: SpatialWorkspace) -> None:
+def unknown_directions(ws: Workspace) -> None:
     """Each node's ``3K + 2`` unknowns' directions in its equation ``m v+ / c + sum_a u_a s_a = b``
     (:func:`node_row`): joint ``p-2``'s increments, rod ``p-1``, joint ``p-1``'s, rod ``p``, joint ``p``'s (zero
     where one does not exist, and for an increment whose torque has no implicit part this step: ``JOINT_ON`` 0)."""
@@ -760,7 +875,7 @@ def unknown_directions(ws: SpatialWorkspace) -> None:
 
 
 @njit(**PHASE)
-def body_tangents(ws: SpatialWorkspace) -> bool:
+def body_tangents(ws: Workspace) -> bool:
     """Unit ground-plane body tangents at the nodes from the linearisation rods (``P_{i+1} - P_{i-1}``; the end
     rods at the ends); False if one is undefined (a vertical chord)."""
     n = ws.tangent.shape[1]
@@ -949,7 +1064,7 @@ def linearise_smooth_friction(
 
 
 @njit(**PHASE)
-def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float) -> None:
+def start_friction(ws: Workspace, const: SpatialConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
     linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
     step (Coulomb)."""
@@ -979,7 +1094,7 @@ def start_friction(ws: SpatialWorkspace, const: SpatialConstants, ground: float)
 
 
 @njit(**PHASE)
-def node_systems(ws: SpatialWorkspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
+def node_systems(ws: Workspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
     """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
     for p in range(masses.shape[0]):
         m_c = masses[p] / c
@@ -1042,7 +1157,7 @@ def block_rhs(wu: tuple[float, float, float], b: np.ndarray, p: int, planar: boo
 
 
 @njit(**PHASE)
-def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tuple, width: int) -> None:
+def gathered_row(ws: Workspace, i: int, first: int, wu: tuple, reach: tuple, width: int) -> None:
     """Row ``i`` of the system (``ws.band``, ``ws.solution``) from the nodes ``first, first + 1, ..`` that hold its
     unknown, as their unknowns ``reach[q]`` (``wu[q]``: :func:`weighted_direction` of each), entry ``d`` (up to the
     half-bandwidth ``width``) the sum of their terms ``u_a^T W u_{a - d}`` in node order (as a scatter of their
@@ -1061,7 +1176,7 @@ def gathered_row(ws: SpatialWorkspace, i: int, first: int, wu: tuple, reach: tup
 
 
 @njit(**PHASE)
-def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
+def assemble(ws: Workspace, const: SpatialConstants) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
     blocks ``u_a^T W u_c`` (:func:`node_row`), the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the
     diagonal, identity rows where there is no unknown (the padding, the missing joints at the ends, an angle
@@ -1104,7 +1219,7 @@ def assemble(ws: SpatialWorkspace, const: SpatialConstants) -> None:
 
 
 @njit(**PHASE)
-def new_velocities(ws: SpatialWorkspace) -> None:
+def new_velocities(ws: Workspace) -> None:
     """``v+ = W (b - U s)`` per node, and the holding force ``U s - b`` of the stuck nodes."""
     w = ws.weight
     for p in range(ws.directions.shape[0]):
@@ -1136,7 +1251,7 @@ def linearisation_off(
     lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
 ) -> bool:
     """Whether the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is off the law at its new
-    velocity ``(vx, vy)`` by more than :data:`~wormsim.solvers.fast.NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
+    velocity ``(vx, vy)`` by more than :data:`NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
     coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: no square root and no division
     per node."""
     if is_planar(const):
@@ -1166,7 +1281,7 @@ def linearisation_off(
 
 
 @njit(**PHASE)
-def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
+def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
     """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
     mode = ws.modes[MODE]
     changes = ws.modes[CHANGES]
@@ -1261,7 +1376,7 @@ def settle_modes(ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoeffi
 
 
 @njit(**PHASE)
-def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
+def reversed_slides(ws: Workspace, const: SpatialConstants) -> bool:
     """Whether a node slid through the whole step under Coulomb friction but ends it linearised against the
     direction it started with (it left the ground and landed again the other way): a jump in its friction, as
     a mode change is (the planar model's slip modes carry the direction, so there it is one)."""
@@ -1276,7 +1391,7 @@ def reversed_slides(ws: SpatialWorkspace, const: SpatialConstants) -> bool:
 
 @njit(**PHASE)
 def advance(
-    ws: SpatialWorkspace, const: SpatialConstants, coef: StepCoefficients, bdf2: bool
+    ws: Workspace, const: SpatialConstants, coef: StepCoefficients, bdf2: bool
 ) -> tuple[float, float, float, float, float]:
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
@@ -1350,7 +1465,7 @@ def advance(
 
 @njit(**PHASE)
 def actuator_demands(
-    ws: SpatialWorkspace, law: AngleLaw, coef: StepCoefficients, j: int, angle: int, bdf2: bool, rate: float
+    ws: Workspace, law: AngleLaw, coef: StepCoefficients, j: int, angle: int, bdf2: bool, rate: float
 ) -> None:
     """The torque and the power ``tau psi'`` of the actuator of angle ``angle`` of joint ``j`` at the step's sample
     time into ``ws.angles[ACT_TORQUE_V + angle]``, ``[ACT_POWER_V + angle]``, by the clipped law
@@ -1376,7 +1491,7 @@ def actuator_demands(
 
 
 class RodsView(NamedTuple):
-    """The workspace's arrays :func:`project_rods` works on (:class:`SpatialWorkspace`'s of the same names).
+    """The workspace's arrays :func:`project_rods` works on (:class:`Workspace`'s of the same names).
 
     The projection is compiled on its own and takes this view, not the workspace: inlined into the step, the step
     took a fifth longer in the plane (interleaved runs of the reference worm), and handed the workspace's 37 arrays
@@ -1392,7 +1507,7 @@ class RodsView(NamedTuple):
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def rods_view(ws: SpatialWorkspace) -> RodsView:
+def rods_view(ws: Workspace) -> RodsView:
     """:class:`RodsView` of ``ws``."""
     return RodsView(ws.axes, ws.pos, ws.vel, ws.modes, ws.rods, ws.rod_scalars, ws.projection)
 
@@ -1482,7 +1597,7 @@ def project_rods(
 
 
 @njit(**PHASE)
-def update_directors(ws: SpatialWorkspace, cos_heading: float, sin_heading: float) -> float:
+def update_directors(ws: Workspace, cos_heading: float, sin_heading: float) -> float:
     """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives
     (spatial chains; a planar chain's lateral axis is y); returns the smallest cosine of a rod's angle from the start
     heading (:func:`heading_cosine`, from the same rod directions)."""
@@ -1534,8 +1649,8 @@ def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoef
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def spatial_step(
-    ws: SpatialWorkspace,
+def chain_step(
+    ws: Workspace,
     masses: np.ndarray,
     inv_mass: np.ndarray,
     const: SpatialConstants,
@@ -1602,8 +1717,8 @@ def spatial_step(
     )
 
 
-class SpatialRunSummary(NamedTuple):
-    """What one fixed-step spatial run (:func:`spatial_run`) yields besides its samples."""
+class RunSummary(NamedTuple):
+    """What one fixed-step spatial run (:func:`chain_run`) yields besides its samples."""
 
     status: int
     t_stop: float
@@ -1630,7 +1745,7 @@ class SpatialRunSummary(NamedTuple):
 
 
 @njit(**KERNEL)
-def initial_modes(ws: SpatialWorkspace, const: SpatialConstants) -> None:
+def initial_modes(ws: Workspace, const: SpatialConstants) -> None:
     """Contact modes at the start: contact by the indicator of eq. (13); at rest under Coulomb friction, stuck."""
     for p in range(ws.pos.shape[1]):
         z, z_rate = ws.pos[NORMAL, p], ws.vel[NORMAL, p]
@@ -1646,7 +1761,7 @@ def initial_modes(ws: SpatialWorkspace, const: SpatialConstants) -> None:
 
 
 @njit(**KERNEL)
-def load_state(ws: SpatialWorkspace, y: np.ndarray) -> None:
+def load_state(ws: Workspace, y: np.ndarray) -> None:
     """``[positions, velocities, directors, works]`` into the workspace (:mod:`wormsim.spatial.model`: each a row
     per axis; a planar chain's ``[x, z, x', z', works]``, :mod:`wormsim.model`); the state one step back is the
     same."""
@@ -1674,7 +1789,7 @@ def load_state(ws: SpatialWorkspace, y: np.ndarray) -> None:
 
 
 @njit(**KERNEL)
-def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
+def store_state(ws: Workspace, row: np.ndarray) -> None:
     """The workspace's state into ``row`` (the layout of :func:`load_state`)."""
     n = ws.pos.shape[1]
     nr = n - 1
@@ -1692,7 +1807,7 @@ def store_state(ws: SpatialWorkspace, row: np.ndarray) -> None:
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def work_start(ws: SpatialWorkspace) -> int:
+def work_start(ws: Workspace) -> int:
     """Index of the first work in the state: after the positions, the velocities and (in space) the directors."""
     n = ws.pos.shape[1]
     dim = len(ws.axes)
@@ -1700,7 +1815,7 @@ def work_start(ws: SpatialWorkspace) -> int:
 
 
 @njit(**INTERNAL_KERNEL)
-def set_wave_rotation(ws: SpatialWorkspace, vertical: np.ndarray, lateral: np.ndarray) -> None:
+def set_wave_rotation(ws: Workspace, vertical: np.ndarray, lateral: np.ndarray) -> None:
     """The rotation from joint to joint of both waves (``sin, cos`` of their ``theta``) into ``ws``, once per
     run: :func:`prescribe` reads it."""
     rot = ws.wave_rotation
@@ -1710,7 +1825,7 @@ def set_wave_rotation(ws: SpatialWorkspace, vertical: np.ndarray, lateral: np.nd
 
 @njit(**INTERNAL_KERNEL)
 def prescribe(
-    ws: SpatialWorkspace,
+    ws: Workspace,
     t: float,
     base_lengths: np.ndarray,
     vertical: np.ndarray,
@@ -1759,7 +1874,7 @@ def prescribe(
     )
 
 
-class SpatialBody(NamedTuple):
+class ChainBody(NamedTuple):
     """What a spatial run takes of the model besides its constants (:class:`~wormsim.spatial.worm.SpatialWorm`'s
     fields of the same names): the node masses (N,), kg, the rods' base lengths (N-1,), m, the vertical and the
     lateral wave's parameters (``WAVE_AMPLITUDE ..``), the peristaltic wave's ``(eps, omega, phase)``, the
@@ -1775,22 +1890,22 @@ class SpatialBody(NamedTuple):
 
 
 @njit(**KERNEL, nogil=True, _nrt=False)
-def spatial_run(
-    ws: SpatialWorkspace,
+def chain_run(
+    ws: Workspace,
     y0: np.ndarray,
-    body: SpatialBody,
+    body: ChainBody,
     const: SpatialConstants,
     plan: RunPlan,
     samples: Samples,
     y_end: np.ndarray,
-) -> SpatialRunSummary:
+) -> RunSummary:
     """Integrate ``plan.n_steps`` fixed steps of size ``plan.dt`` from the state ``y0`` (shape (9N + 2,)) at
     ``plan.t0``, with the samples of ``samples`` (states of shape (S, 9N + 2)); the state where the run stopped is
     written into ``y_end`` (the same shape; :func:`load_state`, :func:`store_state` in the one call, which saves a
     controlled run two calls with the workspace per piece).  Every figure of the summary is taken at every step.
 
     Compiled without reference counting (it allocates nothing: the body carries the inverse masses), with its loop
-    (:func:`run_steps`) and the step (:func:`spatial_step`) inlined by numba.  Called as a function from the loop,
+    (:func:`run_steps`) and the step (:func:`chain_step`) inlined by numba.  Called as a function from the loop,
     the step costs 1.4-1.7 times as much on a planar chain (the workspace's dozens of arrays passed on every call,
     nothing hoisted out of the loop across the call).
     """
@@ -1801,9 +1916,7 @@ def spatial_run(
 
 
 @njit(**PHASE)
-def store_sample(
-    ws: SpatialWorkspace, row: np.ndarray, modes: np.ndarray, work_since: float, positive_since: float
-) -> None:
+def store_sample(ws: Workspace, row: np.ndarray, modes: np.ndarray, work_since: float, positive_since: float) -> None:
     """A sample of the run: the state into ``row`` (:func:`store_state`), the modes into ``modes``, with the actuator
     work and its positive part since their last sample time (``work_since``, ``positive_since``, J) added."""
     store_state(ws, row)
@@ -1814,7 +1927,7 @@ def store_sample(
 
 
 @njit(**PHASE)
-def next_commands(ws: SpatialWorkspace) -> None:
+def next_commands(ws: Workspace) -> None:
     """The rest angles (or commands) at ``t + h`` become the next step's at ``t`` (``ws.rest``)."""
     for row in range(REST_NEXT - REST_NOW):
         for j in range(ws.rest.shape[1]):
@@ -1823,13 +1936,13 @@ def next_commands(ws: SpatialWorkspace) -> None:
 
 @njit(**INTERNAL_KERNEL, inline="always")
 def run_steps(
-    ws: SpatialWorkspace,
-    body: SpatialBody,
+    ws: Workspace,
+    body: ChainBody,
     const: SpatialConstants,
     plan: RunPlan,
     samples: Samples,
-) -> SpatialRunSummary:
-    """The loop of :func:`spatial_run` (inlined into it)."""
+) -> RunSummary:
+    """The loop of :func:`chain_run` (inlined into it)."""
     masses, base_lengths, vertical, lateral, stretch, heading, inv_mass = body
     dt, n_steps, order, window_start, t0, resume = plan
     out_every, out_y, out_mode = samples
@@ -1866,7 +1979,7 @@ def run_steps(
         t_next = t0 + (step + 1) * h
         prescribe(ws, t_next, base_lengths, vertical, lateral, stretch, REST_NEXT)
         bdf2 = order == 2 and not restart
-        report = spatial_step(ws, masses, inv_mass, const, h, bdf2, cos_h, sin_h)
+        report = chain_step(ws, masses, inv_mass, const, h, bdf2, cos_h, sin_h)
         solves += report.solves
         if report.status == STATUS_SINGULAR or report.status == STATUS_SINGULAR_CONFIGURATION:
             status = report.status
@@ -1905,7 +2018,7 @@ def run_steps(
     ws.work[ACTUATOR_WORK] += (t - t_power) * power_last  # the tail after the last power sample
     ws.work[POSITIVE_WORK] += (t - t_power) * positive_last
     close_demands(ws.demands, t - t_demand)
-    return SpatialRunSummary(
+    return RunSummary(
         status=status,
         t_stop=t,
         com_start=com_start,
@@ -1924,15 +2037,79 @@ def run_steps(
     )
 
 
-def planar_chain(params: Params) -> SpatialWorm:
-    """The planar chain of ``params`` as the step's special case of two node axes: the spatial model of the same
-    parameters with gravity in x and z only (:func:`~wormsim.gravity.flat_ground_gravity` in 2-D), whose step
-    compiles without y and the lateral angles (:data:`PLANAR_AXES`); its states have the planar layout ``[x, z, x',
-    z', works]`` (:class:`~wormsim.model.WormModel`)."""
-    from wormsim.spatial.worm import SpatialWorm
+def chain_constants(const: ModelConstants) -> SpatialConstants:
+    """The planar worm's constants as those of a chain of two node axes (:data:`PLANAR_AXES`): its friction the same
+    in every direction, its gravity ``(g_x, g_z)`` (two components: the planar step); the lateral angle's terms
+    take their defaults, which a planar step never reads."""
+    return SpatialConstants(
+        stiffness=const.stiffness,
+        damping=const.damping,
+        stiffness_lateral=const.stiffness,
+        damping_lateral=const.damping,
+        gravity=const.gravity,
+        k_ground=const.k_ground,
+        b_ground=const.b_ground,
+        mu_forward=const.mu,
+        mu_backward=const.mu,
+        mu_lateral=const.mu,
+        mu0_forward=const.mu0,
+        mu0_backward=const.mu0,
+        mu0_lateral=const.mu0,
+        v_eps=const.v_eps,
+        law=const.law,
+        alpha=const.alpha,
+        beta=const.beta,
+        compliance=const.compliance,
+        drive_law=const.drive_law,
+        torque_limit=const.torque_limit,
+        inv_speed_limit=const.inv_speed_limit,
+        contact_radius=const.contact_radius,
+        contact_stiffness=const.contact_stiffness,
+        contact_damping=const.contact_damping,
+    )
 
-    worm = SpatialWorm.from_params(params)
-    return dataclasses.replace(worm, const=worm.const._replace(gravity=flat_ground_gravity(params.run.g, 2)))
+
+def planar_wave(pres: Prescribed, harmonics: np.ndarray | None = None) -> np.ndarray:
+    """The planar worm's muscle wave as a chain's wave parameter array (``WAVE_AMPLITUDE ..``, no phase), with
+    another shape array where given (a controlled run's held commands)."""
+    head = [pres.amplitude, pres.omega, pres.theta, 0.0, pres.offset, pres.soft_start]
+    return np.concatenate([head, pres.harmonics if harmonics is None else harmonics])
+
+
+class ChainModel(NamedTuple):
+    """What the fast step takes of a worm, planar or spatial: its body and its constants (the model's record,
+    fixed for a run; the state lives in the workspace)."""
+
+    body: ChainBody
+    const: SpatialConstants
+
+
+def chain_model(
+    model: WormModel | SpatialWorm, vertical: np.ndarray | None = None, lateral: np.ndarray | None = None
+) -> ChainModel:
+    """The :class:`ChainModel` of ``model``, with other wave parameter arrays where given (a controlled run's held
+    commands).  The planar worm (:class:`~wormsim.model.WormModel`) is the chain of two node axes, whose states have
+    the planar layout ``[x, z, x', z', works]``; it has no lateral wave and no heading."""
+    if isinstance(model, WormModel):
+        pres = model.prescribed
+        vertical = planar_wave(pres) if vertical is None else vertical
+        const = chain_constants(model.const)
+        stretch = np.array([pres.stretch, pres.stretch_omega, pres.stretch_phase])
+        lateral, heading = np.zeros_like(vertical), 0.0
+    else:
+        vertical = model.vertical if vertical is None else vertical
+        lateral = model.lateral if lateral is None else lateral
+        const, stretch, heading = model.const, model.stretch, float(model.heading)
+    body = ChainBody(
+        masses=model.masses,
+        base_lengths=model.base_lengths,
+        vertical=vertical,
+        lateral=lateral,
+        stretch=stretch,
+        heading=heading,
+        inverse_masses=1.0 / model.masses,
+    )
+    return ChainModel(body, const)
 
 
 def axes_of(const: SpatialConstants) -> tuple[int, ...]:
@@ -1940,151 +2117,7 @@ def axes_of(const: SpatialConstants) -> tuple[int, ...]:
     return PLANAR_AXES if len(const.gravity) == 2 else SPATIAL_AXES
 
 
-def spatial_body(
-    model: SpatialWorm, vertical: np.ndarray | None = None, lateral: np.ndarray | None = None
-) -> SpatialBody:
-    """The :class:`SpatialBody` of ``model``, with other wave parameter arrays where given (a controlled run's
-    held commands)."""
-    return SpatialBody(
-        masses=model.masses,
-        base_lengths=model.base_lengths,
-        vertical=model.vertical if vertical is None else vertical,
-        lateral=model.lateral if lateral is None else lateral,
-        stretch=model.stretch,
-        heading=float(model.heading),
-        inverse_masses=1.0 / model.masses,
-    )
-
-
-class SpatialOutcome(NamedTuple):
-    """How a checked spatial run ended (:func:`run_fast_spatial`) and its finest run's summary."""
-
-    status: int
-    """The finest run's status, or :data:`~wormsim.solvers.fast.STATUS_INACCURATE` if its check failed."""
-    run: SpatialRunSummary
-    linear_solves: int
-    """Linear solves of every run, the check's included."""
-    n_steps: int
-    dt: float
-    """Step of the finest run, s."""
-    speed_error_estimate: float
-    """Step-doubling estimate of the error of the mean ground velocity (its norm), m/s; NaN unchecked."""
-    max_rod_angle: float
-    """Largest angle of a rod from the start heading over the finest run, rad."""
-    demand_sums: np.ndarray
-    """The actuators' raw demand sums over the finest run (:mod:`wormsim.demands`), shape (4, 2 (N-2))."""
-
-
-def window_velocity(run: SpatialRunSummary, span: float) -> np.ndarray:
-    """Mean centre-of-mass ground velocity ``(x, y)`` over the mean-speed window of length ``span``, m/s."""
-    return (np.asarray(run.com_end) - np.asarray(run.com_window_start)) / span
-
-
-def run_fast_spatial(
-    model: SpatialWorm,
-    y0: np.ndarray,
-    t_end: float,
-    window_start: float,
-    settings: FastSettings,
-    output_dt: float | None = None,
-) -> tuple[SpatialOutcome, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Run :func:`spatial_run` on ``model`` with the step-doubling check (:func:`~wormsim.solvers.fast.step_doubling`)
-    on the mean ground velocity (the vector): raises nothing, the outcome's status says how it ended.
-
-    Returns
-    -------
-    outcome : SpatialOutcome
-    t : ndarray, shape (S,)
-        Sample times (empty without ``output_dt``).
-    y : ndarray, shape (S, state_size)
-    mode : ndarray of int64, shape (S, N)
-    y_end : ndarray, shape (state_size,)
-    """
-    y0 = np.asarray(y0, dtype=float)
-    plan = output_plan(t_end, settings, output_dt, y0.size, model.n_nodes)
-    outcome = spatial_simulation(model, y0, t_end, window_start, settings, plan)
-    times = sample_times(plan.samples, plan.out_every * plan.dt, t_end)
-    return outcome, times, plan.out_y, plan.out_mode, plan.y_end
-
-
-def spatial_simulation(
-    model: SpatialWorm,
-    y0: np.ndarray,
-    t_end: float,
-    window_start: float,
-    settings: FastSettings,
-    plan: OutputPlan,
-) -> SpatialOutcome:
-    """:func:`run_fast_spatial` into the arrays of ``plan`` (:func:`~wormsim.solvers.fast.output_plan`), which the
-    caller owns: it may watch them fill from another thread (the compiled run releases the GIL), as a progress
-    report does."""
-    n = model.n_nodes
-    span = t_end - window_start
-    workspaces: dict[float, SpatialWorkspace] = {}  # by step: the finest run's holds the demands
-    body = spatial_body(model)
-
-    start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
-
-    def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
-        workspaces[step] = ws = make_workspace(n, model.const.contact_radius > 0.0, axes_of(model.const))
-        seed_demands(ws.demands, start_torque[0], start_rate[0])
-        plan = RunPlan(dt=step, n_steps=steps, order=settings.order, window_start=window_start)
-        return spatial_run(ws, y0, body, model.const, plan, Samples(every, into_y, into_mode), end)
-
-    velocity = lambda res: tuple(window_velocity(res, span))  # noqa: E731
-    checked = step_doubling(
-        run, velocity, plan.n_steps, plan.dt, plan.out_every, settings, plan.out_y, plan.out_mode, plan.y_end
-    )
-    res = checked.run
-    angle = math.acos(max(-1.0, min(1.0, res.min_heading_cos)))
-    return SpatialOutcome(
-        checked.status,
-        res,
-        checked.linear_solves,
-        checked.n_steps,
-        checked.dt,
-        checked.speed_error_estimate,
-        angle,
-        workspaces[checked.dt].demands[:N_SUMS].copy(),
-    )
-
-
-def failure_cause(outcome: SpatialOutcome) -> str:
-    """Why a run did not end with :data:`STATUS_OK`, in one line (without the time)."""
-    return fast.failure_cause(outcome, CAUSES)
-
-
-def integrate_fast_spatial(
-    model: SpatialWorm,
-    y0: np.ndarray,
-    t_end: float,
-    window_start: float,
-    settings: FastSettings,
-    output_dt: float | None = None,
-) -> Trajectory:
-    """:func:`run_fast_spatial`, packaged as a :class:`~wormsim.solvers.base.Trajectory`.
-
-    Raises
-    ------
-    SimulationError
-        If the run diverges, reaches a singular configuration, or (with the check) its error estimate stays
-        above tolerance.
-    """
-    outcome, t, out_y, out_mode, y_end = run_fast_spatial(model, y0, t_end, window_start, settings, output_dt)
-    return spatial_trajectory(model, outcome, t, out_y, out_mode, y_end)
-
-
-def spatial_trajectory(
-    model: SpatialWorm,
-    outcome: SpatialOutcome,
-    t: np.ndarray,
-    out_y: np.ndarray,
-    out_mode: np.ndarray,
-    y_end: np.ndarray,
-) -> Trajectory:
-    """A spatial run's outcome and samples as a :class:`~wormsim.solvers.base.Trajectory`
-    (:func:`~wormsim.solvers.fast.fast_trajectory` with the spatial model's causes); raises as
-    :func:`integrate_fast_spatial` does."""
-    run = outcome.run
-    coms = (run.com_start, run.com_window_start, run.com_end)
-    return fast.fast_trajectory(outcome, t, out_y, out_mode, y_end, model.quadrature_start, coms, CAUSES)
+def chain_workspace(chain: ChainModel) -> Workspace:
+    """A workspace for ``chain``: its node axes, and the self-contact's blocks where its body has a radius."""
+    n = chain.body.masses.shape[0]
+    return make_workspace(n, chain.const.contact_radius > 0.0, axes_of(chain.const))
