@@ -1,9 +1,26 @@
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Before the whole suite runs on several workers, compile every path once, a path per core
+    (:func:`wormsim.compilation.compile_paths`, what ``wormsim compile`` does): the workers then load the machine
+    code from the cache instead of each compiling the paths their first tests take.  A run of named tests, or of
+    one worker, compiles only what its tests use, as they use it."""
+    if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("xdist"):
+        return
+    if config.getoption("numprocesses", None) in (None, 0, "0"):
+        return
+    if any(not arg.startswith("-") for arg in config.invocation_params.args):
+        return
+    from wormsim.compilation import FAST_PATHS, REFERENCE_PATHS, compile_paths
+
+    compile_paths(FAST_PATHS + REFERENCE_PATHS, os.cpu_count() or 1)
 
 
 @pytest.fixture

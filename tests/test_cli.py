@@ -181,3 +181,24 @@ def test_scan_text_marks_the_fold_limit_in_degrees(tmp_path, capsys):
     assert main([*argv, "--quiet", "--out", str(tmp_path / "s.zarr")]) == 0
     out = capsys.readouterr().out
     assert "rods <= 90 deg" in out and "within 90 " not in out
+
+
+def test_compile_refuses_no_processes_in_one_line(capsys):
+    assert main(["compile", "--jobs", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err == "wormsim: error: --jobs 0: must be at least 1\n"
+
+
+def test_compile_leaves_every_fast_path_cached(capsys):
+    """``wormsim compile --fast`` compiles what is not cached yet (in the whole suite the session's start has
+    compiled it: then it says so and does nothing) and leaves both fast paths, planar and spatial, with and
+    without a series, cached."""
+    from wormsim.compilation import FAST_PATHS, is_cached
+
+    assert main(["compile", "--fast"]) == 0
+    err = capsys.readouterr().err
+    assert "every path (2) is cached already" in err or "compiled in" in err, err
+    for path in FAST_PATHS:
+        params = path.params()
+        assert is_cached(params, True) and is_cached(params, False)
+        assert params.is_spatial == path.spatial and params.solver.integrator == "fast"

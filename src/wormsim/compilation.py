@@ -262,3 +262,76 @@ def ensure_loaded(params: Params, series: bool = False) -> float:
     except ConfigError:
         _LOADED.add(_path(params, series))
         return 0.0
+
+
+class Path(NamedTuple):
+    """One path of a run: the model, the integrator, and whether it saves its time series."""
+
+    spatial: bool
+    integrator: str
+    """``"fast"`` or ``"reference"``."""
+    series: bool
+
+    def params(self) -> Params:
+        """Parameters of a run that takes this path (the reference scenario, made spatial by a lateral wave)."""
+        updates: dict[str, Any] = {"solver.integrator": self.integrator}
+        if self.spatial:
+            updates["drive_lateral.A"] = 0.5
+        return Params().updated(updates)
+
+    def name(self) -> str:
+        return path_name(self.params(), self.series)
+
+
+FAST_PATHS = (Path(False, "fast", True), Path(True, "fast", True))
+"""The fast integrator's paths, planar and spatial, with a time series: their warm-ups compile everything the same
+paths without a series take too (scans, optimisation, the Gymnasium environments and most runs)."""
+REFERENCE_PATHS = (Path(False, "reference", False), Path(True, "reference", False))
+"""The reference integrator's paths (their time series are the fast paths')."""
+
+
+class PathCompile(NamedTuple):
+    """What :func:`compile_paths` did for one path."""
+
+    path: Path
+    seconds: float
+    """Wall time of its warm-up in its worker process, s (0: it was cached already)."""
+
+
+def _warm_up_path(path: Path) -> float:
+    """:func:`warm_up` of ``path``, in a worker process of :func:`compile_paths`."""
+    return warm_up(path.params(), path.series)
+
+
+def compile_paths(paths: tuple[Path, ...], jobs: int, on_done: Any = None) -> list[PathCompile]:
+    """Compile (or find cached) every path of ``paths``, in up to ``jobs`` processes at once; ``on_done(result)``
+    is called with each :class:`PathCompile` as it completes.
+
+    Each path compiles in a process of its own, the longest first (:data:`COMPILE_SECONDS`), so that two cores
+    compile two paths at once: numba compiles in one thread per process.  The processes write numba's on-disk
+    cache, which every later process loads.  Two processes that save entries of the same function's cache at the
+    same moment could lose one (numba reads its index, adds the entry and writes it back), so every path is looked
+    up again afterwards and one found missing is compiled once more, in this process.
+    """
+    import concurrent.futures
+    import multiprocessing
+
+    todo = [path for path in paths if not is_cached(path.params(), path.series)]
+    results = [PathCompile(path, 0.0) for path in paths if path not in todo]
+    for result in results:
+        if on_done is not None:
+            on_done(result)
+    todo.sort(key=lambda path: -(compile_estimate(path.params(), path.series) or 0.0))
+    if todo:
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(max(1, min(jobs, len(todo))), mp_context=context) as pool:
+            futures = {pool.submit(_warm_up_path, path): path for path in todo}
+            for future in concurrent.futures.as_completed(futures):
+                result = PathCompile(futures[future], future.result())
+                results.append(result)
+                if on_done is not None:
+                    on_done(result)
+    for path in todo:
+        if not is_cached(path.params(), path.series):
+            warm_up(path.params(), path.series)
+    return results

@@ -1,4 +1,5 @@
-"""Command-line interface: ``wormsim simulate | config | scan | optimize | pareto | animate | plot | report``.
+"""Command-line interface: ``wormsim simulate | config | compile | scan | optimize | pareto | animate | plot |
+report``.
 
 Each subcommand lives in its own module with a ``register(subparsers)`` function that adds its
 parser and sets ``handler``; :func:`main` dispatches and turns the library's errors into exit
@@ -13,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from wormsim import __version__
-from wormsim.cli import search, show_config, simulate, viz
+from wormsim.cli import precompile, search, show_config, simulate, viz
 from wormsim.cli._common import EXIT_BAD_INPUT, EXIT_FAILED, Parser
 from wormsim.errors import ConfigError, SimulationError
 
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     simulate.register(sub)
     show_config.register(sub)
+    precompile.register(sub)
     search.register(sub)
     viz.register(sub)
     return parser
