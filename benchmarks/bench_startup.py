@@ -10,6 +10,7 @@ and CPU time (user + sys: steadier than wall on a shared machine), median and fa
 
     python benchmarks/bench_startup.py [--rounds 9] [--cold-runs 3] [--src DIR]
     python benchmarks/bench_startup.py --paths [--against DIR] [--cold-runs 2]
+    python benchmarks/bench_startup.py --compile [--cold-runs 2]
 
 ``--src DIR`` times another checkout (``DIR/src`` first on ``PYTHONPATH``), e.g. an earlier commit
 unpacked by ``git archive COMMIT src | tar -x -C DIR``, for before/after figures (a command it
@@ -20,6 +21,9 @@ model, fast and reference, with and without a saved series), each from a fresh e
 ``NUMBA_CACHE_DIR``, as CPU time (user + sys) and wall time; the runs are short (1 s simulated), so the
 figure is the compile and the start-up.  ``--against DIR`` runs the same paths with the checkout in
 ``DIR`` too, interleaved path by path, and prints the ratios (this tree / ``DIR``).
+
+``--compile`` times ``wormsim compile`` from a fresh empty cache (on every core), then the first run of each path
+with the cache it filled: what a first use costs after the install step.
 """
 
 from __future__ import annotations
@@ -114,6 +118,38 @@ def time_paths(env: dict[str, str], against: str | None, runs: int) -> None:
         print(f"  {name:<22} {line}")
 
 
+def time_compile_step(env: dict[str, str], runs: int) -> None:
+    """Print ``wormsim compile`` from an empty numba cache (on every core: its processes are not pinned), then
+    the first run of every path of :data:`PATHS` with the cache it filled (pinned): what a first use costs after
+    the install step."""
+    print(f"wormsim compile from an empty NUMBA_CACHE_DIR, then each path's first run, fastest of {runs}")
+    compiles: list[tuple[float, float]] = []
+    firsts: dict[str, list[tuple[float, float]]] = {name: [] for name in PATHS}
+    for _ in range(runs):
+        cache = tempfile.mkdtemp(prefix="wormsim-numba-cache-")
+        out = tempfile.mkdtemp(prefix="wormsim-out-")
+        try:
+            cache_env = {**env, "NUMBA_CACHE_DIR": cache}
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            start = time.perf_counter()
+            subprocess.run(_wormsim("compile", "--quiet"), env=cache_env, check=True)
+            wall = time.perf_counter() - start
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            compiles.append((wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime))
+            for name, args in PATHS.items():
+                argv = _wormsim(*(a.replace("{out}", os.path.join(out, name.replace(" ", "_"))) for a in args))
+                firsts[name].append(_time_cpu(argv, cache_env))
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+            shutil.rmtree(out, ignore_errors=True)
+    print(
+        f"  {'wormsim compile':<22} wall {min(w for w, _ in compiles):6.1f} s, CPU {min(c for _, c in compiles):6.1f} s"
+    )
+    for name, values in firsts.items():
+        cpu, wall = min(c for _, c in values), min(w for w, _ in values)
+        print(f"  {name:<22} first run after it: CPU {cpu:5.2f} s, wall {wall:5.2f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=9, help="runs of each quick command (at least 7)")
@@ -122,6 +158,7 @@ def main() -> None:
     parser.add_argument("--cold-runs", type=int, default=3, help="cold (then warm) simulate runs, each its own cache")
     parser.add_argument("--paths", action="store_true", help="the cold first run of every path instead")
     parser.add_argument("--against", metavar="DIR", help="with --paths: the checkout in DIR too, interleaved")
+    parser.add_argument("--compile", action="store_true", help="wormsim compile, then each path's first run")
     args = parser.parse_args()
     rounds = max(7, args.rounds)
     env = dict(os.environ)
@@ -129,6 +166,9 @@ def main() -> None:
         env["PYTHONPATH"] = os.path.join(os.path.abspath(args.src), "src") + os.pathsep + env.get("PYTHONPATH", "")
     if args.paths:
         time_paths(env, args.against, args.cold_runs)
+        return
+    if args.compile:
+        time_compile_step(env, args.cold_runs)
         return
     quick = {
         "wormsim --help": _wormsim("--help"),

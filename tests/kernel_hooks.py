@@ -65,3 +65,10 @@ def chain_banded_solve(
 def chain_project_rods(ws: fs.Workspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float, float]:
     """The step's projection onto the rods, the start heading +x."""
     return fs.project_rods(fs.rods_view(ws), inv_mass, compliance, 1.0, 0.0)
+
+
+@njit(**fs.KERNEL)
+def chain_load(ws: fs.Workspace, y: np.ndarray, const: SpatialConstants) -> None:
+    """The state ``y`` and its contact modes into ``ws``, as a run starts."""
+    fs.load_state(ws, y)
+    fs.initial_modes(ws, const)

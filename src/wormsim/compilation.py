@@ -32,12 +32,12 @@ class CompilationWarning(UserWarning):
 
 
 COMPILE_SECONDS: dict[str, float] = {
-    "planar fast": 25.0,
-    "planar series": 25.0,
+    "planar fast": 30.0,
+    "planar series": 20.0,
     "spatial fast": 30.0,
-    "spatial series": 20.0,
-    "planar reference": 40.0,
-    "spatial reference": 60.0,
+    "spatial series": 25.0,
+    "planar reference": 35.0,
+    "spatial reference": 50.0,
 }
 """About how long each piece of a path takes to compile, s, on one core of a current laptop (measured on the
 development machine; others differ by a factor of two either way).  A path's estimate is the sum of its pieces
@@ -145,7 +145,7 @@ def compile_notice(params: Params, series: bool = False) -> str | None:
         return None
     return (
         f"compiling {path_name(params, series)} (about {seconds:.0f} s; once after an install or an upgrade, "
-        "then cached for every later run) ..."
+        "then cached for every later run; `wormsim compile` compiles every path at once) ..."
     )
 
 
@@ -264,7 +264,7 @@ def ensure_loaded(params: Params, series: bool = False) -> float:
         return 0.0
 
 
-class Path(NamedTuple):
+class RunPath(NamedTuple):
     """One path of a run: the model, the integrator, and whether it saves its time series."""
 
     spatial: bool
@@ -280,30 +280,31 @@ class Path(NamedTuple):
         return Params().updated(updates)
 
     def name(self) -> str:
+        """The path in words (:func:`path_name`)."""
         return path_name(self.params(), self.series)
 
 
-FAST_PATHS = (Path(False, "fast", True), Path(True, "fast", True))
+FAST_PATHS = (RunPath(False, "fast", True), RunPath(True, "fast", True))
 """The fast integrator's paths, planar and spatial, with a time series: their warm-ups compile everything the same
 paths without a series take too (scans, optimisation, the Gymnasium environments and most runs)."""
-REFERENCE_PATHS = (Path(False, "reference", False), Path(True, "reference", False))
+REFERENCE_PATHS = (RunPath(False, "reference", False), RunPath(True, "reference", False))
 """The reference integrator's paths (their time series are the fast paths')."""
 
 
 class PathCompile(NamedTuple):
     """What :func:`compile_paths` did for one path."""
 
-    path: Path
+    path: RunPath
     seconds: float
     """Wall time of its warm-up in its worker process, s (0: it was cached already)."""
 
 
-def _warm_up_path(path: Path) -> float:
+def _warm_up_path(path: RunPath) -> float:
     """:func:`warm_up` of ``path``, in a worker process of :func:`compile_paths`."""
     return warm_up(path.params(), path.series)
 
 
-def compile_paths(paths: tuple[Path, ...], jobs: int, on_done: Any = None) -> list[PathCompile]:
+def compile_paths(paths: tuple[RunPath, ...], jobs: int, on_done: Any = None) -> list[PathCompile]:
     """Compile (or find cached) every path of ``paths``, in up to ``jobs`` processes at once; ``on_done(result)``
     is called with each :class:`PathCompile` as it completes.
 

@@ -161,14 +161,15 @@ class ControlSession:
         self._waves = held_waves(model, np.zeros(self.shape))
         self._body, self._const = fast_step.chain_model(model, *self._waves)
         self.ws = fast_step.chain_workspace(fast_step.ChainModel(self._body, self._const))
-        fast_step.load_state(self.ws, self.y)
-        fast_step.initial_modes(self.ws, self._const)
-        self.modes = self.ws.modes[fast_step.MODE]
-        start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])
-        seed_demands(self.ws.demands, start_torque[0], start_rate[0])  # the demands' first sample, at t = 0
         self._y_end = np.empty_like(self.y)
         self._entries: dict[Any, Any] = {}
         self._no_samples = (np.empty((0, self.y.size)), np.empty((0, n), dtype=np.int64))
+        # a run of no steps loads the state and its contact modes into the workspace, for the first state()
+        start = fast_step.RunPlan(dt=self.dt, n_steps=0, order=settings.order, window_start=window_start)
+        self._run(start, fast_step.Samples(0, *self._no_samples))
+        self.modes = self.ws.modes[fast_step.MODE]
+        start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])
+        seed_demands(self.ws.demands, start_torque[0], start_rate[0])  # the demands' first sample, at t = 0
         joints = self.shape[-1]
         self._constant = slice(fast_step.WAVE_SHAPE + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constants
 
@@ -187,6 +188,13 @@ class ControlSession:
         except (KeyError, AttributeError, TypeError, ValueError):  # another numba: keep dispatching
             self._entries[dispatcher] = dispatcher
         return result
+
+    def _run(self, plan: fast_step.RunPlan, samples: fast_step.Samples) -> fast_step.RunSummary:
+        """The compiled run of ``plan`` from the session's state, whose end becomes the session's state."""
+        args = (self.ws, self.y, self._body, self._const, plan, samples, self._y_end)
+        summary = self._call(fast_step.chain_run, args)
+        self.y, self._y_end = self._y_end, self.y
+        return summary
 
     def state(self) -> ControlState:
         """The :class:`ControlState` now."""
@@ -230,11 +238,7 @@ class ControlSession:
             lateral[self._constant] = commands[1]
         else:
             vertical[self._constant] = commands
-        samples = fast_step.Samples(every, out_y, out_mode)
-        summary = self._call(
-            fast_step.chain_run, (self.ws, self.y, self._body, self._const, plan, samples, self._y_end)
-        )
-        self.y, self._y_end = self._y_end, self.y
+        summary = self._run(plan, fast_step.Samples(every, out_y, out_mode))
         self.compiled_seconds += time.perf_counter() - entered
         times = _NO_TIMES
         if every:

@@ -25,8 +25,7 @@ def _loaded(model: WormModel, y: np.ndarray, h: float, t: float = 0.0) -> tuple[
     chain = fs.chain_model(model)
     ws = fs.chain_workspace(chain)
     assert ws.axes == fs.PLANAR_AXES
-    fs.load_state(ws, y)
-    fs.initial_modes(ws, chain.const)
+    kernel_hooks.chain_load(ws, y, chain.const)
     body = chain.body
     for time, row in ((t, fs.REST_NOW), (t + h, fs.REST_NEXT)):
         kernel_hooks.chain_prescribe(ws, time, body.base_lengths, body.vertical, body.lateral, body.stretch, row)

@@ -263,8 +263,7 @@ def _one_fast_step(worm: SpatialWorm, y: np.ndarray, t: float, h: float) -> tupl
 
     n = worm.n_nodes
     ws = fs.make_workspace(n)
-    fs.load_state(ws, y)
-    fs.initial_modes(ws, worm.const)
+    kernel_hooks.chain_load(ws, y, worm.const)
     mode = ws.modes[0].copy()
     kernel_hooks.chain_prescribe(ws, t, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 0)
     kernel_hooks.chain_prescribe(ws, t + h, worm.base_lengths, worm.vertical, worm.lateral, worm.stretch, 4)

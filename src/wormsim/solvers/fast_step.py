@@ -90,7 +90,7 @@ FASTMATH = {"contract", "arcp", "nsz"}
 the reference worm, side by side; results move in the last bits).  NaN and infinity keep their meaning, so the
 divergence and positive-definiteness checks still hold."""
 KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
-"""numba options of the functions Python calls (the run, the state's loading and storing)."""
+"""numba options of the function Python calls (the run, :func:`chain_run`)."""
 INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True, "_nrt": False}
 """Options of the functions only compiled code calls: without Python and C wrappers (which would lengthen the cold
 compile by a fifth) and without reference counting (``_nrt=False``: they may not allocate; atomic reference counts
@@ -1744,7 +1744,7 @@ class RunSummary(NamedTuple):
     """Smallest cosine of a rod's angle from the start heading over the run."""
 
 
-@njit(**KERNEL)
+@njit(**PHASE)
 def initial_modes(ws: Workspace, const: SpatialConstants) -> None:
     """Contact modes at the start: contact by the indicator of eq. (13); at rest under Coulomb friction, stuck."""
     for p in range(ws.pos.shape[1]):
@@ -1760,7 +1760,7 @@ def initial_modes(ws: Workspace, const: SpatialConstants) -> None:
             ws.modes[MODE, p] = AIR
 
 
-@njit(**KERNEL)
+@njit(**PHASE)
 def load_state(ws: Workspace, y: np.ndarray) -> None:
     """``[positions, velocities, directors, works]`` into the workspace (:mod:`wormsim.spatial.model`: each a row
     per axis; a planar chain's ``[x, z, x', z', works]``, :mod:`wormsim.model`); the state one step back is the
@@ -1788,7 +1788,7 @@ def load_state(ws: Workspace, y: np.ndarray) -> None:
         ws.work[w] = y[work_start(ws) + w]
 
 
-@njit(**KERNEL)
+@njit(**PHASE)
 def store_state(ws: Workspace, row: np.ndarray) -> None:
     """The workspace's state into ``row`` (the layout of :func:`load_state`)."""
     n = ws.pos.shape[1]
