@@ -6,6 +6,7 @@ ones against it."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -427,3 +428,21 @@ def test_a_controlled_run_carries_the_broad_phase_across_the_controller_s_calls(
     assert closed.mean_speed == pytest.approx(open_loop.mean_speed, rel=1e-11)
     assert (closed.stick_events, closed.slip_events) == (open_loop.stick_events, open_loop.slip_events)
     assert abs(simulate_metrics(base.updated({"body.radius": 0.0})).mean_speed - open_loop.mean_speed) > 0.01
+
+
+def test_only_a_body_with_a_radius_carries_the_self_contact_in_its_constants_type():
+    """The planar model's constants say by their type whether the self-contact's code is compiled: a body with a
+    contact radius carries ``WITH_SELF_CONTACT``, one without carries nothing (and its forces are those of a body
+    whose radius is zero, to the last bit)."""
+    from wormsim.dynamics import WITH_SELF_CONTACT
+    from wormsim.model import WormModel
+
+    thick = WormModel.from_params(Params().updated({"body.N": 6, "body.radius": 0.02}))
+    thin = WormModel.from_params(Params().updated({"body.N": 6}))
+    assert thick.const.self_contact == WITH_SELF_CONTACT and thin.const.self_contact == ()
+    y = thin.initial_state()
+    mode = np.zeros(6, dtype=np.int64)
+    carried = thin.const._replace(self_contact=WITH_SELF_CONTACT)  # the code compiled, the radius still zero
+    a = thin.motion(0.3, y, mode).acceleration
+    b = dataclasses.replace(thin, const=carried).motion(0.3, y, mode).acceleration
+    np.testing.assert_array_equal(a, b)

@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from wormsim.contact import (
     AIR,
@@ -72,6 +73,13 @@ class ModelConstants(NamedTuple):
     """The self-contact's Kelvin-Voigt stiffness, N/m."""
     contact_damping: float = 0.0
     """Its damping, N s/m."""
+    self_contact: tuple[bool, ...] = ()
+    """:data:`WITH_SELF_CONTACT` where the body has a contact radius, else ``()``: part of the constants' type, so
+    that the forces of a body without one compile none of the self-contact's code (:func:`add_self_contact`)."""
+
+
+WITH_SELF_CONTACT = (True,)
+""":attr:`ModelConstants.self_contact` of a body with a contact radius."""
 
 
 class Motion(NamedTuple):
@@ -317,7 +325,7 @@ def applied_forces(
     mode : ndarray of int, shape (N,)
     const : ModelConstants
     self_contact : bool
-        Whether the self-contact's forces (:func:`self_contact_state`) count, where the body has a contact radius
+        Whether the self-contact's forces (:func:`add_self_contact`) count, where the body has a contact radius
         (without one, or with ``False``, nothing is computed or allocated for them).
     """
     n = masses.shape[0]
@@ -327,12 +335,7 @@ def applied_forces(
         psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
     )
     force = joint_forces(q, tau)
-    contact_power = 0.0
-    if self_contact and const.contact_radius > 0.0:
-        contact, contact_power = self_contact_state(q, v, const)
-        for i in range(n):
-            force[i] += contact[0, i]
-            force[n + i] += contact[2, i]
+    contact_power = add_self_contact(force, q, v, const) if self_contact else 0.0
     normal = normal_forces(q[n:], v[n:], mode, const.k_ground, const.b_ground)
     friction = ground_forces(v[:n], normal, mode, const.mu, const.v_eps, const.law)
     for i in range(n):
@@ -340,6 +343,31 @@ def applied_forces(
         force[i] += masses[i] * const.gravity[0]
         force[n + i] += normal[i] + masses[i] * const.gravity[1]
     return AppliedForces(force, psi, psi_rate, normal, friction, contact_power)
+
+
+def add_self_contact(force: np.ndarray, q: np.ndarray, v: np.ndarray, const: ModelConstants) -> float:
+    """The self-contact's forces at the planar state ``q, v`` added to ``force`` (2N,), and their power, W
+    (:func:`self_contact_state`); compiled, it compiles the self-contact only for constants with
+    :data:`WITH_SELF_CONTACT`, and adds nothing for the others."""
+    return _added_self_contact(force, q, v, const) if const.self_contact else 0.0
+
+
+@njit(cache=True)
+def _added_self_contact(force: np.ndarray, q: np.ndarray, v: np.ndarray, const: ModelConstants) -> float:
+    """:func:`add_self_contact` of a body with a contact radius."""
+    n = q.shape[0] // 2
+    contact, power = self_contact_state(q, v, const)
+    for i in range(n):
+        force[i] += contact[0, i]
+        force[n + i] += contact[2, i]
+    return power
+
+
+@overload(add_self_contact, inline="always")
+def _compiled_add_self_contact(force, q, v, const):  # noqa: ANN001, ANN202 - numba's types
+    if len(const.types[const.fields.index("self_contact")]) == 0:
+        return lambda force, q, v, const: 0.0
+    return lambda force, q, v, const: _added_self_contact(force, q, v, const)
 
 
 @njit(cache=True)

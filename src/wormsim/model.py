@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import FRICTION_LAWS, STICK
-from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
+from wormsim.dynamics import WITH_SELF_CONTACT, ModelConstants, Motion, equations_of_motion
 from wormsim.forces import DRIVE_LAWS, actuator_torque, actuator_torques, drive_angles, spring_energy
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
@@ -207,6 +207,7 @@ class WormModel:
             contact_radius=b.contact_law(g)[0],
             contact_stiffness=b.contact_law(g)[1],
             contact_damping=b.contact_law(g)[2],
+            self_contact=WITH_SELF_CONTACT if b.contact_law(g)[0] > 0.0 else (),
         )
         pres = Prescribed(
             amplitude=d.wave_amplitude,

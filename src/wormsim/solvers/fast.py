@@ -112,24 +112,21 @@ class CheckedRun(NamedTuple):
 def step_doubling(
     run: Callable[[float, int, int, np.ndarray, np.ndarray, np.ndarray], Any],
     velocity: Callable[[Any], tuple[float, ...]],
-    n_steps: int,
-    dt: float,
-    out_every: int,
+    plan: OutputPlan,
     settings: FastSettings,
-    out_y: np.ndarray,
-    out_mode: np.ndarray,
-    y_end: np.ndarray,
 ) -> CheckedRun:
-    """A fixed-step run with an optional step-doubling check of its mean velocity, for any fast kernel.
+    """A fixed-step run of ``plan`` (its steps, its step, its sampling and the arrays its samples and end state go
+    into) with an optional step-doubling check of its mean velocity.
 
     ``run(dt, n_steps, out_every, out_y, out_mode, y_end)`` runs the kernel and returns its summary (with
-    ``status`` and ``linear_solves``); ``velocity(summary)`` is its mean velocity over the window (one
-    component for the planar worm, two in the ground plane for the spatial chain).  With ``settings.check``, the
-    run is repeated at twice the step; the norm of the difference of the two velocities estimates the error of
-    the finer one (it equals that error at first order and is three times it at second: safe either way).
-    While it exceeds :func:`speed_tolerance` of the velocity's norm the step is halved, up to
+    ``status`` and ``linear_solves``); ``velocity(summary)`` is its mean ground velocity over the window.  With
+    ``settings.check``, the run is repeated at twice the step; the norm of the difference of the two velocities
+    estimates the error of the finer one (it equals that error at first order and is three times it at second:
+    safe either way).  While it exceeds :func:`speed_tolerance` of the velocity's norm the step is halved, up to
     ``settings.max_refinements`` times; samples and ``y_end`` are those of the finest run.
     """
+    n_steps, dt, out_every = plan.n_steps, plan.dt, plan.out_every
+    out_y, out_mode, y_end = plan.out_y, plan.out_mode, plan.y_end
     res = run(dt, n_steps, out_every, out_y, out_mode, y_end)
     solves = res.linear_solves
     status = res.status
@@ -160,7 +157,9 @@ def step_doubling(
             if res.status != STATUS_OK:
                 status = res.status
                 break
-    return CheckedRun(status, res, solves, n_steps, dt, estimate)
+    return CheckedRun(
+        status=status, run=res, linear_solves=solves, n_steps=n_steps, dt=dt, speed_error_estimate=estimate
+    )
 
 
 def step_count(t_end: float, dt: float) -> tuple[int, float]:
@@ -275,9 +274,7 @@ def fast_simulation(
         return chain_run(ws, y0, chain.body, chain.const, run_plan, Samples(every, into_y, into_mode), end)
 
     velocity = lambda res: tuple(window_velocity(res, span))  # noqa: E731
-    checked = step_doubling(
-        run, velocity, plan.n_steps, plan.dt, plan.out_every, settings, plan.out_y, plan.out_mode, plan.y_end
-    )
+    checked = step_doubling(run, velocity, plan, settings)
     res = checked.run
     return FastOutcome(
         status=checked.status,

@@ -743,7 +743,8 @@ def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coe
 @njit(**PHASE)
 def contact_positions(ws: Workspace, c: float, vel: np.ndarray, cleared: int) -> None:
     """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
-    or ``v+``, the solved state), into ``ws.contact[0:3]``; its three rows from ``cleared`` zeroed."""
+    or ``v+``, the solved state), into ``ws.contact``'s rows from ``CONTACT_POS``; its three rows from ``cleared``
+    zeroed."""
     for d in node_axes(ws):
         for p in range(ws.pos.shape[1]):
             ws.contact[CONTACT_POS + d, p] = ws.pos_h[d, p] + c * vel[d, p]
@@ -754,8 +755,8 @@ def contact_positions(ws: Workspace, c: float, vel: np.ndarray, cleared: int) ->
 def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
     """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
-    ``ws.contact[3:6]`` (whose power :func:`advance` counts with the ground's); returns how many pairs touch (their
-    records in ``ws.touching``, for :func:`correct_contact`)."""
+    ``ws.contact``'s rows from ``CONTACT_FORCE`` (whose power :func:`advance` counts with the ground's); returns how
+    many pairs touch (their records in ``ws.touching``, for :func:`correct_contact`)."""
     sc = ws.contact
     n = ws.pos.shape[1]
     contact_positions(ws, c, ws.vel_h, CONTACT_FORCE)
@@ -783,7 +784,8 @@ def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c
 @njit(**PHASE)
 def correct_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
     """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
-    (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and ``ws.contact[3:6]``;
+    (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and to
+    ``ws.contact``'s rows from ``CONTACT_FORCE``;
     True while a push changed by more than :data:`CONTACT_TOL` (solve again)."""
     sc = ws.contact
     n = ws.pos.shape[1]
@@ -1659,7 +1661,7 @@ def chain_step(
     cos_heading: float,
     sin_heading: float,
 ) -> StepReport:
-    """One step of size ``h`` on the workspace: from the state at ``t`` in ``ws.pos, ws.vel, ws.modes[0]`` (and
+    """One step of size ``h`` on the workspace: from the state at ``t`` in ``ws.pos, ws.vel, ws.modes[MODE]`` (and
     one step back in ``ws.pos_old, ws.vel_old``) to the state at ``t + h`` in the same arrays.
 
     The rod lengths at ``t + h`` (``ws.rod_scalars``) and the rest angles at ``t`` and ``t + h`` (``ws.rest``)
