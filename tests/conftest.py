@@ -18,9 +18,9 @@ def pytest_configure(config: pytest.Config) -> None:
         return
     if any(not arg.startswith("-") for arg in config.invocation_params.args):
         return
-    from wormsim.compilation import FAST_PATHS, REFERENCE_PATHS, compile_paths
+    from wormsim.compilation import FAST_PATHS, REFERENCE_PATHS, compile_paths, uncached_paths
 
-    compile_paths(FAST_PATHS + REFERENCE_PATHS, os.cpu_count() or 1)
+    compile_paths(uncached_paths(FAST_PATHS + REFERENCE_PATHS), os.cpu_count() or 1)
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, NamedTuple
 
@@ -296,7 +296,7 @@ class PathCompile(NamedTuple):
 
     path: RunPath
     seconds: float
-    """Wall time of its warm-up in its worker process, s (0: it was cached already)."""
+    """Wall time of its warm-up in its worker process, s."""
 
 
 def _warm_up_path(path: RunPath) -> float:
@@ -304,35 +304,37 @@ def _warm_up_path(path: RunPath) -> float:
     return warm_up(path.params(), path.series)
 
 
-def compile_paths(paths: tuple[RunPath, ...], jobs: int, on_done: Any = None) -> list[PathCompile]:
-    """Compile (or find cached) every path of ``paths``, in up to ``jobs`` processes at once; ``on_done(result)``
-    is called with each :class:`PathCompile` as it completes.
+def uncached_paths(paths: Sequence[RunPath]) -> list[RunPath]:
+    """The paths of ``paths`` that a run would compile (:func:`is_cached`), the longest first
+    (:data:`COMPILE_SECONDS`)."""
+    todo = [path for path in paths if not is_cached(path.params(), path.series)]
+    return sorted(todo, key=lambda path: -(compile_estimate(path.params(), path.series) or 0.0))
 
-    Each path compiles in a process of its own, the longest first (:data:`COMPILE_SECONDS`), so that two cores
-    compile two paths at once: numba compiles in one thread per process.  The processes write numba's on-disk
-    cache, which every later process loads.  Two processes that save entries of the same function's cache at the
-    same moment could lose one (numba reads its index, adds the entry and writes it back), so every path is looked
-    up again afterwards and one found missing is compiled once more, in this process.
+
+def compile_paths(paths: Sequence[RunPath], jobs: int, on_done: Any = None) -> list[PathCompile]:
+    """Compile every path of ``paths`` (:func:`uncached_paths` gives those not cached, the longest first), in up to
+    ``jobs`` processes at once; ``on_done(result)`` is called with each :class:`PathCompile` as it completes.
+
+    Each path compiles in a process of its own, in the order given, so that two cores compile two paths at once:
+    numba compiles in one thread per process.  The processes write numba's on-disk cache, which every later process
+    loads.  Two processes that save entries of the same function's cache at the same moment could lose one (numba
+    reads its index, adds the entry and writes it back), so every path is looked up again afterwards and one found
+    missing is compiled once more, in this process.
     """
     import concurrent.futures
     import multiprocessing
 
-    todo = [path for path in paths if not is_cached(path.params(), path.series)]
-    results = [PathCompile(path, 0.0) for path in paths if path not in todo]
-    for result in results:
-        if on_done is not None:
-            on_done(result)
-    todo.sort(key=lambda path: -(compile_estimate(path.params(), path.series) or 0.0))
-    if todo:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(max(1, min(jobs, len(todo))), mp_context=context) as pool:
-            futures = {pool.submit(_warm_up_path, path): path for path in todo}
-            for future in concurrent.futures.as_completed(futures):
-                result = PathCompile(futures[future], future.result())
-                results.append(result)
-                if on_done is not None:
-                    on_done(result)
-    for path in todo:
-        if not is_cached(path.params(), path.series):
-            warm_up(path.params(), path.series)
+    results: list[PathCompile] = []
+    if not paths:
+        return results
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max(1, min(jobs, len(paths))), mp_context=context) as pool:
+        futures = {pool.submit(_warm_up_path, path): path for path in paths}
+        for future in concurrent.futures.as_completed(futures):
+            result = PathCompile(futures[future], future.result())
+            results.append(result)
+            if on_done is not None:
+                on_done(result)
+    for path in uncached_paths(paths):
+        warm_up(path.params(), path.series)
     return results

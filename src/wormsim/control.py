@@ -159,8 +159,8 @@ class ControlSession:
         """Wall time spent in the compiled loop so far, s."""
         # the held commands' waves, made once and refilled in place for each piece
         self._waves = held_waves(model, np.zeros(self.shape))
-        self._body, self._const = fast_step.chain_model(model, *self._waves)
-        self.ws = fast_step.chain_workspace(fast_step.ChainModel(self._body, self._const))
+        self._chain = fast_step.chain_model(model, *self._waves)
+        self.ws = fast_step.chain_workspace(self._chain)
         self._y_end = np.empty_like(self.y)
         self._entries: dict[Any, Any] = {}
         self._no_samples = (np.empty((0, self.y.size)), np.empty((0, n), dtype=np.int64))
@@ -168,8 +168,7 @@ class ControlSession:
         start = fast_step.RunPlan(dt=self.dt, n_steps=0, order=settings.order, window_start=window_start)
         self._run(start, fast_step.Samples(0, *self._no_samples))
         self.modes = self.ws.modes[fast_step.MODE]
-        start_torque, start_rate = model.actuator_outputs(np.zeros(1), self.y[None, :])
-        seed_demands(self.ws.demands, start_torque[0], start_rate[0])  # the demands' first sample, at t = 0
+        seed_demands(self.ws.demands, *fast.start_demands(model, self.y))  # the demands' first sample, at t = 0
         joints = self.shape[-1]
         self._constant = slice(fast_step.WAVE_SHAPE + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constants
 
@@ -191,7 +190,7 @@ class ControlSession:
 
     def _run(self, plan: fast_step.RunPlan, samples: fast_step.Samples) -> fast_step.RunSummary:
         """The compiled run of ``plan`` from the session's state, whose end becomes the session's state."""
-        args = (self.ws, self.y, self._body, self._const, plan, samples, self._y_end)
+        args = (self.ws, self.y, self._chain.body, self._chain.const, plan, samples, self._y_end)
         summary = self._call(fast_step.chain_run, args)
         self.y, self._y_end = self._y_end, self.y
         return summary
@@ -304,7 +303,7 @@ def run_controlled(
         n_steps=int(round(session.t / session.dt)),
         dt=session.dt,
         speed_error_estimate=math.nan,
-        max_rod_angle=math.acos(max(-1.0, min(1.0, run.min_heading_cos))),
+        max_rod_angle=fast.largest_rod_angle(run),
         demand_sums=session.ws.demands[:N_SUMS].copy(),
     )
     n = model.n_nodes

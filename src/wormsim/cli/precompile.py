@@ -35,10 +35,10 @@ def cmd_compile(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: must be at least 1")
-    from wormsim.compilation import FAST_PATHS, REFERENCE_PATHS, compile_estimate, compile_paths, is_cached
+    from wormsim.compilation import FAST_PATHS, REFERENCE_PATHS, compile_estimate, compile_paths, uncached_paths
 
     paths = FAST_PATHS if args.fast else FAST_PATHS + REFERENCE_PATHS
-    todo = [path for path in paths if not is_cached(path.params(), path.series)]
+    todo = uncached_paths(paths)
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     if not todo:
         say(f"every path ({len(paths)}) is cached already: nothing to compile")
@@ -52,9 +52,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
     start = time.perf_counter()
 
     def done(result: PathCompile) -> None:
-        if result.seconds:
-            say(f"  {result.path.name()}: {result.seconds:.1f} s")
+        say(f"  {result.path.name()}: {result.seconds:.1f} s")
 
-    compile_paths(paths, jobs, done)
+    compile_paths(todo, jobs, done)
     say(f"compiled in {time.perf_counter() - start:.1f} s; every later run loads it from the cache")
     return 0

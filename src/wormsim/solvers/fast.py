@@ -247,6 +247,18 @@ def output_plan(
     )
 
 
+def start_demands(model: WormModel | SpatialWorm, y0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The actuators' torques and rates at the start state ``y0``, shape (A,) each: the demands' first sample, which
+    :func:`~wormsim.demands.seed_demands` puts into a fresh workspace."""
+    torque, rate = model.actuator_outputs(np.zeros(1), np.asarray(y0, dtype=float)[None, :])
+    return torque[0], rate[0]
+
+
+def largest_rod_angle(run: RunSummary) -> float:
+    """Largest angle of a rod from the start heading over ``run`` (from +x in the plane), rad."""
+    return math.acos(max(-1.0, min(1.0, run.min_heading_cos)))
+
+
 def window_velocity(run: RunSummary, span: float) -> np.ndarray:
     """Mean centre-of-mass ground velocity ``(x, y)`` over the mean-speed window of length ``span``, m/s."""
     return (np.asarray(run.com_end) - np.asarray(run.com_window_start)) / span
@@ -265,11 +277,11 @@ def fast_simulation(
     span = t_end - window_start
     workspaces: dict[float, Workspace] = {}  # by step: the finest run's holds the demands
     chain = chain_model(model)
-    start_torque, start_rate = model.actuator_outputs(np.zeros(1), y0[None, :])
+    seeds = start_demands(model, y0)
 
     def run(step: float, steps: int, every: int, into_y: np.ndarray, into_mode: np.ndarray, end: np.ndarray):
         workspaces[step] = ws = chain_workspace(chain)
-        seed_demands(ws.demands, start_torque[0], start_rate[0])
+        seed_demands(ws.demands, *seeds)
         run_plan = RunPlan(dt=step, n_steps=steps, order=settings.order, window_start=window_start)
         return chain_run(ws, y0, chain.body, chain.const, run_plan, Samples(every, into_y, into_mode), end)
 
@@ -283,7 +295,7 @@ def fast_simulation(
         n_steps=checked.n_steps,
         dt=checked.dt,
         speed_error_estimate=checked.speed_error_estimate,
-        max_rod_angle=math.acos(max(-1.0, min(1.0, res.min_heading_cos))),
+        max_rod_angle=largest_rod_angle(res),
         demand_sums=workspaces[checked.dt].demands[:N_SUMS].copy(),
     )
 

@@ -314,11 +314,11 @@ class Samples(NamedTuple):
 
 
 class StepReport(NamedTuple):
-    """What one step of a fast kernel yields besides the new state in its workspace (:func:`chain_step`)."""
+    """What one step yields besides the new state in its workspace (:func:`chain_step`)."""
 
     status: int
-    """:data:`STATUS_OK`, :data:`STATUS_DIVERGED` (by the length error), :data:`STATUS_SINGULAR` (or the spatial
-    kernel's singular configuration)."""
+    """:data:`STATUS_OK`, :data:`STATUS_DIVERGED` (by the length error), :data:`STATUS_SINGULAR` or
+    :data:`STATUS_SINGULAR_CONFIGURATION`."""
     solves: int
     """Linear solves of its active-set loop."""
     settled: bool
@@ -1720,7 +1720,7 @@ def chain_step(
 
 
 class RunSummary(NamedTuple):
-    """What one fixed-step spatial run (:func:`chain_run`) yields besides its samples."""
+    """What one fixed-step run (:func:`chain_run`) yields besides its samples."""
 
     status: int
     t_stop: float
@@ -2041,8 +2041,8 @@ def run_steps(
 
 def chain_constants(const: ModelConstants) -> SpatialConstants:
     """The planar worm's constants as those of a chain of two node axes (:data:`PLANAR_AXES`): its friction the same
-    in every direction, its gravity ``(g_x, g_z)`` (two components: the planar step); the lateral angle's terms
-    take their defaults, which a planar step never reads."""
+    in every direction, its gravity ``(g_x, g_z)`` (two components: the planar step); the lateral angle's spring and
+    damper those of the vertical one, its drive and servo terms their defaults (a planar step reads none of them)."""
     return SpatialConstants(
         stiffness=const.stiffness,
         damping=const.damping,
@@ -2097,7 +2097,8 @@ def chain_model(
         vertical = planar_wave(pres) if vertical is None else vertical
         const = chain_constants(model.const)
         stretch = np.array([pres.stretch, pres.stretch_omega, pres.stretch_phase])
-        lateral, heading = np.zeros_like(vertical), 0.0
+        lateral = np.zeros_like(vertical) if lateral is None else lateral
+        heading = 0.0
     else:
         vertical = model.vertical if vertical is None else vertical
         lateral = model.lateral if lateral is None else lateral
