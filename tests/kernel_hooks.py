@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from wormsim.kinematics import project_rods
 from wormsim.solvers import fast_step as fs
 from wormsim.spatial.model import SpatialConstants
 
@@ -64,7 +65,7 @@ def chain_banded_solve(
 @njit(**fs.KERNEL)
 def chain_project_rods(ws: fs.Workspace, inv_mass: np.ndarray, compliance: float) -> tuple[float, float, float]:
     """The step's projection onto the rods, the start heading +x."""
-    return fs.project_rods(fs.rods_view(ws), inv_mass, compliance, 1.0, 0.0)
+    return project_rods(fs.rods_view(ws), inv_mass, compliance, 1.0, 0.0)
 
 
 @njit(**fs.KERNEL)

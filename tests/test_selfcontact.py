@@ -434,8 +434,8 @@ def test_only_a_body_with_a_radius_carries_the_self_contact_in_its_constants_typ
     """The planar model's constants say by their type whether the self-contact's code is compiled: a body with a
     contact radius carries ``WITH_SELF_CONTACT``, one without carries nothing (and its forces are those of a body
     whose radius is zero, to the last bit)."""
-    from wormsim.dynamics import WITH_SELF_CONTACT
     from wormsim.model import WormModel
+    from wormsim.selfcontact import WITH_SELF_CONTACT
 
     thick = WormModel.from_params(Params().updated({"body.N": 6, "body.radius": 0.02}))
     thin = WormModel.from_params(Params().updated({"body.N": 6}))

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from wormsim import chain
 from wormsim.contact import AIR, node_contact_states
 from wormsim.demands import N_SUMS, merge_sums, seed_demands
 from wormsim.errors import ConfigError, SimulationError
@@ -159,7 +160,7 @@ class ControlSession:
         """Wall time spent in the compiled loop so far, s."""
         # the held commands' waves, made once and refilled in place for each piece
         self._waves = held_waves(model, np.zeros(self.shape))
-        self._chain = fast_step.chain_model(model, *self._waves)
+        self._chain = chain.chain_model(model, *self._waves)
         self.ws = fast_step.chain_workspace(self._chain)
         self._y_end = np.empty_like(self.y)
         self._entries: dict[Any, Any] = {}
@@ -170,7 +171,7 @@ class ControlSession:
         self.modes = self.ws.modes[fast_step.MODE]
         seed_demands(self.ws.demands, *fast.start_demands(model, self.y))  # the demands' first sample, at t = 0
         joints = self.shape[-1]
-        self._constant = slice(fast_step.WAVE_SHAPE + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constants
+        self._constant = slice(chain.WAVE_SHAPE + HARMONIC_TERMS + 4 + 3 * joints, None)  # the tables' constants
 
     def _call(self, dispatcher: Any, args: tuple) -> Any:
         """``dispatcher(*args)``; from the second piece on, straight into the machine code compiled for these
@@ -414,12 +415,12 @@ def _merged(
 
 
 def held_waves(model: WormModel | SpatialWorm, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The wave parameter arrays of the compiled step (:func:`~wormsim.solvers.fast_step.chain_model`) that hold
+    """The wave parameter arrays of the compiled step (:func:`~wormsim.chain.chain_model`) that hold
     ``commands`` (shape (2, J) in space, (J,) in the plane): no amplitude, offset or soft start, the commands as
     constant tables (the planar worm's lateral wave holds nothing)."""
     if commands.ndim == 1:
         pres = model.prescribed._replace(amplitude=0.0, offset=0.0, soft_start=0.0)
-        vertical = fast_step.planar_wave(pres, _held(commands))
+        vertical = chain.planar_wave(pres, _held(commands))
         return vertical, np.zeros_like(vertical)
     vertical = np.concatenate([[0.0, model.vertical[1], model.vertical[2], 0.0, 0.0, 0.0], _held(commands[0])])
     lateral = np.concatenate([[0.0, model.lateral[1], model.lateral[2], 0.0, 0.0, 0.0], _held(commands[1])])

@@ -39,7 +39,7 @@ from wormsim.kinematics import (
     joint_angles,
     rod_vectors,
 )
-from wormsim.selfcontact import self_contact_forces
+from wormsim.selfcontact import carries_self_contact, self_contact_forces
 
 
 class ModelConstants(NamedTuple):
@@ -74,12 +74,9 @@ class ModelConstants(NamedTuple):
     contact_damping: float = 0.0
     """Its damping, N s/m."""
     self_contact: tuple[bool, ...] = ()
-    """:data:`WITH_SELF_CONTACT` where the body has a contact radius, else ``()``: part of the constants' type, so
-    that the forces of a body without one compile none of the self-contact's code (:func:`add_self_contact`)."""
-
-
-WITH_SELF_CONTACT = (True,)
-""":attr:`ModelConstants.self_contact` of a body with a contact radius."""
+    """:data:`~wormsim.selfcontact.WITH_SELF_CONTACT` where the body has a contact radius, else ``()``: part of the
+    constants' type, so that the forces of a body without one compile none of the self-contact's code
+    (:func:`add_self_contact`)."""
 
 
 class Motion(NamedTuple):
@@ -348,7 +345,7 @@ def applied_forces(
 def add_self_contact(force: np.ndarray, q: np.ndarray, v: np.ndarray, const: ModelConstants) -> float:
     """The self-contact's forces at the planar state ``q, v`` added to ``force`` (2N,), and their power, W
     (:func:`self_contact_state`); compiled, it compiles the self-contact only for constants with
-    :data:`WITH_SELF_CONTACT`, and adds nothing for the others."""
+    :data:`~wormsim.selfcontact.WITH_SELF_CONTACT`, and adds nothing for the others."""
     return _added_self_contact(force, q, v, const) if const.self_contact else 0.0
 
 
@@ -365,7 +362,7 @@ def _added_self_contact(force: np.ndarray, q: np.ndarray, v: np.ndarray, const: 
 
 @overload(add_self_contact, inline="always")
 def _compiled_add_self_contact(force, q, v, const):  # noqa: ANN001, ANN202 - numba's types
-    if len(const.types[const.fields.index("self_contact")]) == 0:
+    if not carries_self_contact(const):
         return lambda force, q, v, const: 0.0
     return lambda force, q, v, const: _added_self_contact(force, q, v, const)
 

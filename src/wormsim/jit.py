@@ -21,6 +21,33 @@ ARRAY_LAW_OPTIONS = {**LAW_OPTIONS, "_nrt": True}
 """Options of the laws that return new arrays (the reference model's vector forms): :data:`LAW_OPTIONS` with
 reference counting."""
 
+# The fast step's options (:mod:`wormsim.solvers.fast_step`), also taken by the laws compiled into it.
+FASTMATH = {"contract", "arcp", "nsz"}
+"""LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (4-5 % off the step on
+the reference worm, side by side; results move in the last bits).  NaN and infinity keep their meaning, so the
+divergence and positive-definiteness checks still hold."""
+KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
+"""numba options of the function Python calls (the run, :func:`~wormsim.solvers.fast_step.chain_run`)."""
+INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True, "_nrt": False}
+"""Options of the functions only compiled code calls: without Python and C wrappers (which would lengthen the cold
+compile by a fifth) and without reference counting (``_nrt=False``: they may not allocate; atomic reference counts
+on the workspace's arrays at every access and call would cost a third of the step's time)."""
+NO_FASTMATH_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
+""":data:`INTERNAL_KERNEL` without fastmath, for a loop LLVM vectorises
+(:func:`~wormsim.spatial.friction.linearise_smooth_friction`).  Inlined into the step with the step's fastmath,
+that loop gave results 1e-12 apart in a process that had just compiled it and in one that loaded it from numba's
+cache, from the first step on (the gym snake's random episode then diverged at 0.9 s in the second only); the rest
+of the step, and this loop compiled without fastmath, give the same bits both ways.  Why is not known."""
+PHASE = {**INTERNAL_KERNEL, "cache": False, "forceinline": True}
+"""Options of the step's phases (:func:`~wormsim.solvers.fast_step.joint_forces`,
+:func:`~wormsim.solvers.fast_step.settle_modes`, ...): each compiled on its own, not
+cached on its own (the cached run carries their code), and marked for LLVM to inline into the step.  numba's
+type inference costs more than linearly in a function's length: the phases inlined by numba itself
+(``inline="always"``) into one step made the cold compile of a run 1.7-1.8 times as long, for a step 0-3 % faster.
+The few-line helpers (:func:`~wormsim.solvers.fast_step.bends`,
+:func:`~wormsim.solvers.fast_step.node_row`, ...) are inlined by numba, so that their results are
+constants where the phases use them."""
+
 
 def interpreted(function: Callable[..., Any]) -> Callable[..., Any]:
     """The Python form of a compiled function (its ``py_func``), for a call that should not trigger a compile;

@@ -13,11 +13,13 @@ from Python as well.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from wormsim.jit import LAW_OPTIONS
+from wormsim.contact import STICK
+from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS
 
 
 @njit(cache=True)
@@ -188,6 +190,51 @@ def rod_angle_gradient(rx: float, rz: float) -> tuple[float, float]:
     return -rz * inv, rx * inv
 
 
+ROD_ANGLE, LAST_X, LAST_Z = range(3)
+"""Rows of a planar chain's orientation memory (3, N-1) (:func:`bend_planar_joints`): each rod's angle from +x,
+followed continuously, and the rod ``(x, z)`` it was last taken at."""
+
+
+@njit(**INTERNAL_KERNEL)
+def bend_planar_joints(
+    rods: np.ndarray, memory: np.ndarray, rod_gradients: np.ndarray, grad: np.ndarray, angles: np.ndarray
+) -> None:
+    """Every joint's angle and its gradients in its two rods at the rods ``rods`` of a planar chain, for the fast
+    step (the planar case of :func:`~wormsim.spatial.geometry.bend_joints`).
+
+    Each rod's angle from +x is followed continuously in ``memory``: it turns by :func:`rod_turn` from the rod it
+    was last taken at to this one, a small turn whose arctangent is a short series, and a joint's angle is the
+    difference of its rods' (eqs. 7-8, :func:`wrap_angle`).  The gradients: ``d psi / d r_a = -g(r_a)``, ``d psi /
+    d r_b = g(r_b)`` (:func:`rod_angle_gradient` ``g``, each rod's once).  Compiled on its own with the fast step's
+    options: inlined into the step, its calls of the laws cost three times as much.
+
+    Parameters
+    ----------
+    rods : ndarray, shape (3, N-1)
+        The rods ``(x, y, z)`` (y unused).
+    memory : ndarray, shape (3, N-1)
+        The orientation memory (rows :data:`ROD_ANGLE`, :data:`LAST_X`, :data:`LAST_Z`), updated.
+    rod_gradients : ndarray, shape (2, N-1)
+        Scratch: each rod's ``g``.
+    grad : ndarray, shape (N-2, 4, 3)
+        Each joint's gradients (rows 0 and 1: in its first and its second rod; columns x, y, z), written in x and z.
+    angles : ndarray, shape (N-2,)
+        The joints' angles, written.
+    """
+    for a in range(rods.shape[1]):
+        rx, rz = rods[0, a], rods[2, a]
+        rod_gradients[0, a], rod_gradients[1, a] = rod_angle_gradient(rx, rz)
+        memory[ROD_ANGLE, a] += rod_turn(memory[LAST_X, a], memory[LAST_Z, a], rx, rz)
+        memory[LAST_X, a] = rx
+        memory[LAST_Z, a] = rz
+    for j in range(grad.shape[0]):
+        angles[j] = wrap_angle(memory[ROD_ANGLE, j + 1] - memory[ROD_ANGLE, j])
+        grad[j, 0, 0] = -rod_gradients[0, j]
+        grad[j, 0, 2] = -rod_gradients[1, j]
+        grad[j, 1, 0] = rod_gradients[0, j + 1]
+        grad[j, 1, 2] = rod_gradients[1, j + 1]
+
+
 @njit(cache=True)
 def joint_angles(q: np.ndarray) -> np.ndarray:
     """Signed joint angles ``psi`` from rod ``P_{i-1}P_i`` to rod ``P_iP_{i+1}`` (eqs. 7-8).
@@ -262,3 +309,124 @@ def rod_length_wave_into(
         lengths[i] = base_lengths[i] * (1.0 + amplitude * s)
         rates[i] = base_lengths[i] * amplitude * omega * c
         accels[i] = -base_lengths[i] * amplitude * omega * omega * s
+
+
+class RodArrays(NamedTuple):
+    """The arrays :func:`project_rods` works on: a chain's node state, its rods' lengths and scratch."""
+
+    axes: tuple[int, ...]
+    """The node axes the chain moves along (``(0, 2)`` in the plane, ``(0, 1, 2)`` in space)."""
+    pos: np.ndarray
+    """Node positions (3, N), m; projected in place."""
+    vel: np.ndarray
+    """Node velocities (3, N), m/s; projected in place."""
+    modes: np.ndarray
+    """Node contact modes (N,) (:data:`~wormsim.contact.STICK`: held in the ground plane)."""
+    lengths: np.ndarray
+    """Rod lengths ``L_a`` (N-1,), m."""
+    length_rates: np.ndarray
+    """Their rates ``L_a'`` (N-1,), m/s."""
+    inv_2l2: np.ndarray
+    """``1 / (2 L_a^2)`` (N-1,), 1/m^2."""
+    rods: np.ndarray
+    """Scratch (3, N-1): the rods at the new positions."""
+    projection: np.ndarray
+    """Scratch (PROJECTION_ROWS, N-1) (rows :data:`LAM` ..)."""
+
+
+LAM, LAM_RATE, DIAG, OFF_DIAG, PROJECTION_ROWS = range(5)
+"""Rows of :attr:`RodArrays.projection`: the position and the velocity projection's multipliers, and the inverted
+diagonal and the off-diagonal of their tridiagonal system."""
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def node_axes(chain: Any) -> range:
+    """The rows of a chain's node arrays (3, N) it moves along, ``chain.axes`` as a range of constant bounds (x, z
+    in the plane; x, y, z in space), so that loops over it compile to straight code."""
+    return range(0, 3, 4 - len(chain.axes))
+
+
+@njit(**INTERNAL_KERNEL)
+def project_rods(
+    rods: RodArrays, inv_mass: np.ndarray, compliance: float, cos_heading: float, sin_heading: float
+) -> tuple[float, float, float]:
+    """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
+    ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE (the
+    fast step's; ``compliance`` the rods' compliance of eq. 11, ``inv_mass`` (N,) the nodes' inverse masses).
+    Compiled on its own: inlined into the step, the step takes a fifth longer in the plane.
+
+    Returns the largest relative length error ``|phi_a| / (2 L_a^2)`` and stretching-rate error (m/s) after it, and
+    the smallest cosine of a rod's angle from the start heading ``(cos_heading, sin_heading)`` (its ground-plane
+    part over ``L_a``, which equals ``|r_a|`` within the length error: no square root).
+    """
+    pos, vel, mode = rods.pos, rods.vel, rods.modes
+    lengths, rates, inv_2l2 = rods.lengths, rods.length_rates, rods.inv_2l2
+    lam, lam_v = rods.projection[LAM], rods.projection[LAM_RATE]
+    diag, off = rods.projection[DIAG], rods.projection[OFF_DIAG]
+    r = rods.rods
+    nr = lengths.shape[0]
+    for a in range(nr):
+        for d in node_axes(rods):
+            r[d, a] = pos[d, a + 1] - pos[d, a]
+    for a in range(nr):
+        wa, wb = inv_mass[a], inv_mass[a + 1]
+        ha = 0.0 if mode[a] == STICK else wa  # the ground-plane weights
+        hb = 0.0 if mode[a + 1] == STICK else wb
+        plane2 = r[0, a] * r[0, a] + r[1, a] * r[1, a]
+        normal2 = r[2, a] * r[2, a]
+        diag[a] = 4.0 * (plane2 * (ha + hb) + normal2 * (wa + wb) + compliance * lengths[a] ** 2 * (wa + wb))
+        if a + 1 < nr:
+            plane = r[0, a] * r[0, a + 1] + r[1, a] * r[1, a + 1]
+            off[a] = -4.0 * (plane * hb + r[2, a] * r[2, a + 1] * wb)
+        phi = -lengths[a] * lengths[a]
+        phid = -lengths[a] * rates[a]
+        for d in node_axes(rods):
+            phi += r[d, a] * r[d, a]
+            phid += r[d, a] * (vel[d, a + 1] - vel[d, a])
+        lam[a] = phi
+        lam_v[a] = 2.0 * phid
+    diag[0] = 1.0 / diag[0]
+    for a in range(1, nr):  # Thomas algorithm; diag holds inverses
+        f = off[a - 1] * diag[a - 1]
+        diag[a] = 1.0 / (diag[a] - f * off[a - 1])
+        lam[a] -= f * lam[a - 1]
+        lam_v[a] -= f * lam_v[a - 1]
+    lam[nr - 1] *= diag[nr - 1]
+    lam_v[nr - 1] *= diag[nr - 1]
+    for a in range(nr - 2, -1, -1):
+        lam[a] = (lam[a] - off[a] * lam[a + 1]) * diag[a]
+        lam_v[a] = (lam_v[a] - off[a] * lam_v[a + 1]) * diag[a]
+    for p in range(inv_mass.shape[0]):
+        w = 2.0 * inv_mass[p]
+        for d in node_axes(rods):
+            cp = 0.0
+            cv = 0.0
+            if p > 0:
+                cp += r[d, p - 1] * lam[p - 1]
+                cv += r[d, p - 1] * lam_v[p - 1]
+            if p < nr:
+                cp -= r[d, p] * lam[p]
+                cv -= r[d, p] * lam_v[p]
+            if d == 2 or mode[p] != STICK:
+                pos[d, p] -= cp * w
+                vel[d, p] -= cv * w
+    err = 0.0
+    rate_err = 0.0
+    min_cos = 1.0
+    for a in range(nr):
+        size2 = 0.0
+        stretch = 0.0
+        for d in node_axes(rods):
+            dd = pos[d, a + 1] - pos[d, a]
+            size2 += dd * dd
+            stretch += dd * (vel[d, a + 1] - vel[d, a])
+        e = abs(size2 - lengths[a] * lengths[a]) * inv_2l2[a]
+        if not e <= err:  # also catches NaN
+            err = e
+        inv_length = 2.0 * lengths[a] * inv_2l2[a]  # 1 / L_a without a division
+        er = abs(stretch * inv_length - rates[a])
+        if er > rate_err:
+            rate_err = er
+        along = cos_heading * (pos[0, a + 1] - pos[0, a]) + sin_heading * (pos[1, a + 1] - pos[1, a])
+        min_cos = min(min_cos, along * inv_length)
+    return err, rate_err, min_cos

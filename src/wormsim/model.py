@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import FRICTION_LAWS, STICK
-from wormsim.dynamics import WITH_SELF_CONTACT, ModelConstants, Motion, equations_of_motion
+from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
 from wormsim.forces import DRIVE_LAWS, actuator_torque, actuator_torques, drive_angles, spring_energy
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
@@ -30,6 +30,7 @@ from wormsim.kinematics import (
     rod_length_wave_into,
 )
 from wormsim.params import Params
+from wormsim.selfcontact import WITH_SELF_CONTACT
 
 N_WORK = 4
 """Works of the energy balance in the state, after ``[q, q']``."""

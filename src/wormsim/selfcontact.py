@@ -22,13 +22,19 @@ order by insertion (:func:`sort_along`), so a step costs O(N + K) for K candidat
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from wormsim.contact import kelvin_voigt, touches
-from wormsim.jit import LAW_OPTIONS
+from wormsim.jit import LAW_OPTIONS, PHASE
+from wormsim.kinematics import node_axes
+
+if TYPE_CHECKING:
+    from wormsim.solvers.fast_step import Workspace
+    from wormsim.spatial.model import SpatialConstants
 
 PARALLEL = 1e-12
 """Relative size of ``|d1 x d2|^2`` below which two rods count as parallel: their stationary point is not tried."""
@@ -390,3 +396,128 @@ def smallest_distance(positions: np.ndarray) -> tuple[float, int]:
                 if d < best:
                     best, where = d, k
     return best, where
+
+
+# The self-contact in the fast step (:mod:`wormsim.solvers.fast_step`): its functions take the step's workspace
+# (:class:`~wormsim.solvers.fast_step.Workspace`) by its fields, compiled with the step's options and inlined
+# into it.
+
+WITH_SELF_CONTACT = (True,)
+"""The ``self_contact`` field of a record whose code compiles the self-contact (the fast step's workspace with the
+self-contact's blocks, the planar model's constants of a body with a contact radius); ``()`` compiles none of it."""
+CONTACT_TOL = 1e-2
+"""Largest change of a touching pair's push, relative to the largest push, at which the corrections of the
+self-contact (:func:`correct_contact`) stop: the contact is then implicit with the rest of the step."""
+
+CONTACT_POS, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE, CONTACT_ROWS = 0, 3, 6, 12, 15
+"""First rows of ``ws.contact``'s blocks: the positions the self-contact is taken at (3 rows), its forces (3),
+the rods' bounding boxes (6), a correction's change of its forces (3)."""
+
+
+@njit(**PHASE)
+def contact_positions(ws: Workspace, c: float, vel: np.ndarray, cleared: int) -> None:
+    """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
+    or ``v+``, the solved state), into ``ws.contact``'s rows from ``CONTACT_POS``; its three rows from ``cleared``
+    zeroed."""
+    for d in node_axes(ws):
+        for p in range(ws.pos.shape[1]):
+            ws.contact[CONTACT_POS + d, p] = ws.pos_h[d, p] + c * vel[d, p]
+            ws.contact[cleared + d, p] = 0.0
+
+
+@njit(**PHASE)
+def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+    """The capsules' contact forces (:func:`add_self_contact`, linearly implicit per pair) at
+    the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
+    ``ws.contact``'s rows from ``CONTACT_FORCE`` (whose power :func:`~wormsim.solvers.fast_step.advance` counts
+    with the ground's); returns how many pairs touch (their records in ``ws.touching``, for
+    :func:`correct_contact`)."""
+    sc = ws.contact
+    n = ws.pos.shape[1]
+    contact_positions(ws, c, ws.vel_h, CONTACT_FORCE)
+    sums = add_self_contact(
+        sc[CONTACT_POS : CONTACT_POS + 3],
+        ws.vel_h,
+        inv_mass,
+        const.contact_radius,
+        const.contact_stiffness,
+        const.contact_damping,
+        c,
+        sc[CONTACT_BOUNDS : CONTACT_BOUNDS + 6],
+        ws.sweep[SWEEP_ORDER, : n - 1],
+        ws.sweep[SWEEP_AXIS, :1],
+        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
+        ws.touching,
+        sc[CONTACT_FORCE : CONTACT_FORCE + 3],
+    )
+    for d in node_axes(ws):
+        for p in range(n):
+            ws.momentum[d, p] += sc[CONTACT_FORCE + d, p]
+    return sums.touching
+
+
+@njit(**PHASE)
+def correct_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
+    """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
+    (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and to
+    ``ws.contact``'s rows from ``CONTACT_FORCE``;
+    True while a push changed by more than :data:`CONTACT_TOL` (solve again)."""
+    sc = ws.contact
+    n = ws.pos.shape[1]
+    contact_positions(ws, c, ws.vel_new, CONTACT_CHANGE)
+    change = correct_self_contact(
+        sc[CONTACT_POS : CONTACT_POS + 3],
+        ws.vel_new,
+        const.contact_radius,
+        const.contact_stiffness,
+        const.contact_damping,
+        c,
+        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
+        ws.touching,
+        touching,
+        sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
+    )
+    for d in node_axes(ws):
+        for p in range(n):
+            sc[CONTACT_FORCE + d, p] += sc[CONTACT_CHANGE + d, p]
+            ws.momentum[d, p] += sc[CONTACT_CHANGE + d, p]
+    return change > CONTACT_TOL
+
+
+def carries_self_contact(record: types.Type) -> bool:
+    """Whether ``record`` (numba's type of a record with a ``self_contact`` field: the fast step's workspace, the
+    planar model's constants) carries :data:`WITH_SELF_CONTACT`, so that the code compiled for it has the
+    self-contact's."""
+    return len(record.types[record.fields.index("self_contact")]) > 0
+
+
+def self_contact_pushes(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+    """:func:`self_contact` where the body has a contact radius, else 0 (no pair touches); compiled, it compiles
+    :func:`self_contact` only for a workspace with the self-contact's blocks."""
+    if ws.self_contact and const.contact_radius > 0.0:
+        return self_contact(ws, inv_mass, const, c)
+    return 0
+
+
+def corrected_self_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
+    """:func:`correct_contact` where a pair touches, else False; compiled, it compiles :func:`correct_contact`
+    only for a workspace with the self-contact's blocks."""
+    return bool(ws.self_contact) and touching > 0 and correct_contact(ws, const, c, touching)
+
+
+@overload(self_contact_pushes, inline="always")
+def _compiled_self_contact_pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202 - numba's types
+    if not carries_self_contact(ws):
+        return lambda ws, inv_mass, const, c: 0
+
+    def pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202
+        return self_contact(ws, inv_mass, const, c) if const.contact_radius > 0.0 else 0
+
+    return pushes
+
+
+@overload(corrected_self_contact, inline="always")
+def _compiled_corrected_self_contact(ws, const, c, touching):  # noqa: ANN001, ANN202 - numba's types
+    if not carries_self_contact(ws):
+        return lambda ws, const, c, touching: False
+    return lambda ws, const, c, touching: touching > 0 and correct_contact(ws, const, c, touching)

@@ -6,7 +6,7 @@ import kernel_hooks
 import numpy as np
 import pytest
 
-from wormsim import Params, SimulationError, simulate
+from wormsim import Params, SimulationError, chain, simulate
 from wormsim.batch import simulate_batch
 from wormsim.contact import STICK
 from wormsim.gaits import GAIT_RANGES, random_gaits
@@ -41,7 +41,7 @@ def _node_block_system(rng: np.random.Generator, n: int, k: int, joints: bool) -
     return dense
 
 
-@pytest.mark.parametrize("axes", [fs.PLANAR_AXES, fs.SPATIAL_AXES])
+@pytest.mark.parametrize("axes", [chain.PLANAR_AXES, chain.SPATIAL_AXES])
 @pytest.mark.parametrize("n, joints", [(2, False), (3, True), (3, False), (5, True), (20, True), (50, True)])
 def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints, axes):
     """Against a dense solve, on systems with the step's structure in the plane and in space: it eliminates each
@@ -63,7 +63,7 @@ def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints, 
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):
-    """The planar chain's projection (:func:`~wormsim.solvers.fast_step.project_rods`): one Gauss-Newton step onto
+    """The planar chain's projection (:func:`~wormsim.kinematics.project_rods`): one Gauss-Newton step onto
     the rods' lengths (quadratic convergence) and rates, mass-weighted (the vertical momentum and centre of mass
     kept), a stuck node held along x."""
     n = 8
@@ -83,7 +83,7 @@ def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng
     x0, z0 = x.copy(), z.copy()
     stretch_before = constraint_jacobian(np.concatenate([x, z])) @ np.concatenate([vx, vz]) / 2 - lengths * rates
     before = np.max(np.abs(np.hypot(np.diff(x), np.diff(z)) - lengths) / lengths)
-    ws = fs.make_workspace(n, axes=fs.PLANAR_AXES)
+    ws = fs.make_workspace(n, axes=chain.PLANAR_AXES)
     ws.pos[fs.X], ws.pos[fs.NORMAL], ws.vel[fs.X], ws.vel[fs.NORMAL] = x, z, vx, vz
     ws.modes[fs.MODE] = mode
     for row, values in ((fs.LENGTH, lengths), (fs.LENGTH_RATE, rates), (fs.INV_2L2, 0.5 / lengths**2)):

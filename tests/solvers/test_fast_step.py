@@ -10,6 +10,7 @@ import pytest
 from conftest import assert_first_order_in_the_step
 
 from wormsim import Params
+from wormsim.chain import PLANAR_AXES, ChainModel, chain_model
 from wormsim.contact import SLIP_BACKWARD, SLIP_FORWARD, STICK
 from wormsim.model import WormModel
 from wormsim.solvers import fast_step as fs
@@ -19,12 +20,12 @@ def _model(**updates: object) -> WormModel:
     return WormModel.from_params(Params().updated({"solver.integrator": "fast", **updates}))
 
 
-def _loaded(model: WormModel, y: np.ndarray, h: float, t: float = 0.0) -> tuple[fs.Workspace, fs.ChainModel]:
+def _loaded(model: WormModel, y: np.ndarray, h: float, t: float = 0.0) -> tuple[fs.Workspace, ChainModel]:
     """A planar chain's workspace at the state ``y`` at ``t``, with its modes and the prescribed motion at ``t`` and
     ``t + h``."""
-    chain = fs.chain_model(model)
+    chain = chain_model(model)
     ws = fs.chain_workspace(chain)
-    assert ws.axes == fs.PLANAR_AXES
+    assert ws.axes == PLANAR_AXES
     kernel_hooks.chain_load(ws, y, chain.const)
     body = chain.body
     for time, row in ((t, fs.REST_NOW), (t + h, fs.REST_NEXT)):
@@ -32,7 +33,7 @@ def _loaded(model: WormModel, y: np.ndarray, h: float, t: float = 0.0) -> tuple[
     return ws, chain
 
 
-def _step(ws: fs.Workspace, chain: fs.ChainModel, h: float, bdf2: bool) -> fs.StepReport:
+def _step(ws: fs.Workspace, chain: ChainModel, h: float, bdf2: bool) -> fs.StepReport:
     body = chain.body
     return kernel_hooks.chain_step(ws, body.masses, body.inverse_masses, chain.const, h, bdf2)
 
@@ -138,7 +139,7 @@ def test_the_run_is_its_steps(friction, order):
     h, steps = 4e-3, 300
     out_y = np.zeros((steps // 50 + 1, y0.size))
     out_mode = np.zeros((steps // 50 + 1, n), dtype=np.int64)
-    chain = fs.chain_model(model)
+    chain = chain_model(model)
     summary = fs.chain_run(
         fs.chain_workspace(chain),
         y0,

@@ -1,4 +1,4 @@
-"""The planar worm as the fast step's special case of two node axes (``fast_step.PLANAR_AXES``): compiled without
+"""The planar worm as the fast step's special case of two node axes (``chain.PLANAR_AXES``): compiled without
 y and the lateral angles, it runs as the step of three axes does on the same planar gait, whose lateral
 quantities stay zero.  The same formulas reached by two assemblies (the system of one angle per joint, or of two
 with the lateral ones idle), so the runs agree to rounding, event by event, for every law the planar worm has."""
@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from wormsim import Params
+from wormsim.chain import PLANAR_AXES, chain_model
 from wormsim.gaits import random_gaits
 from wormsim.model import WormModel
 from wormsim.solvers.base import window_start
 from wormsim.solvers.fast import FastSettings, run_fast
-from wormsim.solvers.fast_step import PLANAR_AXES, STATUS_OK, chain_model, chain_workspace
+from wormsim.solvers.fast_step import STATUS_OK, chain_workspace
 from wormsim.spatial.worm import SpatialWorm
 
 SHORT = {"run.t_end": 6.0, "run.t_settle": 2.0, "solver.check": False}

@@ -11,7 +11,7 @@ import pytest
 from conftest import SNAKE as SNAKE_GAIT
 from conftest import assert_first_order_in_the_step, assert_metrics_match_samples, pushed
 
-from wormsim import Params, simulate, simulate_metrics
+from wormsim import Params, chain, simulate, simulate_metrics
 from wormsim.gaits import random_gaits
 from wormsim.model import WormModel
 from wormsim.result import Result
@@ -338,12 +338,11 @@ def test_the_vectorised_smooth_friction_is_the_law_node_by_node():
     from numba import njit
 
     from wormsim.contact import SMOOTH
-    from wormsim.solvers import fast_step as fs
-    from wormsim.spatial.friction import SATURATION, friction_linearised
+    from wormsim.spatial.friction import SATURATION, friction_linearised, linearise_smooth_friction
 
     @njit(cache=False)
     def linearise(lin, velocity, tangent, normal, const):
-        fs.linearise_smooth_friction(lin, velocity, tangent, normal, const)
+        linearise_smooth_friction(lin, velocity, tangent, normal, const)
 
     rng = np.random.default_rng(7)
     v_eps = 1e-4
@@ -393,7 +392,7 @@ def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n, axes):
 
     k = 1 if axes == "planar" else 2
     worm = SpatialWorm.from_params(Params().updated({"body.N": n, "drive_lateral.A": 0.3}))
-    ws = fs.make_workspace(n, axes=fs.PLANAR_AXES if k == 1 else fs.SPATIAL_AXES)
+    ws = fs.make_workspace(n, axes=chain.PLANAR_AXES if k == 1 else chain.SPATIAL_AXES)
     size = ws.solution.shape[0]
     assert size == (k + 1) * n + 3 * k + 1
     nj = n - 2

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numba import njit
 
+from wormsim.jit import KERNEL
 from wormsim.kinematics import joint_angles
-from wormsim.solvers.fast_step import KERNEL
 from wormsim.spatial.geometry import (
     FRAME_ROWS,
     bend_joints,

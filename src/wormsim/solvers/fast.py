@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from wormsim.chain import chain_model
 from wormsim.demands import N_SUMS, seed_demands
 from wormsim.errors import InaccurateError, SimulationError
 from wormsim.model import WormModel
@@ -33,7 +34,6 @@ from wormsim.solvers.fast_step import (
     RunSummary,
     Samples,
     Workspace,
-    chain_model,
     chain_run,
     chain_workspace,
 )

@@ -24,8 +24,8 @@ after a step without mode changes and implicit Euler (``Ph = P``, ``c = h``) oth
   the constraint to O(h^3);
 * the self-contact (``body.radius > 0``): the touching pairs found at the state the step lands on without
   forces, each push implicit for its pair alone (:func:`~wormsim.selfcontact.add_self_contact`: stable at any
-  step), then corrected at the solved state until implicit with the rest of the step (:func:`correct_contact`,
-  :data:`CONTACT_TOL`).
+  step), then corrected at the solved state until implicit with the rest of the step
+  (:func:`~wormsim.selfcontact.correct_contact`, :data:`~wormsim.selfcontact.CONTACT_TOL`).
 
 Eliminating ``v+`` through the inverse ``W`` of the per-node mass-ground-friction matrix (a block in the ground
 plane, a scalar in ``z``) leaves an SPD system in the rod multipliers and the ``K`` joint torque increments of
@@ -36,9 +36,10 @@ sliding node whose velocity turns against its linearisation direction sticks (Co
 holding force leaves its static ellipse slides in its slip direction
 (:func:`~wormsim.spatial.friction.slip_direction`), the worst first.  A mode change is a kink in time that no
 fixed step resolves; the Euler step that follows it keeps BDF2's history from carrying the kink on.  Positions and
-velocities are then projected onto the rods (one Gauss-Newton step each, as in RATTLE: :func:`project_rods`), so
-no drift accumulates and no Baumgarte terms are needed; in space each rod's lateral-axis memory is set to its axis
-(the reference integrator lets it follow at a finite rate; only its sign matters).
+velocities are then projected onto the rods (one Gauss-Newton step each, as in RATTLE:
+:func:`~wormsim.kinematics.project_rods`), so no drift accumulates and no Baumgarte terms are needed; in space each
+rod's lateral-axis memory is set to its axis (the reference integrator lets it follow at a finite rate; only its
+sign matters).
 
 Everything in the step loop is allocation-free; the workspace is made once per run (:func:`make_workspace`).
 """
@@ -46,74 +47,82 @@ Everything in the step loop is allocation-free; the workspace is made once per r
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
 from wormsim import contact, forces
-from wormsim.contact import AIR, COULOMB, SLIP_FORWARD, SMOOTH, STICK
+from wormsim.chain import (
+    SPATIAL_AXES,
+    WAVE_AMPLITUDE,
+    WAVE_OFFSET,
+    WAVE_OMEGA,
+    WAVE_PHASE,
+    WAVE_SHAPE,
+    WAVE_SOFT_START,
+    WAVE_THETA,
+    ChainBody,
+    ChainModel,
+    axes_of,
+)
+from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK
 from wormsim.demands import SUM_ROWS, close_demands, record_demands
-from wormsim.dynamics import ModelConstants
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
-from wormsim.jit import inlined
-from wormsim.kinematics import rod_angle_gradient, rod_length_wave_into, rod_turn, wrap_angle
-from wormsim.model import POSITIVE_WORK, Prescribed, WormModel
+from wormsim.jit import INTERNAL_KERNEL, KERNEL, PHASE, inlined
+from wormsim.kinematics import (
+    LAST_X,
+    LAST_Z,
+    PROJECTION_ROWS,
+    ROD_ANGLE,
+    RodArrays,
+    bend_planar_joints,
+    node_axes,
+    project_rods,
+    rod_length_wave_into,
+)
+from wormsim.model import POSITIVE_WORK
 from wormsim.selfcontact import (
-    SWEEP_AXIS,
-    SWEEP_ORDER,
-    SWEEP_PAIRS,
-    add_self_contact,
-    correct_self_contact,
+    CONTACT_FORCE,
+    CONTACT_ROWS,
+    WITH_SELF_CONTACT,
+    corrected_self_contact,
+    self_contact_pushes,
     sweep_block,
     touch_block,
 )
 from wormsim.solvers.banded import back_substitute, factor_row, identity_row
 from wormsim.spatial.friction import (
-    SATURATION,
-    friction_force,
-    friction_linearised,
-    line_friction,
+    LIN_DXX,
+    LIN_DXY,
+    LIN_DYY,
+    LIN_FX,
+    LIN_FY,
+    LIN_ROWS,
+    LIN_START_X,
+    LIN_START_Y,
+    LIN_VX,
+    LIN_VY,
+    NORMAL,
+    X,
+    Y,
+    is_planar,
+    linearisation_off,
+    linearise_friction,
+    linearise_smooth_friction,
+    relinearise_friction,
     slip_direction,
     static_excess,
 )
 from wormsim.spatial.geometry import FRAME_ROWS, MAX_LATERAL_BEND, bend_joints, rod_frame
 from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
 
-if TYPE_CHECKING:
-    from wormsim.spatial.worm import SpatialWorm
-
-FASTMATH = {"contract", "arcp", "nsz"}
-"""LLVM may fuse multiply-adds, use reciprocals and ignore the sign of zero (4-5 % off the step on
-the reference worm, side by side; results move in the last bits).  NaN and infinity keep their meaning, so the
-divergence and positive-definiteness checks still hold."""
-KERNEL = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
-"""numba options of the function Python calls (the run, :func:`chain_run`)."""
-INTERNAL_KERNEL = {**KERNEL, "no_cpython_wrapper": True, "no_cfunc_wrapper": True, "_nrt": False}
-"""Options of the functions only compiled code calls: without Python and C wrappers (which would lengthen the cold
-compile by a fifth) and without reference counting (``_nrt=False``: they may not allocate; atomic reference counts
-on the workspace's arrays at every access and call would cost a third of the step's time)."""
 kelvin_voigt = inlined(contact.kelvin_voigt, **INTERNAL_KERNEL)
 touches = inlined(contact.touches, **INTERNAL_KERNEL)
 static_friction_excess = inlined(contact.static_friction_excess, **INTERNAL_KERNEL)
 joint_torque = inlined(forces.joint_torque, **INTERNAL_KERNEL)
 muscle_power = inlined(forces.muscle_power, **INTERNAL_KERNEL)
 actuator_torque = inlined(forces.actuator_torque, **INTERNAL_KERNEL)
-NO_FASTMATH_INTERNAL_KERNEL = {**INTERNAL_KERNEL, "fastmath": False}
-""":data:`INTERNAL_KERNEL` without fastmath, for a loop LLVM vectorises (:func:`linearise_smooth_friction`).  Inlined
-into the step with the step's fastmath, that loop gave results 1e-12 apart in a process that had just compiled it
-and in one that loaded it from numba's cache, from the first step on (the gym snake's random episode then diverged
-at 0.9 s in the second only); the rest of the step, and this loop compiled without fastmath, give the same bits
-both ways.  Why is not known."""
-PHASE = {**INTERNAL_KERNEL, "cache": False, "forceinline": True}
-"""Options of the step's phases (:func:`joint_forces`, :func:`settle_modes`, ...): each compiled on its own, not
-cached on its own (the cached run carries their code), and marked for LLVM to inline into the step.  numba's
-type inference costs more than linearly in a function's length: the phases inlined by numba itself
-(``inline="always"``) into one step made the cold compile of a run 1.7-1.8 times as long, for a step 0-3 % faster.
-The few-line helpers (:func:`bends`, :func:`node_row`, ...) are inlined by numba, so that their results are
-constants where the phases use them."""
 
 STATUS_OK = 0
 STATUS_DIVERGED = 1
@@ -134,23 +143,8 @@ CAUSES = {
 """Why a run stopped, by status (a ``{:g}`` takes :data:`MAX_LENGTH_ERROR`)."""
 MAX_LENGTH_ERROR = 0.05
 MAX_CHANGES = 3  # mode changes a node may make within one step
-NEWTON_TOL = 0.1
-"""Error of the linearised tanh(x'/v_eps) law (relative to mu F_n) that triggers a Newton step.  Against 0.01 it
-moves the mean speed by at most 1.2e-5 m/s on the reference worm and 6 random gaits (smooth friction, at 4e-3 and
-1e-3 s; 1e-4 of the reference worm's speed), under 2 % of the step's own error at 4e-3, and takes about 10 % off
-the smooth run (1.17 instead of 1.30 solves per step on the reference worm)."""
-CONTACT_TOL = 1e-2
-"""Largest change of a touching pair's push, relative to the largest push, at which the corrections of the
-self-contact (:func:`correct_contact`) stop: the contact is then implicit with the rest of the step."""
 ACTUATOR_WORK, DAMPING_WORK, GROUND_WORK, FRICTION_WORK = range(4)
 """Entries of the works (``ws.work``, with :data:`~wormsim.model.POSITIVE_WORK`): the energy balance's."""
-
-WITH_SELF_CONTACT = (True,)
-""":attr:`Workspace.self_contact` of a workspace with the self-contact's blocks."""
-PLANAR_AXES = (0, 2)
-"""The node axes of the planar chain (x and z; its node arrays keep a y row, always zero and never touched)."""
-SPATIAL_AXES = (0, 1, 2)
-"""The node axes of the spatial chain."""
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -159,13 +153,6 @@ def bends(ws: Workspace) -> int:
     angle); the dimension less one.  ``len(ws.axes)``: a constant of each compiled step, so the planar step has
     neither the lateral angles' code nor their rows in the system."""
     return len(ws.axes) - 1
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
-def node_axes(ws: Workspace) -> range:
-    """The rows of the node arrays (3, N) the step moves, ``ws.axes`` as a range of constant bounds (x, z in the
-    plane; x, y, z in space), so that its loops compile to straight code."""
-    return range(0, 3, 4 - len(ws.axes))
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -203,13 +190,8 @@ def slot_joint(k: int, offset: int, angle: int) -> int:
     return (2 - offset) * (k + 1) + angle
 
 
-X, Y, NORMAL = 0, 1, 2
-"""Rows of the node arrays (3, N): the ground plane's axes and its normal (the ground is ``z = 0``)."""
 W_XX, W_XY, W_YY, W_NORMAL, WEIGHT_ROWS = 0, 1, 2, 3, 4
 """Rows of ``ws.weight``: ``W``'s ground-plane block (symmetric) and its normal part."""
-LIN_VX, LIN_VY, LIN_FX, LIN_FY, LIN_DXX, LIN_DXY, LIN_DYY, LIN_START_X, LIN_START_Y, LIN_ROWS = range(10)
-"""Rows of ``ws.lin``: the point ``v_lin`` the friction is linearised about, its force there, its damping
-``D`` (symmetric), and the point at the step's start."""
 ROD_H, ROD_MID, ROD_LIN, ROD_ROWS = range(4)
 """Blocks of ``ws.rods``: the rods at ``Ph``, at the midpoint of the predicted step, and at the joints'
 linearisation point."""
@@ -251,22 +233,10 @@ REST_NOW, REST_NEXT = 0, 4
 GRAD_A_V, GRAD_B_V, GRAD_A_L, GRAD_B_L = range(4)
 """Rows of a joint's gradients ``ws.grad[j]`` (4, 3): its vertical angle's in its first and its second rod, then
 its lateral angle's (:func:`~wormsim.spatial.geometry.bend_joints`)."""
-ROD_ANGLE, LAST_X, LAST_Z = range(3)
-"""Rows of ``ws.directors`` in a planar chain: each rod's angle from +x, followed continuously, and the rod it was
-last taken at (:func:`bend_planar_joints`)."""
 MODE, MODE_START, CHANGES, MODE_ROWS = range(4)
 """Rows of ``ws.modes``: each node's mode at ``t + h``, at ``t``, and its changes within the step."""
-CONTACT_POS, CONTACT_FORCE, CONTACT_BOUNDS, CONTACT_CHANGE, CONTACT_ROWS = 0, 3, 6, 12, 15
-"""First rows of ``ws.contact``'s blocks: the positions the self-contact is taken at (3 rows), its forces (3),
-the rods' bounding boxes (6), a correction's change of its forces (3)."""
-LAM, LAM_RATE, DIAG, OFF_DIAG, PROJECTION_ROWS = range(5)
-"""Rows of ``ws.projection``: the position and the velocity projection's multipliers, and the inverted diagonal
-and the off-diagonal of their tridiagonal system."""
 SIN_V, COS_V, SIN_L, COS_L, ROTATION_ROWS = range(5)
 """Entries of ``ws.wave_rotation``: ``sin, cos`` of the vertical and of the lateral wave's ``theta``."""
-WAVE_AMPLITUDE, WAVE_OMEGA, WAVE_THETA, WAVE_PHASE, WAVE_OFFSET, WAVE_SOFT_START, WAVE_SHAPE = range(7)
-"""Entries of a wave's parameter array (``SpatialWorm.vertical``, ``.lateral``): amplitude, angular frequency,
-phase step per joint, phase, offset, soft-start rate, then the shape's terms."""
 
 
 @njit(**INTERNAL_KERNEL)
@@ -391,8 +361,9 @@ class Workspace(NamedTuple):
     """The node axes the step moves, :data:`PLANAR_AXES` or :data:`SPATIAL_AXES`: their number is the dimension,
     part of the workspace's type, so each dimension compiles a step of its own."""
     self_contact: tuple[bool, ...]
-    """:data:`WITH_SELF_CONTACT` where the workspace has the self-contact's blocks, else ``()``: part of the
-    workspace's type, so that a step without self-contact compiles none of its code (:func:`self_contact_pushes`)."""
+    """:data:`~wormsim.selfcontact.WITH_SELF_CONTACT` where the workspace has the self-contact's blocks, else
+    ``()``: part of the workspace's type, so that a step without self-contact compiles none of its code
+    (:func:`~wormsim.selfcontact.self_contact_pushes`)."""
     pos: np.ndarray
     """Node positions at ``t`` (3, N), then at ``t + h``."""
     vel: np.ndarray
@@ -460,8 +431,8 @@ class Workspace(NamedTuple):
     """The actuators' demands so far, the vertical angles' then the lateral's
     (:data:`wormsim.demands.SUM_ROWS`, 2 (N-2))."""
     contact: np.ndarray
-    """The self-contact's (:func:`self_contact`), blocks from ``CONTACT_POS .. CONTACT_CHANGE`` (15, N); (15, 1)
-    without self-contact."""
+    """The self-contact's blocks (:func:`~wormsim.selfcontact.self_contact`), rows ``CONTACT_POS ..
+    CONTACT_CHANGE`` (15, N); (15, 1) without self-contact."""
     touching: np.ndarray
     """The touching pairs' records (:func:`~wormsim.selfcontact.touch_block`)."""
     sweep: np.ndarray
@@ -604,7 +575,7 @@ def linearise_rods(ws: Workspace, c: float, predicted: float) -> None:
 def joint_rate(ws: Workspace, vel: np.ndarray, j: int, angle: int) -> float:
     """``G v`` of angle ``angle`` (0 vertical, 1 lateral) of joint ``j``: its rate at the node velocities ``vel``
     (3, N), from the joint's gradients ``ws.grad[j]`` in its two rods (:func:`~wormsim.spatial.geometry.bend_joints`,
-    :func:`bend_planar_joints`)."""
+    :func:`~wormsim.kinematics.bend_planar_joints`)."""
     g = ws.grad[j]
     rate = 0.0
     for d in node_axes(ws):
@@ -612,34 +583,6 @@ def joint_rate(ws: Workspace, vel: np.ndarray, j: int, angle: int) -> float:
             vel[d, j + 2] - vel[d, j + 1]
         )
     return rate
-
-
-@njit(**INTERNAL_KERNEL)
-def bend_planar_joints(
-    rods: np.ndarray, memory: np.ndarray, rod_gradients: np.ndarray, grad: np.ndarray, angles: np.ndarray
-) -> None:
-    """Every joint's angle and its gradients in its two rods at the linearisation rods ``rods`` (3, N-1) of a planar
-    chain, into ``angles[ANGLE_V]`` (``ws.angles``) and ``grad`` (``ws.grad``).
-
-    Each rod's angle from +x is followed continuously in ``memory`` (``ws.directors``, the planar chain's orientation
-    memory: the angle, then the rod it was taken at): it turns by :func:`~wormsim.kinematics.rod_turn` from the last
-    rod to this one, a small turn whose arctangent is a short series, and a joint's angle is the difference of its
-    rods' (eqs. 7-8, :func:`~wormsim.kinematics.wrap_angle`).  The gradients: ``d psi / d r_a = -g(r_a)``, ``d psi /
-    d r_b = g(r_b)`` (:func:`~wormsim.kinematics.rod_angle_gradient` ``g``, each rod's once, into ``rod_gradients``,
-    (2, N-1) scratch).  Compiled on its own, with the arrays it needs: inlined into the step, its calls of the laws
-    cost three times as much."""
-    for a in range(rods.shape[1]):
-        rx, rz = rods[X, a], rods[NORMAL, a]
-        rod_gradients[0, a], rod_gradients[1, a] = rod_angle_gradient(rx, rz)
-        memory[ROD_ANGLE, a] += rod_turn(memory[LAST_X, a], memory[LAST_Z, a], rx, rz)
-        memory[LAST_X, a] = rx
-        memory[LAST_Z, a] = rz
-    for j in range(grad.shape[0]):
-        angles[ANGLE_V, j] = wrap_angle(memory[ROD_ANGLE, j + 1] - memory[ROD_ANGLE, j])
-        grad[j, GRAD_A_V, X] = -rod_gradients[0, j]
-        grad[j, GRAD_A_V, NORMAL] = -rod_gradients[1, j]
-        grad[j, GRAD_B_V, X] = rod_gradients[0, j + 1]
-        grad[j, GRAD_B_V, NORMAL] = rod_gradients[1, j + 1]
 
 
 class AngleLaw(NamedTuple):
@@ -696,7 +639,7 @@ def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coe
     k = bends(ws)
     gravity_forces(ws, masses, const)
     if k == 1:
-        bend_planar_joints(ws.rods[ROD_LIN], ws.directors, ws.frames[:2], ws.grad, ws.angles)
+        bend_planar_joints(ws.rods[ROD_LIN], ws.directors, ws.frames[:2], ws.grad, ws.angles[ANGLE_V])
     else:
         bend_joints(ws.rods[ROD_LIN], ws.directors, ws.frames, ws.grad, ws.angles[ANGLE_V : ANGLE_L + 1])
     c_gvp = coef.c * coef.predicted
@@ -738,112 +681,6 @@ def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coe
             force[d, j + 1] -= ga - gb
             force[d, j + 2] -= gb
     return largest
-
-
-@njit(**PHASE)
-def contact_positions(ws: Workspace, c: float, vel: np.ndarray, cleared: int) -> None:
-    """The positions the self-contact is taken at, ``Ph + c vel`` (``vel``: ``vh``, the landing without forces,
-    or ``v+``, the solved state), into ``ws.contact``'s rows from ``CONTACT_POS``; its three rows from ``cleared``
-    zeroed."""
-    for d in node_axes(ws):
-        for p in range(ws.pos.shape[1]):
-            ws.contact[CONTACT_POS + d, p] = ws.pos_h[d, p] + c * vel[d, p]
-            ws.contact[cleared + d, p] = 0.0
-
-
-@njit(**PHASE)
-def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
-    """The capsules' contact forces (:func:`~wormsim.selfcontact.add_self_contact`, linearly implicit per pair) at
-    the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
-    ``ws.contact``'s rows from ``CONTACT_FORCE`` (whose power :func:`advance` counts with the ground's); returns how
-    many pairs touch (their records in ``ws.touching``, for :func:`correct_contact`)."""
-    sc = ws.contact
-    n = ws.pos.shape[1]
-    contact_positions(ws, c, ws.vel_h, CONTACT_FORCE)
-    sums = add_self_contact(
-        sc[CONTACT_POS : CONTACT_POS + 3],
-        ws.vel_h,
-        inv_mass,
-        const.contact_radius,
-        const.contact_stiffness,
-        const.contact_damping,
-        c,
-        sc[CONTACT_BOUNDS : CONTACT_BOUNDS + 6],
-        ws.sweep[SWEEP_ORDER, : n - 1],
-        ws.sweep[SWEEP_AXIS, :1],
-        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
-        ws.touching,
-        sc[CONTACT_FORCE : CONTACT_FORCE + 3],
-    )
-    for d in node_axes(ws):
-        for p in range(n):
-            ws.momentum[d, p] += sc[CONTACT_FORCE + d, p]
-    return sums.touching
-
-
-@njit(**PHASE)
-def correct_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
-    """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
-    (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and to
-    ``ws.contact``'s rows from ``CONTACT_FORCE``;
-    True while a push changed by more than :data:`CONTACT_TOL` (solve again)."""
-    sc = ws.contact
-    n = ws.pos.shape[1]
-    contact_positions(ws, c, ws.vel_new, CONTACT_CHANGE)
-    change = correct_self_contact(
-        sc[CONTACT_POS : CONTACT_POS + 3],
-        ws.vel_new,
-        const.contact_radius,
-        const.contact_stiffness,
-        const.contact_damping,
-        c,
-        ws.sweep[SWEEP_PAIRS : SWEEP_PAIRS + 2],
-        ws.touching,
-        touching,
-        sc[CONTACT_CHANGE : CONTACT_CHANGE + 3],
-    )
-    for d in node_axes(ws):
-        for p in range(n):
-            sc[CONTACT_FORCE + d, p] += sc[CONTACT_CHANGE + d, p]
-            ws.momentum[d, p] += sc[CONTACT_CHANGE + d, p]
-    return change > CONTACT_TOL
-
-
-def compiles_self_contact(ws: types.Type) -> bool:
-    """Whether the workspace type ``ws`` (numba's, of a :class:`Workspace`) has the self-contact's blocks."""
-    return len(ws.types[ws.fields.index("self_contact")]) > 0
-
-
-def self_contact_pushes(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
-    """:func:`self_contact` where the body has a contact radius, else 0 (no pair touches); compiled, it compiles
-    :func:`self_contact` only for a workspace with the self-contact's blocks."""
-    if ws.self_contact and const.contact_radius > 0.0:
-        return self_contact(ws, inv_mass, const, c)
-    return 0
-
-
-def corrected_self_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
-    """:func:`correct_contact` where a pair touches, else False; compiled, it compiles :func:`correct_contact`
-    only for a workspace with the self-contact's blocks."""
-    return bool(ws.self_contact) and touching > 0 and correct_contact(ws, const, c, touching)
-
-
-@overload(self_contact_pushes, inline="always")
-def _compiled_self_contact_pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202 - numba's types
-    if not compiles_self_contact(ws):
-        return lambda ws, inv_mass, const, c: 0
-
-    def pushes(ws, inv_mass, const, c):  # noqa: ANN001, ANN202
-        return self_contact(ws, inv_mass, const, c) if const.contact_radius > 0.0 else 0
-
-    return pushes
-
-
-@overload(corrected_self_contact, inline="always")
-def _compiled_corrected_self_contact(ws, const, c, touching):  # noqa: ANN001, ANN202 - numba's types
-    if not compiles_self_contact(ws):
-        return lambda ws, const, c, touching: False
-    return lambda ws, const, c, touching: touching > 0 and correct_contact(ws, const, c, touching)
 
 
 @njit(**PHASE)
@@ -907,162 +744,6 @@ def body_tangents(ws: Workspace) -> bool:
             ws.tangent[Y, p] = 0.0
             ok = False
     return ok
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
-def is_planar(const: SpatialConstants) -> bool:
-    """Whether ``const`` is a planar chain's (gravity in x and z): a constant of each compiled step, as
-    :func:`bends`."""
-    return len(const.gravity) == 2
-
-
-@njit(**PHASE)
-def linearise_friction(
-    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
-) -> None:
-    """Node ``p``'s friction linearised about ``(vx, vy)`` into ``lin[:, p]`` (``ws.lin``; the workspace's
-    arrays are passed one by one to the functions called per node, and these are inlined).
-
-    Parameters
-    ----------
-    lin : ndarray, shape (9, N)
-    tangent : ndarray, shape (2, N)
-    normal : ndarray, shape (N,)
-    """
-    linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, const.law)
-
-
-def line_friction_into(
-    lin: np.ndarray,
-    tangent: np.ndarray,
-    normal: np.ndarray,
-    p: int,
-    vx: float,
-    vy: float,
-    const: SpatialConstants,
-    law: int,
-) -> None:
-    """:func:`linearise_friction` of a planar chain by the friction law ``law`` (:data:`~wormsim.contact.COULOMB`
-    or ``SMOOTH``): the law on the line (``vy`` unused)."""
-    fx, dxx = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, law, const.v_eps)
-    lin[LIN_VX, p] = vx
-    lin[LIN_FX, p] = fx
-    lin[LIN_DXX, p] = dxx
-
-
-def plane_friction_into(
-    lin: np.ndarray,
-    tangent: np.ndarray,
-    normal: np.ndarray,
-    p: int,
-    vx: float,
-    vy: float,
-    const: SpatialConstants,
-    law: int,
-) -> None:
-    """:func:`linearise_friction` of a spatial chain by the friction law ``law``: the anisotropic law in the ground
-    plane."""
-    fx, fy, dxx, dxy, dyy = friction_linearised(
-        vx,
-        vy,
-        tangent[X, p],
-        tangent[Y, p],
-        normal[p],
-        const.mu_forward,
-        const.mu_backward,
-        const.mu_lateral,
-        law,
-        const.v_eps,
-    )
-    lin[LIN_VX, p] = vx
-    lin[LIN_VY, p] = vy
-    lin[LIN_FX, p] = fx
-    lin[LIN_FY, p] = fy
-    lin[LIN_DXX, p] = dxx
-    lin[LIN_DXY, p] = dxy
-    lin[LIN_DYY, p] = dyy
-
-
-def is_planar_type(const: types.Type) -> bool:
-    """Whether ``const`` (numba's type of a :class:`~wormsim.spatial.model.SpatialConstants`) is a planar chain's:
-    :func:`is_planar` when the code compiles."""
-    return len(const.types[const.fields.index("gravity")]) == 2
-
-
-def friction_by_dimension(options: dict[str, Any]) -> Callable[..., None]:
-    """:func:`line_friction_into` for a planar chain and :func:`plane_friction_into` for a spatial one, compiled
-    with ``options`` each; compiled, the call compiles only the law of its chain's dimension (the other, typed
-    for nothing, would lengthen the first run's compile)."""
-    on_line = njit(**options)(line_friction_into)
-    in_plane = njit(**options)(plane_friction_into)
-
-    def friction_into(
-        lin: np.ndarray,
-        tangent: np.ndarray,
-        normal: np.ndarray,
-        p: int,
-        vx: float,
-        vy: float,
-        const: SpatialConstants,
-        law: int,
-    ) -> None:
-        """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or
-        ``SMOOTH``)."""
-        law_into = line_friction_into if len(const.gravity) == 2 else plane_friction_into
-        law_into(lin, tangent, normal, p, vx, vy, const, law)
-
-    @overload(friction_into, inline="always")
-    def _compiled(lin, tangent, normal, p, vx, vy, const, law):  # noqa: ANN001, ANN202 - numba's types
-        law_into = on_line if is_planar_type(const) else in_plane
-        return lambda lin, tangent, normal, p, vx, vy, const, law: law_into(lin, tangent, normal, p, vx, vy, const, law)
-
-    return friction_into
-
-
-linearise_friction_with_law = friction_by_dimension(PHASE)
-
-
-@njit(**INTERNAL_KERNEL)
-def relinearise_friction(
-    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
-) -> None:
-    """:func:`linearise_friction` as a call of its own, for the mode rules' rarer cases (a landing, a Newton step, a
-    release): inlined at each of them, the law's code made the step's compile 60 % longer."""
-    linearise_friction(lin, tangent, normal, p, vx, vy, const)
-
-
-linearise_friction_exactly = friction_by_dimension({**PHASE, "fastmath": False})
-""":func:`linearise_friction_with_law` compiled without fastmath, for :func:`linearise_smooth_friction`."""
-
-
-@njit(**NO_FASTMATH_INTERNAL_KERNEL)
-def linearise_smooth_friction(
-    lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: SpatialConstants
-) -> None:
-    """Every node's smooth friction linearised about its ground-plane velocity, into ``lin[:7]`` (as
-    :func:`linearise_friction`), in two passes: all nodes by the saturated law, then the nodes slower than the
-    saturation (``|v| < SATURATION v_eps``) again by the full one.
-
-    Saturated (``tanh(|v| / v_eps) = 1`` to the last bit), the smooth law is Coulomb's: the same force, ``phi' = 0``
-    and ``g = 1 / |v|``.  Without tanh and the law's branches the first pass vectorises (the nodes mostly slide
-    fast, and the two passes cost less than half of a pass node by node).  Coulomb's ``g``
-    takes ``|v|`` at least 1e-12 m/s, hence the second pass from at least that speed.  Compiled on its own, without
-    fastmath (:data:`NO_FASTMATH_INTERNAL_KERNEL`).
-
-    Parameters
-    ----------
-    lin : ndarray, shape (9, N)
-    velocity : ndarray, shape (3, N)
-    tangent : ndarray, shape (2, N)
-    normal : ndarray, shape (N,)
-    """
-    for p in range(normal.shape[0]):
-        linearise_friction_exactly(lin, tangent, normal, p, velocity[X, p], velocity[Y, p], const, COULOMB)
-    slow = max(SATURATION * const.v_eps, 1e-12)
-    for p in range(normal.shape[0]):
-        vx, vy = velocity[X, p], velocity[Y, p]
-        if vx * vx + vy * vy < slow * slow:
-            linearise_friction_exactly(lin, tangent, normal, p, vx, vy, const, SMOOTH)
 
 
 @njit(**PHASE)
@@ -1246,40 +927,6 @@ def new_velocities(ws: Workspace) -> None:
         ws.vel_new[X, p] = w[W_XX, p] * rx + w[W_XY, p] * ry
         ws.vel_new[Y, p] = w[W_XY, p] * rx + w[W_YY, p] * ry
         ws.holding[Y, p] = -ry
-
-
-@njit(**PHASE)
-def linearisation_off(
-    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
-) -> bool:
-    """Whether the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is off the law at its new
-    velocity ``(vx, vy)`` by more than :data:`NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
-    coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: no square root and no division
-    per node."""
-    if is_planar(const):
-        f, _ = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, const.law, const.v_eps)
-        scale = max(const.mu_forward, const.mu_backward) * normal[p]
-        off = f - (lin[LIN_FX, p] - lin[LIN_DXX, p] * (vx - lin[LIN_VX, p]))
-        return scale > 0.0 and abs(off) > NEWTON_TOL * scale
-    ex = vx - lin[LIN_VX, p]
-    ey = vy - lin[LIN_VY, p]
-    applied_x = lin[LIN_FX, p] - lin[LIN_DXX, p] * ex - lin[LIN_DXY, p] * ey
-    applied_y = lin[LIN_FY, p] - lin[LIN_DXY, p] * ex - lin[LIN_DYY, p] * ey
-    fx, fy = friction_force(
-        vx,
-        vy,
-        tangent[X, p],
-        tangent[Y, p],
-        normal[p],
-        const.mu_forward,
-        const.mu_backward,
-        const.mu_lateral,
-        const.law,
-        const.v_eps,
-    )
-    scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * normal[p]
-    bound = NEWTON_TOL * scale
-    return scale > 0.0 and (fx - applied_x) ** 2 + (fy - applied_y) ** 2 > bound * bound
 
 
 @njit(**PHASE)
@@ -1492,110 +1139,13 @@ def actuator_demands(
     ws.angles[ACT_POWER_V + angle, j] = torque * rate
 
 
-class RodsView(NamedTuple):
-    """The workspace's arrays :func:`project_rods` works on (:class:`Workspace`'s of the same names).
-
-    The projection is compiled on its own and takes this view, not the workspace: inlined into the step, the step
-    took a fifth longer in the plane (interleaved runs of the reference worm), and handed the workspace's 37 arrays
-    its call would cost more than its work.  (The other phases measured as fast or faster inlined.)"""
-
-    axes: tuple[int, ...]
-    pos: np.ndarray
-    vel: np.ndarray
-    modes: np.ndarray
-    rods: np.ndarray
-    rod_scalars: np.ndarray
-    projection: np.ndarray
-
-
 @njit(**INTERNAL_KERNEL, inline="always")
-def rods_view(ws: Workspace) -> RodsView:
-    """:class:`RodsView` of ``ws``."""
-    return RodsView(ws.axes, ws.pos, ws.vel, ws.modes, ws.rods, ws.rod_scalars, ws.projection)
-
-
-@njit(**INTERNAL_KERNEL)
-def project_rods(
-    ws: RodsView, inv_mass: np.ndarray, compliance: float, cos_heading: float, sin_heading: float
-) -> tuple[float, float, float]:
-    """Project positions onto ``|r_a| = L_a`` and velocities onto ``d|r_a|/dt = L_a'`` (stuck nodes held in the
-    ground plane): one mass-weighted Gauss-Newton step each, through the tridiagonal ``J W J^T``, as RATTLE.
-
-    Returns the largest relative length error ``|phi_a| / (2 L_a^2)`` and stretching-rate error (m/s) after it, and
-    the smallest cosine of a rod's angle from the start heading ``(cos_heading, sin_heading)`` (its ground-plane
-    part over ``L_a``, which equals ``|r_a|`` within the length error: no square root).
-    """
-    pos, vel, mode = ws.pos, ws.vel, ws.modes[MODE]
-    lengths, rates, inv_2l2 = ws.rod_scalars[LENGTH], ws.rod_scalars[LENGTH_RATE], ws.rod_scalars[INV_2L2]
-    lam, lam_v = ws.projection[LAM], ws.projection[LAM_RATE]
-    diag, off = ws.projection[DIAG], ws.projection[OFF_DIAG]
-    r = ws.rods[ROD_H]  # scratch: the rods at the new positions
-    nr = lengths.shape[0]
-    for a in range(nr):
-        for d in node_axes(ws):
-            r[d, a] = pos[d, a + 1] - pos[d, a]
-    for a in range(nr):
-        wa, wb = inv_mass[a], inv_mass[a + 1]
-        ha = 0.0 if mode[a] == STICK else wa  # the ground-plane weights
-        hb = 0.0 if mode[a + 1] == STICK else wb
-        plane2 = r[X, a] * r[X, a] + r[Y, a] * r[Y, a]
-        normal2 = r[NORMAL, a] * r[NORMAL, a]
-        diag[a] = 4.0 * (plane2 * (ha + hb) + normal2 * (wa + wb) + compliance * lengths[a] ** 2 * (wa + wb))
-        if a + 1 < nr:
-            plane = r[X, a] * r[X, a + 1] + r[Y, a] * r[Y, a + 1]
-            off[a] = -4.0 * (plane * hb + r[NORMAL, a] * r[NORMAL, a + 1] * wb)
-        phi = -lengths[a] * lengths[a]
-        phid = -lengths[a] * rates[a]
-        for d in node_axes(ws):
-            phi += r[d, a] * r[d, a]
-            phid += r[d, a] * (vel[d, a + 1] - vel[d, a])
-        lam[a] = phi
-        lam_v[a] = 2.0 * phid
-    diag[0] = 1.0 / diag[0]
-    for a in range(1, nr):  # Thomas algorithm; diag holds inverses
-        f = off[a - 1] * diag[a - 1]
-        diag[a] = 1.0 / (diag[a] - f * off[a - 1])
-        lam[a] -= f * lam[a - 1]
-        lam_v[a] -= f * lam_v[a - 1]
-    lam[nr - 1] *= diag[nr - 1]
-    lam_v[nr - 1] *= diag[nr - 1]
-    for a in range(nr - 2, -1, -1):
-        lam[a] = (lam[a] - off[a] * lam[a + 1]) * diag[a]
-        lam_v[a] = (lam_v[a] - off[a] * lam_v[a + 1]) * diag[a]
-    for p in range(inv_mass.shape[0]):
-        w = 2.0 * inv_mass[p]
-        for d in node_axes(ws):
-            cp = 0.0
-            cv = 0.0
-            if p > 0:
-                cp += r[d, p - 1] * lam[p - 1]
-                cv += r[d, p - 1] * lam_v[p - 1]
-            if p < nr:
-                cp -= r[d, p] * lam[p]
-                cv -= r[d, p] * lam_v[p]
-            if d == NORMAL or mode[p] != STICK:
-                pos[d, p] -= cp * w
-                vel[d, p] -= cv * w
-    err = 0.0
-    rate_err = 0.0
-    min_cos = 1.0
-    for a in range(nr):
-        size2 = 0.0
-        stretch = 0.0
-        for d in node_axes(ws):
-            dd = pos[d, a + 1] - pos[d, a]
-            size2 += dd * dd
-            stretch += dd * (vel[d, a + 1] - vel[d, a])
-        e = abs(size2 - lengths[a] * lengths[a]) * inv_2l2[a]
-        if not e <= err:  # also catches NaN
-            err = e
-        inv_length = 2.0 * lengths[a] * inv_2l2[a]  # 1 / L_a without a division
-        er = abs(stretch * inv_length - rates[a])
-        if er > rate_err:
-            rate_err = er
-        along = cos_heading * (pos[X, a + 1] - pos[X, a]) + sin_heading * (pos[Y, a + 1] - pos[Y, a])
-        min_cos = min(min_cos, along * inv_length)
-    return err, rate_err, min_cos
+def rods_view(ws: Workspace) -> RodArrays:
+    """The :class:`~wormsim.kinematics.RodArrays` of ``ws``: its state, its rods' figures and scratch."""
+    s = ws.rod_scalars
+    return RodArrays(
+        ws.axes, ws.pos, ws.vel, ws.modes[MODE], s[LENGTH], s[LENGTH_RATE], s[INV_2L2], ws.rods[ROD_H], ws.projection
+    )
 
 
 @njit(**PHASE)
@@ -1876,21 +1426,6 @@ def prescribe(
     )
 
 
-class ChainBody(NamedTuple):
-    """What a spatial run takes of the model besides its constants (:class:`~wormsim.spatial.worm.SpatialWorm`'s
-    fields of the same names): the node masses (N,), kg, the rods' base lengths (N-1,), m, the vertical and the
-    lateral wave's parameters (``WAVE_AMPLITUDE ..``), the peristaltic wave's ``(eps, omega, phase)``, the
-    body's start heading, rad, and the inverse masses (N,), 1/kg."""
-
-    masses: np.ndarray
-    base_lengths: np.ndarray
-    vertical: np.ndarray
-    lateral: np.ndarray
-    stretch: np.ndarray
-    heading: float
-    inverse_masses: np.ndarray
-
-
 @njit(**KERNEL, nogil=True, _nrt=False)
 def chain_run(
     ws: Workspace,
@@ -2037,87 +1572,6 @@ def run_steps(
         linear_solves=solves,
         min_heading_cos=min_cos,
     )
-
-
-def chain_constants(const: ModelConstants) -> SpatialConstants:
-    """The planar worm's constants as those of a chain of two node axes (:data:`PLANAR_AXES`): its friction the same
-    in every direction, its gravity ``(g_x, g_z)`` (two components: the planar step); the lateral angle's spring and
-    damper those of the vertical one, its drive and servo terms their defaults (a planar step reads none of them)."""
-    return SpatialConstants(
-        stiffness=const.stiffness,
-        damping=const.damping,
-        stiffness_lateral=const.stiffness,
-        damping_lateral=const.damping,
-        gravity=const.gravity,
-        k_ground=const.k_ground,
-        b_ground=const.b_ground,
-        mu_forward=const.mu,
-        mu_backward=const.mu,
-        mu_lateral=const.mu,
-        mu0_forward=const.mu0,
-        mu0_backward=const.mu0,
-        mu0_lateral=const.mu0,
-        v_eps=const.v_eps,
-        law=const.law,
-        alpha=const.alpha,
-        beta=const.beta,
-        compliance=const.compliance,
-        drive_law=const.drive_law,
-        torque_limit=const.torque_limit,
-        inv_speed_limit=const.inv_speed_limit,
-        contact_radius=const.contact_radius,
-        contact_stiffness=const.contact_stiffness,
-        contact_damping=const.contact_damping,
-    )
-
-
-def planar_wave(pres: Prescribed, harmonics: np.ndarray | None = None) -> np.ndarray:
-    """The planar worm's muscle wave as a chain's wave parameter array (``WAVE_AMPLITUDE ..``, no phase), with
-    another shape array where given (a controlled run's held commands)."""
-    head = [pres.amplitude, pres.omega, pres.theta, 0.0, pres.offset, pres.soft_start]
-    return np.concatenate([head, pres.harmonics if harmonics is None else harmonics])
-
-
-class ChainModel(NamedTuple):
-    """What the fast step takes of a worm, planar or spatial: its body and its constants (the model's record,
-    fixed for a run; the state lives in the workspace)."""
-
-    body: ChainBody
-    const: SpatialConstants
-
-
-def chain_model(
-    model: WormModel | SpatialWorm, vertical: np.ndarray | None = None, lateral: np.ndarray | None = None
-) -> ChainModel:
-    """The :class:`ChainModel` of ``model``, with other wave parameter arrays where given (a controlled run's held
-    commands).  The planar worm (:class:`~wormsim.model.WormModel`) is the chain of two node axes, whose states have
-    the planar layout ``[x, z, x', z', works]``; it has no lateral wave and no heading."""
-    if isinstance(model, WormModel):
-        pres = model.prescribed
-        vertical = planar_wave(pres) if vertical is None else vertical
-        const = chain_constants(model.const)
-        stretch = np.array([pres.stretch, pres.stretch_omega, pres.stretch_phase])
-        lateral = np.zeros_like(vertical) if lateral is None else lateral
-        heading = 0.0
-    else:
-        vertical = model.vertical if vertical is None else vertical
-        lateral = model.lateral if lateral is None else lateral
-        const, stretch, heading = model.const, model.stretch, float(model.heading)
-    body = ChainBody(
-        masses=model.masses,
-        base_lengths=model.base_lengths,
-        vertical=vertical,
-        lateral=lateral,
-        stretch=stretch,
-        heading=heading,
-        inverse_masses=1.0 / model.masses,
-    )
-    return ChainModel(body, const)
-
-
-def axes_of(const: SpatialConstants) -> tuple[int, ...]:
-    """The node axes of a chain of constants ``const``: :data:`PLANAR_AXES` where its gravity has two components."""
-    return PLANAR_AXES if len(const.gravity) == 2 else SPATIAL_AXES
 
 
 def chain_workspace(chain: ChainModel) -> Workspace:

@@ -13,6 +13,10 @@ while the force that holds it lies inside the **static** ellipse of the static c
 
 Vectors here are ground-plane 2-vectors ``(x, y)`` (arrays of shape (2,)).
 
+The fast step takes the law linearised about a velocity into a node's record (:func:`linearise_friction`, rows
+``LIN_VX ..``), checks the linearisation against the law at the solved velocity (:func:`linearisation_off`), and
+compiles the law on the line for a planar chain and in the plane for a spatial one (:func:`friction_by_dimension`).
+
 The planar model's friction (:func:`sliding_friction`, :func:`smooth_sign`, :func:`static_friction_excess`,
 :func:`slide_speed`, also importable from :mod:`wormsim.contact`) is this law's special case: isotropic, along x,
 the tangent ``(1, 0)``.  Its kinetic force is :func:`kinetic_force` with the direction ``(1, 0)`` and ``phi = tanh(x'
@@ -27,10 +31,17 @@ is.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
-from numba import njit
+import numpy as np
+from numba import njit, types
+from numba.extending import overload
 
-from wormsim.jit import LAW_OPTIONS
+from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS, NO_FASTMATH_INTERNAL_KERNEL, PHASE
+
+if TYPE_CHECKING:
+    from wormsim.spatial.model import SpatialConstants
 
 COULOMB = 0
 """Friction law: Coulomb, set-valued at rest (sticking); ``ground.friction = "stickslip"``."""
@@ -378,3 +389,208 @@ def friction_linearised(
     ua, un = rest_direction(speed, ux, uy, tx, ty, law)
     dxx, dxy, dyy = damping_matrix(ua, un, g, slope, tx, ty, normal, mu_forward, mu_backward, mu_lateral)
     return fx, fy, dxx, dxy, dyy
+
+
+# The law linearised into a node's record: the fast step's (:mod:`wormsim.solvers.fast_step`), compiled with its
+# options and inlined into it.
+
+X, Y, NORMAL = 0, 1, 2
+"""Rows of the node arrays (3, N): the ground plane's axes and its normal (the ground is ``z = 0``)."""
+LIN_VX, LIN_VY, LIN_FX, LIN_FY, LIN_DXX, LIN_DXY, LIN_DYY, LIN_START_X, LIN_START_Y, LIN_ROWS = range(10)
+"""Rows of ``ws.lin``: the point ``v_lin`` the friction is linearised about, its force there, its damping
+``D`` (symmetric), and the point at the step's start."""
+NEWTON_TOL = 0.1
+"""Error of the linearised tanh(x'/v_eps) law (relative to mu F_n) that triggers a Newton step.  Against 0.01 it
+moves the mean speed by at most 1.2e-5 m/s on the reference worm and 6 random gaits (smooth friction, at 4e-3 and
+1e-3 s; 1e-4 of the reference worm's speed), under 2 % of the step's own error at 4e-3, and takes about 10 % off
+the smooth run (1.17 instead of 1.30 solves per step on the reference worm)."""
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def is_planar(const: SpatialConstants) -> bool:
+    """Whether ``const`` is a planar chain's (gravity in x and z): a constant of each compiled step, as
+    :func:`bends`."""
+    return len(const.gravity) == 2
+
+
+@njit(**PHASE)
+def linearise_friction(
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+) -> None:
+    """Node ``p``'s friction linearised about ``(vx, vy)`` into ``lin[:, p]`` (``ws.lin``; the workspace's
+    arrays are passed one by one to the functions called per node, and these are inlined).
+
+    Parameters
+    ----------
+    lin : ndarray, shape (9, N)
+    tangent : ndarray, shape (2, N)
+    normal : ndarray, shape (N,)
+    """
+    linearise_friction_with_law(lin, tangent, normal, p, vx, vy, const, const.law)
+
+
+def line_friction_into(
+    lin: np.ndarray,
+    tangent: np.ndarray,
+    normal: np.ndarray,
+    p: int,
+    vx: float,
+    vy: float,
+    const: SpatialConstants,
+    law: int,
+) -> None:
+    """:func:`linearise_friction` of a planar chain by the friction law ``law`` (:data:`~wormsim.contact.COULOMB`
+    or ``SMOOTH``): the law on the line (``vy`` unused)."""
+    fx, dxx = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, law, const.v_eps)
+    lin[LIN_VX, p] = vx
+    lin[LIN_FX, p] = fx
+    lin[LIN_DXX, p] = dxx
+
+
+def plane_friction_into(
+    lin: np.ndarray,
+    tangent: np.ndarray,
+    normal: np.ndarray,
+    p: int,
+    vx: float,
+    vy: float,
+    const: SpatialConstants,
+    law: int,
+) -> None:
+    """:func:`linearise_friction` of a spatial chain by the friction law ``law``: the anisotropic law in the ground
+    plane."""
+    fx, fy, dxx, dxy, dyy = friction_linearised(
+        vx,
+        vy,
+        tangent[X, p],
+        tangent[Y, p],
+        normal[p],
+        const.mu_forward,
+        const.mu_backward,
+        const.mu_lateral,
+        law,
+        const.v_eps,
+    )
+    lin[LIN_VX, p] = vx
+    lin[LIN_VY, p] = vy
+    lin[LIN_FX, p] = fx
+    lin[LIN_FY, p] = fy
+    lin[LIN_DXX, p] = dxx
+    lin[LIN_DXY, p] = dxy
+    lin[LIN_DYY, p] = dyy
+
+
+def is_planar_type(const: types.Type) -> bool:
+    """Whether ``const`` (numba's type of a :class:`~wormsim.spatial.model.SpatialConstants`) is a planar chain's:
+    :func:`is_planar` when the code compiles."""
+    return len(const.types[const.fields.index("gravity")]) == 2
+
+
+def friction_by_dimension(options: dict[str, Any]) -> Callable[..., None]:
+    """:func:`line_friction_into` for a planar chain and :func:`plane_friction_into` for a spatial one, compiled
+    with ``options`` each; compiled, the call compiles only the law of its chain's dimension (the other, typed
+    for nothing, would lengthen the first run's compile)."""
+    on_line = njit(**options)(line_friction_into)
+    in_plane = njit(**options)(plane_friction_into)
+
+    def friction_into(
+        lin: np.ndarray,
+        tangent: np.ndarray,
+        normal: np.ndarray,
+        p: int,
+        vx: float,
+        vy: float,
+        const: SpatialConstants,
+        law: int,
+    ) -> None:
+        """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or
+        ``SMOOTH``)."""
+        law_into = line_friction_into if len(const.gravity) == 2 else plane_friction_into
+        law_into(lin, tangent, normal, p, vx, vy, const, law)
+
+    @overload(friction_into, inline="always")
+    def _compiled(lin, tangent, normal, p, vx, vy, const, law):  # noqa: ANN001, ANN202 - numba's types
+        law_into = on_line if is_planar_type(const) else in_plane
+        return lambda lin, tangent, normal, p, vx, vy, const, law: law_into(lin, tangent, normal, p, vx, vy, const, law)
+
+    return friction_into
+
+
+linearise_friction_with_law = friction_by_dimension(PHASE)
+
+
+@njit(**INTERNAL_KERNEL)
+def relinearise_friction(
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+) -> None:
+    """:func:`linearise_friction` as a call of its own, for the mode rules' rarer cases (a landing, a Newton step, a
+    release): inlined at each of them, the law's code made the step's compile 60 % longer."""
+    linearise_friction(lin, tangent, normal, p, vx, vy, const)
+
+
+linearise_friction_exactly = friction_by_dimension({**PHASE, "fastmath": False})
+""":func:`linearise_friction_with_law` compiled without fastmath, for :func:`linearise_smooth_friction`."""
+
+
+@njit(**NO_FASTMATH_INTERNAL_KERNEL)
+def linearise_smooth_friction(
+    lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: SpatialConstants
+) -> None:
+    """Every node's smooth friction linearised about its ground-plane velocity, into ``lin[:7]`` (as
+    :func:`linearise_friction`), in two passes: all nodes by the saturated law, then the nodes slower than the
+    saturation (``|v| < SATURATION v_eps``) again by the full one.
+
+    Saturated (``tanh(|v| / v_eps) = 1`` to the last bit), the smooth law is Coulomb's: the same force, ``phi' = 0``
+    and ``g = 1 / |v|``.  Without tanh and the law's branches the first pass vectorises (the nodes mostly slide
+    fast, and the two passes cost less than half of a pass node by node).  Coulomb's ``g``
+    takes ``|v|`` at least 1e-12 m/s, hence the second pass from at least that speed.  Compiled on its own, without
+    fastmath (:data:`NO_FASTMATH_INTERNAL_KERNEL`).
+
+    Parameters
+    ----------
+    lin : ndarray, shape (9, N)
+    velocity : ndarray, shape (3, N)
+    tangent : ndarray, shape (2, N)
+    normal : ndarray, shape (N,)
+    """
+    for p in range(normal.shape[0]):
+        linearise_friction_exactly(lin, tangent, normal, p, velocity[X, p], velocity[Y, p], const, COULOMB)
+    slow = max(SATURATION * const.v_eps, 1e-12)
+    for p in range(normal.shape[0]):
+        vx, vy = velocity[X, p], velocity[Y, p]
+        if vx * vx + vy * vy < slow * slow:
+            linearise_friction_exactly(lin, tangent, normal, p, vx, vy, const, SMOOTH)
+
+
+@njit(**PHASE)
+def linearisation_off(
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+) -> bool:
+    """Whether the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is off the law at its new
+    velocity ``(vx, vy)`` by more than :data:`NEWTON_TOL` of ``mu F_n`` (``mu`` the largest
+    coefficient; arrays as :func:`linearise_friction` takes them).  Compared squared: no square root and no division
+    per node."""
+    if is_planar(const):
+        f, _ = line_friction(vx, tangent[X, p], normal[p], const.mu_forward, const.mu_backward, const.law, const.v_eps)
+        scale = max(const.mu_forward, const.mu_backward) * normal[p]
+        off = f - (lin[LIN_FX, p] - lin[LIN_DXX, p] * (vx - lin[LIN_VX, p]))
+        return scale > 0.0 and abs(off) > NEWTON_TOL * scale
+    ex = vx - lin[LIN_VX, p]
+    ey = vy - lin[LIN_VY, p]
+    applied_x = lin[LIN_FX, p] - lin[LIN_DXX, p] * ex - lin[LIN_DXY, p] * ey
+    applied_y = lin[LIN_FY, p] - lin[LIN_DXY, p] * ex - lin[LIN_DYY, p] * ey
+    fx, fy = friction_force(
+        vx,
+        vy,
+        tangent[X, p],
+        tangent[Y, p],
+        normal[p],
+        const.mu_forward,
+        const.mu_backward,
+        const.mu_lateral,
+        const.law,
+        const.v_eps,
+    )
+    scale = max(const.mu_forward, const.mu_backward, const.mu_lateral) * normal[p]
+    bound = NEWTON_TOL * scale
+    return scale > 0.0 and (fx - applied_x) ** 2 + (fy - applied_y) ** 2 > bound * bound
