@@ -56,10 +56,15 @@ def chain_step_ends(ws: fs.Workspace, const: SpatialConstants) -> bool:
 
 @njit(**fs.KERNEL)
 def chain_banded_solve(
-    band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, axes: tuple[int, ...]
+    band: np.ndarray,
+    inv_pivot: np.ndarray,
+    rhs: np.ndarray,
+    solution: np.ndarray,
+    axes: tuple[int, ...],
+    first_group: int = 0,
 ) -> bool:
-    """The step's banded solve of a chain moving along ``axes``."""
-    return fs.banded_solve(band, inv_pivot, rhs, tmp, axes)
+    """The step's banded solve of a chain moving along ``axes``, from group ``first_group`` on."""
+    return fs.banded_solve(band, inv_pivot, rhs, solution, np.zeros(band.shape[1]), axes, first_group)
 
 
 @njit(**fs.KERNEL)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wormsim.jit import LAW_OPTIONS
+from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS
 from wormsim.spatial.friction import (  # the planar friction law: the ground plane's special case, re-exported
     COULOMB,
     FRICTION_LAWS,
@@ -35,6 +35,7 @@ __all__ = [
     "STICK",
     "contact_indicator",
     "contact_state",
+    "count_mode_changes",
     "ground_forces",
     "ground_indicator",
     "ground_spring_energy",
@@ -175,3 +176,21 @@ def node_contact_states(modes: np.ndarray) -> np.ndarray:
     for p in range(modes.shape[0]):
         states[p] = 2 if modes[p] == STICK else abs(modes[p])
     return states
+
+
+@njit(**INTERNAL_KERNEL)
+def count_mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
+    """The mode changes from the modes ``before`` to ``after`` (N,) of a fast step: whether any node changed, and
+    the contact switches, stick events and slip events among them (compiled with the fast step's options)."""
+    changed = False
+    contacts = sticks = slips = 0
+    for p in range(before.shape[0]):
+        if after[p] != before[p]:
+            changed = True
+        if (after[p] == AIR) != (before[p] == AIR):
+            contacts += 1
+        if after[p] == STICK and before[p] != STICK:
+            sticks += 1
+        elif before[p] == STICK and after[p] != STICK and after[p] != AIR:
+            slips += 1
+    return changed, contacts, sticks, slips

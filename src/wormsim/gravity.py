@@ -9,6 +9,9 @@ term); a tilted vector is a slope, a horizontal part a uniform push on every nod
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from wormsim.jit import PHASE
 
 
 def flat_ground_gravity(g: float, dim: int) -> tuple[float, ...]:
@@ -51,3 +54,25 @@ def gravitational_energy(positions: np.ndarray, masses: np.ndarray, gravity: tup
     for d, component in enumerate(gravity):
         energy -= (component * positions[:, d]) @ masses
     return energy
+
+
+@njit(**PHASE)
+def gravity_forces_into(force: np.ndarray, masses: np.ndarray, gravity: tuple[float, ...]) -> None:
+    """Gravity's force ``m g`` on every node into ``force``, which the other forces are then added to (the fast
+    step's; compiled with its options and inlined into it).
+
+    Parameters
+    ----------
+    force : ndarray, shape (3, N)
+        Written: rows x, y, z (y zero where ``gravity`` has two components).
+    masses : ndarray, shape (N,)
+        Node masses, kg.
+    gravity : tuple of float, length 2 or 3
+        ``(g_x, g_z)`` or ``(g_x, g_y, g_z)`` in the ground's frame, m/s^2.
+    """
+    gx, gz = gravity[0], gravity[len(gravity) - 1]  # unpacked once: a tuple indexed in the loop is a branch per access
+    gy = gravity[1] if len(gravity) == 3 else 0.0
+    for p in range(masses.shape[0]):
+        force[0, p] = masses[p] * gx
+        force[1, p] = masses[p] * gy
+        force[2, p] = masses[p] * gz

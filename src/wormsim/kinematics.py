@@ -430,3 +430,26 @@ def project_rods(
         along = cos_heading * (pos[0, a + 1] - pos[0, a]) + sin_heading * (pos[1, a + 1] - pos[1, a])
         min_cos = min(min_cos, along * inv_length)
     return err, rate_err, min_cos
+
+
+@njit(**INTERNAL_KERNEL, inline="always")
+def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> float:
+    """The smallest cosine of a rod's angle from the heading ``(cos_heading, sin_heading)`` in the ground plane, of
+    the positions ``pos`` (3, N)."""
+    least = 1.0
+    for a in range(pos.shape[1] - 1):
+        rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
+        least = min(least, (cos_heading * rx + sin_heading * ry) / math.sqrt(rx * rx + ry * ry + rz * rz))
+    return least
+
+
+@njit(**INTERNAL_KERNEL)
+def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
+    """The centre of mass's ground-plane position ``(x, y)`` of the positions ``pos`` (3, N) and ``masses`` (N,)."""
+    cx = 0.0
+    cy = 0.0
+    for p in range(masses.shape[0]):
+        cx += masses[p] * pos[0, p]
+        cy += masses[p] * pos[1, p]
+    total = masses.sum()
+    return cx / total, cy / total

@@ -19,21 +19,26 @@ def _fast(**updates: object) -> Params:
     return Params().updated({"solver.integrator": "fast", **updates})
 
 
-def _node_block_system(rng: np.random.Generator, n: int, k: int, joints: bool) -> np.ndarray:
+def _node_block_system(
+    rng: np.random.Generator, n: int, k: int, joints: bool, first_node: int = 0, diagonal: bool = True
+) -> np.ndarray:
     """A dense SPD matrix with the structure of the step's system for ``k`` angles per joint: node p adds a block
     ``u^T W u`` over its ``3k + 2`` unknowns from row :func:`~wormsim.solvers.fast_step.node_row` (only those that
     exist: rod ``a`` at row ``(k + 1) a + 3k + 1``, joint ``j``'s angles the ``k`` rows after it), the rods their
-    compliance and the joints their ``1 / (b + c k)`` on the diagonal; identity rows elsewhere."""
+    compliance and the joints their ``1 / (b + c k)`` on the diagonal; identity rows elsewhere.  With
+    ``first_node`` and ``diagonal`` False: only the blocks of the nodes from ``first_node`` on (semidefinite)."""
     width = 3 * k + 1
     size = (k + 1) * n + width
     rods = {(k + 1) * a + width for a in range(n - 1)}
     angles = {(k + 1) * j + width + 1 + c for j in range(n - 2) for c in range(k)} if joints else set()
     dense = np.zeros((size, size))
-    for p in range(n):
+    for p in range(first_node, n):
         first = (k + 1) * p + k
         block = [first + slot for slot in range(3 * k + 2) if first + slot in rods | angles]
         u = rng.normal(size=(len(block), k + 1))
         dense[np.ix_(block, block)] += u @ np.diag(rng.uniform(0.5, 1.5, k + 1)) @ u.T
+    if not diagonal:
+        return dense
     for i in range(size):
         dense[i, i] += 1e-3 if i in rods else 5.0 if i in angles else 1.0
         if i not in rods | angles:
@@ -53,13 +58,48 @@ def test_banded_solve_matches_dense_on_the_step_systems_profile(rng, n, joints, 
     band = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(columns)] for i in range(size)])
     rhs = rng.normal(size=size)
     expected = np.linalg.solve(dense, rhs)
-    assert kernel_hooks.chain_banded_solve(band, np.zeros(size), rhs, np.zeros(columns), axes)
-    np.testing.assert_allclose(rhs, expected, rtol=1e-11, atol=1e-12 * np.abs(expected).max())
+    solution = np.zeros(size)
+    assert kernel_hooks.chain_banded_solve(band, np.zeros(size), rhs.copy(), solution, axes)
+    np.testing.assert_allclose(solution, expected, rtol=1e-11, atol=1e-12 * np.abs(expected).max())
     for row in (3 * k + 1, size // 2 + 1, size - 1):
         bad = np.zeros((size, columns))
         bad[:, 0] = 1.0
         bad[row, 0] = -1.0
-        assert not kernel_hooks.chain_banded_solve(bad, np.zeros(size), np.zeros(size), np.zeros(columns), axes)
+        assert not kernel_hooks.chain_banded_solve(bad, np.zeros(size), np.zeros(size), np.zeros(size), axes)
+
+
+@pytest.mark.parametrize("axes", [chain.PLANAR_AXES, chain.SPATIAL_AXES])
+@pytest.mark.parametrize("changed_node", [0, 1, 2, 7, 19])
+def test_a_solve_after_a_change_from_a_node_on_gives_the_full_solve_s_bits(rng, changed_node, axes):
+    """A system whose node blocks change from node p on (as a mode change there changes them), solved again from
+    the group of rows of rod p - 2 on over the last solve's factor and forward substitution, gives the full
+    solve of the changed system to the last bit, and solves it (against a dense solve)."""
+    k = len(axes) - 1
+    n, width = 20, 3 * k + 1
+    dense = _node_block_system(rng, n, k, True)
+    size, columns = dense.shape[0], width + 1
+    first_row = (k + 1) * changed_node + k  # node p's first unknown (joint p - 2's first angle)
+    changed = dense + _node_block_system(rng, n, k, True, first_node=changed_node, diagonal=False)
+    assert not (changed - dense)[:first_row].any() and not (changed - dense)[:, :first_row].any()  # from its row on
+
+    def lower(a: np.ndarray) -> np.ndarray:
+        return np.array([[a[i, i - d] if i - d >= 0 else 0.0 for d in range(columns)] for i in range(size)])
+
+    rhs = rng.normal(size=size)
+    rhs_changed = rhs.copy()
+    rhs_changed[first_row:] = rng.normal(size=size - first_row)
+    band, inv_pivot, forward, solution = lower(dense), np.zeros(size), rhs.copy(), np.zeros(size)
+    assert kernel_hooks.chain_banded_solve(band, inv_pivot, forward, solution, axes)
+    first_group = max(changed_node - 2, 0)
+    first_row_of_group = (k + 1) * first_group + width if first_group > 0 else 0
+    band[first_row_of_group:] = lower(changed)[first_row_of_group:]
+    forward[first_row_of_group:] = rhs_changed[first_row_of_group:]
+    assert kernel_hooks.chain_banded_solve(band, inv_pivot, forward, solution, axes, first_group)
+    full = np.zeros(size)
+    assert kernel_hooks.chain_banded_solve(lower(changed), np.zeros(size), rhs_changed.copy(), full, axes)
+    assert np.array_equal(solution, full)
+    expected = np.linalg.solve(changed, rhs_changed)
+    np.testing.assert_allclose(solution, expected, rtol=1e-11, atol=1e-12 * np.abs(expected).max())
 
 
 def test_rod_projection_lands_on_positions_and_velocities_and_keeps_momentum(rng):

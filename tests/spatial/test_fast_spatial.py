@@ -388,12 +388,12 @@ def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n, axes):
 
     @njit
     def assemble(ws, const, h):
-        fs.assemble(ws, const)
+        fs.assemble(ws, const, 0)
 
     k = 1 if axes == "planar" else 2
     worm = SpatialWorm.from_params(Params().updated({"body.N": n, "drive_lateral.A": 0.3}))
     ws = fs.make_workspace(n, axes=chain.PLANAR_AXES if k == 1 else chain.SPATIAL_AXES)
-    size = ws.solution.shape[0]
+    size = ws.system_rhs.shape[0]
     assert size == (k + 1) * n + 3 * k + 1
     nj = n - 2
     implicit = rng.uniform(0.5, 2.0, (2, max(nj, 1)))
@@ -452,4 +452,4 @@ def test_the_gathered_system_is_the_dense_sum_of_the_node_blocks(rng, n, axes):
     assemble(ws, worm.const, 4e-3)
     lower = np.array([[dense[i, i - d] if i - d >= 0 else 0.0 for d in range(width + 1)] for i in range(size)])
     np.testing.assert_allclose(ws.band, lower, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(ws.solution, rhs, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(ws.system_rhs, rhs, rtol=1e-14, atol=1e-15)

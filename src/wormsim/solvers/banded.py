@@ -1,8 +1,8 @@
 """Banded ``L D L^T`` solves of the fast integrators' SPD step systems, one row at a time, without allocating.
 
-Both fast kernels eliminate the node velocities and solve an SPD system in the rod multipliers and the joints'
-torque increments, interleaved along the body so that it is banded: half-bandwidth 4 in the plane
-(:mod:`wormsim.solvers.fast`), 7 in space (:mod:`wormsim.solvers.fast_step`).  The system is given by its
+The fast step (:mod:`wormsim.solvers.fast_step`) eliminates the node velocities and solves an SPD system in the
+rod multipliers and the joints' torque increments, interleaved along the body so that it is banded: half-bandwidth
+4 in the plane, 7 in space.  The system is given by its
 lower band, ``band[i, d] = A[i, i - d]``; its first ``width`` rows are identity rows (padding), so that every
 other row has the full band.  Rows of different kinds reach different distances left of the diagonal (the
 system's profile, from which node touches which unknowns); the factor ``L`` stays within the profile, so each

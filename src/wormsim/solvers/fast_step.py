@@ -34,7 +34,9 @@ every joint.  Interleaved along the body (:func:`node_row`) it is banded with ha
 stick/slip modes are settled per step by an active-set loop: contact while ``z+ < 0`` and ``F_n+ > 0``; a
 sliding node whose velocity turns against its linearisation direction sticks (Coulomb); a stuck node whose
 holding force leaves its static ellipse slides in its slip direction
-(:func:`~wormsim.spatial.friction.slip_direction`), the worst first.  A mode change is a kink in time that no
+(:func:`~wormsim.spatial.friction.slip_direction`), the worst first.  A pass after a change solves the planar chain's
+system again only from the first row the change reaches (:func:`banded_solve`), so that a long chain, where more
+nodes change mode per step, pays less per pass.  A mode change is a kink in time that no
 fixed step resolves; the Euler step that follows it keeps BDF2's history from carrying the kink on.  Positions and
 velocities are then projected onto the rods (one Gauss-Newton step each, as in RATTLE:
 :func:`~wormsim.kinematics.project_rods`), so no drift accumulates and no Baumgarte terms are needed; in space each
@@ -66,9 +68,10 @@ from wormsim.chain import (
     ChainModel,
     axes_of,
 )
-from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK
+from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, count_mode_changes
 from wormsim.demands import SUM_ROWS, close_demands, record_demands
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
+from wormsim.gravity import gravity_forces_into
 from wormsim.jit import INTERNAL_KERNEL, KERNEL, PHASE, inlined
 from wormsim.kinematics import (
     LAST_X,
@@ -77,6 +80,8 @@ from wormsim.kinematics import (
     ROD_ANGLE,
     RodArrays,
     bend_planar_joints,
+    centre_of_mass,
+    heading_cosine,
     node_axes,
     project_rods,
     rod_length_wave_into,
@@ -239,23 +244,6 @@ SIN_V, COS_V, SIN_L, COS_L, ROTATION_ROWS = range(5)
 """Entries of ``ws.wave_rotation``: ``sin, cos`` of the vertical and of the lateral wave's ``theta``."""
 
 
-@njit(**INTERNAL_KERNEL)
-def count_mode_changes(before: np.ndarray, after: np.ndarray) -> tuple[bool, int, int, int]:
-    """A step's mode changes: whether any node changed, and its contact switches, stick events and slip events."""
-    changed = False
-    contacts = sticks = slips = 0
-    for p in range(before.shape[0]):
-        if after[p] != before[p]:
-            changed = True
-        if (after[p] == AIR) != (before[p] == AIR):
-            contacts += 1
-        if after[p] == STICK and before[p] != STICK:
-            sticks += 1
-        elif before[p] == STICK and after[p] != STICK and after[p] != AIR:
-            slips += 1
-    return changed, contacts, sticks, slips
-
-
 class RunPlan(NamedTuple):
     """How a fixed-step run goes (:func:`chain_run`)."""
 
@@ -413,8 +401,11 @@ class Workspace(NamedTuple):
     """Direction of each of a node's ``3K + 2`` unknowns in its equation (N, 3K + 2, 3)."""
     band: np.ndarray
     """The banded system, ``band[i, d] = A[i, i - d]`` (S, 3K + 2)."""
+    system_rhs: np.ndarray
+    """The system's right-hand side, then its forward substitution ``(L D)^-1 rhs`` (S,), which a solve after a
+    mode change keeps for the rows before the first that changed."""
     solution: np.ndarray
-    """Right-hand side, then solution (S,)."""
+    """The system's solution (S,)."""
     inv_pivot: np.ndarray
     """``1 / D`` of the factorisation (S,)."""
     band_scratch: np.ndarray
@@ -475,6 +466,7 @@ def make_workspace(n: int, self_contact: bool = False, axes: tuple[int, ...] = S
         rest=np.zeros((2 * REST_NEXT, nj)),
         directions=np.zeros((n, width + 1, 3)),
         band=np.zeros((size, width + 1)),
+        system_rhs=np.zeros(size),
         solution=np.zeros(size),
         inv_pivot=np.ones(size),
         band_scratch=np.zeros(width + 1),
@@ -508,21 +500,29 @@ class StepCoefficients(NamedTuple):
 
 @njit(**INTERNAL_KERNEL)
 def banded_solve(
-    band: np.ndarray, inv_pivot: np.ndarray, rhs: np.ndarray, tmp: np.ndarray, axes: tuple[int, ...]
+    band: np.ndarray,
+    inv_pivot: np.ndarray,
+    rhs: np.ndarray,
+    solution: np.ndarray,
+    tmp: np.ndarray,
+    axes: tuple[int, ...],
+    first_group: int,
 ) -> bool:
-    """Solve ``A x = rhs`` in place for the SPD system of :func:`assemble` (``ws.band``, ``ws.solution``) of a chain
-    moving along ``axes`` (``ws.axes``: ``k = len(axes) - 1`` angles per joint, :func:`bends`): half-bandwidth
-    ``w = 3k + 1`` (:func:`band_width`), given by its lower band ``band[i, d] = A[i, i - d]`` (shape (S, w + 1)),
-    the first ``w`` rows identity rows (the padding, :func:`assemble`), then groups of ``k + 1`` rows (a rod's, its
-    joint's ``k``).
+    """Solve ``A x = rhs`` for the SPD system of :func:`assemble` (``ws.band``, ``ws.system_rhs``; ``x`` into
+    ``solution``, ``ws.solution``) of a chain moving along ``axes`` (``ws.axes``: ``k = len(axes) - 1`` angles per
+    joint, :func:`bends`): half-bandwidth ``w = 3k + 1`` (:func:`band_width`), given by its lower band ``band[i, d]
+    = A[i, i - d]`` (shape (S, w + 1)), the first ``w`` rows identity rows (the padding, :func:`assemble`), then
+    groups of ``k + 1`` rows (a rod's, its joint's ``k``).
 
     Row ``r`` of a group reaches ``2k + 1 + r`` left of the diagonal (rod ``a``'s row holds node ``a``'s outgoing rod,
     slot ``2k + 1`` of the node's first row; its joint's rows one further each), and the factor ``L`` stays within
     that profile.  ``L D L^T`` row by row (:func:`~wormsim.solvers.banded.factor_row`: unit ``L`` overwrites the
-    band, ``inv_pivot = 1 / D``) with the forward substitution alongside, then the back substitution
-    (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp`` (``ws.band_scratch``) is scratch.  The reaches are
-    constants of each compiled solve (the factor's loops then have constant bounds).  Returns False if a pivot is
-    not positive (the solution is then garbage).
+    band, ``inv_pivot = 1 / D``) with the forward substitution alongside, in place in ``rhs``, from group
+    ``first_group`` on: the rows before it are those of the last solve, factored and substituted (a mode change at
+    a node changes only the rows from its first unknown on, so the rows before give the same bits again).  Then
+    the back substitution of every row (:func:`~wormsim.solvers.banded.back_substitute`); ``tmp``
+    (``ws.band_scratch``) is scratch.  The reaches are constants of each compiled solve (the factor's loops then
+    have constant bounds).  Returns False if a pivot is not positive (the solution is then garbage).
     """
     k = len(axes) - 1
     size = band.shape[0]
@@ -531,7 +531,7 @@ def banded_solve(
     for i in range(width):
         inv_pivot[i] = 1.0 / band[i, 0]
     positive = True
-    for group in range((size - width) // (k + 1)):
+    for group in range(first_group, (size - width) // (k + 1)):
         i = width + (k + 1) * group
         positive &= factor_row(band, inv_pivot, rhs, tmp, i, reach)
         positive &= factor_row(band, inv_pivot, rhs, tmp, i + 1, reach + 1)
@@ -539,7 +539,9 @@ def banded_solve(
             positive &= factor_row(band, inv_pivot, rhs, tmp, i + 2, reach + 2)
     if not positive:
         return False
-    back_substitute(band, inv_pivot, rhs, size, width)
+    for i in range(size):  # the forward substitution kept for the next solve's first rows
+        solution[i] = rhs[i]
+    back_substitute(band, inv_pivot, solution, size, width)
     return True
 
 
@@ -611,20 +613,6 @@ def angle_law(const: SpatialConstants, angle: int) -> AngleLaw:
 
 
 @njit(**PHASE)
-def gravity_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants) -> None:
-    """Gravity, ``m g`` per node (:mod:`wormsim.gravity`; ``const.gravity`` has a component per node axis), into
-    ``ws.momentum``, which the other forces are added to."""
-    force = ws.momentum
-    g = const.gravity
-    gx, gz = g[0], g[len(g) - 1]  # unpacked once: a tuple indexed in the loop is a branch per access
-    gy = g[1] if len(g) == 3 else 0.0
-    for p in range(masses.shape[0]):
-        force[X, p] = masses[p] * gx
-        force[Y, p] = masses[p] * gy
-        force[NORMAL, p] = masses[p] * gz
-
-
-@njit(**PHASE)
 def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> float:
     """Gravity and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
@@ -637,7 +625,7 @@ def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coe
     ``max |psi_lat|`` (rad; 0 in the plane).
     """
     k = bends(ws)
-    gravity_forces(ws, masses, const)
+    gravity_forces_into(ws.momentum, masses, const.gravity)
     if k == 1:
         bend_planar_joints(ws.rods[ROD_LIN], ws.directors, ws.frames[:2], ws.grad, ws.angles[ANGLE_V])
     else:
@@ -777,9 +765,12 @@ def start_friction(ws: Workspace, const: SpatialConstants, ground: float) -> Non
 
 
 @njit(**PHASE)
-def node_systems(ws: Workspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float) -> None:
-    """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``."""
-    for p in range(masses.shape[0]):
+def node_systems(
+    ws: Workspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float, first: int
+) -> None:
+    """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``, from
+    node ``first`` on (those before it kept from the last solve)."""
+    for p in range(first, masses.shape[0]):
         m_c = masses[p] / c
         mode = ws.modes[MODE, p]
         for d in node_axes(ws):
@@ -855,11 +846,11 @@ def gathered_row(ws: Workspace, i: int, first: int, wu: tuple, reach: tuple, wid
     r = 0.0
     for q in range(len(reach)):
         r += block_rhs(wu[q], ws.rhs, first + q, bends(ws) == 1)
-    ws.solution[i] = r
+    ws.system_rhs[i] = r
 
 
 @njit(**PHASE)
-def assemble(ws: Workspace, const: SpatialConstants) -> None:
+def assemble(ws: Workspace, const: SpatialConstants, first_rod: int) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
     blocks ``u_a^T W u_c`` (:func:`node_row`), the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the
     diagonal, identity rows where there is no unknown (the padding, the missing joints at the ends, an angle
@@ -870,15 +861,16 @@ def assemble(ws: Workspace, const: SpatialConstants) -> None:
     ``a + 1`` and ``a + 2`` (:func:`slot_joint`).  No zeroing pass and no read-modify-write of the band.
     """
     k = bends(ws)
-    band, sol = ws.band, ws.solution
+    band, sol = ws.band, ws.system_rhs
     w, u = ws.weight, ws.directions
     n = u.shape[0]
     lengths = ws.rod_scalars[LENGTH]
     first = band_width(k)
-    for i in range(first):
-        identity_row(band, sol, i)
+    if first_rod == 0:
+        for i in range(first):
+            identity_row(band, sol, i)
     rod_out, rod_in = slot_rod_out(k), slot_rod_in(k)
-    for a in range(n - 1):
+    for a in range(first_rod, n - 1):
         i = (k + 1) * a + first
         wu = (weighted_direction(w, u, a, rod_out, k == 1), weighted_direction(w, u, a + 1, rod_in, k == 1))
         gathered_row(ws, i, a, wu, (rod_out, rod_in), first)
@@ -930,11 +922,13 @@ def new_velocities(ws: Workspace) -> None:
 
 
 @njit(**PHASE)
-def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients) -> bool:
-    """One pass of the active-set rules over the nodes after a solve; returns whether any mode changed."""
+def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients) -> int:
+    """One pass of the active-set rules over the nodes after a solve; returns the first node whose mode or friction
+    linearisation changed (N: none did, the modes are settled)."""
     mode = ws.modes[MODE]
     changes = ws.modes[CHANGES]
-    changed = False
+    n = mode.shape[0]
+    first = n
     worst = -1
     worst_excess = 0.0
     smooth = const.law == SMOOTH
@@ -946,7 +940,7 @@ def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients)
         vx, vy = ws.vel_new[X, p], ws.vel_new[Y, p]
         if mode[p] == AIR:
             if touches(zn, fnn):
-                changed = True
+                first = min(first, p)
                 changes[p] += 1
                 ws.normal[p] = fnn
                 if not smooth and vx == 0.0 and vy == 0.0:
@@ -960,7 +954,7 @@ def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients)
                     else:
                         relinearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
         elif not touches(zn, fnn):
-            changed = True
+            first = min(first, p)
             changes[p] += 1
             mode[p] = AIR
         elif mode[p] == STICK and is_planar(const):
@@ -983,12 +977,12 @@ def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients)
                 worst_excess = excess
                 worst = p
         elif not smooth and vx * ws.lin[LIN_VX, p] + vy * ws.lin[LIN_VY, p] < 0.0:
-            changed = True  # the slide ran out within the step
+            first = min(first, p)  # the slide ran out within the step
             changes[p] += 1
             mode[p] = STICK
         elif (smooth or not is_planar(const)) and linearisation_off(ws.lin, ws.tangent, ws.normal, p, vx, vy, const):
             # (Coulomb's force on a line is constant along a slide: exact until the slide runs out, the rule above)
-            changed = True  # a Newton step on the friction law
+            first = min(first, p)  # a Newton step on the friction law
             changes[p] += 1
             vlx, vly = ws.lin[LIN_VX, p], ws.lin[LIN_VY, p]
             far = math.sqrt(vlx * vlx + vly * vly) > const.v_eps and vx * vlx + vy * vly < 0.0
@@ -996,8 +990,8 @@ def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients)
                 relinearise_friction(ws.lin, ws.tangent, ws.normal, p, 0.0, 0.0, const)
             else:
                 relinearise_friction(ws.lin, ws.tangent, ws.normal, p, vx, vy, const)
-    if worst >= 0 and not changed:
-        changed = True
+    if worst >= 0 and first == n:
+        first = worst
         changes[worst] += 1
         mode[worst] = SLIP_FORWARD
         ux, uy = (
@@ -1021,7 +1015,7 @@ def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients)
         # release linearised at demand * c / m (metres per second) chattered between stick and slip (the random
         # gait of tests/spatial: mean speed 20 % off the reference's, 10x its stick events)
         relinearise_friction(ws.lin, ws.tangent, ws.normal, worst, STOP_SPEED * ux, STOP_SPEED * uy, const)
-    return changed
+    return first
 
 
 @njit(**PHASE)
@@ -1152,7 +1146,7 @@ def rods_view(ws: Workspace) -> RodArrays:
 def update_directors(ws: Workspace, cos_heading: float, sin_heading: float) -> float:
     """Set each rod's axis memory to its lateral axis at the new positions, with the sign the old memory gives
     (spatial chains; a planar chain's lateral axis is y); returns the smallest cosine of a rod's angle from the start
-    heading (:func:`heading_cosine`, from the same rod directions)."""
+    heading (:func:`~wormsim.kinematics.heading_cosine`, from the same rod directions)."""
     pos, m = ws.pos, ws.directors
     least = 1.0
     for a in range(m.shape[1]):
@@ -1160,28 +1154,6 @@ def update_directors(ws: Workspace, cos_heading: float, sin_heading: float) -> f
         tx, ty, _, m[X, a], m[Y, a], m[NORMAL, a], _, _, _, _ = rod_frame(rx, ry, rz, m[X, a], m[Y, a], m[NORMAL, a])
         least = min(least, cos_heading * tx + sin_heading * ty)
     return least
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
-def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> float:
-    """Smallest cosine of a rod's angle from the start heading (shape (3, N) positions)."""
-    least = 1.0
-    for a in range(pos.shape[1] - 1):
-        rx, ry, rz = pos[X, a + 1] - pos[X, a], pos[Y, a + 1] - pos[Y, a], pos[NORMAL, a + 1] - pos[NORMAL, a]
-        least = min(least, (cos_heading * rx + sin_heading * ry) / math.sqrt(rx * rx + ry * ry + rz * rz))
-    return least
-
-
-@njit(**INTERNAL_KERNEL)
-def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
-    """Centre-of-mass ``(x, y)``."""
-    cx = 0.0
-    cy = 0.0
-    for p in range(masses.shape[0]):
-        cx += masses[p] * pos[X, p]
-        cy += masses[p] * pos[Y, p]
-    total = masses.sum()
-    return cx / total, cy / total
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
@@ -1236,16 +1208,34 @@ def chain_step(
     start_friction(ws, const, coef.ground)
     settled = False
     solves = 0
-    for _iteration in range(2 * masses.shape[0] + 4):
+    n = masses.shape[0]
+    first_node = 0  # the first node whose system changed since the last solve
+    for _iteration in range(2 * n + 4):
         solves += 1
-        node_systems(ws, masses, const, coef.c, coef.ground)
-        assemble(ws, const)
-        if not banded_solve(ws.band, ws.inv_pivot, ws.solution, ws.band_scratch, ws.axes):
+        # a pass after a mode change solves again from the first group of rows that holds an unknown of the first
+        # node that changed (rod first_node - 2's), over the last pass's factor before it: the same bits as a
+        # whole solve.  The whole solve is written apart, its loops from 0 (from a bound known only at run time,
+        # the first pass took 4-7 % longer), and the spatial chain, whose passes after the first are rare (about
+        # 1.0 solves per step on the reference snake), has it alone
+        if bends(ws) == 2 or first_node == 0:
+            node_systems(ws, masses, const, coef.c, coef.ground, 0)
+            assemble(ws, const, 0)
+            solved = banded_solve(ws.band, ws.inv_pivot, ws.system_rhs, ws.solution, ws.band_scratch, ws.axes, 0)
+        else:
+            first_rod = max(first_node - 2, 0)
+            node_systems(ws, masses, const, coef.c, coef.ground, first_node)
+            assemble(ws, const, first_rod)
+            solved = banded_solve(
+                ws.band, ws.inv_pivot, ws.system_rhs, ws.solution, ws.band_scratch, ws.axes, first_rod
+            )
+        if not solved:
             return failed_step(STATUS_SINGULAR, solves, False)
         new_velocities(ws)
-        if settle_modes(ws, const, coef):
+        first_node = settle_modes(ws, const, coef)
+        if first_node < n:
             continue
         if corrected_self_contact(ws, const, coef.c, touching):
+            first_node = 0
             continue  # the modes settled, the self-contact's pushes not yet
         settled = True
         break
