@@ -402,7 +402,7 @@ class Workspace(NamedTuple):
     band: np.ndarray
     """The banded system, ``band[i, d] = A[i, i - d]`` (S, 3K + 2)."""
     system_rhs: np.ndarray
-    """The system's right-hand side, then its forward substitution ``(L D)^-1 rhs`` (S,), which a solve after a
+    """The system's right-hand side, then its forward substitution ``L^-1 rhs`` (S,), which a solve after a
     mode change keeps for the rows before the first that changed."""
     solution: np.ndarray
     """The system's solution (S,)."""
