@@ -409,7 +409,7 @@ the smooth run (1.17 instead of 1.30 solves per step on the reference worm)."""
 @njit(**INTERNAL_KERNEL, inline="always")
 def is_planar(const: SpatialConstants) -> bool:
     """Whether ``const`` is a planar chain's (gravity in x and z): a constant of each compiled step, as
-    :func:`bends`."""
+    :func:`~wormsim.solvers.fast_step.bends`."""
     return len(const.gravity) == 2
 
 
@@ -544,7 +544,7 @@ def linearise_smooth_friction(
     and ``g = 1 / |v|``.  Without tanh and the law's branches the first pass vectorises (the nodes mostly slide
     fast, and the two passes cost less than half of a pass node by node).  Coulomb's ``g``
     takes ``|v|`` at least 1e-12 m/s, hence the second pass from at least that speed.  Compiled on its own, without
-    fastmath (:data:`NO_FASTMATH_INTERNAL_KERNEL`).
+    fastmath (:data:`~wormsim.jit.NO_FASTMATH_INTERNAL_KERNEL`).
 
     Parameters
     ----------
