@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, NamedTuple
 
@@ -311,7 +311,9 @@ def uncached_paths(paths: Sequence[RunPath]) -> list[RunPath]:
     return sorted(todo, key=lambda path: -(compile_estimate(path.params(), path.series) or 0.0))
 
 
-def compile_paths(paths: Sequence[RunPath], jobs: int, on_done: Any = None) -> list[PathCompile]:
+def compile_paths(
+    paths: Sequence[RunPath], jobs: int, on_done: Callable[[PathCompile], None] | None = None
+) -> list[PathCompile]:
     """Compile every path of ``paths`` (:func:`uncached_paths` gives those not cached, the longest first), in up to
     ``jobs`` processes at once; ``on_done(result)`` is called with each :class:`PathCompile` as it completes.
 

@@ -13,6 +13,9 @@ from numba import njit
 
 from wormsim.jit import PHASE
 
+X, Y, NORMAL = 0, 1, 2
+"""Rows of the node arrays (3, N) in the ground's frame: the ground plane's axes and its normal."""
+
 
 def flat_ground_gravity(g: float, dim: int) -> tuple[float, ...]:
     """Gravity's acceleration on flat ground in ``dim`` dimensions (2: ``(x, z)``, 3: ``(x, y, z)``), m/s^2.
@@ -64,7 +67,7 @@ def gravity_forces_into(force: np.ndarray, masses: np.ndarray, gravity: tuple[fl
     Parameters
     ----------
     force : ndarray, shape (3, N)
-        Written: rows x, y, z (y zero where ``gravity`` has two components).
+        Written: rows :data:`X`, :data:`Y`, :data:`NORMAL` (y zero where ``gravity`` has two components).
     masses : ndarray, shape (N,)
         Node masses, kg.
     gravity : tuple of float, length 2 or 3
@@ -73,6 +76,6 @@ def gravity_forces_into(force: np.ndarray, masses: np.ndarray, gravity: tuple[fl
     gx, gz = gravity[0], gravity[len(gravity) - 1]  # unpacked once: a tuple indexed in the loop is a branch per access
     gy = gravity[1] if len(gravity) == 3 else 0.0
     for p in range(masses.shape[0]):
-        force[0, p] = masses[p] * gx
-        force[1, p] = masses[p] * gy
-        force[2, p] = masses[p] * gz
+        force[X, p] = masses[p] * gx
+        force[Y, p] = masses[p] * gy
+        force[NORMAL, p] = masses[p] * gz

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import STICK
+from wormsim.gravity import NORMAL, X, Y
 from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS
 
 
@@ -222,17 +223,17 @@ def bend_planar_joints(
         The joints' angles, written.
     """
     for a in range(rods.shape[1]):
-        rx, rz = rods[0, a], rods[2, a]
+        rx, rz = rods[X, a], rods[NORMAL, a]
         rod_gradients[0, a], rod_gradients[1, a] = rod_angle_gradient(rx, rz)
         memory[ROD_ANGLE, a] += rod_turn(memory[LAST_X, a], memory[LAST_Z, a], rx, rz)
         memory[LAST_X, a] = rx
         memory[LAST_Z, a] = rz
     for j in range(grad.shape[0]):
         angles[j] = wrap_angle(memory[ROD_ANGLE, j + 1] - memory[ROD_ANGLE, j])
-        grad[j, 0, 0] = -rod_gradients[0, j]
-        grad[j, 0, 2] = -rod_gradients[1, j]
-        grad[j, 1, 0] = rod_gradients[0, j + 1]
-        grad[j, 1, 2] = rod_gradients[1, j + 1]
+        grad[j, 0, X] = -rod_gradients[0, j]
+        grad[j, 0, NORMAL] = -rod_gradients[1, j]
+        grad[j, 1, X] = rod_gradients[0, j + 1]
+        grad[j, 1, NORMAL] = rod_gradients[1, j + 1]
 
 
 @njit(cache=True)
@@ -372,12 +373,12 @@ def project_rods(
         wa, wb = inv_mass[a], inv_mass[a + 1]
         ha = 0.0 if mode[a] == STICK else wa  # the ground-plane weights
         hb = 0.0 if mode[a + 1] == STICK else wb
-        plane2 = r[0, a] * r[0, a] + r[1, a] * r[1, a]
-        normal2 = r[2, a] * r[2, a]
+        plane2 = r[X, a] * r[X, a] + r[Y, a] * r[Y, a]
+        normal2 = r[NORMAL, a] * r[NORMAL, a]
         diag[a] = 4.0 * (plane2 * (ha + hb) + normal2 * (wa + wb) + compliance * lengths[a] ** 2 * (wa + wb))
         if a + 1 < nr:
-            plane = r[0, a] * r[0, a + 1] + r[1, a] * r[1, a + 1]
-            off[a] = -4.0 * (plane * hb + r[2, a] * r[2, a + 1] * wb)
+            plane = r[X, a] * r[X, a + 1] + r[Y, a] * r[Y, a + 1]
+            off[a] = -4.0 * (plane * hb + r[NORMAL, a] * r[NORMAL, a + 1] * wb)
         phi = -lengths[a] * lengths[a]
         phid = -lengths[a] * rates[a]
         for d in node_axes(rods):
@@ -407,7 +408,7 @@ def project_rods(
             if p < nr:
                 cp -= r[d, p] * lam[p]
                 cv -= r[d, p] * lam_v[p]
-            if d == 2 or mode[p] != STICK:
+            if d == NORMAL or mode[p] != STICK:
                 pos[d, p] -= cp * w
                 vel[d, p] -= cv * w
     err = 0.0
@@ -427,7 +428,7 @@ def project_rods(
         er = abs(stretch * inv_length - rates[a])
         if er > rate_err:
             rate_err = er
-        along = cos_heading * (pos[0, a + 1] - pos[0, a]) + sin_heading * (pos[1, a + 1] - pos[1, a])
+        along = cos_heading * (pos[X, a + 1] - pos[X, a]) + sin_heading * (pos[Y, a + 1] - pos[Y, a])
         min_cos = min(min_cos, along * inv_length)
     return err, rate_err, min_cos
 
@@ -438,7 +439,7 @@ def heading_cosine(pos: np.ndarray, cos_heading: float, sin_heading: float) -> f
     the positions ``pos`` (3, N)."""
     least = 1.0
     for a in range(pos.shape[1] - 1):
-        rx, ry, rz = pos[0, a + 1] - pos[0, a], pos[1, a + 1] - pos[1, a], pos[2, a + 1] - pos[2, a]
+        rx, ry, rz = pos[X, a + 1] - pos[X, a], pos[Y, a + 1] - pos[Y, a], pos[NORMAL, a + 1] - pos[NORMAL, a]
         least = min(least, (cos_heading * rx + sin_heading * ry) / math.sqrt(rx * rx + ry * ry + rz * rz))
     return least
 
@@ -449,7 +450,7 @@ def centre_of_mass(pos: np.ndarray, masses: np.ndarray) -> tuple[float, float]:
     cx = 0.0
     cy = 0.0
     for p in range(masses.shape[0]):
-        cx += masses[p] * pos[0, p]
-        cy += masses[p] * pos[1, p]
+        cx += masses[p] * pos[X, p]
+        cy += masses[p] * pos[Y, p]
     total = masses.sum()
     return cx / total, cy / total

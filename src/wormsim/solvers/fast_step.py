@@ -71,7 +71,7 @@ from wormsim.chain import (
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, count_mode_changes
 from wormsim.demands import SUM_ROWS, close_demands, record_demands
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
-from wormsim.gravity import gravity_forces_into
+from wormsim.gravity import NORMAL, X, Y, gravity_forces_into
 from wormsim.jit import INTERNAL_KERNEL, KERNEL, PHASE, inlined
 from wormsim.kinematics import (
     LAST_X,
@@ -108,9 +108,6 @@ from wormsim.spatial.friction import (
     LIN_START_Y,
     LIN_VX,
     LIN_VY,
-    NORMAL,
-    X,
-    Y,
     is_planar,
     linearisation_off,
     linearise_friction,

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from wormsim.gravity import X, Y
 from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS, NO_FASTMATH_INTERNAL_KERNEL, PHASE
 
 if TYPE_CHECKING:
@@ -394,8 +395,6 @@ def friction_linearised(
 # The law linearised into a node's record: the fast step's (:mod:`wormsim.solvers.fast_step`), compiled with its
 # options and inlined into it.
 
-X, Y, NORMAL = 0, 1, 2
-"""Rows of the node arrays (3, N): the ground plane's axes and its normal (the ground is ``z = 0``)."""
 LIN_VX, LIN_VY, LIN_FX, LIN_FY, LIN_DXX, LIN_DXY, LIN_DYY, LIN_START_X, LIN_START_Y, LIN_ROWS = range(10)
 """Rows of ``ws.lin``: the point ``v_lin`` the friction is linearised about, its force there, its damping
 ``D`` (symmetric), and the point at the step's start."""
