@@ -2,17 +2,47 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+TESTS = Path(__file__).resolve().parent
+
+
+def clear_stale_hook_caches() -> bool:
+    """Delete the test hooks' cached compiled code (``kernel_hooks``' functions, cached in the tests' folders) when
+    wormsim's sources or the tests' have changed since it was written: numba keys it on the hook's own file, and the
+    hooks compile wormsim's kernels into it, whose classes a change may move (an index that names a class no longer
+    there fails to load).  wormsim's own caches are kept in step when it is imported
+    (:func:`wormsim._cache.clear_stale_caches`); returns whether anything was deleted."""
+    import wormsim
+    from wormsim._cache import sources_stamp
+
+    marker = TESTS / "__pycache__" / "wormsim-sources.stamp"
+    stamp = sources_stamp(Path(wormsim.__file__).resolve().parent) + sources_stamp(TESTS)
+    if marker.is_file() and marker.read_text(encoding="ascii") == stamp:
+        return False
+    for pattern in ("*.nbi", "*.nbc"):
+        for path in TESTS.rglob(pattern):
+            path.unlink(missing_ok=True)
+    marker.parent.mkdir(exist_ok=True)
+    scratch = marker.with_name(f"{marker.name}.{os.getpid()}")
+    scratch.write_text(stamp, encoding="ascii")
+    os.replace(scratch, marker)
+    return True
+
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Before the whole suite runs on several workers, compile every path once, a path per core
+    """The test hooks' stale caches go first (:func:`clear_stale_hook_caches`, in the controller only: the workers
+    start after it).  Before the whole suite runs on several workers, compile every path once, a path per core
     (:func:`wormsim.compilation.compile_paths`, what ``wormsim compile`` does): the workers then load the machine
     code from the cache instead of each compiling the paths their first tests take.  A run of named tests, or of
     one worker, compiles only what its tests use, as they use it."""
-    if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("xdist"):
+    if hasattr(config, "workerinput"):
+        return
+    clear_stale_hook_caches()
+    if not config.pluginmanager.hasplugin("xdist"):
         return
     if config.getoption("numprocesses", None) in (None, 0, "0"):
         return

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from wormsim.dynamics import ChainConstants
 from wormsim.kinematics import project_rods
 from wormsim.solvers import fast_step as fs
-from wormsim.spatial.model import SpatialConstants
 
 
 @njit(**fs.KERNEL)
@@ -35,7 +35,7 @@ def chain_step(
     ws: fs.Workspace,
     masses: np.ndarray,
     inv_mass: np.ndarray,
-    const: SpatialConstants,
+    const: ChainConstants,
     h: float,
     bdf2: bool,
     cos_heading: float = 1.0,
@@ -46,7 +46,7 @@ def chain_step(
 
 
 @njit(**fs.KERNEL)
-def chain_step_ends(ws: fs.Workspace, const: SpatialConstants) -> bool:
+def chain_step_ends(ws: fs.Workspace, const: ChainConstants) -> bool:
     """What the run does between two steps: whether a slide reversed (the next step is then an Euler step, as
     after a mode change), and the commands at ``t + h`` made the next step's at ``t``."""
     reversed_slide = fs.reversed_slides(ws, const)
@@ -74,7 +74,7 @@ def chain_project_rods(ws: fs.Workspace, inv_mass: np.ndarray, compliance: float
 
 
 @njit(**fs.KERNEL)
-def chain_load(ws: fs.Workspace, y: np.ndarray, const: SpatialConstants) -> None:
+def chain_load(ws: fs.Workspace, y: np.ndarray, const: ChainConstants) -> None:
     """The state ``y`` and its contact modes into ``ws``, as a run starts."""
     fs.load_state(ws, y)
     fs.initial_modes(ws, const)

@@ -2,7 +2,7 @@
 spatial, fixed for a run.
 
 A :class:`ChainModel` is the body (:class:`ChainBody`: masses, rod lengths, the waves' parameters, the heading)
-and the constants (:class:`~wormsim.spatial.model.SpatialConstants`: every law's coefficients and the
+and the constants (:class:`~wormsim.dynamics.ChainConstants`: every law's coefficients and the
 environment's gravity).  The planar worm (:class:`~wormsim.model.WormModel`) is the chain of two node axes
 (:data:`PLANAR_AXES`): its gravity has two components, its friction is the same in every direction, and the step
 compiled for it has neither y nor the lateral angles; the spatial worm (:class:`~wormsim.spatial.worm.SpatialWorm`)
@@ -15,9 +15,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from wormsim.dynamics import ModelConstants
+from wormsim.dynamics import ChainConstants
 from wormsim.model import Prescribed, WormModel
-from wormsim.spatial.model import SpatialConstants
 
 if TYPE_CHECKING:
     from wormsim.spatial.worm import SpatialWorm
@@ -47,38 +46,6 @@ class ChainBody(NamedTuple):
     inverse_masses: np.ndarray
 
 
-def chain_constants(const: ModelConstants) -> SpatialConstants:
-    """The planar worm's constants as those of a chain of two node axes (:data:`PLANAR_AXES`): its friction the same
-    in every direction, its gravity ``(g_x, g_z)`` (two components: the planar step); the lateral angle's spring and
-    damper those of the vertical one, its drive and servo terms their defaults (a planar step reads none of them)."""
-    return SpatialConstants(
-        stiffness=const.stiffness,
-        damping=const.damping,
-        stiffness_lateral=const.stiffness,
-        damping_lateral=const.damping,
-        gravity=const.gravity,
-        k_ground=const.k_ground,
-        b_ground=const.b_ground,
-        mu_forward=const.mu,
-        mu_backward=const.mu,
-        mu_lateral=const.mu,
-        mu0_forward=const.mu0,
-        mu0_backward=const.mu0,
-        mu0_lateral=const.mu0,
-        v_eps=const.v_eps,
-        law=const.law,
-        alpha=const.alpha,
-        beta=const.beta,
-        compliance=const.compliance,
-        drive_law=const.drive_law,
-        torque_limit=const.torque_limit,
-        inv_speed_limit=const.inv_speed_limit,
-        contact_radius=const.contact_radius,
-        contact_stiffness=const.contact_stiffness,
-        contact_damping=const.contact_damping,
-    )
-
-
 def planar_wave(pres: Prescribed, harmonics: np.ndarray | None = None) -> np.ndarray:
     """The planar worm's muscle wave as a chain's wave parameter array (``WAVE_AMPLITUDE ..``, no phase), with
     another shape array where given (a controlled run's held commands)."""
@@ -91,7 +58,7 @@ class ChainModel(NamedTuple):
     fixed for a run; the state lives in the workspace)."""
 
     body: ChainBody
-    const: SpatialConstants
+    const: ChainConstants
 
 
 def chain_model(
@@ -103,7 +70,7 @@ def chain_model(
     if isinstance(model, WormModel):
         pres = model.prescribed
         vertical = planar_wave(pres) if vertical is None else vertical
-        const = chain_constants(model.const)
+        const = model.const
         stretch = np.array([pres.stretch, pres.stretch_omega, pres.stretch_phase])
         lateral = np.zeros_like(vertical) if lateral is None else lateral
         heading = 0.0
@@ -123,6 +90,6 @@ def chain_model(
     return ChainModel(body, const)
 
 
-def axes_of(const: SpatialConstants) -> tuple[int, ...]:
+def axes_of(const: ChainConstants) -> tuple[int, ...]:
     """The node axes of a chain of constants ``const``: :data:`PLANAR_AXES` where its gravity has two components."""
     return PLANAR_AXES if len(const.gravity) == 2 else SPATIAL_AXES

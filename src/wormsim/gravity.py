@@ -1,6 +1,6 @@
 """Gravity: the environment's acceleration in the ground's frame, and its potential energy.
 
-Every integrator takes gravity as a vector of the model (``ModelConstants.gravity``, ``SpatialConstants.gravity``)
+Every integrator takes gravity as a vector of the model (``ChainConstants.gravity``)
 in the frame of the ground, whose plane is ``z = 0`` with its normal along ``+z``: the planar model's ``(g_x,
 g_z)``, the spatial model's ``(g_x, g_y, g_z)``.  On flat ground it is ``-g`` along the normal (eq. 1's ``m g``
 term); a tilted vector is a slope, a horizontal part a uniform push on every node in proportion to its mass.

@@ -40,16 +40,15 @@ from numba import njit
 
 from wormsim.contact import STICK
 from wormsim.dynamics import (
-    ModelConstants,
+    NO_DIRECTORS,
+    ChainConstants,
+    ChainInputs,
     applied_forces,
-    constraint_forces,
     inverse_masses,
-    multiplier_rhs,
-    schur_complement,
+    node_accelerations,
 )
-from wormsim.kinematics import (
-    rod_vectors,
-)
+from wormsim.kinematics import rod_vectors
+from wormsim.rods import multiplier_rhs, schur_complement
 
 GROUP_SPACING = 6
 """Nodes perturbed together are this far apart: no row of ``h`` or ``g`` sees two of them."""
@@ -72,21 +71,24 @@ def local_residuals(
     length_accels: np.ndarray,
     psi0: np.ndarray,
     mode: np.ndarray,
-    const: ModelConstants,
+    const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``h(y, lam)`` (shape (2N,)) and ``g(y, lam)`` (shape (N-1,)) of the module docstring.
+    """``h(y, lam)`` (shape (2, N): x'' and z'') and ``g(y, lam)`` (shape (N-1,)) of the module docstring.
 
-    At the multipliers of :func:`wormsim.dynamics.equations_of_motion`, ``h`` is ``q''`` and ``g``
-    vanishes (to rounding).
+    At the multipliers of :func:`wormsim.dynamics.chain_motion`, ``h`` is ``q''`` and ``g`` vanishes (to
+    rounding).  ``q`` and ``v`` (2N,) are C-contiguous.
     """
     n = masses.shape[0]
-    inv_mass = inverse_masses(masses, mode)
-    force = applied_forces(q, v, masses, psi0, mode, const, False).force
-    reaction = constraint_forces(q, lam)
-    h = inv_mass * (force - reaction)
-    r = rod_vectors(q)
-    lower, diag, upper = schur_complement(r, inv_mass, lengths, const.compliance)
-    rhs = multiplier_rhs(q, v, r, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta)
+    nj = psi0.shape[0]
+    pos = q.reshape((2, n))
+    vel = v.reshape((2, n))
+    commands = psi0.reshape((1, nj))
+    inputs = ChainInputs(lengths, length_rates, length_accels, commands, np.zeros_like(commands))
+    applied = applied_forces(pos, vel, NO_DIRECTORS, masses, inputs, mode, const, False)
+    force, inv_mass = applied.force, applied.ground.inv_mass
+    h = node_accelerations(pos, force, inv_mass, lam, mode, np.zeros((1, n)))
+    lower, diag, upper = schur_complement(pos, inv_mass, lengths, const.compliance)
+    rhs = multiplier_rhs(pos, vel, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta)
     nr = n - 1
     g = np.empty(nr)
     for i in range(nr):
@@ -109,7 +111,7 @@ def banded_blocks(
     length_accels: np.ndarray,
     psi0: np.ndarray,
     mode: np.ndarray,
-    const: ModelConstants,
+    const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The banded pieces of ``d q''/d y`` at state ``y`` (shape (4N+5,)) and multipliers ``lam``.
 
@@ -149,19 +151,19 @@ def banded_blocks(
             for j in range(start, n, GROUP_SPACING):
                 for k in range(max(0, j - 2), min(n, j + 3)):
                     for a in range(2):
-                        h_y[k, a, j - k + 2, c] = (h1[a * n + k] - h0[a * n + k]) / steps[j]
+                        h_y[k, a, j - k + 2, c] = (h1[a, k] - h0[a, k]) / steps[j]
                 for i in range(max(0, j - 3), min(nr, j + 3)):
                     g_y[i, j - i + 2, c] = (g1[i] - g0[i]) / steps[j]
-    inv_mass = inverse_masses(masses, mode)
+    inv_mass = inverse_masses(masses, mode, 2)
     r = rod_vectors(q0)
     h_lam = np.zeros((n, 2, 2))
     for k in range(n):
         for a in range(2):
             if k > 0:
-                h_lam[k, a, 0] = -2.0 * inv_mass[a * n + k] * r[k - 1, a]
+                h_lam[k, a, 0] = -2.0 * inv_mass[a, k] * r[k - 1, a]
             if k < nr:
-                h_lam[k, a, 1] = 2.0 * inv_mass[a * n + k] * r[k, a]
-    s_lower, s_diag, s_upper = schur_complement(r, inv_mass, lengths, const.compliance)
+                h_lam[k, a, 1] = 2.0 * inv_mass[a, k] * r[k, a]
+    s_lower, s_diag, s_upper = schur_complement(q0.reshape((2, n)), inv_mass, lengths, const.compliance)
     held = np.zeros(n, dtype=np.bool_)
     for k in range(n):
         held[k] = mode[k] == STICK

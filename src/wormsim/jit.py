@@ -63,3 +63,37 @@ def inlined(law: Callable[..., Any], **options: Any) -> Callable[..., Any]:
     from numba import njit
 
     return njit(**{**options, "inline": "always"})(interpreted(law))
+
+
+def is_planar_type(const: Any) -> bool:
+    """Whether ``const`` (numba's type of a :class:`~wormsim.dynamics.ChainConstants`) is a planar chain's, whose
+    gravity has two components (x and z): a fact of the type, known when the code compiles."""
+    return len(const.types[const.fields.index("gravity")]) == 2
+
+
+def by_dimension(planar: Callable[..., Any], spatial: Callable[..., Any], **options: Any) -> Callable[..., Any]:
+    """One law of the chain in two forms, the planar chain's and the spatial one's, chosen by the chain's constants
+    (the first argument, a :class:`~wormsim.dynamics.ChainConstants`: planar where its gravity has two components).
+
+    ``planar`` and ``spatial`` are plain Python functions of the same arguments; each is compiled with ``options``.
+    Called from Python the right one runs compiled; compiled, the call compiles only the form of its chain's
+    dimension (the other, typed for nothing, would lengthen the first run's compile).
+    """
+    from numba import njit
+    from numba.extending import overload
+
+    compiled_planar = njit(**options)(planar)
+    compiled_spatial = njit(**options)(spatial)
+
+    def chosen(const: Any, *args: Any) -> Any:
+        law = compiled_planar if len(const.gravity) == 2 else compiled_spatial
+        return law(const, *args)
+
+    @overload(chosen)
+    def _compiled(const, *args):  # noqa: ANN001, ANN002, ANN202 - numba's types
+        law = compiled_planar if is_planar_type(const) else compiled_spatial
+        return lambda const, *args: law(const, *args)
+
+    chosen.__name__ = chosen.__qualname__ = planar.__name__.removeprefix("planar_")
+    chosen.__doc__ = spatial.__doc__
+    return chosen

@@ -17,9 +17,9 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 from numba import njit
 
-from wormsim.contact import FRICTION_LAWS, STICK
-from wormsim.dynamics import ModelConstants, Motion, equations_of_motion
-from wormsim.forces import DRIVE_LAWS, actuator_torque, actuator_torques, drive_angles, spring_energy
+from wormsim.contact import FRICTION_LAWS
+from wormsim.dynamics import NO_DIRECTORS, ChainConstants, ChainInputs, ChainMotion, chain_motion, chain_rates
+from wormsim.forces import DRIVE_LAWS, actuator_torques, drive_angles, spring_energy
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
 from wormsim.kinematics import (
@@ -41,7 +41,9 @@ N_QUADRATURES = N_WORK + 1
 """Integrals carried in the state after ``[q, q']``: the four works and the positive actuator work."""
 
 DEFAULT_COMPLIANCE = 1e-8
-"""Relative Schur-complement regularisation; see :func:`wormsim.dynamics.constrained_accelerations`."""
+"""Relative regularisation of the rods' Schur complement (:func:`wormsim.rods.schur_complement`): it makes the
+statically indeterminate case (rods redundant with stuck nodes) a minimum-norm least-squares solve instead of a
+singular one."""
 
 ControlFunction = Callable[[float, np.ndarray], np.ndarray]
 """``psi0 = control(t, i)`` with ``i`` the 1-based node indices ``2..N-1`` (an int array)."""
@@ -91,6 +93,29 @@ def prescribed_motion(
 
 
 @njit(cache=True)
+def planar_motion(
+    q: np.ndarray,
+    v: np.ndarray,
+    masses: np.ndarray,
+    lengths: np.ndarray,
+    length_rates: np.ndarray,
+    length_accels: np.ndarray,
+    psi0: np.ndarray,
+    psi0_rate: np.ndarray,
+    mode: np.ndarray,
+    const: ChainConstants,
+) -> ChainMotion:
+    """:func:`~wormsim.dynamics.chain_motion` of the planar chain at the coordinates ``q`` and velocities ``v``
+    (2N,) each, with the rods' lengths (N-1,) and the muscles' commands (N-2,) at this instant."""
+    n = masses.shape[0]
+    nj = psi0.shape[0]
+    inputs = ChainInputs(lengths, length_rates, length_accels, psi0.reshape((1, nj)), psi0_rate.reshape((1, nj)))
+    pos = np.ascontiguousarray(q).reshape((2, n))
+    vel = np.ascontiguousarray(v).reshape((2, n))
+    return chain_motion(pos, vel, NO_DIRECTORS, masses, inputs, mode, const)
+
+
+@njit(cache=True)
 def motion_at(
     t: float,
     y: np.ndarray,
@@ -98,28 +123,12 @@ def motion_at(
     base_lengths: np.ndarray,
     pres: Prescribed,
     mode: np.ndarray,
-    const: ModelConstants,
-) -> Motion:
-    """:func:`~wormsim.dynamics.equations_of_motion` at state ``y`` (shape (4N+5,)) with the built-in drive."""
+    const: ChainConstants,
+) -> ChainMotion:
+    """:func:`planar_motion` at state ``y`` (shape (4N+5,)) with the built-in drive."""
     n = masses.shape[0]
     lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t, base_lengths, pres)
-    return equations_of_motion(
-        y[: 2 * n], y[2 * n : 4 * n], masses, lengths, rates, accels, psi0, psi0_rate, mode, const
-    )
-
-
-@njit(cache=True)
-def _pack_derivative(y: np.ndarray, motion: Motion, mode: np.ndarray) -> np.ndarray:
-    m2 = motion.acceleration.shape[0]
-    n = m2 // 2
-    out = np.empty(y.shape[0])
-    out[:m2] = y[m2 : 2 * m2]
-    for i in range(n):
-        if mode[i] == STICK:
-            out[i] = 0.0  # held exactly: x' of a stuck node is zero
-    out[m2 : 2 * m2] = motion.acceleration
-    out[2 * m2 :] = motion.power
-    return out
+    return planar_motion(y[: 2 * n], y[2 * n : 4 * n], masses, lengths, rates, accels, psi0, psi0_rate, mode, const)
 
 
 @njit(cache=True)
@@ -130,10 +139,10 @@ def state_derivative(
     base_lengths: np.ndarray,
     pres: Prescribed,
     mode: np.ndarray,
-    const: ModelConstants,
+    const: ChainConstants,
 ) -> np.ndarray:
     """``dy/dt`` of the first-order state in one contact mode, shape (4N+5,)."""
-    return _pack_derivative(y, motion_at(t, y, masses, base_lengths, pres, mode, const), mode)
+    return chain_rates(y, motion_at(t, y, masses, base_lengths, pres, mode, const), mode)
 
 
 @njit(cache=True)
@@ -144,7 +153,7 @@ def state_jacobian(
     base_lengths: np.ndarray,
     pres: Prescribed,
     mode: np.ndarray,
-    const: ModelConstants,
+    const: ChainConstants,
 ) -> np.ndarray:
     """Forward-difference Jacobian ``d(dy/dt)/dy``, shape (4N+5, 4N+5).
 
@@ -176,7 +185,7 @@ class WormModel:
     masses: np.ndarray
     base_lengths: np.ndarray
     prescribed: Prescribed
-    const: ModelConstants
+    const: ChainConstants
     control: ControlFunction | None = None
     rod_lengths: RodLengthFunction | None = None
 
@@ -189,14 +198,20 @@ class WormModel:
         compliance: float | None = None,
     ) -> WormModel:
         b, j, d, g, s = params.body, params.joints, params.drive, params.ground, params.solver
-        const = ModelConstants(
+        const = ChainConstants(
             stiffness=j.k,
             damping=j.b,
+            stiffness_lateral=j.k,
+            damping_lateral=j.b,
             gravity=flat_ground_gravity(params.run.g, 2),
             k_ground=g.k_g,
             b_ground=g.b_g,
-            mu=g.mu,
-            mu0=g.mu0,
+            mu_forward=g.mu,
+            mu_backward=g.mu,
+            mu_lateral=g.mu,
+            mu0_forward=g.mu0,
+            mu0_backward=g.mu0,
+            mu0_lateral=g.mu0,
             v_eps=g.v_eps,
             alpha=s.alpha,
             beta=s.beta,
@@ -342,13 +357,13 @@ class WormModel:
             y[2 * n : 4 * n] = inv_mass * (jac.T @ np.linalg.solve(schur, 2.0 * lengths * rates))
         return y
 
-    def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> Motion:
+    def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> ChainMotion:
         """Evaluate the equations of motion at state ``y`` in contact mode ``mode``."""
         if not self.custom:
             return motion_at(t, y, self.masses, self.base_lengths, self.prescribed, mode, self.const)
         n = self.n_nodes
         lengths, rates, accels, psi0, psi0_rate = self.prescribed_at(t)
-        return equations_of_motion(
+        return planar_motion(
             y[: 2 * n], y[2 * n : 4 * n], self.masses, lengths, rates, accels, psi0, psi0_rate, mode, self.const
         )
 
@@ -356,7 +371,7 @@ class WormModel:
         """``dy/dt`` in contact mode ``mode``, shape (4N+5,)."""
         if not self.custom:
             return state_derivative(t, y, self.masses, self.base_lengths, self.prescribed, mode, self.const)
-        return _pack_derivative(y, self.motion(t, y, mode), mode)
+        return chain_rates(y, self.motion(t, y, mode), mode)
 
     def jacobian_blocks(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, ...]:
         """The banded pieces of ``d(dy/dt)/dy`` (:func:`wormsim.jacobians.banded_blocks`), O(N).
@@ -389,7 +404,7 @@ class WormModel:
 
 @njit(cache=True)
 def actuator_outputs(
-    q: np.ndarray, v: np.ndarray, psi0: np.ndarray, const: ModelConstants
+    q: np.ndarray, v: np.ndarray, psi0: np.ndarray, const: ChainConstants
 ) -> tuple[np.ndarray, np.ndarray]:
     """The joints' actuator torques (:func:`~wormsim.forces.actuator_torques`) and angle rates at ``q, v``
     (shape (2N,) each) with the commands ``psi0`` (N-2,): shapes (N-2,) each."""
@@ -410,7 +425,7 @@ def actuator_outputs(
 
 @njit(cache=True)
 def actuator_outputs_at(
-    times: np.ndarray, states: np.ndarray, base_lengths: np.ndarray, pres: Prescribed, const: ModelConstants
+    times: np.ndarray, states: np.ndarray, base_lengths: np.ndarray, pres: Prescribed, const: ChainConstants
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`actuator_outputs` at the times ``times`` (K,) and states ``states`` (K, 4N+5) with the built-in
     drive: shapes (K, N-2) each."""
@@ -481,7 +496,7 @@ def sample_series(
     accels: np.ndarray,
     psi0: np.ndarray,
     psi0_rate: np.ndarray,
-    const: ModelConstants,
+    const: ChainConstants,
 ) -> SampleSeries:
     """Forces, angles, spring energy and actuator torques at every saved sample, in one compiled pass.
 
@@ -508,7 +523,7 @@ def sample_series(
     lam = np.empty((samples, n - 1))
     spring = np.empty(samples)
     for s in range(samples):
-        motion = equations_of_motion(
+        motion = planar_motion(
             y[s, : 2 * n],
             y[s, 2 * n : 4 * n],
             masses,
@@ -522,21 +537,12 @@ def sample_series(
         )
         for p in range(n):  # loops, not row assignments (those compile numba's shape-mismatch message)
             normal[s, p] = motion.normal[p]
-            friction[s, p] = motion.friction[p]
+            friction[s, p] = motion.friction[0, p]
         for j in range(n - 2):
-            psi[s, j] = motion.psi[j]
-            psi_rate[s, j] = motion.psi_rate[j]
-            actuator[s, j] = actuator_torque(
-                motion.psi[j],
-                motion.psi_rate[j],
-                psi0[s, j],
-                const.stiffness,
-                const.damping,
-                const.drive_law,
-                const.torque_limit,
-                const.inv_speed_limit,
-            )
+            psi[s, j] = motion.angles[0, j]
+            psi_rate[s, j] = motion.angle_rates[0, j]
+            actuator[s, j] = motion.actuator[0, j]
         for a in range(n - 1):
             lam[s, a] = motion.multipliers[a]
-        spring[s] = spring_energy(motion.psi, psi0[s], const.stiffness, const.drive_law)
+        spring[s] = spring_energy(motion.angles[0], psi0[s], const.stiffness, const.drive_law)
     return SampleSeries(normal, friction, psi, lam, spring, actuator, psi_rate)

@@ -33,8 +33,8 @@ from wormsim.jit import LAW_OPTIONS, PHASE
 from wormsim.kinematics import node_axes
 
 if TYPE_CHECKING:
+    from wormsim.dynamics import ChainConstants
     from wormsim.solvers.fast_step import Workspace
-    from wormsim.spatial.model import SpatialConstants
 
 PARALLEL = 1e-12
 """Relative size of ``|d1 x d2|^2`` below which two rods count as parallel: their stationary point is not tried."""
@@ -426,7 +426,7 @@ def contact_positions(ws: Workspace, c: float, vel: np.ndarray, cleared: int) ->
 
 
 @njit(**PHASE)
-def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+def self_contact(ws: Workspace, inv_mass: np.ndarray, const: ChainConstants, c: float) -> int:
     """The capsules' contact forces (:func:`add_self_contact`, linearly implicit per pair) at
     the state the step lands on without forces, ``Ph + c vh`` and ``vh``, into ``ws.momentum``'s force part and
     ``ws.contact``'s rows from ``CONTACT_FORCE`` (whose power :func:`~wormsim.solvers.fast_step.advance` counts
@@ -457,7 +457,7 @@ def self_contact(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c
 
 
 @njit(**PHASE)
-def correct_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
+def correct_contact(ws: Workspace, const: ChainConstants, c: float, touching: int) -> bool:
     """The touching pairs' pushes corrected at the state the solve reached, ``Ph + c v+`` and ``v+``
     (:func:`~wormsim.selfcontact.correct_self_contact`), the change added to ``ws.momentum`` and to
     ``ws.contact``'s rows from ``CONTACT_FORCE``;
@@ -491,7 +491,7 @@ def carries_self_contact(record: types.Type) -> bool:
     return len(record.types[record.fields.index("self_contact")]) > 0
 
 
-def self_contact_pushes(ws: Workspace, inv_mass: np.ndarray, const: SpatialConstants, c: float) -> int:
+def self_contact_pushes(ws: Workspace, inv_mass: np.ndarray, const: ChainConstants, c: float) -> int:
     """:func:`self_contact` where the body has a contact radius, else 0 (no pair touches); compiled, it compiles
     :func:`self_contact` only for a workspace with the self-contact's blocks."""
     if ws.self_contact and const.contact_radius > 0.0:
@@ -499,7 +499,7 @@ def self_contact_pushes(ws: Workspace, inv_mass: np.ndarray, const: SpatialConst
     return 0
 
 
-def corrected_self_contact(ws: Workspace, const: SpatialConstants, c: float, touching: int) -> bool:
+def corrected_self_contact(ws: Workspace, const: ChainConstants, c: float, touching: int) -> bool:
     """:func:`correct_contact` where a pair touches, else False; compiled, it compiles :func:`correct_contact`
     only for a workspace with the self-contact's blocks."""
     return bool(ws.self_contact) and touching > 0 and correct_contact(ws, const, c, touching)

@@ -120,7 +120,7 @@ def test_the_planar_step_and_the_reference_model_assemble_the_same_forces(fricti
     def acceleration(t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
         # the planar model's slip modes carry the direction of sliding (the chain's carry it in its linearisation)
         mode = np.where(mode == SLIP_FORWARD, np.where(y[2 * n : 3 * n] < 0.0, SLIP_BACKWARD, SLIP_FORWARD), mode)
-        return model.motion(t, y, mode).acceleration
+        return model.motion(t, y, mode).acceleration.ravel()
 
     assert_first_order_in_the_step(lambda y, t, h: _velocity_change(model, y, t, h), acceleration, states)
 

@@ -9,14 +9,13 @@ import pytest
 
 from wormsim import Params
 from wormsim.contact import AIR, SLIP_FORWARD, STICK
-from wormsim.dynamics import solve_tridiagonal
+from wormsim.dynamics import inverse_masses
+from wormsim.rods import schur_complement, solve_tridiagonal
 from wormsim.spatial.jacobian import (
     COLUMNS,
     GROUP_SPACING,
     banded_blocks,
     factor_newton,
-    inverse_masses,
-    schur_complement,
     solve_newton,
 )
 from wormsim.spatial.model import motion_at, spatial_derivative
@@ -138,7 +137,7 @@ def test_the_pieces_reproduce_the_model_s_multipliers_and_accelerations(friction
     motion = motion_at(t, y, *args)
     n = worm.n_nodes
     pos = y[: 3 * n].reshape(3, n)
-    inv_mass = inverse_masses(worm.masses, mode)
+    inv_mass = inverse_masses(worm.masses, mode, 3)
     lengths = worm.prescribed_at(t)[0]
     lower, diag, upper = schur_complement(pos, inv_mass, lengths, worm.const.compliance)
     # the model's rod_multipliers solves S lam = rhs; recompute rhs from S and lam, and lam back from it

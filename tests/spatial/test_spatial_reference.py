@@ -184,7 +184,8 @@ def test_in_flight_the_bending_forces_conserve_angular_momentum_about_z_and_ener
         motion = worm.motion(t, y, mode)
         v = y[3 * n : 6 * n].reshape(3, n)
         kinetic = 0.5 * np.sum(worm.masses * np.sum(v**2, axis=0))
-        spring = 0.5 * 800.0 * np.sum((motion.psi_lateral - 0.15) ** 2) + 0.5 * 500.0 * np.sum((motion.psi - 0.05) ** 2)
+        vertical, lateral = motion.angles
+        spring = 0.5 * 800.0 * np.sum((lateral - 0.15) ** 2) + 0.5 * 500.0 * np.sum((vertical - 0.05) ** 2)
         return kinetic + spring
 
     sol = solve_ivp(lambda t, y: worm.derivative(t, y, mode), (0.0, 0.5), y0, method="Radau", rtol=1e-10, atol=1e-12)

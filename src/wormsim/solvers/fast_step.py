@@ -70,6 +70,7 @@ from wormsim.chain import (
 )
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, count_mode_changes
 from wormsim.demands import SUM_ROWS, close_demands, record_demands
+from wormsim.dynamics import ChainConstants
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
 from wormsim.gravity import NORMAL, X, Y, gravity_forces_into
 from wormsim.jit import INTERNAL_KERNEL, KERNEL, PHASE, inlined
@@ -117,7 +118,7 @@ from wormsim.spatial.friction import (
     static_excess,
 )
 from wormsim.spatial.geometry import FRAME_ROWS, MAX_LATERAL_BEND, bend_joints, rod_frame
-from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED, SpatialConstants
+from wormsim.spatial.model import N_QUADRATURES, STOP_SPEED
 
 kelvin_voigt = inlined(contact.kelvin_voigt, **INTERNAL_KERNEL)
 touches = inlined(contact.touches, **INTERNAL_KERNEL)
@@ -596,7 +597,7 @@ class AngleLaw(NamedTuple):
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def angle_law(const: SpatialConstants, angle: int) -> AngleLaw:
+def angle_law(const: ChainConstants, angle: int) -> AngleLaw:
     """The :class:`AngleLaw` of angle ``angle`` (0 vertical, 1 lateral)."""
     if angle == 0:
         return AngleLaw(const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit)
@@ -610,7 +611,7 @@ def angle_law(const: SpatialConstants, angle: int) -> AngleLaw:
 
 
 @njit(**PHASE)
-def joint_forces(ws: Workspace, masses: np.ndarray, const: SpatialConstants, coef: StepCoefficients) -> float:
+def joint_forces(ws: Workspace, masses: np.ndarray, const: ChainConstants, coef: StepCoefficients) -> float:
     """Gravity and the joints' explicit spring torques into ``ws.momentum``'s force part.
 
     Each joint's angles and gradients are taken at the linearisation rods; the spring torque is
@@ -732,7 +733,7 @@ def body_tangents(ws: Workspace) -> bool:
 
 
 @njit(**PHASE)
-def start_friction(ws: Workspace, const: SpatialConstants, ground: float) -> None:
+def start_friction(ws: Workspace, const: ChainConstants, ground: float) -> None:
     """Normal forces at the predicted velocity (``max(0, -k_g zh - (b_g + c k_g) z'p)``) and the friction's
     linearisation points: every node's predicted velocity (smooth law), each sliding node's solution of the last
     step (Coulomb)."""
@@ -762,9 +763,7 @@ def start_friction(ws: Workspace, const: SpatialConstants, ground: float) -> Non
 
 
 @njit(**PHASE)
-def node_systems(
-    ws: Workspace, masses: np.ndarray, const: SpatialConstants, c: float, ground: float, first: int
-) -> None:
+def node_systems(ws: Workspace, masses: np.ndarray, const: ChainConstants, c: float, ground: float, first: int) -> None:
     """Each node's ``W`` (the inverse of mass / c plus ground and friction damping) and right-hand side ``b``, from
     node ``first`` on (those before it kept from the last solve)."""
     for p in range(first, masses.shape[0]):
@@ -847,7 +846,7 @@ def gathered_row(ws: Workspace, i: int, first: int, wu: tuple, reach: tuple, wid
 
 
 @njit(**PHASE)
-def assemble(ws: Workspace, const: SpatialConstants, first_rod: int) -> None:
+def assemble(ws: Workspace, const: ChainConstants, first_rod: int) -> None:
     """The banded system ``U^T W U + C`` and its right-hand side ``U^T W b - e``: the sum over the nodes of their
     blocks ``u_a^T W u_c`` (:func:`node_row`), the rods' compliance and targets, the joints' ``1 / (b + c k)`` on the
     diagonal, identity rows where there is no unknown (the padding, the missing joints at the ends, an angle
@@ -919,7 +918,7 @@ def new_velocities(ws: Workspace) -> None:
 
 
 @njit(**PHASE)
-def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients) -> int:
+def settle_modes(ws: Workspace, const: ChainConstants, coef: StepCoefficients) -> int:
     """One pass of the active-set rules over the nodes after a solve; returns the first node whose mode or friction
     linearisation changed (N: none did, the modes are settled)."""
     mode = ws.modes[MODE]
@@ -1016,7 +1015,7 @@ def settle_modes(ws: Workspace, const: SpatialConstants, coef: StepCoefficients)
 
 
 @njit(**PHASE)
-def reversed_slides(ws: Workspace, const: SpatialConstants) -> bool:
+def reversed_slides(ws: Workspace, const: ChainConstants) -> bool:
     """Whether a node slid through the whole step under Coulomb friction but ends it linearised against the
     direction it started with (it left the ground and landed again the other way): a jump in its friction, as
     a mode change is (the planar model's slip modes carry the direction, so there it is one)."""
@@ -1031,7 +1030,7 @@ def reversed_slides(ws: Workspace, const: SpatialConstants) -> bool:
 
 @njit(**PHASE)
 def advance(
-    ws: Workspace, const: SpatialConstants, coef: StepCoefficients, bdf2: bool
+    ws: Workspace, const: ChainConstants, coef: StepCoefficients, bdf2: bool
 ) -> tuple[float, float, float, float, float]:
     """Move to ``t + h``: ``P+ = Ph + c v+`` (stuck nodes held in the ground plane), the friction force each
     node felt into ``ws.holding``; returns the dampers', ground's and friction's powers at ``t + h`` and the
@@ -1154,7 +1153,7 @@ def update_directors(ws: Workspace, cos_heading: float, sin_heading: float) -> f
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def step_coefficients(h: float, bdf2: bool, const: SpatialConstants) -> StepCoefficients:
+def step_coefficients(h: float, bdf2: bool, const: ChainConstants) -> StepCoefficients:
     """:class:`StepCoefficients` of an Euler (``bdf2`` False) or a BDF2 step of size ``h``."""
     c = 2.0 * h / 3.0 if bdf2 else h
     history = 1.0 / 3.0 if bdf2 else 0.0
@@ -1174,7 +1173,7 @@ def chain_step(
     ws: Workspace,
     masses: np.ndarray,
     inv_mass: np.ndarray,
-    const: SpatialConstants,
+    const: ChainConstants,
     h: float,
     bdf2: bool,
     cos_heading: float,
@@ -1284,7 +1283,7 @@ class RunSummary(NamedTuple):
 
 
 @njit(**PHASE)
-def initial_modes(ws: Workspace, const: SpatialConstants) -> None:
+def initial_modes(ws: Workspace, const: ChainConstants) -> None:
     """Contact modes at the start: contact by the indicator of eq. (13); at rest under Coulomb friction, stuck."""
     for p in range(ws.pos.shape[1]):
         z, z_rate = ws.pos[NORMAL, p], ws.vel[NORMAL, p]
@@ -1418,7 +1417,7 @@ def chain_run(
     ws: Workspace,
     y0: np.ndarray,
     body: ChainBody,
-    const: SpatialConstants,
+    const: ChainConstants,
     plan: RunPlan,
     samples: Samples,
     y_end: np.ndarray,
@@ -1462,7 +1461,7 @@ def next_commands(ws: Workspace) -> None:
 def run_steps(
     ws: Workspace,
     body: ChainBody,
-    const: SpatialConstants,
+    const: ChainConstants,
     plan: RunPlan,
     samples: Samples,
 ) -> RunSummary:

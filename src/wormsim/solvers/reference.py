@@ -27,8 +27,9 @@ import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
 from scipy.optimize import brentq
 
-from wormsim.contact import AIR, SLIP_BACKWARD, SLIP_FORWARD, STICK, contact_indicator, static_friction_excess
+from wormsim.contact import AIR, SLIP_BACKWARD, SLIP_FORWARD, STICK, contact_indicator
 from wormsim.demands import DemandMeter
+from wormsim.dynamics import hold_excess
 from wormsim.errors import SimulationError
 from wormsim.kinematics import rod_vectors
 from wormsim.model import WormModel
@@ -68,6 +69,7 @@ def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) ->
     const = model.const
     y = y.copy()
     z, z_rate, x_rate = y[n : 2 * n], y[3 * n : 4 * n], y[2 * n : 3 * n]
+    along_x = np.zeros((0, n))  # the planar chain's body tangents, not stored
     new = settle_contact(
         contact_indicator(z, z_rate, const.k_ground, const.b_ground),
         mode,
@@ -77,9 +79,9 @@ def settle_modes(model: WormModel, t: float, y: np.ndarray, mode: np.ndarray) ->
         # a node landing while sliding slides in its direction; a sliding one keeps its mode
         slide_mode=np.where(mode == AIR, np.where(x_rate > 0, SLIP_FORWARD, SLIP_BACKWARD), mode),
         motion_of=lambda trial: model.motion(t, y, trial),
-        static_excess_of=lambda motion, i: static_friction_excess(motion.friction[i], motion.normal[i], const.mu0),
+        static_excess_of=lambda motion, i: hold_excess(const, motion.friction, along_x, i, motion.normal[i]),
         # released towards the net force on it: against the friction that held it
-        release=lambda motion, j: SLIP_BACKWARD if motion.friction[j] > 0 else SLIP_FORWARD,
+        release=lambda motion, j: SLIP_BACKWARD if motion.friction[0, j] > 0 else SLIP_FORWARD,
         dtype=mode.dtype,
     )
     return new, y

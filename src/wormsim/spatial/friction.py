@@ -35,14 +35,14 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 from numba.extending import overload
 
 from wormsim.gravity import X, Y
-from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS, NO_FASTMATH_INTERNAL_KERNEL, PHASE
+from wormsim.jit import INTERNAL_KERNEL, LAW_OPTIONS, NO_FASTMATH_INTERNAL_KERNEL, PHASE, is_planar_type
 
 if TYPE_CHECKING:
-    from wormsim.spatial.model import SpatialConstants
+    from wormsim.dynamics import ChainConstants
 
 COULOMB = 0
 """Friction law: Coulomb, set-valued at rest (sticking); ``ground.friction = "stickslip"``."""
@@ -406,7 +406,7 @@ the smooth run (1.17 instead of 1.30 solves per step on the reference worm)."""
 
 
 @njit(**INTERNAL_KERNEL, inline="always")
-def is_planar(const: SpatialConstants) -> bool:
+def is_planar(const: ChainConstants) -> bool:
     """Whether ``const`` is a planar chain's (gravity in x and z): a constant of each compiled step, as
     :func:`~wormsim.solvers.fast_step.bends`."""
     return len(const.gravity) == 2
@@ -414,7 +414,7 @@ def is_planar(const: SpatialConstants) -> bool:
 
 @njit(**PHASE)
 def linearise_friction(
-    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: ChainConstants
 ) -> None:
     """Node ``p``'s friction linearised about ``(vx, vy)`` into ``lin[:, p]`` (``ws.lin``; the workspace's
     arrays are passed one by one to the functions called per node, and these are inlined).
@@ -435,7 +435,7 @@ def line_friction_into(
     p: int,
     vx: float,
     vy: float,
-    const: SpatialConstants,
+    const: ChainConstants,
     law: int,
 ) -> None:
     """:func:`linearise_friction` of a planar chain by the friction law ``law`` (:data:`~wormsim.contact.COULOMB`
@@ -453,7 +453,7 @@ def plane_friction_into(
     p: int,
     vx: float,
     vy: float,
-    const: SpatialConstants,
+    const: ChainConstants,
     law: int,
 ) -> None:
     """:func:`linearise_friction` of a spatial chain by the friction law ``law``: the anisotropic law in the ground
@@ -479,12 +479,6 @@ def plane_friction_into(
     lin[LIN_DYY, p] = dyy
 
 
-def is_planar_type(const: types.Type) -> bool:
-    """Whether ``const`` (numba's type of a :class:`~wormsim.spatial.model.SpatialConstants`) is a planar chain's:
-    :func:`is_planar` when the code compiles."""
-    return len(const.types[const.fields.index("gravity")]) == 2
-
-
 def friction_by_dimension(options: dict[str, Any]) -> Callable[..., None]:
     """:func:`line_friction_into` for a planar chain and :func:`plane_friction_into` for a spatial one, compiled
     with ``options`` each; compiled, the call compiles only the law of its chain's dimension (the other, typed
@@ -499,7 +493,7 @@ def friction_by_dimension(options: dict[str, Any]) -> Callable[..., None]:
         p: int,
         vx: float,
         vy: float,
-        const: SpatialConstants,
+        const: ChainConstants,
         law: int,
     ) -> None:
         """:func:`linearise_friction` by the friction law ``law`` (:data:`~wormsim.contact.COULOMB` or
@@ -520,7 +514,7 @@ linearise_friction_with_law = friction_by_dimension(PHASE)
 
 @njit(**INTERNAL_KERNEL)
 def relinearise_friction(
-    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: ChainConstants
 ) -> None:
     """:func:`linearise_friction` as a call of its own, for the mode rules' rarer cases (a landing, a Newton step, a
     release): inlined at each of them, the law's code made the step's compile 60 % longer."""
@@ -533,7 +527,7 @@ linearise_friction_exactly = friction_by_dimension({**PHASE, "fastmath": False})
 
 @njit(**NO_FASTMATH_INTERNAL_KERNEL)
 def linearise_smooth_friction(
-    lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: SpatialConstants
+    lin: np.ndarray, velocity: np.ndarray, tangent: np.ndarray, normal: np.ndarray, const: ChainConstants
 ) -> None:
     """Every node's smooth friction linearised about its ground-plane velocity, into ``lin[:7]`` (as
     :func:`linearise_friction`), in two passes: all nodes by the saturated law, then the nodes slower than the
@@ -563,7 +557,7 @@ def linearise_smooth_friction(
 
 @njit(**PHASE)
 def linearisation_off(
-    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: SpatialConstants
+    lin: np.ndarray, tangent: np.ndarray, normal: np.ndarray, p: int, vx: float, vy: float, const: ChainConstants
 ) -> bool:
     """Whether the friction the step applied to node ``p`` (linearised in ``lin[:, p]``) is off the law at its new
     velocity ``(vx, vy)`` by more than :data:`NEWTON_TOL` of ``mu F_n`` (``mu`` the largest

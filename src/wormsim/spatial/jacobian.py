@@ -47,10 +47,11 @@ from numba import njit
 from scipy.linalg import lapack
 
 from wormsim.contact import STICK
-from wormsim.dynamics import solve_tridiagonal
+from wormsim.dynamics import ChainConstants, inverse_masses
 from wormsim.jacobians import assemble_reduced_newton, reduced_newton_rhs
 from wormsim.kinematics import rod_length_wave
-from wormsim.spatial.model import SpatialConstants, inverse_masses, motion_at, schur_complement, unpack_state
+from wormsim.rods import schur_complement, solve_tridiagonal
+from wormsim.spatial.model import motion_at, unpack_state
 
 GROUP_SPACING = 6
 """Nodes perturbed together are this far apart: no row of ``h``, ``g`` or the memory rates sees two of them."""
@@ -76,7 +77,7 @@ def local_residuals(
     lateral: np.ndarray,
     stretch: np.ndarray,
     mode: np.ndarray,
-    const: SpatialConstants,
+    const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``h(y, lam)``, ``g(y, lam)`` of the module docstring, the memory rates and the model's own multipliers.
 
@@ -105,7 +106,7 @@ def local_residuals(
     nr = n - 1
     motion = motion_at(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const)
     pos, _, _ = unpack_state(y, n)
-    inv_mass = inverse_masses(masses, mode)
+    inv_mass = inverse_masses(masses, mode, 3)
     lam_star = motion.multipliers
     dlam = lam_star - lam
     h = motion.acceleration.copy()
@@ -152,7 +153,7 @@ def banded_blocks(
     lateral: np.ndarray,
     stretch: np.ndarray,
     mode: np.ndarray,
-    const: SpatialConstants,
+    const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The banded pieces of ``d(dy/dt)/dy`` at the state ``y`` (shape (9N + 2,)), by grouped forward differences.
 
@@ -168,7 +169,7 @@ def banded_blocks(
     h_lam : ndarray, shape (N, 3, 2)
         ``h_lam[k, a, 0] = d h_(a, node k) / d lam_(k-1)``, ``h_lam[k, a, 1] = d h_(a, node k) / d lam_k``.
     s_lower, s_diag, s_upper : ndarray, shape (N-1,)
-        ``S = g_lam`` (:func:`schur_complement`).
+        ``S = g_lam`` (:func:`~wormsim.rods.schur_complement`).
     held : ndarray of bool, shape (N,)
         Stuck nodes, whose x and y are held (``dx/dt = dy/dt = 0``).
     """
@@ -208,7 +209,7 @@ def banded_blocks(
                     for e in range(3):
                         m_y[a, e, j - a, c] = (m1[e, a] - m0[e, a]) * inv_h
     pos, _, _ = unpack_state(y, n)
-    inv_mass = inverse_masses(masses, mode)
+    inv_mass = inverse_masses(masses, mode, 3)
     h_lam = np.zeros((n, 3, 2))
     for k in range(n):
         for a in range(3):
@@ -308,7 +309,7 @@ def spatial_jacobian(
     lateral: np.ndarray,
     stretch: np.ndarray,
     mode: np.ndarray,
-    const: SpatialConstants,
+    const: ChainConstants,
 ) -> np.ndarray:
     """``d(dy/dt)/dy`` of :func:`~wormsim.spatial.model.spatial_derivative`, dense, from :func:`banded_blocks`:
     54 right-hand sides and O(N^2) assembly, whatever N.  Shape (9N + 2, 9N + 2); the works' rows zero."""

@@ -15,23 +15,22 @@ import numpy as np
 from numba import njit
 
 from wormsim.contact import FRICTION_LAWS, SLIP_FORWARD, SMOOTH, contact_indicator
+from wormsim.dynamics import ChainConstants, ChainMotion, hold_excess, spatial_body_tangents
 from wormsim.forces import DRIVE_LAWS, travelling_wave
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
 from wormsim.kinematics import rod_length_wave
 from wormsim.model import DEFAULT_COMPLIANCE
 from wormsim.params import Params
-from wormsim.spatial.friction import slip_direction, static_excess
+from wormsim.selfcontact import WITH_SELF_CONTACT
+from wormsim.spatial.friction import slip_direction
 from wormsim.spatial.geometry import MAX_LATERAL_BEND, start_director
 from wormsim.spatial.jacobian import banded_blocks, spatial_jacobian
 from wormsim.spatial.model import (
     N_QUADRATURES,
     STOP_SPEED,
-    SpatialConstants,
-    SpatialMotion,
     actuator_outputs_at,
     motion_at,
-    node_tangents,
     slide_events,
     spatial_derivative,
     unpack_state,
@@ -52,7 +51,7 @@ def difference_jacobian(
     lateral: np.ndarray,
     stretch: np.ndarray,
     mode: np.ndarray,
-    const: SpatialConstants,
+    const: ChainConstants,
 ) -> np.ndarray:
     """Forward-difference Jacobian of :func:`~wormsim.spatial.model.spatial_derivative`, dense: one right-hand
     side per state coordinate, O(N^2) work.
@@ -88,7 +87,7 @@ class SpatialWorm:
     """The lateral wave ``[A, omega, theta, phase, c, soft_start]`` and its shape, shape (13,) or more."""
     stretch: np.ndarray
     """The rod-length wave ``[eps, Omega, kappa]``."""
-    const: SpatialConstants
+    const: ChainConstants
     heading: float
     slide_axes: np.ndarray
     """Each node's unit ground-plane velocity at the last :meth:`settle`, shape (2, N), along which
@@ -116,7 +115,7 @@ class SpatialWorm:
         b, j, d, lat = params.body, params.joints, params.drive, params.drive_lateral
         g, s = params.ground, params.solver
         mu, static = g.kinetic, g.static
-        const = SpatialConstants(
+        const = ChainConstants(
             stiffness=j.k,
             damping=j.b,
             stiffness_lateral=j.stiffness_lateral,
@@ -144,6 +143,7 @@ class SpatialWorm:
             contact_radius=b.contact_law(g)[0],
             contact_stiffness=b.contact_law(g)[1],
             contact_damping=b.contact_law(g)[2],
+            self_contact=WITH_SELF_CONTACT if b.contact_law(g)[0] > 0.0 else (),
         )
         lateral_amplitude, lateral_offset = params.lateral_wave
         return cls(
@@ -227,7 +227,7 @@ class SpatialWorm:
         y[6 * n : self.quadrature_start] = directors.ravel()
         return y
 
-    def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> SpatialMotion:
+    def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> ChainMotion:
         """:func:`~wormsim.spatial.model.motion_at`, with the sliding nodes' events along :attr:`slide_axes`."""
         y = np.ascontiguousarray(y)
         motion = motion_at(t, y, *self._args(), mode, self.const)
@@ -270,14 +270,12 @@ class SpatialWorm:
         c = self.const
         y = y.copy()
         pos, vel, _ = interpreted(unpack_state)(y, n)  # views of y: the settled velocities write through
-        tangents = interpreted(node_tangents)(pos)[0]
+        tangents = interpreted(spatial_body_tangents)(c, pos)[0]
 
-        def static_excess_of(motion: SpatialMotion, i: int) -> float:
-            fx, fy = motion.friction[0, i], motion.friction[1, i]
-            tx, ty = tangents[0, i], tangents[1, i]
-            return static_excess(fx, fy, tx, ty, motion.normal[i], c.mu0_forward, c.mu0_backward, c.mu0_lateral)
+        def static_excess_of(motion: ChainMotion, i: int) -> float:
+            return hold_excess(c, motion.friction, tangents, i, motion.normal[i])
 
-        def release(motion: SpatialMotion, j: int) -> int:
+        def release(motion: ChainMotion, j: int) -> int:
             # the demand is the opposite of the force that held it
             fx, fy = -motion.friction[0, j], -motion.friction[1, j]
             ux, uy = slip_direction(fx, fy, tangents[0, j], tangents[1, j], c.mu_forward, c.mu_backward, c.mu_lateral)
@@ -358,7 +356,7 @@ class SpatialWorm:
         if not (c.mu_forward == c.mu_backward == c.mu_lateral):
             z = pos[2]
             in_contact = -self.const.k_ground * z > 0.0
-            if not interpreted(node_tangents)(np.ascontiguousarray(pos))[1] and np.any(in_contact):
+            if not interpreted(spatial_body_tangents)(c, np.ascontiguousarray(pos))[1] and np.any(in_contact):
                 raise SimulationError(
                     t, "a node's body tangent is vertical under direction-dependent friction (singular configuration)"
                 )
