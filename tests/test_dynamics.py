@@ -20,7 +20,7 @@ from wormsim.kinematics import (
     joint_angle_rates,
     joint_angles,
 )
-from wormsim.model import DEFAULT_COMPLIANCE, planar_motion
+from wormsim.model import DEFAULT_COMPLIANCE, planar_inputs, planar_motion
 from wormsim.rods import rod_multipliers, solve_tridiagonal
 from wormsim.selfcontact import WITH_SELF_CONTACT
 from wormsim.spatial.geometry import start_director
@@ -101,7 +101,8 @@ def test_rod_multipliers_and_accelerations_match_dense_hypermatrix_solve(rng, di
     lengths = rng.uniform(0.09, 0.11, n - 1)
     rates = rng.normal(0, 0.01, n - 1)
     accels = rng.normal(0, 0.1, n - 1)
-    lam = rod_multipliers(pos, vel, force, inv_mass, lengths, rates, accels, 10.0, 7.0, 0.0)
+    inputs = ChainInputs(lengths, rates, accels, np.zeros((1, n - 2)), np.zeros((1, n - 2)))
+    lam = rod_multipliers(pos, vel, force, inv_mass, inputs, CONST._replace(alpha=10.0, beta=7.0))
     acc = node_accelerations(pos, force, inv_mass, lam, np.full(n, SLIP_FORWARD), np.zeros((dim - 1, n)))
     acc_ref, lam_ref = _dense_kkt(pos, vel, force, inv_mass, lengths, rates, accels, 10.0, 7.0)
     np.testing.assert_allclose(acc, acc_ref, rtol=1e-9, atol=1e-9)
@@ -135,7 +136,7 @@ def test_static_friction_of_stuck_nodes_is_the_multiplier_of_the_hold(rng):
     lengths = np.full(n - 1, 0.1)
     zeros = np.zeros(n - 1)
     psi0 = rng.uniform(-1, 1, n - 2)
-    motion = planar_motion(q, v, masses, lengths, zeros, zeros, psi0, np.zeros(n - 2), mode, CONST)
+    motion = planar_motion(q, v, masses, planar_inputs(lengths, zeros, zeros, psi0, np.zeros(n - 2)), mode, CONST)
     # independent assembly of the applied forces, then a dense solve with x'' = 0 rows for stuck nodes
     z, zd = q[n:], v[n:]
     normal = np.where(mode != AIR, -CONST.k_ground * z - CONST.b_ground * zd, 0.0)
@@ -164,7 +165,8 @@ def test_flat_worm_fully_stuck_is_solved_as_least_squares_not_singular():
     zeros = np.zeros(n - 1)
     const = CONST._replace(compliance=DEFAULT_COMPLIANCE)
     mode = np.full(n, STICK)
-    motion = planar_motion(q, v, masses, lengths, zeros, zeros, np.zeros(n - 2), np.zeros(n - 2), mode, const)
+    inputs = planar_inputs(lengths, zeros, zeros, np.zeros(n - 2), np.zeros(n - 2))
+    motion = planar_motion(q, v, masses, inputs, mode, const)
     assert np.all(np.isfinite(motion.acceleration))
     assert np.max(np.abs(motion.acceleration)) < 1e-9
     # the split is indeterminate; rounding noise in phi, amplified by the tiny compliance, is all that is left
@@ -199,7 +201,8 @@ def test_the_planar_chain_is_the_spatial_chain_in_its_vertical_plane(rng, law, r
     contact["self_contact"] = WITH_SELF_CONTACT if radius > 0 else ()
     planar_const = CONST._replace(law=law, compliance=DEFAULT_COMPLIANCE, **contact)  # stuck nodes make rods redundant
     spatial_const = planar_const._replace(gravity=(0.0, 0.0, -9.81))
-    planar = planar_motion(q, v, masses, lengths, rates, accels, commands[0], command_rates[0], mode, planar_const)
+    inputs = planar_inputs(lengths, rates, accels, commands[0], command_rates[0])
+    planar = planar_motion(q, v, masses, inputs, mode, planar_const)
     pos, vel = np.zeros((3, n)), np.zeros((3, n))
     pos[[0, 2]], vel[[0, 2]] = q.reshape(2, n), v.reshape(2, n)
     directors = np.tile(start_director(0.0)[:, None], (1, n - 1))

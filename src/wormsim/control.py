@@ -442,11 +442,7 @@ def controlled_spatial_series(model: SpatialWorm, traj: Trajectory):
                 traj.y[start:stop],
                 traj.mode[start:stop],
                 traj.t[start:stop],
-                model.masses,
-                model.base_lengths,
-                vertical,
-                lateral,
-                model.stretch,
+                model.body._replace(vertical=vertical, lateral=lateral),
                 model.const,
             )
         )

@@ -607,18 +607,7 @@ def chain_motion(
     up = dim - 1
     applied = applied_forces(pos, vel, directors, masses, inputs, mode, const, True)
     force, joints, ground = applied.force, applied.joints, applied.ground
-    lam = rod_multipliers(
-        pos,
-        vel,
-        force,
-        ground.inv_mass,
-        inputs.lengths,
-        inputs.length_rates,
-        inputs.length_accels,
-        const.alpha,
-        const.beta,
-        const.compliance,
-    )
+    lam = rod_multipliers(pos, vel, force, ground.inv_mass, inputs, const)
     acc = node_accelerations(pos, force, ground.inv_mass, lam, mode, ground.friction)
     normal_power = 0.0
     friction_power = 0.0

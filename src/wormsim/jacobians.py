@@ -66,10 +66,7 @@ def local_residuals(
     v: np.ndarray,
     lam: np.ndarray,
     masses: np.ndarray,
-    lengths: np.ndarray,
-    length_rates: np.ndarray,
-    length_accels: np.ndarray,
-    psi0: np.ndarray,
+    inputs: ChainInputs,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -79,16 +76,13 @@ def local_residuals(
     rounding).  ``q`` and ``v`` (2N,) are C-contiguous.
     """
     n = masses.shape[0]
-    nj = psi0.shape[0]
     pos = q.reshape((2, n))
     vel = v.reshape((2, n))
-    commands = psi0.reshape((1, nj))
-    inputs = ChainInputs(lengths, length_rates, length_accels, commands, np.zeros_like(commands))
     applied = applied_forces(pos, vel, NO_DIRECTORS, masses, inputs, mode, const, False)
     force, inv_mass = applied.force, applied.ground.inv_mass
     h = node_accelerations(pos, force, inv_mass, lam, mode, np.zeros((1, n)))
-    lower, diag, upper = schur_complement(pos, inv_mass, lengths, const.compliance)
-    rhs = multiplier_rhs(pos, vel, force, inv_mass, lengths, length_rates, length_accels, const.alpha, const.beta)
+    lower, diag, upper = schur_complement(pos, inv_mass, inputs.lengths, const.compliance)
+    rhs = multiplier_rhs(pos, vel, force, inv_mass, inputs, const)
     nr = n - 1
     g = np.empty(nr)
     for i in range(nr):
@@ -103,15 +97,7 @@ def local_residuals(
 
 @njit(cache=True)
 def banded_blocks(
-    y: np.ndarray,
-    lam: np.ndarray,
-    masses: np.ndarray,
-    lengths: np.ndarray,
-    length_rates: np.ndarray,
-    length_accels: np.ndarray,
-    psi0: np.ndarray,
-    mode: np.ndarray,
-    const: ChainConstants,
+    y: np.ndarray, lam: np.ndarray, masses: np.ndarray, inputs: ChainInputs, mode: np.ndarray, const: ChainConstants
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The banded pieces of ``d q''/d y`` at state ``y`` (shape (4N+5,)) and multipliers ``lam``.
 
@@ -133,7 +119,7 @@ def banded_blocks(
     nr = n - 1
     q0 = y[: 2 * n].copy()
     v0 = y[2 * n : 4 * n].copy()
-    h0, g0 = local_residuals(q0, v0, lam, masses, lengths, length_rates, length_accels, psi0, mode, const)
+    h0, g0 = local_residuals(q0, v0, lam, masses, inputs, mode, const)
     h_y = np.zeros((n, 2, 5, 4))
     g_y = np.zeros((nr, 6, 4))
     steps = np.zeros(n)
@@ -147,7 +133,7 @@ def banded_blocks(
             for j in range(start, n, GROUP_SPACING):
                 steps[j] = 1e-8 * max(1.0, abs(base[off + j]))
                 pert[off + j] = base[off + j] + steps[j]
-            h1, g1 = local_residuals(q, v, lam, masses, lengths, length_rates, length_accels, psi0, mode, const)
+            h1, g1 = local_residuals(q, v, lam, masses, inputs, mode, const)
             for j in range(start, n, GROUP_SPACING):
                 for k in range(max(0, j - 2), min(n, j + 3)):
                     for a in range(2):
@@ -163,7 +149,7 @@ def banded_blocks(
                 h_lam[k, a, 0] = -2.0 * inv_mass[a, k] * r[k - 1, a]
             if k < nr:
                 h_lam[k, a, 1] = 2.0 * inv_mass[a, k] * r[k, a]
-    s_lower, s_diag, s_upper = schur_complement(q0.reshape((2, n)), inv_mass, lengths, const.compliance)
+    s_lower, s_diag, s_upper = schur_complement(q0.reshape((2, n)), inv_mass, inputs.lengths, const.compliance)
     held = np.zeros(n, dtype=np.bool_)
     for k in range(n):
         held[k] = mode[k] == STICK

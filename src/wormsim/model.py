@@ -93,23 +93,22 @@ def prescribed_motion(
 
 
 @njit(cache=True)
+def planar_inputs(
+    lengths: np.ndarray, length_rates: np.ndarray, length_accels: np.ndarray, psi0: np.ndarray, psi0_rate: np.ndarray
+) -> ChainInputs:
+    """The planar chain's :class:`~wormsim.dynamics.ChainInputs`: the rods' lengths (N-1,) each, the muscles'
+    commands ``psi0`` and their rates (N-2,) as the one row of the vertical angles'."""
+    nj = psi0.shape[0]
+    return ChainInputs(lengths, length_rates, length_accels, psi0.reshape((1, nj)), psi0_rate.reshape((1, nj)))
+
+
+@njit(cache=True)
 def planar_motion(
-    q: np.ndarray,
-    v: np.ndarray,
-    masses: np.ndarray,
-    lengths: np.ndarray,
-    length_rates: np.ndarray,
-    length_accels: np.ndarray,
-    psi0: np.ndarray,
-    psi0_rate: np.ndarray,
-    mode: np.ndarray,
-    const: ChainConstants,
+    q: np.ndarray, v: np.ndarray, masses: np.ndarray, inputs: ChainInputs, mode: np.ndarray, const: ChainConstants
 ) -> ChainMotion:
     """:func:`~wormsim.dynamics.chain_motion` of the planar chain at the coordinates ``q`` and velocities ``v``
-    (2N,) each, with the rods' lengths (N-1,) and the muscles' commands (N-2,) at this instant."""
+    (2N,) each, with the inputs of this instant (:func:`planar_inputs`)."""
     n = masses.shape[0]
-    nj = psi0.shape[0]
-    inputs = ChainInputs(lengths, length_rates, length_accels, psi0.reshape((1, nj)), psi0_rate.reshape((1, nj)))
     pos = np.ascontiguousarray(q).reshape((2, n))
     vel = np.ascontiguousarray(v).reshape((2, n))
     return chain_motion(pos, vel, NO_DIRECTORS, masses, inputs, mode, const)
@@ -127,8 +126,8 @@ def motion_at(
 ) -> ChainMotion:
     """:func:`planar_motion` at state ``y`` (shape (4N+5,)) with the built-in drive."""
     n = masses.shape[0]
-    lengths, rates, accels, psi0, psi0_rate = prescribed_motion(t, base_lengths, pres)
-    return planar_motion(y[: 2 * n], y[2 * n : 4 * n], masses, lengths, rates, accels, psi0, psi0_rate, mode, const)
+    inputs = planar_inputs(*prescribed_motion(t, base_lengths, pres))
+    return planar_motion(y[: 2 * n], y[2 * n : 4 * n], masses, inputs, mode, const)
 
 
 @njit(cache=True)
@@ -362,10 +361,8 @@ class WormModel:
         if not self.custom:
             return motion_at(t, y, self.masses, self.base_lengths, self.prescribed, mode, self.const)
         n = self.n_nodes
-        lengths, rates, accels, psi0, psi0_rate = self.prescribed_at(t)
-        return planar_motion(
-            y[: 2 * n], y[2 * n : 4 * n], self.masses, lengths, rates, accels, psi0, psi0_rate, mode, self.const
-        )
+        inputs = planar_inputs(*self.prescribed_at(t))
+        return planar_motion(y[: 2 * n], y[2 * n : 4 * n], self.masses, inputs, mode, self.const)
 
     def derivative(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
         """``dy/dt`` in contact mode ``mode``, shape (4N+5,)."""
@@ -381,9 +378,9 @@ class WormModel:
         """
         from wormsim.jacobians import banded_blocks  # compiled on first use: fast runs never need it
 
-        lengths, rates, accels, psi0, _ = self.prescribed_at(t)
+        inputs = planar_inputs(*self.prescribed_at(t))
         lam = self.motion(t, y, mode).multipliers
-        return banded_blocks(y, lam, self.masses, lengths, rates, accels, psi0, mode, self.const)
+        return banded_blocks(y, lam, self.masses, inputs, mode, self.const)
 
     def jacobian(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
         """``d(dy/dt)/dy`` by forward differences, dense, shape (4N+5, 4N+5): O(N^2) work and memory.
@@ -523,18 +520,8 @@ def sample_series(
     lam = np.empty((samples, n - 1))
     spring = np.empty(samples)
     for s in range(samples):
-        motion = planar_motion(
-            y[s, : 2 * n],
-            y[s, 2 * n : 4 * n],
-            masses,
-            lengths[s],
-            rates[s],
-            accels[s],
-            psi0[s],
-            psi0_rate[s],
-            mode[s].astype(np.int64),
-            const,
-        )
+        inputs = planar_inputs(lengths[s], rates[s], accels[s], psi0[s], psi0_rate[s])
+        motion = planar_motion(y[s, : 2 * n], y[s, 2 * n : 4 * n], masses, inputs, mode[s].astype(np.int64), const)
         for p in range(n):  # loops, not row assignments (those compile numba's shape-mismatch message)
             normal[s, p] = motion.normal[p]
             friction[s, p] = motion.friction[0, p]

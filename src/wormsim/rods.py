@@ -10,8 +10,13 @@ nodes) scales with.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numba import njit
+
+if TYPE_CHECKING:
+    from wormsim.dynamics import ChainConstants, ChainInputs
 
 
 @njit(cache=True)
@@ -86,11 +91,8 @@ def multiplier_rhs(
     vel: np.ndarray,
     force: np.ndarray,
     inv_mass: np.ndarray,
-    lengths: np.ndarray,
-    length_rates: np.ndarray,
-    length_accels: np.ndarray,
-    alpha: float,
-    beta: float,
+    inputs: ChainInputs,
+    const: ChainConstants,
 ) -> np.ndarray:
     """Right-hand side ``phi_q W F + eta`` of the multipliers' equation ``S lam = phi_q W F + eta`` (eq. 18 with
     the accelerations eliminated; ``eta = bias + 2 alpha phi' + beta^2 phi``, eq. 17, with ``phi_i = |r_i|^2 -
@@ -100,9 +102,10 @@ def multiplier_rhs(
     ----------
     pos, vel, force, inv_mass : ndarray, shape (dim, N)
         Positions, velocities, applied forces and inverse masses per axis (a zero holds that coordinate).
-    lengths, length_rates, length_accels : ndarray, shape (N-1,)
-    alpha, beta : float
-        Baumgarte parameters (eq. 17).
+    inputs : ChainInputs
+        The rods' lengths ``L_i`` and their rates (the joints' commands are not read).
+    const : ChainConstants
+        Baumgarte's ``alpha`` and ``beta`` (eq. 17).
 
     Returns
     -------
@@ -110,6 +113,8 @@ def multiplier_rhs(
     """
     dim, n = pos.shape
     nr = n - 1
+    lengths, length_rates, length_accels = inputs.lengths, inputs.length_rates, inputs.length_accels
+    alpha, beta = const.alpha, const.beta
     rhs = np.empty(nr)
     for i in range(nr):
         jwf = 0.0
@@ -134,22 +139,18 @@ def rod_multipliers(
     vel: np.ndarray,
     force: np.ndarray,
     inv_mass: np.ndarray,
-    lengths: np.ndarray,
-    length_rates: np.ndarray,
-    length_accels: np.ndarray,
-    alpha: float,
-    beta: float,
-    compliance: float,
+    inputs: ChainInputs,
+    const: ChainConstants,
 ) -> np.ndarray:
     """Rod multipliers of eq. (18) for the applied forces ``force``, by the tridiagonal Schur complement
-    (:func:`schur_complement`, :func:`multiplier_rhs`: arrays as they take them; ``compliance`` the relative
-    regularisation).
+    (:func:`schur_complement` with the constants' relative ``compliance``, :func:`multiplier_rhs`: arrays as it
+    takes them).
 
     Returns
     -------
     ndarray, shape (N-1,)
         ``lam``; the constraint force on node ``k`` is ``2 (r_{k-1} lam_{k-1} - r_k lam_k)``.
     """
-    lower, diag, upper = schur_complement(pos, inv_mass, lengths, compliance)
-    rhs = multiplier_rhs(pos, vel, force, inv_mass, lengths, length_rates, length_accels, alpha, beta)
+    lower, diag, upper = schur_complement(pos, inv_mass, inputs.lengths, const.compliance)
+    rhs = multiplier_rhs(pos, vel, force, inv_mass, inputs, const)
     return solve_tridiagonal(lower, diag, upper, rhs)

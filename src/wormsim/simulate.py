@@ -528,17 +528,7 @@ def assemble_spatial_result(
 
         series = controlled_spatial_series(model, traj)
     else:
-        series = spatial_sample_series(
-            traj.y,
-            traj.mode,
-            traj.t,
-            model.masses,
-            model.base_lengths,
-            model.vertical,
-            model.lateral,
-            model.stretch,
-            model.const,
-        )
+        series = spatial_sample_series(traj.y, traj.mode, traj.t, model.body, model.const)
     pos = traj.y[:, : 3 * n].reshape(-1, 3, n)
     vel = traj.y[:, 3 * n : 6 * n].reshape(-1, 3, n)
     m = model.masses

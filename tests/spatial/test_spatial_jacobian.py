@@ -104,7 +104,7 @@ def test_banded_jacobian_matches_the_dense_differences_in_every_contact_mode(fri
     t = 2.7
     y = _random_state(worm, mode, rng)
     got = worm.jacobian(t, y, mode)
-    dense = difference_jacobian(t, y, *worm._args(), mode, worm.const)
+    dense = difference_jacobian(t, y, worm.body, mode, worm.const)
     central = _central_jacobian(worm, t, y, mode)
     k = worm.quadrature_start  # the works' rows are left zero (nothing depends on the works)
     assert np.all(got[k:] == 0.0) and np.all(got[:, k:] == 0.0)
@@ -133,7 +133,7 @@ def test_the_pieces_reproduce_the_model_s_multipliers_and_accelerations(friction
     mode = _mode(friction, 1)
     t = 1.3
     y = _random_state(worm, mode, rng)
-    args = (*worm._args(), mode, worm.const)
+    args = (worm.body, mode, worm.const)
     motion = motion_at(t, y, *args)
     n = worm.n_nodes
     pos = y[: 3 * n].reshape(3, n)
@@ -178,15 +178,15 @@ def test_the_jacobian_takes_a_fixed_number_of_right_hand_sides(monkeypatch):
         mode = np.full(n, SLIP_FORWARD, dtype=np.int64)
         y = _random_state(worm, mode, rng)
         jac = worm.jacobian(0.5, y, mode)
-        dense = difference_jacobian(0.5, y, *worm._args(), mode, worm.const)
+        dense = difference_jacobian(0.5, y, worm.body, mode, worm.const)
         k = worm.quadrature_start
         scale = np.abs(dense[:k, :k]).max(axis=1, keepdims=True) + 1.0
         assert np.all(np.abs(jac[:k, :k] - dense[:k, :k]) <= 1e-5 * scale)
-        blocks = banded_blocks(0.5, y, *worm._args(), mode, worm.const)
+        blocks = banded_blocks(0.5, y, worm.body, mode, worm.const)
         calls.clear()
         with monkeypatch.context() as patch:  # only around the Python call: nothing compiles against the wrapper
             patch.setattr(module, "local_residuals", counted)
-            counted_blocks = banded_blocks.py_func(0.5, y, *worm._args(), mode, worm.const)
+            counted_blocks = banded_blocks.py_func(0.5, y, worm.body, mode, worm.const)
         assert len(calls) == 1 + COLUMNS * GROUP_SPACING == 55, n
         for got, expected in zip(counted_blocks, blocks, strict=True):
             np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())

@@ -41,6 +41,7 @@ banded augmented system in ``(dv, dlam)`` with the positions eliminated (:func:`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -52,6 +53,9 @@ from wormsim.jacobians import assemble_reduced_newton, reduced_newton_rhs
 from wormsim.kinematics import rod_length_wave
 from wormsim.rods import schur_complement, solve_tridiagonal
 from wormsim.spatial.model import motion_at, unpack_state
+
+if TYPE_CHECKING:
+    from wormsim.chain import ChainBody
 
 GROUP_SPACING = 6
 """Nodes perturbed together are this far apart: no row of ``h``, ``g`` or the memory rates sees two of them."""
@@ -71,11 +75,7 @@ def local_residuals(
     t: float,
     y: np.ndarray,
     lam: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -88,7 +88,7 @@ def local_residuals(
         The spatial state (:mod:`wormsim.spatial.model`).
     lam : ndarray, shape (N-1,)
         The multipliers at which ``h`` and ``g`` are taken.
-    masses, base_lengths, vertical, lateral, stretch, mode, const
+    body, mode, const
         As :func:`~wormsim.spatial.model.spatial_derivative` takes them.
 
     Returns
@@ -102,11 +102,11 @@ def local_residuals(
     lam_star : ndarray, shape (N-1,)
         The model's multipliers at ``y``.
     """
-    n = masses.shape[0]
+    n = body.masses.shape[0]
     nr = n - 1
-    motion = motion_at(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const)
+    motion = motion_at(t, y, body, mode, const)
     pos, _, _ = unpack_state(y, n)
-    inv_mass = inverse_masses(masses, mode, 3)
+    inv_mass = inverse_masses(body.masses, mode, 3)
     lam_star = motion.multipliers
     dlam = lam_star - lam
     h = motion.acceleration.copy()
@@ -119,7 +119,7 @@ def local_residuals(
             if k < nr:
                 c -= 2.0 * (pos[d, k + 1] - pos[d, k]) * dlam[k]
             h[d, k] += inv_mass[d, k] * c
-    lengths = rod_length_wave(t, base_lengths, stretch[0], stretch[1], stretch[2])[0]
+    lengths = rod_length_wave(t, body.base_lengths, body.stretch[0], body.stretch[1], body.stretch[2])[0]
     lower, diag, upper = schur_complement(pos, inv_mass, lengths, const.compliance)
     g = np.empty(nr)
     for i in range(nr):
@@ -147,11 +147,7 @@ def _state_index(n: int, node: int, c: int) -> int:
 def banded_blocks(
     t: float,
     y: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -173,10 +169,10 @@ def banded_blocks(
     held : ndarray of bool, shape (N,)
         Stuck nodes, whose x and y are held (``dx/dt = dy/dt = 0``).
     """
-    n = masses.shape[0]
+    n = body.masses.shape[0]
     nr = n - 1
-    lam0 = motion_at(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const).multipliers
-    h0, g0, m0, _ = local_residuals(t, y, lam0, masses, base_lengths, vertical, lateral, stretch, mode, const)
+    lam0 = motion_at(t, y, body, mode, const).multipliers
+    h0, g0, m0, _ = local_residuals(t, y, lam0, body, mode, const)
     h_y = np.zeros((n, 3, H_BAND, COLUMNS))
     g_y = np.zeros((nr, G_BAND, COLUMNS))
     m_y = np.zeros((nr, 3, 2, COLUMNS))
@@ -193,7 +189,7 @@ def banded_blocks(
                     any_node = True
             if not any_node:
                 continue
-            h1, g1, m1, _ = local_residuals(t, yp, lam0, masses, base_lengths, vertical, lateral, stretch, mode, const)
+            h1, g1, m1, _ = local_residuals(t, yp, lam0, body, mode, const)
             for j in range(start, n, GROUP_SPACING):
                 idx = _state_index(n, j, c)
                 if idx < 0:
@@ -209,7 +205,7 @@ def banded_blocks(
                     for e in range(3):
                         m_y[a, e, j - a, c] = (m1[e, a] - m0[e, a]) * inv_h
     pos, _, _ = unpack_state(y, n)
-    inv_mass = inverse_masses(masses, mode, 3)
+    inv_mass = inverse_masses(body.masses, mode, 3)
     h_lam = np.zeros((n, 3, 2))
     for k in range(n):
         for a in range(3):
@@ -217,7 +213,7 @@ def banded_blocks(
                 h_lam[k, a, 0] = -2.0 * inv_mass[a, k] * (pos[a, k] - pos[a, k - 1])
             if k < nr:
                 h_lam[k, a, 1] = 2.0 * inv_mass[a, k] * (pos[a, k + 1] - pos[a, k])
-    lengths = rod_length_wave(t, base_lengths, stretch[0], stretch[1], stretch[2])[0]
+    lengths = rod_length_wave(t, body.base_lengths, body.stretch[0], body.stretch[1], body.stretch[2])[0]
     s_lower, s_diag, s_upper = schur_complement(np.ascontiguousarray(pos), inv_mass, lengths, const.compliance)
     held = np.zeros(n, dtype=np.bool_)
     for k in range(n):
@@ -303,19 +299,13 @@ def dense_jacobian(
 def spatial_jacobian(
     t: float,
     y: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> np.ndarray:
     """``d(dy/dt)/dy`` of :func:`~wormsim.spatial.model.spatial_derivative`, dense, from :func:`banded_blocks`:
     54 right-hand sides and O(N^2) assembly, whatever N.  Shape (9N + 2, 9N + 2); the works' rows zero."""
-    h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held = banded_blocks(
-        t, y, masses, base_lengths, vertical, lateral, stretch, mode, const
-    )
+    h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held = banded_blocks(t, y, body, mode, const)
     return dense_jacobian(h_y, g_y, m_y, h_lam, s_lower, s_diag, s_upper, held, y.shape[0])
 
 

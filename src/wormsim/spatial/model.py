@@ -8,7 +8,7 @@ per axis; see :mod:`wormsim.spatial.geometry`), the four works of the energy bal
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -18,6 +18,9 @@ from wormsim.dynamics import ChainConstants, ChainInputs, ChainMotion, chain_mot
 from wormsim.forces import actuator_torques, spring_energy, travelling_wave
 from wormsim.kinematics import rod_length_wave
 from wormsim.spatial.geometry import joint_bending
+
+if TYPE_CHECKING:
+    from wormsim.chain import ChainBody
 
 N_QUADRATURES = 5
 """Works after the directors: actuator, joint damping, ground normal, friction; actuators' positive work."""
@@ -177,16 +180,20 @@ def actuator_outputs_at(
     rate = np.empty((times.shape[0], 2 * nj))
     for k in range(times.shape[0]):
         t = times[k]
-        psi0, _ = travelling_wave(
-            t, n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], vertical[6:]
-        )
-        lat0, _ = travelling_wave(
-            t, n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], lateral[6:]
-        )
+        psi0 = wave_commands(t, n, vertical)[0]
+        lat0 = wave_commands(t, n, lateral)[0]
         tau, psi_rate = actuator_outputs(states[k], n, psi0, lat0, const)
         for a in range(2 * nj):
             torque[k, a], rate[k, a] = tau[a], psi_rate[a]
     return torque, rate
+
+
+@njit(cache=True)
+def wave_commands(t: float, n: int, wave: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The commands of the travelling wave ``wave`` (a parameter array, ``WAVE_AMPLITUDE ..`` of
+    :mod:`wormsim.chain`) at the ``N - 2`` joints of ``n`` nodes at time ``t``, and their rates
+    (:func:`~wormsim.forces.travelling_wave`)."""
+    return travelling_wave(t, n, wave[0], wave[1], wave[2], wave[3], wave[4], wave[5], wave[6:])
 
 
 @njit(cache=True)
@@ -202,11 +209,7 @@ def unpack_state(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndar
 def spatial_derivative(
     t: float,
     y: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> np.ndarray:
@@ -216,48 +219,38 @@ def spatial_derivative(
     ----------
     t : float
     y : ndarray, shape (6N + 3(N-1) + 5,)
-    masses : ndarray, shape (N,)
-    base_lengths : ndarray, shape (N-1,)
-    vertical, lateral : ndarray, shape (13,)
-        The two travelling waves ``[A, omega, theta, phase, c, soft_start]`` and their harmonics
-        (:func:`wormsim.forces.travelling_wave`).
-    stretch : ndarray, shape (3,)
-        The rod-length wave ``[eps, Omega, kappa]`` (:func:`wormsim.kinematics.rod_length_wave`).
+    body : ChainBody
+        The masses, the rods' base lengths, the vertical and the lateral travelling waves (``WAVE_AMPLITUDE ..``
+        of :mod:`wormsim.chain`: :func:`wormsim.forces.travelling_wave`'s arguments) and the rod-length wave
+        ``[eps, Omega, kappa]`` (:func:`wormsim.kinematics.rod_length_wave`).
     mode : ndarray of int, shape (N,)
     const : ChainConstants
     """
-    return chain_rates(y, motion_at(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const), mode)
+    return chain_rates(y, motion_at(t, y, body, mode, const), mode)
 
 
 @njit(cache=True)
 def motion_at(
     t: float,
     y: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> ChainMotion:
     """:func:`~wormsim.dynamics.chain_motion` at state ``y`` and time ``t`` with the built-in waves (see
     :func:`spatial_derivative`)."""
-    n = masses.shape[0]
+    n = body.masses.shape[0]
     pos, vel, directors = unpack_state(y, n)
-    lengths, rates, accels = rod_length_wave(t, base_lengths, stretch[0], stretch[1], stretch[2])
-    psi0, psi0_rate = travelling_wave(
-        t, n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], vertical[6:]
-    )
-    lat0, lat0_rate = travelling_wave(
-        t, n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], lateral[6:]
-    )
+    stretch = body.stretch
+    lengths, rates, accels = rod_length_wave(t, body.base_lengths, stretch[0], stretch[1], stretch[2])
+    psi0, psi0_rate = wave_commands(t, n, body.vertical)
+    lat0, lat0_rate = wave_commands(t, n, body.lateral)
     inputs = ChainInputs(lengths, rates, accels, np.stack((psi0, lat0)), np.stack((psi0_rate, lat0_rate)))
     return chain_motion(
         np.ascontiguousarray(pos),
         np.ascontiguousarray(vel),
         np.ascontiguousarray(directors),
-        masses,
+        body.masses,
         inputs,
         mode,
         const,
@@ -269,17 +262,13 @@ def spatial_sample_series(
     y: np.ndarray,
     mode: np.ndarray,
     t: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     const: ChainConstants,
 ) -> SpatialSampleSeries:
     """Forces, angles, the springs' energy and the actuators' torques at every saved sample of a spatial run, in
     one compiled pass."""
     samples = y.shape[0]
-    n = masses.shape[0]
+    n = body.masses.shape[0]
     normal = np.empty((samples, n))
     friction = np.empty((samples, 2, n))
     psi = np.empty((samples, n - 2))
@@ -293,15 +282,9 @@ def spatial_sample_series(
     rate = np.empty((samples, n - 2))
     rate_lat = np.empty((samples, n - 2))
     for s in range(samples):
-        motion = motion_at(
-            t[s], y[s], masses, base_lengths, vertical, lateral, stretch, mode[s].astype(np.int64), const
-        )
-        p0, _ = travelling_wave(
-            t[s], n, vertical[0], vertical[1], vertical[2], vertical[3], vertical[4], vertical[5], vertical[6:]
-        )
-        l0, _ = travelling_wave(
-            t[s], n, lateral[0], lateral[1], lateral[2], lateral[3], lateral[4], lateral[5], lateral[6:]
-        )
+        motion = motion_at(t[s], y[s], body, mode[s].astype(np.int64), const)
+        p0 = wave_commands(t[s], n, body.vertical)[0]
+        l0 = wave_commands(t[s], n, body.lateral)[0]
         normal[s] = motion.normal
         friction[s] = motion.friction
         psi[s] = motion.angles[0]

@@ -9,11 +9,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
 
+from wormsim.chain import ChainBody
 from wormsim.contact import FRICTION_LAWS, SLIP_FORWARD, SMOOTH, contact_indicator
 from wormsim.dynamics import ChainConstants, ChainMotion, hold_excess, spatial_body_tangents
 from wormsim.forces import DRIVE_LAWS, travelling_wave
@@ -45,11 +47,7 @@ VERTICAL_TOLERANCE = 1e-3
 def difference_jacobian(
     t: float,
     y: np.ndarray,
-    masses: np.ndarray,
-    base_lengths: np.ndarray,
-    vertical: np.ndarray,
-    lateral: np.ndarray,
-    stretch: np.ndarray,
+    body: ChainBody,
     mode: np.ndarray,
     const: ChainConstants,
 ) -> np.ndarray:
@@ -59,14 +57,14 @@ def difference_jacobian(
     The integrator uses :func:`~wormsim.spatial.jacobian.spatial_jacobian` (54 right-hand sides); this is the
     plain difference it is tested against, the works' rows included.
     """
-    f0 = spatial_derivative(t, y, masses, base_lengths, vertical, lateral, stretch, mode, const)
+    f0 = spatial_derivative(t, y, body, mode, const)
     size = y.shape[0]
     jac = np.zeros((size, size))
     yp = y.copy()
     for j in range(size - N_QUADRATURES):  # nothing depends on the works
         h = 1e-8 * max(1.0, abs(y[j]))
         yp[j] = y[j] + h
-        f1 = spatial_derivative(t, yp, masses, base_lengths, vertical, lateral, stretch, mode, const)
+        f1 = spatial_derivative(t, yp, body, mode, const)
         yp[j] = y[j]
         for i in range(size):
             jac[i, j] = (f1[i] - f0[i]) / h
@@ -193,8 +191,18 @@ class SpatialWorm:
             self.const,
         )
 
-    def _args(self) -> tuple:
-        return self.masses, self.base_lengths, self.vertical, self.lateral, self.stretch
+    @cached_property
+    def body(self) -> ChainBody:
+        """The worm's arrays as the compiled model takes them: masses, rod lengths, the waves, the heading."""
+        return ChainBody(
+            masses=self.masses,
+            base_lengths=self.base_lengths,
+            vertical=self.vertical,
+            lateral=self.lateral,
+            stretch=self.stretch,
+            heading=float(self.heading),
+            inverse_masses=1.0 / self.masses,
+        )
 
     def prescribed_at(self, t: float) -> tuple[np.ndarray, ...]:
         """``(L, L', L'', psi0, psi0', lat0, lat0')`` at time ``t``."""
@@ -230,25 +238,25 @@ class SpatialWorm:
     def motion(self, t: float, y: np.ndarray, mode: np.ndarray) -> ChainMotion:
         """:func:`~wormsim.spatial.model.motion_at`, with the sliding nodes' events along :attr:`slide_axes`."""
         y = np.ascontiguousarray(y)
-        motion = motion_at(t, y, *self._args(), mode, self.const)
+        motion = motion_at(t, y, self.body, mode, self.const)
         n = self.n_nodes
         slide_events(y[3 * n : 6 * n].reshape(3, n), self.slide_axes, mode, self.const.law, motion.events)
         return motion
 
     def derivative(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
-        return spatial_derivative(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
+        return spatial_derivative(t, np.ascontiguousarray(y), self.body, mode, self.const)
 
     def jacobian(self, t: float, y: np.ndarray, mode: np.ndarray) -> np.ndarray:
         """Dense ``d(dy/dt)/dy`` from the banded pieces (:func:`~wormsim.spatial.jacobian.spatial_jacobian`):
         54 right-hand sides for any N; the works' rows zero."""
-        return spatial_jacobian(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
+        return spatial_jacobian(t, np.ascontiguousarray(y), self.body, mode, self.const)
 
     def jacobian_blocks(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, ...]:
         """The banded pieces of ``d(dy/dt)/dy`` (:func:`~wormsim.spatial.jacobian.banded_blocks`), O(N).
 
         Not the planar layout of :mod:`wormsim.jacobians`: :attr:`newton_solvers` factors them.
         """
-        return banded_blocks(t, np.ascontiguousarray(y), *self._args(), mode, self.const)
+        return banded_blocks(t, np.ascontiguousarray(y), self.body, mode, self.const)
 
     def settle(self, t: float, y: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Consistent contact modes at a switching state, and the state with stuck nodes held.
