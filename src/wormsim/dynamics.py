@@ -31,7 +31,7 @@ from numba import njit
 from numba.extending import overload
 
 from wormsim.contact import AIR, COULOMB, STICK, ground_indicator, kelvin_voigt
-from wormsim.forces import ANGLE, actuator_power, actuator_torques, joint_forces, joint_torques, servo_joint
+from wormsim.forces import ANGLE, joint_forces, servo_joint
 from wormsim.jit import ARRAY_LAW_OPTIONS, by_dimension
 from wormsim.kinematics import joint_angle_rates, joint_angles
 from wormsim.rods import rod_multipliers
@@ -205,28 +205,25 @@ def planar_joint_loads(
     n = pos.shape[1]
     q = np.ascontiguousarray(pos).reshape(2 * n)
     v = np.ascontiguousarray(vel).reshape(2 * n)
-    psi0, psi0_rate = inputs.commands[0], inputs.command_rates[0]
     psi = joint_angles(q)
     psi_rate = joint_angle_rates(q, v)
-    tau = joint_torques(
-        psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
-    )
-    force = joint_forces(q, tau).reshape((2, n))
-    joint_power = actuator_power(
-        psi,
-        psi_rate,
-        psi0,
-        psi0_rate,
-        const.stiffness,
-        const.damping,
-        const.drive_law,
-        const.torque_limit,
-        const.inv_speed_limit,
-    )
-    actuator = actuator_torques(
-        psi, psi_rate, psi0, const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit
-    )
     nj = psi.shape[0]
+    tau = np.empty(nj)
+    joint_power = np.empty(nj)
+    actuator = np.empty(nj)
+    for j in range(nj):
+        tau[j], joint_power[j], actuator[j] = servo_joint(
+            psi[j],
+            psi_rate[j],
+            inputs.commands[0, j],
+            inputs.command_rates[0, j],
+            const.stiffness,
+            const.damping,
+            const.drive_law,
+            const.torque_limit,
+            const.inv_speed_limit,
+        )
+    force = joint_forces(q, tau).reshape((2, n))
     return JointLoads(
         force,
         psi.reshape((1, nj)),
