@@ -32,7 +32,7 @@ from numba.extending import overload
 
 from wormsim.contact import AIR, COULOMB, STICK, ground_indicator, kelvin_voigt
 from wormsim.forces import ANGLE, joint_forces, servo_joint
-from wormsim.jit import ARRAY_LAW_OPTIONS, by_dimension
+from wormsim.jit import ARRAY_LAW_OPTIONS, LAW_OPTIONS, by_dimension
 from wormsim.kinematics import joint_angle_rates, joint_angles
 from wormsim.rods import rod_multipliers
 from wormsim.selfcontact import carries_self_contact, self_contact_forces
@@ -101,6 +101,31 @@ class ChainConstants(NamedTuple):
     """:data:`~wormsim.selfcontact.WITH_SELF_CONTACT` where the body has a contact radius, else ``()``: part of the
     constants' type, so that the forces of a body without one compile none of the self-contact's code
     (:func:`add_self_contact`)."""
+
+
+class AngleLaw(NamedTuple):
+    """The law of one kind of bending angle (the vertical or the lateral) from the constants: its spring's
+    stiffness and damper, drive law, and servo limits."""
+
+    stiffness: float
+    damping: float
+    drive_law: int
+    torque_limit: float
+    inv_speed_limit: float
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def angle_law(const: ChainConstants, angle: int) -> AngleLaw:
+    """The :class:`AngleLaw` of angle ``angle`` (0 vertical, 1 lateral)."""
+    if angle == 0:
+        return AngleLaw(const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit)
+    return AngleLaw(
+        const.stiffness_lateral,
+        const.damping_lateral,
+        const.drive_law_lateral,
+        const.torque_limit_lateral,
+        const.inv_speed_limit_lateral,
+    )
 
 
 NO_DIRECTORS = np.zeros((0, 0))
@@ -212,17 +237,7 @@ def planar_joint_loads(
     joint_power = np.empty(nj)
     actuator = np.empty(nj)
     for j in range(nj):
-        tau[j], joint_power[j], actuator[j] = servo_joint(
-            psi[j],
-            psi_rate[j],
-            inputs.commands[0, j],
-            inputs.command_rates[0, j],
-            const.stiffness,
-            const.damping,
-            const.drive_law,
-            const.torque_limit,
-            const.inv_speed_limit,
-        )
+        tau[j], joint_power[j], actuator[j] = angle_servo(const, 0, psi[j], psi_rate[j], inputs, j)
     force = joint_forces(q, tau).reshape((2, n))
     return JointLoads(
         force,
@@ -232,6 +247,27 @@ def planar_joint_loads(
         np.sum(joint_power),
         np.sum(np.maximum(joint_power, 0.0)),
         -const.damping * np.sum(psi_rate**2),
+    )
+
+
+@njit(**LAW_OPTIONS, inline="always")
+def angle_servo(
+    const: ChainConstants, angle: int, value: float, rate: float, inputs: ChainInputs, j: int
+) -> tuple[float, float, float]:
+    """Joint ``j``'s torque, drive power and actuator torque along its bending angle ``angle`` (0 vertical, 1
+    lateral) of value ``value`` and rate ``rate``, under that angle's law (:func:`angle_law`,
+    :func:`~wormsim.forces.servo_joint`) with its command of ``inputs``."""
+    law = angle_law(const, angle)
+    return servo_joint(
+        value,
+        rate,
+        inputs.commands[angle, j],
+        inputs.command_rates[angle, j],
+        law.stiffness,
+        law.damping,
+        law.drive_law,
+        law.torque_limit,
+        law.inv_speed_limit,
     )
 
 
@@ -270,28 +306,8 @@ def spatial_joint_loads(
         pl_rate = np.sum(dla * va) + np.sum(dlb * vb)
         angles[0, j], angles[1, j] = pv, pl
         angle_rates[0, j], angle_rates[1, j] = pv_rate, pl_rate
-        tau, power_v, actuator[0, j] = servo_joint(
-            pv,
-            pv_rate,
-            inputs.commands[0, j],
-            inputs.command_rates[0, j],
-            const.stiffness,
-            const.damping,
-            const.drive_law,
-            const.torque_limit,
-            const.inv_speed_limit,
-        )
-        tau_l, power_l, actuator[1, j] = servo_joint(
-            pl,
-            pl_rate,
-            inputs.commands[1, j],
-            inputs.command_rates[1, j],
-            const.stiffness_lateral,
-            const.damping_lateral,
-            const.drive_law_lateral,
-            const.torque_limit_lateral,
-            const.inv_speed_limit_lateral,
-        )
+        tau, power_v, actuator[0, j] = angle_servo(const, 0, pv, pv_rate, inputs, j)
+        tau_l, power_l, actuator[1, j] = angle_servo(const, 1, pl, pl_rate, inputs, j)
         # generalized force -tau d psi / dq; d/dP_j = -d/dra, d/dP_{j+1} = d/dra - d/drb, d/dP_{j+2} = d/drb
         ga = tau * dva + tau_l * dla
         gb = tau * dvb + tau_l * dlb

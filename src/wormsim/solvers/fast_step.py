@@ -70,7 +70,7 @@ from wormsim.chain import (
 )
 from wormsim.contact import AIR, SLIP_FORWARD, SMOOTH, STICK, count_mode_changes
 from wormsim.demands import SUM_ROWS, close_demands, record_demands
-from wormsim.dynamics import ChainConstants
+from wormsim.dynamics import AngleLaw, ChainConstants, angle_law
 from wormsim.forces import servo_linearisation, travelling_wave_rotation_into
 from wormsim.gravity import NORMAL, X, Y, gravity_forces_into
 from wormsim.jit import INTERNAL_KERNEL, KERNEL, PHASE, inlined
@@ -583,31 +583,6 @@ def joint_rate(ws: Workspace, vel: np.ndarray, j: int, angle: int) -> float:
             vel[d, j + 2] - vel[d, j + 1]
         )
     return rate
-
-
-class AngleLaw(NamedTuple):
-    """The law of one kind of bending angle (the vertical or the lateral) from the constants: its spring's
-    stiffness and damper, drive law, and servo limits."""
-
-    stiffness: float
-    damping: float
-    drive_law: int
-    torque_limit: float
-    inv_speed_limit: float
-
-
-@njit(**INTERNAL_KERNEL, inline="always")
-def angle_law(const: ChainConstants, angle: int) -> AngleLaw:
-    """The :class:`AngleLaw` of angle ``angle`` (0 vertical, 1 lateral)."""
-    if angle == 0:
-        return AngleLaw(const.stiffness, const.damping, const.drive_law, const.torque_limit, const.inv_speed_limit)
-    return AngleLaw(
-        const.stiffness_lateral,
-        const.damping_lateral,
-        const.drive_law_lateral,
-        const.torque_limit_lateral,
-        const.inv_speed_limit_lateral,
-    )
 
 
 @njit(**PHASE)
