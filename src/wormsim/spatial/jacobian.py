@@ -8,7 +8,7 @@ The accelerations of the spatial chain are ``q'' = h(y, lam(y))`` with, at fixed
 
 (``W`` the inverse masses, zero along x and y on stuck nodes; ``S = phi_q W phi_q^T`` the tridiagonal Schur
 complement, with the model's relative compliance; ``eta`` the Baumgarte terms of eq. (17) as
-:func:`~wormsim.spatial.model.rod_multipliers` writes them), so that
+:func:`~wormsim.rods.multiplier_rhs` writes them), so that
 
     d q'' / d y = h_y - h_lam S^-1 g_y,        h_lam = -W phi_q^T,  g_lam = S.
 
