@@ -12,25 +12,13 @@ TESTS = Path(__file__).resolve().parent
 
 def clear_stale_hook_caches() -> bool:
     """Delete the test hooks' cached compiled code (``kernel_hooks``' functions, cached in the tests' folders) when
-    wormsim's sources or the tests' have changed since it was written: numba keys it on the hook's own file, and the
-    hooks compile wormsim's kernels into it, whose classes a change may move (an index that names a class no longer
-    there fails to load).  wormsim's own caches are kept in step when it is imported
-    (:func:`wormsim._cache.clear_stale_caches`); returns whether anything was deleted."""
+    wormsim's sources or the tests' have changed since it was written (:func:`wormsim._cache.clear_stale_caches`):
+    numba keys it on the hook's own file, and the hooks compile wormsim's kernels into it, whose classes a change
+    may move (an index that names a class no longer there fails to load)."""
     import wormsim
-    from wormsim._cache import sources_stamp
+    from wormsim._cache import clear_stale_caches
 
-    marker = TESTS / "__pycache__" / "wormsim-sources.stamp"
-    stamp = sources_stamp(Path(wormsim.__file__).resolve().parent) + sources_stamp(TESTS)
-    if marker.is_file() and marker.read_text(encoding="ascii") == stamp:
-        return False
-    for pattern in ("*.nbi", "*.nbc"):
-        for path in TESTS.rglob(pattern):
-            path.unlink(missing_ok=True)
-    marker.parent.mkdir(exist_ok=True)
-    scratch = marker.with_name(f"{marker.name}.{os.getpid()}")
-    scratch.write_text(stamp, encoding="ascii")
-    os.replace(scratch, marker)
-    return True
+    return clear_stale_caches(TESTS, depends_on=(Path(wormsim.__file__).resolve().parent,))
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -14,8 +14,9 @@ import hashlib
 import os
 from pathlib import Path
 
-STAMP_NAME = "wormsim-sources.stamp"
-"""The stamp's file, in the package's ``__pycache__`` (or in ``NUMBA_CACHE_DIR`` where that is set)."""
+STAMP_SUFFIX = "-sources.stamp"
+"""The stamp's file is ``<package>-sources.stamp``, in the package's ``__pycache__`` (or in ``NUMBA_CACHE_DIR`` where
+that is set)."""
 
 
 def sources_stamp(package: Path) -> str:
@@ -37,21 +38,22 @@ def _cache_files(root: Path, package: Path, in_package: bool) -> list[Path]:
     return [p for name in names for pattern in ("*.nbi", "*.nbc") for p in (root / name).glob(pattern)]
 
 
-def clear_stale_caches(package: Path | None = None) -> bool:
-    """Delete wormsim's cached compiled functions if any source file changed since the cache's stamp; returns
-    whether it did.  Best effort: a cache it cannot read or write (a read-only install) is left as it is."""
+def clear_stale_caches(package: Path | None = None, depends_on: tuple[Path, ...] = ()) -> bool:
+    """Delete the cached compiled functions of ``package`` (wormsim's by default) if any source file of it, or of
+    the folders ``depends_on`` whose code it compiles in, changed since the cache's stamp; returns whether it did.
+    Best effort: a cache it cannot read or write (a read-only install) is left as it is."""
     package = Path(__file__).resolve().parent if package is None else package
     override = os.environ.get("NUMBA_CACHE_DIR")
     root = Path(override) if override else package / "__pycache__"
-    marker = root / STAMP_NAME
+    marker = root / f"{package.name}{STAMP_SUFFIX}"
     try:
-        stamp = sources_stamp(package)
+        stamp = "".join(sources_stamp(folder) for folder in (package, *depends_on))
         if marker.is_file() and marker.read_text(encoding="ascii") == stamp:
             return False
         for path in _cache_files(root, package, not override):
             path.unlink(missing_ok=True)
         root.mkdir(parents=True, exist_ok=True)
-        scratch = marker.with_name(f"{STAMP_NAME}.{os.getpid()}")
+        scratch = marker.with_name(f"{marker.name}.{os.getpid()}")
         scratch.write_text(stamp, encoding="ascii")
         os.replace(scratch, marker)
     except OSError:

@@ -18,7 +18,7 @@ from numba import njit
 from wormsim.chain import ChainBody
 from wormsim.contact import FRICTION_LAWS, SLIP_FORWARD, SMOOTH, contact_indicator
 from wormsim.dynamics import ChainConstants, ChainMotion, hold_excess, spatial_body_tangents
-from wormsim.forces import DRIVE_LAWS, travelling_wave
+from wormsim.forces import DRIVE_LAWS
 from wormsim.gravity import flat_ground_gravity
 from wormsim.jit import interpreted
 from wormsim.kinematics import rod_length_wave
@@ -36,6 +36,7 @@ from wormsim.spatial.model import (
     slide_events,
     spatial_derivative,
     unpack_state,
+    wave_commands,
 )
 from wormsim.switching import settle_contact
 
@@ -208,8 +209,8 @@ class SpatialWorm:
         """``(L, L', L'', psi0, psi0', lat0, lat0')`` at time ``t``."""
         n = self.n_nodes
         lengths, rates, accels = rod_length_wave(t, self.base_lengths, *self.stretch)
-        psi0, psi0_rate = travelling_wave(t, n, *self.vertical[:6], self.vertical[6:])
-        lat0, lat0_rate = travelling_wave(t, n, *self.lateral[:6], self.lateral[6:])
+        psi0, psi0_rate = wave_commands(t, n, self.vertical)
+        lat0, lat0_rate = wave_commands(t, n, self.lateral)
         return lengths, rates, accels, psi0, psi0_rate, lat0, lat0_rate
 
     def initial_state(self) -> np.ndarray:
